@@ -1,0 +1,101 @@
+cmake_minimum_required(VERSION 3.20)
+project(armada VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Decentralized multi-arm motion planning: fast C++ core with Python bindings")
+
+option(ARMADA_BUILD_PYTHON "Build the pybind11 extension armada._core" OFF)
+option(ARMADA_BUILD_TESTS "Build the GoogleTest suite" OFF)
+option(ARMADA_BUILD_BENCHMARKS "Build the Google Benchmark programs" OFF)
+option(ARMADA_WITH_TORCH "Build the libtorch learning kernels (armada._learn)" OFF)
+option(ARMADA_WITH_FCL "Build the FCL collision backend when libfcl is found" ON)
+option(ARMADA_WITH_BULLET "Build the Bullet collision backend when Bullet is found" ON)
+option(ARMADA_NATIVE_ARCH "Compile for this machine's instruction set (-march=native)" ON)
+option(ARMADA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+include(cmake/ArmadaDependencies.cmake)
+
+# Warnings for our code only; -fopenmp-simd enables the `#pragma omp simd` kernels without OpenMP.
+add_library(armada_options INTERFACE)
+target_compile_options(armada_options INTERFACE -Wall -Wextra -Wpedantic -fopenmp-simd)
+if(ARMADA_NATIVE_ARCH)
+  # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics when Eigen is
+  # inlined with -march=native (GCC bug 105593); the warning is silenced for that case only.
+  target_compile_options(armada_options INTERFACE -march=native
+    $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-maybe-uninitialized>)
+endif()
+if(ARMADA_SANITIZE)
+  target_compile_options(armada_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
+                                                  -fno-sanitize-recover=undefined)
+  target_link_options(armada_options INTERFACE -fsanitize=address,undefined)
+endif()
+
+# The shipped UR5 model is compiled in, so ArmModel::ur5() needs no file at run time.
+set(ARMADA_UR5_YAML_FILE ${CMAKE_CURRENT_SOURCE_DIR}/configs/robot/ur5.yaml)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${ARMADA_UR5_YAML_FILE})
+file(READ ${ARMADA_UR5_YAML_FILE} ARMADA_UR5_YAML)
+configure_file(cmake/ur5_model_text.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/ur5_model_text.cpp @ONLY)
+
+add_library(armada
+  cpp/src/robot/transform.cpp
+  cpp/src/robot/arm_model.cpp
+  cpp/src/collision/team.cpp
+  cpp/src/collision/collision_checker.cpp
+  cpp/src/collision/native_checker.cpp
+  ${CMAKE_CURRENT_BINARY_DIR}/generated/ur5_model_text.cpp)
+add_library(armada::armada ALIAS armada)
+target_include_directories(armada
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
+target_link_libraries(armada PUBLIC Eigen3::Eigen PRIVATE yaml-cpp $<BUILD_INTERFACE:armada_options>)
+if(ARMADA_SANITIZE)
+  target_link_options(armada PUBLIC -fsanitize=address,undefined)
+endif()
+if(ARMADA_HAVE_FCL)
+  target_sources(armada PRIVATE cpp/src/collision/fcl_checker.cpp)
+  target_compile_definitions(armada PUBLIC ARMADA_WITH_FCL)
+  target_link_libraries(armada PRIVATE fcl)
+endif()
+if(ARMADA_HAVE_BULLET)
+  target_sources(armada PRIVATE cpp/src/collision/bullet_checker.cpp)
+  target_compile_definitions(armada PUBLIC ARMADA_WITH_BULLET)
+  target_link_libraries(armada PRIVATE armada_bullet)
+endif()
+
+if(ARMADA_BUILD_PYTHON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  pybind11_add_module(_core MODULE bindings/module.cpp bindings/robot.cpp bindings/collision.cpp)
+  target_link_libraries(_core PRIVATE armada armada_options)
+  install(TARGETS _core LIBRARY DESTINATION armada)
+endif()
+
+if(ARMADA_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()
+
+if(ARMADA_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
+
+# Installation of the C++ library for find_package(armada) (not part of Python wheels).
+if(NOT SKBUILD)
+  install(DIRECTORY cpp/include/armada DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(TARGETS armada armada_bullet EXPORT armadaTargets
+          ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(EXPORT armadaTargets NAMESPACE armada:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/armada)
+  configure_package_config_file(cmake/armadaConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/armadaConfig.cmake
+                                INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/armada)
+  write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/armadaConfigVersion.cmake
+                                   COMPATIBILITY SameMajorVersion)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/armadaConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/armadaConfigVersion.cmake
+          DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/armada)
+endif()

@@ -1,0 +1,136 @@
+// Bindings of armada/collision: Team and CollisionChecker (native, fcl, bullet backends).
+#include <pybind11/eigen.h>
+#include <pybind11/stl.h>
+
+#include "armada/collision/collision_checker.hpp"
+#include "common.hpp"
+
+namespace armada::bindings {
+
+namespace {
+
+// A Python-facing checker: owns the backend, checks shapes, releases the GIL for C++ work.
+class PyChecker {
+ public:
+  PyChecker(const Team& team, const std::string& backend)
+      : checker_(make_collision_checker(team, backend)) {}
+
+  const Team& team() const { return checker_->team(); }
+  CollisionChecker& checker() { return *checker_; }
+
+  // Q of shape (n, 6) or (B, n, 6); returns B (0 for a single configuration).
+  DoubleArray configurations(const py::object& obj, bool allow_batch, py::ssize_t& batch) const {
+    DoubleArray q = finite_array(obj, "Q");
+    const py::ssize_t n = team().size();
+    if (q.ndim() == 2 && q.shape(0) == n && q.shape(1) == kDof) {
+      batch = 0;
+    } else if (allow_batch && q.ndim() == 3 && q.shape(1) == n && q.shape(2) == kDof) {
+      batch = q.shape(0);
+    } else {
+      const std::string ns = std::to_string(n);
+      bad_shape("Q", allow_batch ? "(" + ns + ", 6) or (B, " + ns + ", 6)" : "(" + ns + ", 6)", q);
+    }
+    return q;
+  }
+
+  TeamConfiguration as_config(const double* p) const {
+    return Eigen::Map<const TeamConfiguration>(p, team().size(), kDof);
+  }
+
+ private:
+  std::unique_ptr<CollisionChecker> checker_;
+};
+
+}  // namespace
+
+void init_collision(py::module_& m) {
+  py::class_<Team>(m, "Team", "A team of arms of one model at fixed base poses [x, y, z, qx, qy, qz, qw].")
+      .def(py::init([](const py::object& poses, const ArmModel* model) {
+             return Team(model ? *model : ArmModel::ur5(), base_poses(poses));
+           }),
+           py::arg("base_poses"), py::arg("model") = nullptr, py::keep_alive<1, 3>(),
+           "A team from base poses (n, 7); the model defaults to the UR5.")
+      .def_property_readonly("size", &Team::size, "Number of arms.")
+      .def("__len__", &Team::size)
+      .def_property_readonly("model", &Team::model, py::return_value_policy::reference_internal,
+                             "The arm model shared by every arm.")
+      .def_property_readonly("base_poses", [](const Team& t) {
+        py::array_t<double> out({static_cast<py::ssize_t>(t.size()), py::ssize_t{7}});
+        for (int i = 0; i < t.size(); ++i) Eigen::Map<Pose>(out.mutable_data(i, 0)) = t.base_pose(i);
+        return out;
+      }, "Base poses (n, 7).")
+      .def("may_interact", &Team::may_interact, py::arg("i"), py::arg("j"),
+           "Whether arms i and j are within twice the model's reach (the static broad phase).")
+      .def("__repr__", [](const Team& t) { return "Team(" + std::to_string(t.size()) + " arms)"; });
+
+  m.def("available_collision_backends", &available_collision_backends,
+        "Backends compiled into this build: 'native' and, when found at build time, 'fcl' and 'bullet'.");
+
+  py::class_<PyChecker>(m, "CollisionChecker",
+                        "Checks a team's composite configurations Q (n, 6) for self, arm-arm and "
+                        "ground collisions. One instance is not thread-safe; make one per thread.")
+      .def(py::init<const Team&, const std::string&>(), py::arg("team"), py::arg("backend") = "native",
+           "A checker for `team` with backend 'native' (default, SIMD), 'fcl' or 'bullet'.")
+      .def_property_readonly("backend", [](PyChecker& c) { return c.checker().backend(); }, "Backend name.")
+      .def_property_readonly("team", &PyChecker::team, py::return_value_policy::reference_internal,
+                             "The team (a copy owned by the checker).")
+      .def_property_readonly("checks", [](PyChecker& c) { return c.checker().checks(); },
+                             "Configurations checked so far.")
+      .def("in_collision", [](PyChecker& c, const py::object& Q) -> py::object {
+        py::ssize_t B;
+        DoubleArray q = c.configurations(Q, true, B);
+        const py::ssize_t n = c.team().size();
+        if (B == 0) {
+          const TeamConfiguration cfg = c.as_config(q.data());
+          py::gil_scoped_release release;
+          return py::bool_(c.checker().in_collision(cfg));
+        }
+        py::array_t<bool> out(B);
+        bool* o = out.mutable_data();
+        const double* p = q.data();
+        {
+          py::gil_scoped_release release;
+          TeamConfiguration cfg(n, kDof);
+          for (py::ssize_t b = 0; b < B; ++b) {
+            cfg = c.as_config(p + b * n * kDof);
+            o[b] = c.checker().in_collision(cfg);
+          }
+        }
+        return std::move(out);
+      }, py::arg("Q"), "Q (n, 6) -> bool, or (B, n, 6) -> (B,) bool: whether each configuration collides.")
+      .def("colliding_arms", [](PyChecker& c, const py::object& Q) {
+        py::ssize_t B;
+        DoubleArray q = c.configurations(Q, false, B);
+        std::vector<char> flags;
+        const TeamConfiguration cfg = c.as_config(q.data());
+        {
+          py::gil_scoped_release release;
+          c.checker().colliding_arms(cfg, flags);
+        }
+        py::array_t<bool> out(static_cast<py::ssize_t>(flags.size()));
+        for (size_t i = 0; i < flags.size(); ++i) out.mutable_data()[i] = flags[i] != 0;
+        return out;
+      }, py::arg("Q"), "(n,) bool: which arms are in any collision at Q (n, 6).")
+      .def("min_distance", [](PyChecker& c, const py::object& Q) {
+        py::ssize_t B;
+        DoubleArray q = c.configurations(Q, false, B);
+        const TeamConfiguration cfg = c.as_config(q.data());
+        py::gil_scoped_release release;
+        return c.checker().min_distance(cfg);
+      }, py::arg("Q"),
+         "Smallest signed separation (m) between any two bodies that may collide, the ground "
+         "included; <= 0 when in collision.")
+      .def("motion_in_collision", [](PyChecker& c, const py::object& Qa, const py::object& Qb, double resolution) {
+        if (!(resolution > 0) || !std::isfinite(resolution)) {
+          throw py::value_error("expected a positive finite resolution, got " + std::to_string(resolution));
+        }
+        py::ssize_t B;
+        DoubleArray a = c.configurations(Qa, false, B), b = c.configurations(Qb, false, B);
+        const TeamConfiguration ca = c.as_config(a.data()), cb = c.as_config(b.data());
+        py::gil_scoped_release release;
+        return c.checker().motion_in_collision(ca, cb, resolution);
+      }, py::arg("Qa"), py::arg("Qb"), py::arg("resolution") = 0.05,
+         "Whether the straight joint-space edge Qa -> Qb collides, sampled at `resolution` rad (max-norm).");
+}
+
+}  // namespace armada::bindings

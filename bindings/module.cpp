@@ -1,0 +1,13 @@
+// armada._core: the libtorch-free extension (robot, collision; later tasks, env, planning).
+#include <pybind11/pybind11.h>
+
+namespace armada::bindings {
+void init_robot(pybind11::module_& m);
+void init_collision(pybind11::module_& m);
+}  // namespace armada::bindings
+
+PYBIND11_MODULE(_core, m) {
+  m.doc() = "armada C++ core: UR5 kinematics, capsule collision model, multi-arm collision checking.";
+  armada::bindings::init_robot(m);
+  armada::bindings::init_collision(m);
+}

@@ -1,0 +1,103 @@
+// Multi-arm collision checking over a team: self collision, arm-arm and ground, with backends.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "armada/collision/team.hpp"
+
+namespace armada {
+
+/// World-frame capsules of every arm of a team, in a structure-of-arrays layout, plus the lists
+/// of capsule pairs that may collide. Shared by all backends so they test identical primitives.
+struct TeamCapsules {
+  /// Capsules per arm (the model's capsule count).
+  int per_arm = 0;
+  /// Segment ends and radius of capsule k = arm * per_arm + c.
+  std::vector<double> ax, ay, az, bx, by, bz, r;
+  /// Local capsule index pairs (c1, c2) of one arm checked for self collision.
+  std::vector<std::pair<int, int>> self_pairs;
+  /// Local capsule indices checked against the ground plane.
+  std::vector<int> ground_capsules;
+  /// Arm pairs (i < j) whose bases are close enough to interact.
+  std::vector<std::pair<int, int>> arm_pairs;
+  /// Ground plane height (world z).
+  double ground_height = -0.01;
+
+  /// Sizes the buffers and builds the pair lists of a team.
+  explicit TeamCapsules(const Team& team);
+  /// Computes the world capsules of every arm for configuration Q (n x 6), without allocating.
+  void update(const Team& team, const TeamConfiguration& Q, ArmData& scratch);
+};
+
+/// Checks composite configurations of a team for collisions. Not thread-safe (each instance
+/// owns scratch buffers); make one per thread. Create with make_collision_checker.
+class CollisionChecker {
+ public:
+  virtual ~CollisionChecker() = default;
+
+  /// True when any arm touches another arm, itself (non-excluded link pairs) or the ground.
+  virtual bool in_collision(const TeamConfiguration& Q) = 0;
+  /// Sets colliding[i] to whether arm i is in any collision; returns whether any arm is.
+  virtual bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) = 0;
+  /// The smallest signed separation (m) between two bodies that may collide, the ground
+  /// included; <= 0 exactly when in_collision. Returns +inf when no pair may collide.
+  virtual double min_distance(const TeamConfiguration& Q) = 0;
+  /// True when the straight joint-space edge Qa -> Qb collides anywhere when sampled so that
+  /// consecutive samples differ by at most `resolution` rad in every joint (both ends included).
+  bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
+                           double resolution = 0.05);
+  /// Number of in_collision calls since creation (motion checks count every sample).
+  long long checks() const { return checks_; }
+  /// The team this checker was made for.
+  const Team& team() const { return team_; }
+  /// Backend name: "native", "fcl" or "bullet".
+  virtual const char* backend() const = 0;
+
+ protected:
+  explicit CollisionChecker(const Team& team) : team_(team) {}
+  Team team_;
+  long long checks_ = 0;
+
+ private:
+  TeamConfiguration motion_scratch_;
+};
+
+/// Names of the backends compiled into this build ("native" always; "fcl", "bullet" when found).
+std::vector<std::string> available_collision_backends();
+
+/// Makes a checker with backend "native" (SIMD, the default), "fcl" or "bullet". Throws
+/// std::invalid_argument for an unknown backend or one not compiled in.
+std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team,
+                                                         const std::string& backend = "native");
+
+/// Squared distance between segments p1-q1 and p2-q2 (branch-free closest points; exact for
+/// non-degenerate and degenerate segments alike).
+template <typename Real>
+inline Real segment_distance_squared(Real p1x, Real p1y, Real p1z, Real q1x, Real q1y, Real q1z,
+                                     Real p2x, Real p2y, Real p2z, Real q2x, Real q2y, Real q2z) {
+  const Real d1x = q1x - p1x, d1y = q1y - p1y, d1z = q1z - p1z;
+  const Real d2x = q2x - p2x, d2y = q2y - p2y, d2z = q2z - p2z;
+  const Real rx = p1x - p2x, ry = p1y - p2y, rz = p1z - p2z;
+  const Real a = d1x * d1x + d1y * d1y + d1z * d1z;
+  const Real e = d2x * d2x + d2y * d2y + d2z * d2z;
+  const Real f = d2x * rx + d2y * ry + d2z * rz;
+  const Real c = d1x * rx + d1y * ry + d1z * rz;
+  const Real b = d1x * d2x + d1y * d2y + d1z * d2z;
+  const Real tiny = Real(1e-12);
+  const Real denom = a * e - b * b;
+  auto clamp01 = [](Real x) { return x < Real(0) ? Real(0) : (x > Real(1) ? Real(1) : x); };
+  // Closest point on the infinite lines, then clamp t and re-solve s for the clamped t
+  // (Ericson, Real-Time Collision Detection, 5.1.9), written without branches.
+  Real s = denom > tiny * a * e ? clamp01((b * f - c * e) / denom) : Real(0);
+  const Real t = clamp01((b * s + f) / (e > tiny ? e : tiny));
+  s = clamp01((b * t - c) / (a > tiny ? a : tiny));
+  const Real dx = rx + d1x * s - d2x * t;
+  const Real dy = ry + d1y * s - d2y * t;
+  const Real dz = rz + d1z * s - d2z * t;
+  return dx * dx + dy * dy + dz * dz;
+}
+
+}  // namespace armada

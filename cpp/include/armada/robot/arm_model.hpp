@@ -1,0 +1,196 @@
+// The arm model (kinematic chain, limits, home, collision capsules) and its per-thread data.
+#pragma once
+
+#include <array>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "armada/robot/transform.hpp"
+
+namespace armada {
+
+/// Number of joints of every arm armada plans for (the policy outputs 6 joint steps).
+inline constexpr int kDof = 6;
+/// A joint vector of one arm.
+using JointVector = Eigen::Matrix<double, kDof, 1>;
+/// Geometric Jacobian of the end effector: rows 0-2 linear velocity, rows 3-5 angular velocity.
+using Jacobian = Eigen::Matrix<double, 6, kDof>;
+
+/// One frame of the kinematic tree: either moved by a revolute joint or fixed to its parent.
+struct FrameSpec {
+  /// Frame (link) name, as in the URDF.
+  std::string name;
+  /// Index of the parent frame, -1 for the root (the arm's base pose).
+  int parent = -1;
+  /// Index of the joint that moves this frame, or -1 for a fixed frame.
+  int joint = -1;
+  /// Transform from the parent frame to this frame at joint angle zero.
+  Transform origin;
+  /// Unit joint axis in this frame (ignored for fixed frames).
+  Vec3 axis = Vec3::UnitZ();
+  /// Whether origin.R is exactly the identity (FK skips the product).
+  bool origin_rotation_identity = false;
+  /// 0, 1 or 2 when the axis is +x, +y or +z exactly (FK rotates two columns), else -1.
+  int unit_axis = -1;
+};
+
+/// One revolute joint: its name, limits and the frame it moves.
+struct JointSpec {
+  /// Joint name, as in the URDF.
+  std::string name;
+  /// Index of the frame this joint moves.
+  int frame = -1;
+  /// Lower position limit in radians.
+  double lower = 0;
+  /// Upper position limit in radians.
+  double upper = 0;
+  /// Velocity limit in rad/s.
+  double velocity = 0;
+};
+
+/// A capsule attached to a frame: all points within `radius` of the segment a-b (frame coordinates).
+/// A sphere is a capsule with a == b.
+struct CapsuleSpec {
+  /// Index of the frame the capsule is attached to.
+  int frame = -1;
+  /// First end of the axis segment.
+  Vec3 a = Vec3::Zero();
+  /// Second end of the axis segment.
+  Vec3 b = Vec3::Zero();
+  /// Radius in metres.
+  double radius = 0;
+};
+
+/// A point rigidly attached to a frame (the observation's link positions).
+struct ReferencePoint {
+  /// Index of the frame the point is attached to.
+  int frame = -1;
+  /// Offset of the point in that frame.
+  Vec3 offset = Vec3::Zero();
+};
+
+/// Immutable description of one arm type: kinematics, limits, home, reference points and the
+/// capsule collision model. Built from the YAML that `python -m armada.fit_capsules` writes.
+class ArmModel {
+ public:
+  /// The UR5 model shipped with armada (configs/robot/ur5.yaml, embedded at build time).
+  static const ArmModel& ur5();
+  /// Loads a model from a YAML file. Throws std::invalid_argument on a malformed model.
+  static ArmModel from_yaml_file(const std::string& path);
+  /// Loads a model from YAML text. Throws std::invalid_argument on a malformed model.
+  static ArmModel from_yaml_string(const std::string& text);
+
+  /// Model name ("ur5").
+  const std::string& name() const { return name_; }
+  /// Frames in topological order: frame 0 is the root, every parent precedes its children.
+  const std::vector<FrameSpec>& frames() const { return frames_; }
+  /// The revolute joints in chain order.
+  const std::vector<JointSpec>& joints() const { return joints_; }
+  /// Collision capsules, grouped by frame in frame order.
+  const std::vector<CapsuleSpec>& capsules() const { return capsules_; }
+  /// Reference points (the 10 "link positions" of the observation for the UR5).
+  const std::vector<ReferencePoint>& reference_points() const { return reference_points_; }
+  /// Frame pairs never checked for self collision (adjacent, or always in contact).
+  const std::vector<std::pair<int, int>>& excluded_pairs() const { return excluded_pairs_; }
+  /// Frames never checked against the ground (they cannot move relative to it).
+  const std::vector<int>& ground_excluded() const { return ground_excluded_; }
+  /// Height of the ground plane in the base frame (the original used -0.01 m).
+  double ground_height() const { return ground_height_; }
+  /// Index of the end-effector frame.
+  int end_effector() const { return end_effector_; }
+  /// Frames up to the last one carrying a capsule: what collision checking needs from FK.
+  int collision_frame_count() const { return collision_frames_; }
+  /// Index of a frame by name, or -1.
+  int frame_index(const std::string& name) const;
+  /// Home configuration.
+  const JointVector& home() const { return home_; }
+  /// Lower joint limits.
+  const JointVector& lower() const { return lower_; }
+  /// Upper joint limits.
+  const JointVector& upper() const { return upper_; }
+  /// Joint velocity limits (rad/s).
+  const JointVector& velocity_limits() const { return velocity_; }
+  /// An upper bound on the distance from the base origin to any point of any capsule, in any
+  /// configuration (the broad phase uses twice this).
+  double reach() const { return reach_; }
+  /// True when frames a and b are never checked against each other for self collision.
+  bool is_excluded_pair(int a, int b) const;
+  /// True when every entry of q is finite and within the joint limits.
+  bool within_limits(const JointVector& q) const;
+
+ private:
+  void finalize();
+
+  std::string name_;
+  std::vector<FrameSpec> frames_;
+  std::vector<JointSpec> joints_;
+  std::vector<CapsuleSpec> capsules_;
+  std::vector<ReferencePoint> reference_points_;
+  std::vector<std::pair<int, int>> excluded_pairs_;
+  std::vector<int> ground_excluded_;
+  std::vector<char> excluded_matrix_;
+  double ground_height_ = -0.01;
+  int end_effector_ = -1;
+  int collision_frames_ = 0;
+  double reach_ = 0;
+  JointVector home_, lower_, upper_, velocity_;
+};
+
+/// Mutable kinematic state of one arm: the world transform of every frame after
+/// forward_kinematics. One per thread or env; the model is shared.
+struct ArmData {
+  /// World transform of each frame, in the model's frame order.
+  std::vector<Transform> frames;
+  /// Sizes the buffers for a model.
+  explicit ArmData(const ArmModel& model) : frames(model.frames().size()) {}
+};
+
+/// Computes the world transform of every frame of an arm whose base is at `base` (no allocation).
+/// With `frame_count` > 0 only the first frame_count frames are computed.
+void forward_kinematics(const ArmModel& model, const Transform& base, const JointVector& q,
+                        ArmData& data, int frame_count = 0);
+
+/// World pose of the end-effector frame.
+Pose end_effector_pose(const ArmModel& model, const Transform& base, const JointVector& q);
+
+/// Geometric Jacobian of the end effector in the world frame, from frames already computed by
+/// forward_kinematics.
+Jacobian end_effector_jacobian(const ArmModel& model, const ArmData& data);
+
+/// Options of the damped-least-squares inverse kinematics.
+struct IkOptions {
+  /// Solve for the position only, ignoring orientation.
+  bool position_only = false;
+  /// Maximum number of iterations.
+  int max_iterations = 200;
+  /// Success when the position error is below this (m).
+  double position_tolerance = 1e-4;
+  /// Success when the orientation error is below this (rad).
+  double orientation_tolerance = 1e-3;
+  /// Damping of the least-squares step.
+  double damping = 1e-2;
+  /// Largest joint change per iteration (rad).
+  double max_step = 0.5;
+};
+
+/// Outcome of inverse kinematics.
+struct IkResult {
+  /// The final configuration, always within the joint limits.
+  JointVector q = JointVector::Zero();
+  /// Whether both errors are within tolerance.
+  bool success = false;
+  /// Final end-effector position error (m).
+  double position_error = 0;
+  /// Final end-effector orientation error (rad), 0 when position_only.
+  double orientation_error = 0;
+  /// Iterations used.
+  int iterations = 0;
+};
+
+/// Inverse kinematics of the end effector toward a world `target` pose, from `seed`, by damped
+/// least squares with joint-limit clamping. Failure is reported in the result, not thrown.
+IkResult inverse_kinematics(const ArmModel& model, const Transform& base, const Pose& target,
+                            const JointVector& seed, const IkOptions& options = {});
+
+}  // namespace armada

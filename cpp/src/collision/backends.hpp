@@ -1,0 +1,18 @@
+// Internal factories of the collision backends.
+#pragma once
+
+#include <memory>
+
+#include "armada/collision/collision_checker.hpp"
+
+namespace armada::detail {
+
+std::unique_ptr<CollisionChecker> make_native_checker(const Team& team);
+#ifdef ARMADA_WITH_FCL
+std::unique_ptr<CollisionChecker> make_fcl_checker(const Team& team);
+#endif
+#ifdef ARMADA_WITH_BULLET
+std::unique_ptr<CollisionChecker> make_bullet_checker(const Team& team);
+#endif
+
+}  // namespace armada::detail

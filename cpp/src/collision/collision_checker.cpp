@@ -1,0 +1,91 @@
+#include "armada/collision/collision_checker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "collision/backends.hpp"
+
+namespace armada {
+
+TeamCapsules::TeamCapsules(const Team& team) {
+  const ArmModel& m = team.model();
+  per_arm = static_cast<int>(m.capsules().size());
+  const size_t total = static_cast<size_t>(per_arm) * team.size();
+  for (auto* v : {&ax, &ay, &az, &bx, &by, &bz, &r}) v->assign(total, 0.0);
+  const auto& caps = m.capsules();
+  for (int i = 0; i < per_arm; ++i) {
+    for (int j = i + 1; j < per_arm; ++j) {
+      if (!m.is_excluded_pair(caps[i].frame, caps[j].frame)) self_pairs.emplace_back(i, j);
+    }
+    const auto& ex = m.ground_excluded();
+    if (std::find(ex.begin(), ex.end(), caps[i].frame) == ex.end()) ground_capsules.push_back(i);
+  }
+  for (int i = 0; i < team.size(); ++i) {
+    for (int j = i + 1; j < team.size(); ++j) {
+      if (team.may_interact(i, j)) arm_pairs.emplace_back(i, j);
+    }
+  }
+  ground_height = m.ground_height();
+}
+
+void TeamCapsules::update(const Team& team, const TeamConfiguration& Q, ArmData& scratch) {
+  const ArmModel& m = team.model();
+  const auto& caps = m.capsules();
+  for (int arm = 0; arm < team.size(); ++arm) {
+    forward_kinematics(m, team.base(arm), Q.row(arm).transpose(), scratch, m.collision_frame_count());
+    for (int c = 0; c < per_arm; ++c) {
+      const size_t k = static_cast<size_t>(arm) * per_arm + c;
+      const Transform& T = scratch.frames[caps[c].frame];
+      const Vec3 a = T.apply(caps[c].a), b = T.apply(caps[c].b);
+      ax[k] = a.x(), ay[k] = a.y(), az[k] = a.z();
+      bx[k] = b.x(), by[k] = b.y(), bz[k] = b.z();
+      r[k] = caps[c].radius;
+    }
+  }
+}
+
+bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
+                                           double resolution) {
+  if (!(resolution > 0)) throw std::invalid_argument("expected a positive resolution");
+  const double span = (Qb - Qa).cwiseAbs().maxCoeff();
+  const int steps = std::max(1, static_cast<int>(std::ceil(span / resolution)));
+  // Ends first, then the samples in bisection order: collisions are found sooner on average
+  // than by walking the edge from one end (as OMPL's DiscreteMotionValidator does).
+  if (in_collision(Qb) || in_collision(Qa)) return true;
+  motion_scratch_.resize(Qa.rows(), kDof);
+  for (int stride = 1 << static_cast<int>(std::ceil(std::log2(steps))); stride >= 1; stride >>= 1) {
+    for (int i = stride; i < steps; i += 2 * stride) {
+      motion_scratch_ = Qa + (Qb - Qa) * (static_cast<double>(i) / steps);
+      if (in_collision(motion_scratch_)) return true;
+    }
+  }
+  return false;
+}
+
+std::vector<std::string> available_collision_backends() {
+  std::vector<std::string> names{"native"};
+#ifdef ARMADA_WITH_FCL
+  names.emplace_back("fcl");
+#endif
+#ifdef ARMADA_WITH_BULLET
+  names.emplace_back("bullet");
+#endif
+  return names;
+}
+
+std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team, const std::string& backend) {
+  if (backend == "native") return detail::make_native_checker(team);
+#ifdef ARMADA_WITH_FCL
+  if (backend == "fcl") return detail::make_fcl_checker(team);
+#endif
+#ifdef ARMADA_WITH_BULLET
+  if (backend == "bullet") return detail::make_bullet_checker(team);
+#endif
+  std::string names;
+  for (const auto& n : available_collision_backends()) names += (names.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("unknown collision backend '" + backend + "': expected one of " + names);
+}
+
+}  // namespace armada

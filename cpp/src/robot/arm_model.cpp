@@ -1,0 +1,273 @@
+#include "armada/robot/arm_model.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace armada {
+
+namespace detail {
+// Defined in the generated ur5_model_text.cpp: the text of configs/robot/ur5.yaml.
+extern const char* const kUr5ModelYaml;
+}  // namespace detail
+
+namespace {
+
+[[noreturn]] void fail(const std::string& what) {
+  throw std::invalid_argument("robot model: " + what);
+}
+
+Vec3 read_vec3(const YAML::Node& node, const std::string& what) {
+  if (!node || !node.IsSequence() || node.size() != 3) fail("expected 3 numbers for " + what);
+  return {node[0].as<double>(), node[1].as<double>(), node[2].as<double>()};
+}
+
+}  // namespace
+
+ArmModel ArmModel::from_yaml_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument("robot model: cannot open " + path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return from_yaml_string(ss.str());
+}
+
+ArmModel ArmModel::from_yaml_string(const std::string& text) {
+  ArmModel m;
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    fail(std::string("invalid YAML: ") + e.what());
+  }
+  try {
+    m.name_ = root["name"].as<std::string>("arm");
+    if (!root["root"]) fail("expected a 'root' frame name");
+    FrameSpec base;
+    base.name = root["root"].as<std::string>();
+    m.frames_.push_back(base);
+    const YAML::Node joints = root["joints"];
+    if (!joints || !joints.IsSequence() || joints.size() != kDof) {
+      fail("expected " + std::to_string(kDof) + " revolute joints");
+    }
+    for (const auto& j : joints) {
+      FrameSpec f;
+      f.name = j["child"].as<std::string>();
+      f.parent = m.frame_index(j["parent"].as<std::string>());
+      if (f.parent < 0) fail("joint " + j["name"].as<std::string>() + " has an unknown parent");
+      f.joint = static_cast<int>(m.joints_.size());
+      f.origin = {rpy_to_matrix(read_vec3(j["rpy"], "rpy")), read_vec3(j["xyz"], "xyz")};
+      f.axis = read_vec3(j["axis"], "axis");
+      if (f.axis.norm() < 1e-9) fail("joint axis of zero length");
+      f.axis.normalize();
+      JointSpec js;
+      js.name = j["name"].as<std::string>();
+      js.frame = static_cast<int>(m.frames_.size());
+      js.lower = j["lower"].as<double>();
+      js.upper = j["upper"].as<double>();
+      js.velocity = j["velocity"].as<double>();
+      if (!(js.lower < js.upper) || !(js.velocity > 0)) fail("joint " + js.name + " has bad limits");
+      m.frames_.push_back(f);
+      m.joints_.push_back(js);
+    }
+    for (const auto& fx : root["fixed_frames"]) {
+      FrameSpec f;
+      f.name = fx["name"].as<std::string>();
+      f.parent = m.frame_index(fx["parent"].as<std::string>());
+      if (f.parent < 0) fail("fixed frame " + f.name + " has an unknown parent");
+      f.origin = {rpy_to_matrix(read_vec3(fx["rpy"], "rpy")), read_vec3(fx["xyz"], "xyz")};
+      m.frames_.push_back(f);
+    }
+    const YAML::Node home = root["home"];
+    if (!home || home.size() != kDof) fail("expected 6 numbers for home");
+    for (int i = 0; i < kDof; ++i) m.home_[i] = home[i].as<double>();
+    m.end_effector_ = m.frame_index(root["end_effector"].as<std::string>());
+    if (m.end_effector_ < 0) fail("unknown end_effector frame");
+    for (const auto& r : root["reference_points"]) {
+      ReferencePoint p;
+      p.frame = m.frame_index(r["frame"].as<std::string>());
+      if (p.frame < 0) fail("unknown reference point frame " + r["frame"].as<std::string>());
+      p.offset = read_vec3(r["offset"], "reference point offset");
+      m.reference_points_.push_back(p);
+    }
+    const YAML::Node col = root["collision"];
+    if (!col) fail("expected a 'collision' section");
+    for (const auto& c : col["capsules"]) {
+      CapsuleSpec cs;
+      cs.frame = m.frame_index(c["link"].as<std::string>());
+      if (cs.frame < 0) fail("capsule on unknown link " + c["link"].as<std::string>());
+      cs.a = read_vec3(c["a"], "capsule a");
+      cs.b = read_vec3(c["b"], "capsule b");
+      cs.radius = c["radius"].as<double>();
+      if (!(cs.radius > 0)) fail("capsule radius must be positive");
+      m.capsules_.push_back(cs);
+    }
+    if (m.capsules_.empty()) fail("expected at least one capsule");
+    for (const auto& p : col["excluded_pairs"]) {
+      const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
+      if (a < 0 || b < 0) fail("excluded pair names an unknown link");
+      m.excluded_pairs_.emplace_back(a, b);
+    }
+    for (const auto& g : col["ground_excluded"]) {
+      const int a = m.frame_index(g.as<std::string>());
+      if (a < 0) fail("ground_excluded names an unknown link");
+      m.ground_excluded_.push_back(a);
+    }
+    m.ground_height_ = col["ground_height"].as<double>(-0.01);
+  } catch (const YAML::Exception& e) {
+    fail(std::string("malformed model: ") + e.what());
+  }
+  m.finalize();
+  return m;
+}
+
+void ArmModel::finalize() {
+  for (int i = 0; i < kDof; ++i) {
+    lower_[i] = joints_[i].lower;
+    upper_[i] = joints_[i].upper;
+    velocity_[i] = joints_[i].velocity;
+  }
+  std::stable_sort(capsules_.begin(), capsules_.end(),
+                   [](const CapsuleSpec& x, const CapsuleSpec& y) { return x.frame < y.frame; });
+  for (auto& f : frames_) {
+    f.origin_rotation_identity = f.origin.R == Mat3::Identity();
+    f.unit_axis = -1;
+    for (int k = 0; k < 3; ++k) {
+      if (f.axis == Vec3::Unit(k)) f.unit_axis = k;
+    }
+  }
+  collision_frames_ = 0;
+  for (const auto& c : capsules_) collision_frames_ = std::max(collision_frames_, c.frame + 1);
+  const size_t n = frames_.size();
+  excluded_matrix_.assign(n * n, 0);
+  for (auto [a, b] : excluded_pairs_) {
+    excluded_matrix_[a * n + b] = excluded_matrix_[b * n + a] = 1;
+  }
+  for (size_t i = 0; i < n; ++i) excluded_matrix_[i * n + i] = 1;
+  // Reach bound: distance of each frame's origin from the base is at most the sum of the
+  // translations along its chain; a capsule adds its farthest end plus its radius.
+  std::vector<double> origin_bound(n, 0.0);
+  for (size_t i = 1; i < n; ++i) {
+    origin_bound[i] = origin_bound[frames_[i].parent] + frames_[i].origin.t.norm();
+  }
+  reach_ = 0;
+  for (const auto& c : capsules_) {
+    reach_ = std::max(reach_, origin_bound[c.frame] + std::max(c.a.norm(), c.b.norm()) + c.radius);
+  }
+}
+
+const ArmModel& ArmModel::ur5() {
+  static const ArmModel model = from_yaml_string(detail::kUr5ModelYaml);
+  return model;
+}
+
+int ArmModel::frame_index(const std::string& name) const {
+  for (size_t i = 0; i < frames_.size(); ++i) {
+    if (frames_[i].name == name) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+bool ArmModel::is_excluded_pair(int a, int b) const {
+  return excluded_matrix_[static_cast<size_t>(a) * frames_.size() + b] != 0;
+}
+
+bool ArmModel::within_limits(const JointVector& q) const {
+  return q.allFinite() && (q.array() >= lower_.array()).all() && (q.array() <= upper_.array()).all();
+}
+
+void forward_kinematics(const ArmModel& model, const Transform& base, const JointVector& q,
+                        ArmData& data, int frame_count) {
+  const auto& frames = model.frames();
+  const size_t count = frame_count > 0 ? static_cast<size_t>(frame_count) : frames.size();
+  data.frames[0] = base;
+  Mat3 PR;
+  for (size_t i = 1; i < count; ++i) {
+    const FrameSpec& f = frames[i];
+    const Transform& parent = data.frames[f.parent];
+    Transform& out = data.frames[i];
+    out.t.noalias() = parent.R * f.origin.t;
+    out.t += parent.t;
+    if (f.origin_rotation_identity) {
+      PR = parent.R;
+    } else {
+      PR.noalias() = parent.R * f.origin.R;
+    }
+    if (f.joint < 0) {
+      out.R = PR;
+    } else if (f.unit_axis >= 0) {
+      // Rotation about a unit axis touches only the other two columns.
+      const double s = std::sin(q[f.joint]), c = std::cos(q[f.joint]);
+      const int ax = f.unit_axis, u = (ax + 1) % 3, v = (ax + 2) % 3;
+      out.R.col(ax) = PR.col(ax);
+      out.R.col(u) = c * PR.col(u) + s * PR.col(v);
+      out.R.col(v) = c * PR.col(v) - s * PR.col(u);
+    } else {
+      out.R.noalias() = PR * Eigen::AngleAxisd(q[f.joint], f.axis).toRotationMatrix();
+    }
+  }
+}
+
+Pose end_effector_pose(const ArmModel& model, const Transform& base, const JointVector& q) {
+  ArmData data(model);
+  forward_kinematics(model, base, q, data);
+  return transform_to_pose(data.frames[model.end_effector()]);
+}
+
+Jacobian end_effector_jacobian(const ArmModel& model, const ArmData& data) {
+  Jacobian J = Jacobian::Zero();
+  const Vec3 p_ee = data.frames[model.end_effector()].t;
+  // Walk from the end effector to the root; every joint on the way contributes a column.
+  for (int f = model.end_effector(); f > 0; f = model.frames()[f].parent) {
+    const FrameSpec& spec = model.frames()[f];
+    if (spec.joint < 0) continue;
+    const Vec3 w = data.frames[f].R * spec.axis;
+    J.block<3, 1>(0, spec.joint) = w.cross(p_ee - data.frames[f].t);
+    J.block<3, 1>(3, spec.joint) = w;
+  }
+  return J;
+}
+
+IkResult inverse_kinematics(const ArmModel& model, const Transform& base, const Pose& target,
+                            const JointVector& seed, const IkOptions& options) {
+  const Transform goal = pose_to_transform(target);
+  ArmData data(model);
+  IkResult result;
+  result.q = seed.cwiseMax(model.lower()).cwiseMin(model.upper());
+  for (int it = 0; it <= options.max_iterations; ++it) {
+    forward_kinematics(model, base, result.q, data);
+    const Transform& ee = data.frames[model.end_effector()];
+    Eigen::Matrix<double, 6, 1> err;
+    err.head<3>() = goal.t - ee.t;
+    const Eigen::AngleAxisd aa(goal.R * ee.R.transpose());
+    err.tail<3>() = aa.axis() * aa.angle();
+    result.position_error = err.head<3>().norm();
+    result.orientation_error = options.position_only ? 0.0 : std::abs(aa.angle());
+    result.iterations = it;
+    result.success = result.position_error < options.position_tolerance &&
+                     result.orientation_error < options.orientation_tolerance;
+    if (result.success || it == options.max_iterations) break;
+    const Jacobian J = end_effector_jacobian(model, data);
+    const double lambda2 = options.damping * options.damping;
+    JointVector dq;
+    if (options.position_only) {
+      const Eigen::Matrix<double, 3, kDof> Jp = J.topRows<3>();
+      const Eigen::Matrix3d A = Jp * Jp.transpose() + lambda2 * Eigen::Matrix3d::Identity();
+      dq = Jp.transpose() * A.ldlt().solve(err.head<3>());
+    } else {
+      const Eigen::Matrix<double, 6, 6> A =
+          J * J.transpose() + lambda2 * Eigen::Matrix<double, 6, 6>::Identity();
+      dq = J.transpose() * A.ldlt().solve(err);
+    }
+    const double m = dq.cwiseAbs().maxCoeff();
+    if (m > options.max_step) dq *= options.max_step / m;
+    result.q = (result.q + dq).cwiseMax(model.lower()).cwiseMin(model.upper());
+  }
+  return result;
+}
+
+}  // namespace armada

@@ -1,0 +1,102 @@
+// The three backends agree on random near-contact composite configurations.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <random>
+
+#include "armada/collision/collision_checker.hpp"
+
+using namespace armada;
+
+namespace {
+
+// Bases by the task sampler's random walk: steps U(-1, 1)^2 m, pairs > 0.3 m apart, random yaw.
+std::vector<Pose> random_layout(int n, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> step(-1, 1), yaw(0, 2 * M_PI);
+  std::vector<Vec3> p{Vec3::Zero()};
+  while (static_cast<int>(p.size()) < n) {
+    const Vec3 c = p.back() + Vec3(step(rng), step(rng), 0);
+    bool ok = true;
+    for (const auto& o : p) ok &= (o - c).norm() > 0.3;
+    if (ok) p.push_back(c);
+  }
+  std::vector<Pose> poses;
+  for (const auto& c : p) {
+    const double th = yaw(rng);
+    Pose pose;
+    pose << c, 0, 0, std::sin(th / 2), std::cos(th / 2);
+    poses.push_back(pose);
+  }
+  return poses;
+}
+
+long samples_from_env(long fallback) {
+  const char* s = std::getenv("ARMADA_AGREEMENT_SAMPLES");
+  return s ? std::atol(s) : fallback;
+}
+
+}  // namespace
+
+TEST(BackendAgreement, VerdictsAgreeOnNearContactConfigurations) {
+  const auto names = available_collision_backends();
+  ASSERT_EQ(names.size(), 3u) << "needs the fcl and bullet backends";
+  const long wanted = samples_from_env(100000);
+  const double band = 0.02;       // near contact: |min distance| < 2 cm
+  const double tolerance = 1e-6;  // verdicts may differ only this close to contact (GJK/MPR tolerance)
+  std::mt19937_64 rng(2024);
+  long tested = 0, colliding = 0, disagreements_in_tolerance = 0;
+  double max_distance_error = 0;
+  while (tested < wanted) {
+    const int n = 2 + static_cast<int>(rng() % 3);
+    const Team team(random_layout(n, rng));
+    auto native = make_collision_checker(team, "native");
+    auto fcl = make_collision_checker(team, "fcl");
+    auto bullet = make_collision_checker(team, "bullet");
+    const ArmModel& m = team.model();
+    std::uniform_real_distribution<double> u(0, 1);
+    for (int k = 0; k < 2000 && tested < wanted; ++k) {
+      TeamConfiguration Q(n, kDof);
+      for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < kDof; ++j) Q(i, j) = m.lower()[j] + u(rng) * (m.upper()[j] - m.lower()[j]);
+      }
+      const double d = native->min_distance(Q);
+      if (std::abs(d) > band) continue;
+      ++tested;
+      const bool a = native->in_collision(Q);
+      ASSERT_EQ(a, d < 0) << "native verdict and distance disagree";
+      colliding += a;
+      const bool b = fcl->in_collision(Q), c = bullet->in_collision(Q);
+      if (a != b || a != c) {
+        ASSERT_LT(std::abs(d), tolerance) << "native " << a << " fcl " << b << " bullet " << c << " at distance " << d;
+        ++disagreements_in_tolerance;
+      }
+      if (tested % 200 == 0) {
+        // Distances: FCL's capsule-capsule distance and Bullet's GJK (double build) are exact for separated
+        // shapes, while its EPA penetration depth is only an estimate, so only its sign is checked.
+        const double df = fcl->min_distance(Q), db = bullet->min_distance(Q);
+        EXPECT_NEAR(df, d, 1e-6);
+        max_distance_error = std::max(max_distance_error, std::abs(df - d));
+        if (d > 0) {
+          EXPECT_NEAR(db, d, 1e-6);
+          max_distance_error = std::max(max_distance_error, std::abs(db - d));
+        } else {
+          EXPECT_LE(db, 1e-6);
+        }
+        std::vector<char> fa, fb, fc;
+        native->colliding_arms(Q, fa);
+        fcl->colliding_arms(Q, fb);
+        bullet->colliding_arms(Q, fc);
+        if (std::abs(d) > tolerance) {
+          EXPECT_EQ(fa, fb);
+          EXPECT_EQ(fa, fc);
+        }
+      }
+    }
+  }
+  std::printf("[agreement] %ld near-contact configurations (%ld colliding), %ld verdicts differing within "
+              "%.0e m of contact, max min_distance difference %.2e m\n",
+              tested, colliding, disagreements_in_tolerance, tolerance, max_distance_error);
+  EXPECT_GT(colliding, tested / 10);
+  EXPECT_GT(tested - colliding, tested / 10);
+}
