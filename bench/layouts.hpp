@@ -32,16 +32,24 @@ inline std::vector<Pose> tight_layout(int n, std::mt19937_64& rng) {
   }
 }
 
-/// Configurations near home (each joint within +-spread rad), optionally only collision-free ones.
+/// Configurations near home (each joint within +-spread rad). With free_only, colliding arms
+/// are resampled until the whole team is free (dense layouts rarely are by plain rejection).
 inline std::vector<TeamConfiguration> sample_configurations(const Team& team, int count, double spread,
                                                             bool free_only, std::mt19937_64& rng) {
   auto checker = make_collision_checker(team, "native");
   std::uniform_real_distribution<double> u(-spread, spread);
+  auto resample = [&](TeamConfiguration& Q, int arm) {
+    for (int j = 0; j < kDof; ++j) Q(arm, j) = team.model().home()[j] + u(rng);
+  };
   std::vector<TeamConfiguration> out;
-  for (int tries = 0; static_cast<int>(out.size()) < count && tries < 1000 * count; ++tries) {
+  std::vector<char> colliding;
+  for (int tries = 0; static_cast<int>(out.size()) < count && tries < 20 * count; ++tries) {
     TeamConfiguration Q(team.size(), kDof);
-    for (int i = 0; i < team.size(); ++i) {
-      for (int j = 0; j < kDof; ++j) Q(i, j) = team.model().home()[j] + u(rng);
+    for (int i = 0; i < team.size(); ++i) resample(Q, i);
+    for (int repair = 0; free_only && repair < 500 && checker->colliding_arms(Q, colliding); ++repair) {
+      for (int i = 0; i < team.size(); ++i) {
+        if (colliding[i]) resample(Q, i);
+      }
     }
     if (!free_only || !checker->in_collision(Q)) out.push_back(Q);
   }

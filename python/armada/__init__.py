@@ -1,0 +1,19 @@
+"""armada: decentralized multi-arm motion planning.
+
+The C++ core lives in the extension ``armada._core`` (no libtorch). This package re-exports its
+public classes:
+
+- :class:`ArmModel` -- arm kinematics (FK, Jacobian, IK) and the capsule collision model;
+  ``ArmModel.ur5()`` is the shipped UR5.
+- :class:`Team` -- n arms at fixed base poses ``(n, 7)`` ``[x, y, z, qx, qy, qz, qw]``.
+- :class:`CollisionChecker` -- self, arm-arm and ground checks on composite configurations
+  ``Q (n, 6)``, with backends ``"native"`` (default), ``"fcl"`` and ``"bullet"``.
+"""
+
+from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
+                    available_collision_backends)
+from .layout import random_layout, sample_free_configuration  # noqa: F401
+
+__version__ = "0.1.0"
+__all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
+           "random_layout", "sample_free_configuration"]

@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""Runs the collision benchmarks and writes a JSON summary.
+
+For each arm count and backend it records the median time of one composite check (random
+configurations, mostly colliding, and collision-free ones, the worst case for early exit),
+plus FK per arm, and the ratio of each backend's median to the native one.
+
+Usage: python bench/run_benchmarks.py --binary build/cpp-tests/bench/bench_collision \
+           --out bench/results/collision.json [--smoke]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import re
+import subprocess
+import sys
+import tempfile
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--binary", default="build/cpp-tests/bench/bench_collision")
+    p.add_argument("--out", default="bench/results/collision.json")
+    p.add_argument("--smoke", action="store_true", help="tiny run that only proves the pipeline works")
+    p.add_argument("--repetitions", type=int, default=5)
+    a = p.parse_args(argv)
+    if not os.path.exists(a.binary):
+        p.error(f"benchmark binary not found: {a.binary} (build with -DARMADA_BUILD_BENCHMARKS=ON)")
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as tmp:
+        raw_path = tmp.name
+    cmd = [a.binary, f"--benchmark_out={raw_path}", "--benchmark_out_format=json"]
+    if a.smoke:
+        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|arms:(1|2)/"]
+    else:
+        cmd += ["--benchmark_min_time=0.2", f"--benchmark_repetitions={a.repetitions}",
+                "--benchmark_report_aggregates_only=true"]
+    print("running", " ".join(cmd), flush=True)
+    subprocess.run(cmd, check=True, stdout=sys.stderr if a.smoke else None)
+    with open(raw_path) as f:
+        raw = json.load(f)
+    os.unlink(raw_path)
+
+    rows = {}
+    fk_ns = None
+    for b in raw["benchmarks"]:
+        if b.get("run_type") == "aggregate" and b.get("aggregate_name") != "median":
+            continue
+        if b.get("error_occurred"):
+            continue
+        name = b["run_name"] if "run_name" in b else b["name"]
+        t_ns = b["real_time"] * {"ns": 1, "us": 1e3, "ms": 1e6}[b.get("time_unit", "ns")]
+        if name.startswith("BM_ForwardKinematics"):
+            fk_ns = t_ns
+            continue
+        m = re.match(r"BM_InCollision/arms:(\d+)/backend:(\d)/free:(\d)", name)
+        if m:
+            arms, backend, free = int(m[1]), ["native", "fcl", "bullet"][int(m[2])], int(m[3])
+            rows.setdefault((arms, free), {})[backend] = t_ns
+    summary = {
+        "machine": {"cpu": platform.processor() or platform.machine(), "threads": 1,
+                    "context": raw.get("context", {})},
+        "fk_ns_per_arm": fk_ns,
+        "composite_check": [],
+    }
+    for (arms, free), times in sorted(rows.items()):
+        entry = {"arms": arms, "configurations": "collision-free" if free else "random",
+                 "median_ns": times}
+        if "native" in times:
+            entry["speedup_vs_native"] = {k: v / times["native"] for k, v in times.items() if k != "native"}
+        summary["composite_check"].append(entry)
+    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+    with open(a.out, "w") as f:
+        json.dump(summary, f, indent=2)
+    print(f"wrote {a.out}")
+    for e in summary["composite_check"]:
+        t = e["median_ns"]
+        print(f"  {e['arms']:2d} arms {e['configurations']:15s} " +
+              "  ".join(f"{k} {v / 1000:8.2f} us" for k, v in t.items()) +
+              ("  fcl/native %.1fx" % e["speedup_vs_native"]["fcl"] if "fcl" in e.get("speedup_vs_native", {}) else ""))
+    if a.smoke and not summary["composite_check"]:
+        print("smoke run produced no results", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""The ``armada`` command line.
+
+``armada demo`` places a random multi-arm team, samples a start and a goal configuration,
+prints every arm's end-effector pose and the collision verdicts of every backend, and draws the
+team's capsules to a PNG. (The learned policy replaces this once it exists.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+
+def _demo(args) -> int:
+    import armada
+    rng = np.random.default_rng(args.seed)
+    model = armada.ArmModel.ur5()
+    bases = armada.random_layout(args.arms, rng)
+    team = armada.Team(bases)
+    checker = armada.CollisionChecker(team)
+    print(f"armada demo: {args.arms} UR5 arms, seed {args.seed}, backends {armada.available_collision_backends()}")
+    start = armada.sample_free_configuration(checker, rng)
+    goal = armada.sample_free_configuration(checker, rng)
+    for name, Q in (("start", start), ("goal", goal)):
+        print(f"\n{name} configuration:")
+        for i in range(args.arms):
+            pose = model.ee_pose(Q[i], bases[i])
+            print(f"  arm {i}: base ({bases[i, 0]:+.2f}, {bases[i, 1]:+.2f})  ee position "
+                  f"({pose[0]:+.3f}, {pose[1]:+.3f}, {pose[2]:+.3f})")
+    # The straight joint-space edge start -> goal: verdicts of every backend, with timings.
+    print("\nstraight edge start -> goal, checked at 0.05 rad:")
+    for backend in armada.available_collision_backends():
+        c = armada.CollisionChecker(team, backend)
+        t0 = time.perf_counter()
+        hit = c.motion_in_collision(start, goal, 0.05)
+        dt = time.perf_counter() - t0
+        print(f"  {backend:7s} edge {'COLLIDES' if hit else 'free':8s}  {c.checks:4d} checks  "
+              f"{1e6 * dt / max(c.checks, 1):7.2f} us/check")
+    steps = max(1, int(np.ceil(np.abs(goal - start).max() / 0.05)))
+    path = start + (goal - start) * (np.arange(steps + 1) / steps)[:, None, None]
+    first = next((k for k, Q in enumerate(path) if checker.in_collision(Q)), None)
+    if first is not None:
+        arms = np.flatnonzero(checker.colliding_arms(path[first]))
+        print(f"  first collision at sample {first}/{steps}, arms {arms.tolist()}, "
+              f"min distance {checker.min_distance(path[first]):+.4f} m")
+    if args.out:
+        _draw(model, bases, path[first] if first is not None else goal, args.out,
+              checker.colliding_arms(path[first] if first is not None else goal))
+        print(f"\nwrote {args.out}")
+    return 0
+
+
+# Arm colours; red is kept for colliding arms.
+_PALETTE = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
+            "tab:olive", "tab:cyan"]
+
+
+def _draw(model, bases, Q, path, colliding) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    for i, (base, q) in enumerate(zip(bases, Q)):
+        color = "tab:red" if colliding[i] else _PALETTE[i % len(_PALETTE)]
+        for a0, a1, a2, b0, b1, b2, r in model.capsules(q, base):
+            ax.plot([a0, b0], [a1, b1], [a2, b2], color=color, linewidth=max(1.0, r * 120), alpha=0.6,
+                    solid_capstyle="round")
+        ee = model.ee_pose(q, base)
+        ax.scatter(*ee[:3], color="k", s=10)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.set_title("armada demo: capsules (red = colliding arm)")
+    lo, hi = bases[:, :2].min() - 1.0, bases[:, :2].max() + 1.0
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(lo, hi)
+    ax.set_zlim(0, max(1.2, 0.5 * (hi - lo)))
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
+    sub = parser.add_subparsers(dest="command", required=True)
+    demo = sub.add_parser("demo", help="show a random multi-arm team: kinematics and collision verdicts")
+    demo.add_argument("--arms", type=int, default=4, help="number of arms (default 4)")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.add_argument("--out", default="armada_demo.png", help="PNG to write ('' for none)")
+    args = parser.parse_args(argv)
+    if args.command == "demo":
+        if args.arms < 1:
+            parser.error("--arms must be at least 1")
+        return _demo(args)
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

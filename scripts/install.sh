@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# Sets up a fresh Debian 12 machine for armada: system packages, then a virtual environment at
+# .venv in the repository root with armada installed editable with its test extras.
+# Usage: scripts/install.sh            (idempotent; re-running only rebuilds what changed)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PACKAGES=(build-essential cmake pkg-config libeigen3-dev libyaml-cpp-dev libfcl-dev libccd-dev
+          libbullet-dev libgtest-dev libbenchmark-dev)
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "[install] apt packages: ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq "${missing[@]}"
+fi
+
+PYTHON="${PYTHON:-python3}"
+if [ ! -x .venv/bin/python ]; then
+  echo "[install] creating .venv with $($PYTHON --version)"
+  "$PYTHON" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12"
+echo "[install] building and installing armada (editable, with test extras)"
+.venv/bin/python -m pip install -q --no-build-isolation -e ".[test]"
+.venv/bin/python -c "import armada; print('[install] armada', armada.__version__, 'backends', armada.available_collision_backends())"

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Runs every test: the C++ GoogleTest suite (optionally under ASan+UBSan), the CMake consumer
+# project against an installed armada, the benchmark smoke run, and the Python tests.
+# Usage: scripts/test.sh [--sanitize]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+JOBS="${JOBS:-2}"
+SANITIZE=OFF
+BUILD=build/cpp-tests
+if [ "${1:-}" = "--sanitize" ]; then
+  SANITIZE=ON
+  BUILD=build/cpp-asan
+  # Fewer agreement samples under the (10x slower) sanitizers.
+  export ARMADA_AGREEMENT_SAMPLES="${ARMADA_AGREEMENT_SAMPLES:-10000}"
+fi
+
+echo "== C++ build ($BUILD, sanitizers $SANITIZE)"
+cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DARMADA_BUILD_TESTS=ON -DARMADA_BUILD_BENCHMARKS=ON \
+      -DARMADA_SANITIZE=$SANITIZE -DCMAKE_INSTALL_PREFIX="$PWD/$BUILD/install" >/dev/null
+cmake --build "$BUILD" -j "$JOBS"
+echo "== C++ tests"
+(cd "$BUILD" && ctest --output-on-failure -j "$JOBS")
+
+if [ "$SANITIZE" = ON ]; then
+  exit 0
+fi
+
+echo "== CMake consumer (find_package(armada) against the installed library)"
+cmake --install "$BUILD" >/dev/null
+cmake -S tests/cmake_consumer -B "$BUILD/consumer" -DCMAKE_PREFIX_PATH="$PWD/$BUILD/install" >/dev/null
+cmake --build "$BUILD/consumer" -j "$JOBS"
+"$BUILD/consumer/armada_consumer"
+
+echo "== benchmark smoke run"
+.venv/bin/python bench/run_benchmarks.py --smoke --binary "$BUILD/bench/bench_collision" --out "$BUILD/bench_smoke.json"
+
+echo "== Python tests"
+.venv/bin/python -m pytest -q tests/python

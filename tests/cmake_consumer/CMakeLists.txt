@@ -1,0 +1,7 @@
+# A tiny project that uses an installed armada through find_package, as a C++ user would.
+cmake_minimum_required(VERSION 3.20)
+project(armada_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+find_package(armada CONFIG REQUIRED)
+add_executable(armada_consumer main.cpp)
+target_link_libraries(armada_consumer PRIVATE armada::armada)

@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+
+import armada
+
+
+def team_of(*xy_yaw):
+    poses = [[x, y, 0, 0, 0, np.sin(t / 2), np.cos(t / 2)] for x, y, t in xy_yaw]
+    return armada.Team(np.array(poses, dtype=float))
+
+
+@pytest.mark.parametrize("backend", armada.available_collision_backends())
+def test_verdicts_shapes_and_distance(backend):
+    model = armada.ArmModel.ur5()
+    c = armada.CollisionChecker(team_of((0, 0, 0), (0.05, 0, 0.3)), backend)
+    Q = np.stack([model.home, model.home])
+    assert c.in_collision(Q) is True
+    assert c.colliding_arms(Q).tolist() == [True, True]
+    assert c.min_distance(Q) <= 0
+    far = armada.CollisionChecker(team_of((0, 0, 0), (1.6, 0, 0)), backend)
+    assert far.in_collision(Q) is False
+    assert far.min_distance(Q) > 0
+    batch = far.in_collision(np.stack([Q, Q, Q]))
+    assert batch.shape == (3,) and batch.dtype == bool and not batch.any()
+
+
+def test_backends_agree_on_random_configurations():
+    rng = np.random.default_rng(3)
+    team = armada.Team(armada.random_layout(3, rng))
+    checkers = [armada.CollisionChecker(team, b) for b in armada.available_collision_backends()]
+    model = team.model
+    Q = rng.uniform(model.lower, model.upper, size=(300, 3, 6))
+    verdicts = [c.in_collision(Q) for c in checkers]
+    for v in verdicts[1:]:
+        np.testing.assert_array_equal(v, verdicts[0])
+    assert 0 < verdicts[0].sum() < len(Q), "the sample should mix free and colliding configurations"
+    d = np.array([checkers[0].min_distance(q) for q in Q])
+    np.testing.assert_array_equal(d <= 0, verdicts[0])
+
+
+def test_motion_in_collision():
+    model = armada.ArmModel.ur5()
+    c = armada.CollisionChecker(team_of((0, 0, 0), (1.2, 0, np.pi)))
+    q = model.home.copy()
+    q[1], q[2] = -1.0, 0.5
+    a, b = q.copy(), q.copy()
+    a[0], b[0] = -0.8, 0.8
+    Qa, Qb = np.stack([a, a]), np.stack([b, b])
+    assert not c.in_collision(Qa) and not c.in_collision(Qb)
+    assert c.motion_in_collision(Qa, Qb) is True
+    assert c.motion_in_collision(Qa, Qa, resolution=0.05) is False
+
+
+def test_bad_input_raises_clear_errors():
+    team = team_of((0, 0, 0), (1, 0, 0))
+    c = armada.CollisionChecker(team)
+    with pytest.raises(ValueError, match=r"\(2, 6\) or \(B, 2, 6\)"):
+        c.in_collision(np.zeros((3, 6)))
+    with pytest.raises(ValueError, match="finite"):
+        c.in_collision(np.full((2, 6), np.nan))
+    with pytest.raises(ValueError, match="unknown collision backend 'ode'"):
+        armada.CollisionChecker(team, "ode")
+    with pytest.raises(ValueError, match="unit quaternion"):
+        armada.Team(np.array([[0, 0, 0, 0, 0, 0, 3.0]]))
+    with pytest.raises(ValueError, match=r"\(n, 7\)"):
+        armada.Team(np.zeros((2, 6)))
+    with pytest.raises(ValueError, match="at least 1 arm"):
+        armada.Team(np.zeros((0, 7)))
+    with pytest.raises(ValueError, match="resolution"):
+        c.motion_in_collision(np.zeros((2, 6)), np.zeros((2, 6)), resolution=0.0)

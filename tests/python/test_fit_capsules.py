@@ -1,0 +1,54 @@
+"""The committed UR5 capsule model is conservative against the meshes, and the tool works."""
+import os
+
+import numpy as np
+import yaml
+
+from armada import fit_capsules as fc
+
+ROOT = os.path.join(os.path.dirname(__file__), "..", "..")
+
+
+def committed():
+    with open(os.path.join(ROOT, "configs", "robot", "ur5.yaml")) as f:
+        return yaml.safe_load(f)
+
+
+def test_committed_capsules_contain_every_mesh_point_within_2mm(ur5_urdf):
+    robot = fc.read_urdf(ur5_urdf)
+    caps = committed()["collision"]["capsules"]
+    for link, pts in robot["geometry"].items():
+        mine = [(np.array(c["a"]), np.array(c["b"]), c["radius"]) for c in caps if c["link"] == link]
+        assert mine, f"no capsule for {link}"
+        excess = np.min([fc.segment_distance(pts, a, b) - r for a, b, r in mine], axis=0)
+        assert excess.max() <= 0.002, f"{link}: a surface point lies {excess.max() * 1000:.2f} mm outside"
+
+
+def test_ee_box_corners_are_inside():
+    caps = [c for c in committed()["collision"]["capsules"] if c["link"] == "ee_link"]
+    corners = fc.box_corners([0.14, 0.12, 0.08], [0.02, 0, 0], [0, 0, 0])
+    excess = np.min([fc.segment_distance(corners, np.array(c["a"]), np.array(c["b"])) - c["radius"]
+                     for c in caps], axis=0)
+    assert excess.max() <= 0.002
+
+
+def test_report_lists_volume_ratio_per_link():
+    report = committed()["fit_report"]
+    for link, r in report.items():
+        assert r["ratio"] == round(r["capsule_volume"] / r["hull_volume"], 3)
+        assert r["ratio"] < 3.0, link
+
+
+def test_fit_one_box_is_tight_and_conservative():
+    pts = fc.box_corners([0.4, 0.1, 0.1], [0, 0, 0], [0, 0, 0])
+    fit = fc.fit_link("box", pts, max_capsules=1)
+    assert fit.max_excess <= 1e-9
+    assert fit.ratio < 2.5
+
+
+def test_stl_reader_rejects_garbage(tmp_path):
+    bad = tmp_path / "bad.stl"
+    bad.write_bytes(b"not an stl at all" * 10)
+    import pytest
+    with pytest.raises(ValueError):
+        fc.load_stl(str(bad))
