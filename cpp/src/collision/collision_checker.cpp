@@ -31,18 +31,20 @@ TeamCapsules::TeamCapsules(const Team& team) {
 }
 
 void TeamCapsules::update(const Team& team, const TeamConfiguration& Q, ArmData& scratch) {
+  for (int arm = 0; arm < team.size(); ++arm) update_arm(team, arm, Q.row(arm).transpose(), scratch);
+}
+
+void TeamCapsules::update_arm(const Team& team, int arm, const JointVector& q, ArmData& scratch) {
   const ArmModel& m = team.model();
   const auto& caps = m.capsules();
-  for (int arm = 0; arm < team.size(); ++arm) {
-    forward_kinematics(m, team.base(arm), Q.row(arm).transpose(), scratch, m.collision_frame_count());
-    for (int c = 0; c < per_arm; ++c) {
-      const size_t k = static_cast<size_t>(arm) * per_arm + c;
-      const Transform& T = scratch.frames[caps[c].frame];
-      const Vec3 a = T.apply(caps[c].a), b = T.apply(caps[c].b);
-      ax[k] = a.x(), ay[k] = a.y(), az[k] = a.z();
-      bx[k] = b.x(), by[k] = b.y(), bz[k] = b.z();
-      r[k] = caps[c].radius;
-    }
+  forward_kinematics(m, team.base(arm), q, scratch, m.collision_frame_count());
+  for (int c = 0; c < per_arm; ++c) {
+    const size_t k = static_cast<size_t>(arm) * per_arm + c;
+    const Transform& T = scratch.frames[caps[c].frame];
+    const Vec3 a = T.apply(caps[c].a), b = T.apply(caps[c].b);
+    ax[k] = a.x(), ay[k] = a.y(), az[k] = a.z();
+    bx[k] = b.x(), by[k] = b.y(), bz[k] = b.z();
+    r[k] = caps[c].radius;
   }
 }
 

@@ -1,5 +1,9 @@
-// The native backend: structure-of-arrays capsules, a two-level broad phase (static base
-// distance, then arm and capsule bounding boxes) and a vectorised segment-distance kernel.
+// The native backend: structure-of-arrays capsules with each arm's capsules padded to a full
+// vector (16 floats on AVX-512), a broad phase in three levels (static base distance, arm
+// boxes, capsule box against arm box), a float kernel that tests one capsule against all of
+// another arm's capsules in one vector op (contiguous loads, no gathers) with a safety margin,
+// and an exact double check of the few pairs the screen passes. in_collision computes arms one
+// at a time and stops at the first collision.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,6 +13,16 @@
 namespace armada::detail {
 namespace {
 
+// The float screen passes every pair whose float distance is below contact plus this margin.
+// Float rounding on coordinates of a few metres is ~1e-6 m, far below it, so no colliding pair
+// is screened out; the pairs it passes are decided in double precision.
+constexpr float kScreenMargin = 1e-4f;
+// Each arm's capsules are padded to a multiple of this many lanes (the AVX-512 float width)
+// with points far away, so the kernel never falls back to a scalar remainder loop.
+constexpr int kLanes = 16;
+// Capsules tested together per kernel call (independent chains for the CPU to overlap).
+constexpr int kRows = 2;
+
 class NativeChecker final : public CollisionChecker {
  public:
   explicit NativeChecker(const Team& team)
@@ -16,6 +30,30 @@ class NativeChecker final : public CollisionChecker {
     const int n = team.size(), C = caps_.per_arm;
     const size_t total = static_cast<size_t>(n) * C;
     for (auto* v : {&lox_, &loy_, &loz_, &hix_, &hiy_, &hiz_}) v->assign(total, 0.0);
+    // Float copies, stride_ lanes per arm; the padding lanes are points 10 km away.
+    stride_ = (C + kLanes - 1) / kLanes * kLanes;
+    for (auto* v : {&fax_, &fay_, &faz_, &fbx_, &fby_, &fbz_, &fr_, &finv_}) {
+      v->assign(static_cast<size_t>(n) * stride_, 0.0f);
+    }
+    // Float capsule boxes per lane (widened by the screening margin); padding lanes are empty.
+    for (auto* v : {&flox_, &floy_, &floz_}) v->assign(static_cast<size_t>(n) * stride_, 1e30f);
+    for (auto* v : {&fhix_, &fhiy_, &fhiz_}) v->assign(static_cast<size_t>(n) * stride_, -1e30f);
+    // Capsule lengths are fixed: their reciprocal squared lengths are computed once.
+    const auto& specs = team.model().capsules();
+    for (int arm = 0; arm < n; ++arm) {
+      for (int c = 0; c < C; ++c) {
+        const double len2 = (specs[c].b - specs[c].a).squaredNorm();
+        finv_[arm * stride_ + c] = len2 > 1e-12 ? static_cast<float>(1.0 / len2) : 0.0f;
+      }
+    }
+    for (int arm = 0; arm < n; ++arm) {
+      for (int c = C; c < stride_; ++c) fax_[arm * stride_ + c] = fbx_[arm * stride_ + c] = 1e4f;
+    }
+    // self_mask_[i * stride_ + j] = 1 where capsule i is checked against capsule j > i of its arm.
+    self_mask_.assign(static_cast<size_t>(C) * stride_, 0);
+    for (auto [a, b] : caps_.self_pairs) self_mask_[a * stride_ + b] = 1;
+    all_lanes_.assign(stride_, 0);
+    for (int c = 0; c < C; ++c) all_lanes_[c] = 1;
     arm_lo_.assign(n, Vec3::Zero());
     arm_hi_.assign(n, Vec3::Zero());
     for (int arm = 0; arm < n; ++arm) {
@@ -23,135 +61,104 @@ class NativeChecker final : public CollisionChecker {
         self_i_.push_back(arm * C + a);
         self_j_.push_back(arm * C + b);
       }
-      for (int g : caps_.ground_capsules) ground_.push_back(arm * C + g);
     }
-    all_i_ = self_i_;
-    all_j_ = self_j_;
+    earlier_arms_.resize(n);
     for (auto [p, q] : caps_.arm_pairs) {
+      earlier_arms_[q].push_back(p);
       for (int a = 0; a < C; ++a) {
         for (int b = 0; b < C; ++b) {
-          all_i_.push_back(p * C + a);
-          all_j_.push_back(q * C + b);
+          cross_i_.push_back(p * C + a);
+          cross_j_.push_back(q * C + b);
         }
       }
     }
-    buf_i_.resize(static_cast<size_t>(C) * C);
-    buf_j_.resize(buf_i_.size());
-    hits_.resize(std::max(all_i_.size(), buf_i_.size()));
-    side_a_.resize(C);
-    side_b_.resize(C);
   }
 
   const char* backend() const override { return "native"; }
 
   bool in_collision(const TeamConfiguration& Q) override {
     ++checks_;
-    update(Q);
-    if (ground_any()) return true;
-    if (pairs_any(self_i_.data(), self_j_.data(), static_cast<int>(self_i_.size()))) return true;
-    for (auto [p, q] : caps_.arm_pairs) {
-      const int m = gather_arm_pair(p, q);
-      if (m > 0 && pairs_any(buf_i_.data(), buf_j_.data(), m)) return true;
+    for (int arm = 0; arm < team_.size(); ++arm) {
+      update_arm(arm, Q.row(arm).transpose());
+      if (ground_hit(arm) || self_hit(arm)) return true;
+      for (int p : earlier_arms_[arm]) {
+        if (arms_hit(p, arm)) return true;
+      }
     }
     return false;
   }
 
   bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) override {
     ++checks_;
-    update(Q);
-    const int C = caps_.per_arm;
-    colliding.assign(team_.size(), 0);
-    for (int k : ground_) {
-      if (ground_gap(k) < 0) colliding[k / C] = 1;
-    }
-    const int ms = static_cast<int>(self_i_.size());
-    pairs_flags(self_i_.data(), self_j_.data(), ms);
-    for (int k = 0; k < ms; ++k) {
-      if (hits_[k]) colliding[self_i_[k] / C] = 1;
-    }
+    const int n = team_.size();
+    for (int arm = 0; arm < n; ++arm) update_arm(arm, Q.row(arm).transpose());
+    colliding.assign(n, 0);
+    for (int arm = 0; arm < n; ++arm) colliding[arm] = ground_hit(arm) || self_hit(arm);
     for (auto [p, q] : caps_.arm_pairs) {
-      const int m = gather_arm_pair(p, q);
-      pairs_flags(buf_i_.data(), buf_j_.data(), m);
-      for (int k = 0; k < m; ++k) {
-        if (hits_[k]) colliding[p] = colliding[q] = 1;
-      }
+      if (colliding[p] && colliding[q]) continue;
+      if (arms_hit(p, q)) colliding[p] = colliding[q] = 1;
     }
     return std::any_of(colliding.begin(), colliding.end(), [](char c) { return c != 0; });
   }
 
   double min_distance(const TeamConfiguration& Q) override {
     ++checks_;
-    update(Q);
+    for (int arm = 0; arm < team_.size(); ++arm) update_arm(arm, Q.row(arm).transpose());
     double best = std::numeric_limits<double>::infinity();
-    for (int k : ground_) best = std::min(best, ground_gap(k));
-    const int self_count = static_cast<int>(self_i_.size());
-    best = std::min(best, pairs_min_distance(all_i_.data(), all_j_.data(), self_count));
+    const int C = caps_.per_arm;
+    for (int arm = 0; arm < team_.size(); ++arm) {
+      for (int g : caps_.ground_capsules) best = std::min(best, ground_gap(arm * C + g));
+    }
+    best = std::min(best, pairs_min_distance(self_i_.data(), self_j_.data(), static_cast<int>(self_i_.size())));
     // Disjoint boxes bound the separation from below by their gap, so an arm pair whose boxes
     // are farther apart than the best distance so far cannot lower it. Overlapping boxes bound
     // nothing (the capsules may interpenetrate), so such pairs are always computed.
-    const int block = caps_.per_arm * caps_.per_arm;
+    const int block = C * C;
     for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
       const auto [p, q] = caps_.arm_pairs[a];
       const Vec3 gap = (arm_lo_[p] - arm_hi_[q]).cwiseMax(arm_lo_[q] - arm_hi_[p]).cwiseMax(0.0);
       const double lower_bound = gap.norm();
       if (lower_bound > 0 && lower_bound >= best) continue;
-      const size_t offset = static_cast<size_t>(self_count) + a * block;
-      best = std::min(best, pairs_min_distance(all_i_.data() + offset, all_j_.data() + offset, block));
+      best = std::min(best, pairs_min_distance(cross_i_.data() + a * block, cross_j_.data() + a * block, block));
     }
     return best;
   }
 
  private:
-  struct Caps {
-    const double *ax, *ay, *az, *bx, *by, *bz, *r;
-  };
-  Caps view() const {
-    return {caps_.ax.data(), caps_.ay.data(), caps_.az.data(), caps_.bx.data(),
-            caps_.by.data(), caps_.bz.data(), caps_.r.data()};
-  }
-
-  // World capsules, then the capsule and arm bounding boxes of the broad phase.
-  void update(const TeamConfiguration& Q) {
-    caps_.update(team_, Q, scratch_);
+  // World capsules of one arm (double and float copies), their boxes and the arm's box.
+  void update_arm(int arm, const JointVector& q) {
+    caps_.update_arm(team_, arm, q, scratch_);
     const int C = caps_.per_arm;
-    const size_t total = caps_.r.size();
-    for (size_t k = 0; k < total; ++k) {
-      const double rad = caps_.r[k];
-      lox_[k] = std::min(caps_.ax[k], caps_.bx[k]) - rad;
-      loy_[k] = std::min(caps_.ay[k], caps_.by[k]) - rad;
-      loz_[k] = std::min(caps_.az[k], caps_.bz[k]) - rad;
-      hix_[k] = std::max(caps_.ax[k], caps_.bx[k]) + rad;
-      hiy_[k] = std::max(caps_.ay[k], caps_.by[k]) + rad;
-      hiz_[k] = std::max(caps_.az[k], caps_.bz[k]) + rad;
+    Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+    for (int c = 0; c < C; ++c) {
+      const size_t k = static_cast<size_t>(arm) * C + c, f = static_cast<size_t>(arm) * stride_ + c;
+      const double ax = caps_.ax[k], ay = caps_.ay[k], az = caps_.az[k];
+      const double bx = caps_.bx[k], by = caps_.by[k], bz = caps_.bz[k], rad = caps_.r[k];
+      fax_[f] = static_cast<float>(ax), fay_[f] = static_cast<float>(ay), faz_[f] = static_cast<float>(az);
+      fbx_[f] = static_cast<float>(bx), fby_[f] = static_cast<float>(by), fbz_[f] = static_cast<float>(bz);
+      fr_[f] = static_cast<float>(rad);
+      lox_[k] = std::min(ax, bx) - rad, loy_[k] = std::min(ay, by) - rad, loz_[k] = std::min(az, bz) - rad;
+      hix_[k] = std::max(ax, bx) + rad, hiy_[k] = std::max(ay, by) + rad, hiz_[k] = std::max(az, bz) + rad;
+      flox_[f] = static_cast<float>(lox_[k]) - kScreenMargin, fhix_[f] = static_cast<float>(hix_[k]) + kScreenMargin;
+      floy_[f] = static_cast<float>(loy_[k]) - kScreenMargin, fhiy_[f] = static_cast<float>(hiy_[k]) + kScreenMargin;
+      floz_[f] = static_cast<float>(loz_[k]) - kScreenMargin, fhiz_[f] = static_cast<float>(hiz_[k]) + kScreenMargin;
+      lo = lo.cwiseMin(Vec3(lox_[k], loy_[k], loz_[k]));
+      hi = hi.cwiseMax(Vec3(hix_[k], hiy_[k], hiz_[k]));
     }
-    for (int arm = 0; arm < team_.size(); ++arm) {
-      Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-      for (int c = 0; c < C; ++c) {
-        const size_t k = static_cast<size_t>(arm) * C + c;
-        lo = lo.cwiseMin(Vec3(lox_[k], loy_[k], loz_[k]));
-        hi = hi.cwiseMax(Vec3(hix_[k], hiy_[k], hiz_[k]));
-      }
-      arm_lo_[arm] = lo;
-      arm_hi_[arm] = hi;
-    }
+    arm_lo_[arm] = lo;
+    arm_hi_[arm] = hi;
   }
 
-  double ground_gap(int k) const {
+  double ground_gap(size_t k) const {
     return std::min(caps_.az[k], caps_.bz[k]) - caps_.r[k] - caps_.ground_height;
   }
 
-  bool ground_any() const {
-    int hit = 0;
-    const int m = static_cast<int>(ground_.size());
-    const int* G = ground_.data();
-    const double *az = caps_.az.data(), *bz = caps_.bz.data(), *r = caps_.r.data();
-    const double h = caps_.ground_height;
-#pragma omp simd reduction(| : hit)
-    for (int k = 0; k < m; ++k) {
-      const int i = G[k];
-      hit |= (std::min(az[i], bz[i]) - r[i] < h);
+  bool ground_hit(int arm) const {
+    const int C = caps_.per_arm;
+    for (int g : caps_.ground_capsules) {
+      if (ground_gap(static_cast<size_t>(arm) * C + g) < 0) return true;
     }
-    return hit != 0;
+    return false;
   }
 
   bool box_overlap(size_t k, const Vec3& lo, const Vec3& hi) const {
@@ -159,78 +166,148 @@ class NativeChecker final : public CollisionChecker {
            loz_[k] <= hi.z() && hiz_[k] >= lo.z();
   }
 
-  // Fills buf_i_/buf_j_ with the capsule pairs of arms p and q whose boxes overlap the other
-  // arm's box; returns the count (0 when the arms' boxes are disjoint).
-  int gather_arm_pair(int p, int q) {
-    const Vec3 &plo = arm_lo_[p], &phi = arm_hi_[p], &qlo = arm_lo_[q], &qhi = arm_hi_[q];
-    if ((plo.array() > qhi.array()).any() || (qlo.array() > phi.array()).any()) return 0;
-    const int C = caps_.per_arm;
-    int na = 0, nb = 0;
-    for (int c = 0; c < C; ++c) {
-      if (box_overlap(static_cast<size_t>(p) * C + c, qlo, qhi)) side_a_[na++] = p * C + c;
-      if (box_overlap(static_cast<size_t>(q) * C + c, plo, phi)) side_b_[nb++] = q * C + c;
-    }
-    int m = 0;
-    for (int a = 0; a < na; ++a) {
-      for (int b = 0; b < nb; ++b) {
-        const size_t i = side_a_[a], j = side_b_[b];
-        if (lox_[i] <= hix_[j] && hix_[i] >= lox_[j] && loy_[i] <= hiy_[j] && hiy_[i] >= loy_[j] &&
-            loz_[i] <= hiz_[j] && hiz_[i] >= loz_[j]) {
-          buf_i_[m] = side_a_[a];
-          buf_j_[m] = side_b_[b];
-          ++m;
-        }
+  // Whether the box of capsule c of arm p meets the box of any capsule of arm q: a cheap
+  // vector test (compares only) that spares most kernel calls between neighbouring arms.
+  bool box_meets_arm(int p, int c, int q) const {
+    const size_t f = static_cast<size_t>(p) * stride_ + c;
+    const float lx = flox_[f], ly = floy_[f], lz = floz_[f], hx = fhix_[f], hy = fhiy_[f], hz = fhiz_[f];
+    int any = 0;
+    for (int block = 0; block < stride_; block += kLanes) {
+      const size_t o = static_cast<size_t>(q) * stride_ + block;
+      const float *qlx = flox_.data() + o, *qly = floy_.data() + o, *qlz = floz_.data() + o;
+      const float *qhx = fhix_.data() + o, *qhy = fhiy_.data() + o, *qhz = fhiz_.data() + o;
+#pragma omp simd reduction(| : any)
+      for (int k = 0; k < kLanes; ++k) {
+        any |= (lx <= qhx[k]) & (hx >= qlx[k]) & (ly <= qhy[k]) & (hy >= qly[k]) & (lz <= qhz[k]) & (hz >= qlz[k]);
       }
     }
-    return m;
+    return any != 0;
   }
 
-  bool pairs_any(const int* I, const int* J, int m) const {
-    const Caps c = view();
-    int hit = 0;
-#pragma omp simd reduction(| : hit)
-    for (int k = 0; k < m; ++k) {
-      const int i = I[k], j = J[k];
-      const double d2 = segment_distance_squared(c.ax[i], c.ay[i], c.az[i], c.bx[i], c.by[i], c.bz[i],
-                                                 c.ax[j], c.ay[j], c.az[j], c.bx[j], c.by[j], c.bz[j]);
-      const double rr = c.r[i] + c.r[j];
-      hit |= d2 < rr * rr;
+  // Whether capsule rows[0] or rows[1] of arm p may touch a lane of arm q selected by its mask
+  // (float, with the screening margin). Two capsules per call give the CPU two independent
+  // dependency chains to overlap: one capsule alone is latency-bound.
+  bool capsules_near_arm(int p, const int* rows, const int* const* masks, int q) const {
+    const size_t f0 = static_cast<size_t>(p) * stride_ + rows[0], f1 = static_cast<size_t>(p) * stride_ + rows[1];
+    const float ax0 = fax_[f0], ay0 = fay_[f0], az0 = faz_[f0], bx0 = fbx_[f0], by0 = fby_[f0], bz0 = fbz_[f0];
+    const float ax1 = fax_[f1], ay1 = fay_[f1], az1 = faz_[f1], bx1 = fbx_[f1], by1 = fby_[f1], bz1 = fbz_[f1];
+    const float r0 = fr_[f0] + kScreenMargin, r1 = fr_[f1] + kScreenMargin, i0 = finv_[f0], i1 = finv_[f1];
+    int any = 0;
+    // Blocks of exactly kLanes lanes: a fixed trip count compiles to straight vector code.
+    for (int block = 0; block < stride_; block += kLanes) {
+      const size_t o = static_cast<size_t>(q) * stride_ + block;
+      const float *ax = fax_.data() + o, *ay = fay_.data() + o, *az = faz_.data() + o;
+      const float *bx = fbx_.data() + o, *by = fby_.data() + o, *bz = fbz_.data() + o;
+      const float *r = fr_.data() + o, *inv = finv_.data() + o;
+      const int *m0 = masks[0] + block, *m1 = masks[1] + block;
+#pragma omp simd reduction(| : any)
+      for (int k = 0; k < kLanes; ++k) {
+        const float d0 = segment_distance_squared_inv(ax0, ay0, az0, bx0, by0, bz0, i0, ax[k], ay[k], az[k], bx[k],
+                                                      by[k], bz[k], inv[k]);
+        const float d1 = segment_distance_squared_inv(ax1, ay1, az1, bx1, by1, bz1, i1, ax[k], ay[k], az[k], bx[k],
+                                                      by[k], bz[k], inv[k]);
+        const float rr0 = r0 + r[k], rr1 = r1 + r[k];
+        any |= ((d0 < rr0 * rr0) & (m0[k] != 0)) | ((d1 < rr1 * rr1) & (m1[k] != 0));
+      }
     }
-    return hit != 0;
+    return any != 0;
+  }
+
+  // Exact test of capsule c of arm p against the lanes of arm q selected by `mask`.
+  bool capsule_hits_arm(int p, int c, int q, const int* mask) const {
+    const int C = caps_.per_arm;
+    for (int k = 0; k < C; ++k) {
+      if (mask[k] && exact_pair_collides(p * C + c, q * C + k)) return true;
+    }
+    return false;
+  }
+
+  // Tests capsule groups of kRows at a time: `rows` holds `count` capsules of arm p (the
+  // group is padded by repeating its last entry), each with its lane mask over arm q.
+  bool group_hits(int p, int q, int* rows, const int** masks, int count) const {
+    for (int u = count; u < kRows; ++u) {
+      rows[u] = rows[count - 1];
+      masks[u] = masks[count - 1];
+    }
+    if (!capsules_near_arm(p, rows, masks, q)) return false;
+    for (int u = 0; u < count; ++u) {
+      if (capsule_hits_arm(p, rows[u], q, masks[u])) return true;
+    }
+    return false;
+  }
+
+  bool self_hit(int arm) const {
+    const int C = caps_.per_arm;
+    int rows[kRows];
+    const int* masks[kRows];
+    int count = 0;
+    for (int c = 0; c < C; ++c) {
+      rows[count] = c;
+      masks[count] = self_mask_.data() + static_cast<size_t>(c) * stride_;
+      if (++count == kRows || c == C - 1) {
+        if (group_hits(arm, arm, rows, masks, count)) return true;
+        count = 0;
+      }
+    }
+    return false;
+  }
+
+  // Arms p and q: disjoint arm boxes never touch; otherwise the capsules of p whose boxes meet
+  // q's box are tested, kRows at a time, against all of q's capsules.
+  bool arms_hit(int p, int q) const {
+    const Vec3 &plo = arm_lo_[p], &phi = arm_hi_[p], &qlo = arm_lo_[q], &qhi = arm_hi_[q];
+    if ((plo.array() > qhi.array()).any() || (qlo.array() > phi.array()).any()) return false;
+    const int C = caps_.per_arm;
+    int rows[kRows];
+    const int* masks[kRows];
+    int count = 0;
+    for (int c = 0; c < C; ++c) {
+      if (box_overlap(static_cast<size_t>(p) * C + c, qlo, qhi) && box_meets_arm(p, c, q)) {
+        rows[count] = c;
+        masks[count] = all_lanes_.data();
+        ++count;
+      }
+      if (count > 0 && (count == kRows || c == C - 1)) {
+        if (group_hits(p, q, rows, masks, count)) return true;
+        count = 0;
+      }
+    }
+    return false;
+  }
+
+  // Exact (double) contact test of capsules i and j.
+  bool exact_pair_collides(int i, int j) const {
+    const double d2 = segment_distance_squared(caps_.ax[i], caps_.ay[i], caps_.az[i], caps_.bx[i], caps_.by[i],
+                                               caps_.bz[i], caps_.ax[j], caps_.ay[j], caps_.az[j], caps_.bx[j],
+                                               caps_.by[j], caps_.bz[j]);
+    const double rr = caps_.r[i] + caps_.r[j];
+    return d2 < rr * rr;
   }
 
   double pairs_min_distance(const int* I, const int* J, int m) const {
-    const Caps c = view();
+    const double *ax = caps_.ax.data(), *ay = caps_.ay.data(), *az = caps_.az.data();
+    const double *bx = caps_.bx.data(), *by = caps_.by.data(), *bz = caps_.bz.data(), *r = caps_.r.data();
     double best = std::numeric_limits<double>::infinity();
 #pragma omp simd reduction(min : best)
     for (int k = 0; k < m; ++k) {
       const int i = I[k], j = J[k];
-      const double d2 = segment_distance_squared(c.ax[i], c.ay[i], c.az[i], c.bx[i], c.by[i], c.bz[i],
-                                                 c.ax[j], c.ay[j], c.az[j], c.bx[j], c.by[j], c.bz[j]);
-      best = std::min(best, std::sqrt(d2) - c.r[i] - c.r[j]);
+      const double d2 = segment_distance_squared(ax[i], ay[i], az[i], bx[i], by[i], bz[i], ax[j], ay[j], az[j],
+                                                 bx[j], by[j], bz[j]);
+      best = std::min(best, std::sqrt(d2) - r[i] - r[j]);
     }
     return best;
-  }
-
-  void pairs_flags(const int* I, const int* J, int m) {
-    const Caps c = view();
-    char* hits = hits_.data();
-#pragma omp simd
-    for (int k = 0; k < m; ++k) {
-      const int i = I[k], j = J[k];
-      const double d2 = segment_distance_squared(c.ax[i], c.ay[i], c.az[i], c.bx[i], c.by[i], c.bz[i],
-                                                 c.ax[j], c.ay[j], c.az[j], c.bx[j], c.by[j], c.bz[j]);
-      const double rr = c.r[i] + c.r[j];
-      hits[k] = d2 < rr * rr;
-    }
   }
 
   TeamCapsules caps_;
   ArmData scratch_;
   std::vector<double> lox_, loy_, loz_, hix_, hiy_, hiz_;
+  std::vector<float> fax_, fay_, faz_, fbx_, fby_, fbz_, fr_, finv_;
+  std::vector<float> flox_, floy_, floz_, fhix_, fhiy_, fhiz_;
   std::vector<Vec3> arm_lo_, arm_hi_;
-  std::vector<int> self_i_, self_j_, ground_, all_i_, all_j_, buf_i_, buf_j_, side_a_, side_b_;
-  std::vector<char> hits_;
+  std::vector<std::vector<int>> earlier_arms_;  // earlier_arms_[q]: arms p < q that may touch q
+  std::vector<int> self_i_, self_j_, cross_i_, cross_j_;
+  std::vector<int> self_mask_, all_lanes_;
+  int stride_ = 0;
 };
 
 }  // namespace

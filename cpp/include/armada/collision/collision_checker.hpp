@@ -30,6 +30,8 @@ struct TeamCapsules {
   explicit TeamCapsules(const Team& team);
   /// Computes the world capsules of every arm for configuration Q (n x 6), without allocating.
   void update(const Team& team, const TeamConfiguration& Q, ArmData& scratch);
+  /// Computes the world capsules of one arm for its joint vector q.
+  void update_arm(const Team& team, int arm, const JointVector& q, ArmData& scratch);
 };
 
 /// Checks composite configurations of a team for collisions. Not thread-safe (each instance
@@ -94,6 +96,31 @@ inline Real segment_distance_squared(Real p1x, Real p1y, Real p1z, Real q1x, Rea
   Real s = denom > tiny * a * e ? clamp01((b * f - c * e) / denom) : Real(0);
   const Real t = clamp01((b * s + f) / (e > tiny ? e : tiny));
   s = clamp01((b * t - c) / (a > tiny ? a : tiny));
+  const Real dx = rx + d1x * s - d2x * t;
+  const Real dy = ry + d1y * s - d2y * t;
+  const Real dz = rz + d1z * s - d2z * t;
+  return dx * dx + dy * dy + dz * dz;
+}
+
+/// As segment_distance_squared, with the reciprocal squared lengths 1/|q1-p1|^2 and
+/// 1/|q2-p2|^2 given (0 for a point): a capsule's length is fixed, so only one division is left.
+template <typename Real>
+inline Real segment_distance_squared_inv(Real p1x, Real p1y, Real p1z, Real q1x, Real q1y, Real q1z,
+                                         Real inv_a, Real p2x, Real p2y, Real p2z, Real q2x, Real q2y,
+                                         Real q2z, Real inv_e) {
+  const Real d1x = q1x - p1x, d1y = q1y - p1y, d1z = q1z - p1z;
+  const Real d2x = q2x - p2x, d2y = q2y - p2y, d2z = q2z - p2z;
+  const Real rx = p1x - p2x, ry = p1y - p2y, rz = p1z - p2z;
+  const Real a = d1x * d1x + d1y * d1y + d1z * d1z;
+  const Real e = d2x * d2x + d2y * d2y + d2z * d2z;
+  const Real f = d2x * rx + d2y * ry + d2z * rz;
+  const Real c = d1x * rx + d1y * ry + d1z * rz;
+  const Real b = d1x * d2x + d1y * d2y + d1z * d2z;
+  const Real denom = a * e - b * b;
+  auto clamp01 = [](Real x) { return x < Real(0) ? Real(0) : (x > Real(1) ? Real(1) : x); };
+  Real s = denom > Real(1e-12) * a * e ? clamp01((b * f - c * e) / denom) : Real(0);
+  const Real t = clamp01((b * s + f) * inv_e);
+  s = clamp01((b * t - c) * inv_a);
   const Real dx = rx + d1x * s - d2x * t;
   const Real dy = ry + d1y * s - d2y * t;
   const Real dz = rz + d1z * s - d2z * t;
