@@ -2,6 +2,7 @@ find_package(GTest REQUIRED)
 include(GoogleTest)
 set(ARMADA_TEST_SOURCES
   test_transform.cpp
+  test_fast_sincos.cpp
   test_arm_model.cpp
   test_team.cpp
   test_collision_checker.cpp
@@ -9,6 +10,7 @@ set(ARMADA_TEST_SOURCES
   test_backend_agreement.cpp)
 add_executable(armada_tests ${ARMADA_TEST_SOURCES})
 target_link_libraries(armada_tests PRIVATE armada armada_options GTest::gtest_main)
+target_include_directories(armada_tests PRIVATE ${CMAKE_SOURCE_DIR}/cpp/src)
 target_compile_definitions(armada_tests PRIVATE
   ARMADA_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared"
   ARMADA_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -28,8 +28,6 @@ class NativeChecker final : public CollisionChecker {
   explicit NativeChecker(const Team& team)
       : CollisionChecker(team), caps_(team), scratch_(team.model()) {
     const int n = team.size(), C = caps_.per_arm;
-    const size_t total = static_cast<size_t>(n) * C;
-    for (auto* v : {&lox_, &loy_, &loz_, &hix_, &hiy_, &hiz_}) v->assign(total, 0.0);
     // Float copies, stride_ lanes per arm; the padding lanes are points 10 km away.
     stride_ = (C + kLanes - 1) / kLanes * kLanes;
     for (auto* v : {&fax_, &fay_, &faz_, &fbx_, &fby_, &fbz_, &fr_, &finv_}) {
@@ -44,6 +42,7 @@ class NativeChecker final : public CollisionChecker {
       for (int c = 0; c < C; ++c) {
         const double len2 = (specs[c].b - specs[c].a).squaredNorm();
         finv_[arm * stride_ + c] = len2 > 1e-12 ? static_cast<float>(1.0 / len2) : 0.0f;
+        fr_[arm * stride_ + c] = static_cast<float>(specs[c].radius);
       }
     }
     for (int arm = 0; arm < n; ++arm) {
@@ -129,24 +128,22 @@ class NativeChecker final : public CollisionChecker {
   void update_arm(int arm, const JointVector& q) {
     caps_.update_arm(team_, arm, q, scratch_);
     const int C = caps_.per_arm;
-    Vec3 lo = Vec3::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+    float lx = 1e30f, ly = 1e30f, lz = 1e30f, hx = -1e30f, hy = -1e30f, hz = -1e30f;
     for (int c = 0; c < C; ++c) {
       const size_t k = static_cast<size_t>(arm) * C + c, f = static_cast<size_t>(arm) * stride_ + c;
-      const double ax = caps_.ax[k], ay = caps_.ay[k], az = caps_.az[k];
-      const double bx = caps_.bx[k], by = caps_.by[k], bz = caps_.bz[k], rad = caps_.r[k];
-      fax_[f] = static_cast<float>(ax), fay_[f] = static_cast<float>(ay), faz_[f] = static_cast<float>(az);
-      fbx_[f] = static_cast<float>(bx), fby_[f] = static_cast<float>(by), fbz_[f] = static_cast<float>(bz);
-      fr_[f] = static_cast<float>(rad);
-      lox_[k] = std::min(ax, bx) - rad, loy_[k] = std::min(ay, by) - rad, loz_[k] = std::min(az, bz) - rad;
-      hix_[k] = std::max(ax, bx) + rad, hiy_[k] = std::max(ay, by) + rad, hiz_[k] = std::max(az, bz) + rad;
-      flox_[f] = static_cast<float>(lox_[k]) - kScreenMargin, fhix_[f] = static_cast<float>(hix_[k]) + kScreenMargin;
-      floy_[f] = static_cast<float>(loy_[k]) - kScreenMargin, fhiy_[f] = static_cast<float>(hiy_[k]) + kScreenMargin;
-      floz_[f] = static_cast<float>(loz_[k]) - kScreenMargin, fhiz_[f] = static_cast<float>(hiz_[k]) + kScreenMargin;
-      lo = lo.cwiseMin(Vec3(lox_[k], loy_[k], loz_[k]));
-      hi = hi.cwiseMax(Vec3(hix_[k], hiy_[k], hiz_[k]));
+      const float ax = static_cast<float>(caps_.ax[k]), ay = static_cast<float>(caps_.ay[k]);
+      const float az = static_cast<float>(caps_.az[k]), bx = static_cast<float>(caps_.bx[k]);
+      const float by = static_cast<float>(caps_.by[k]), bz = static_cast<float>(caps_.bz[k]);
+      const float rad = fr_[f] + kScreenMargin;  // fr_ holds the fixed radii
+      fax_[f] = ax, fay_[f] = ay, faz_[f] = az, fbx_[f] = bx, fby_[f] = by, fbz_[f] = bz;
+      // Boxes widened by the screening margin, so float rounding can only make them larger.
+      flox_[f] = std::min(ax, bx) - rad, floy_[f] = std::min(ay, by) - rad, floz_[f] = std::min(az, bz) - rad;
+      fhix_[f] = std::max(ax, bx) + rad, fhiy_[f] = std::max(ay, by) + rad, fhiz_[f] = std::max(az, bz) + rad;
+      lx = std::min(lx, flox_[f]), ly = std::min(ly, floy_[f]), lz = std::min(lz, floz_[f]);
+      hx = std::max(hx, fhix_[f]), hy = std::max(hy, fhiy_[f]), hz = std::max(hz, fhiz_[f]);
     }
-    arm_lo_[arm] = lo;
-    arm_hi_[arm] = hi;
+    arm_lo_[arm] = Vec3(lx, ly, lz);
+    arm_hi_[arm] = Vec3(hx, hy, hz);
   }
 
   double ground_gap(size_t k) const {
@@ -161,14 +158,16 @@ class NativeChecker final : public CollisionChecker {
     return false;
   }
 
-  bool box_overlap(size_t k, const Vec3& lo, const Vec3& hi) const {
-    return lox_[k] <= hi.x() && hix_[k] >= lo.x() && loy_[k] <= hi.y() && hiy_[k] >= lo.y() &&
-           loz_[k] <= hi.z() && hiz_[k] >= lo.z();
+  // Whether the box of capsule c of arm `arm` meets the box [lo, hi].
+  bool box_overlap(int arm, int c, const Vec3& lo, const Vec3& hi) const {
+    const size_t f = static_cast<size_t>(arm) * stride_ + c;
+    return flox_[f] <= hi.x() && fhix_[f] >= lo.x() && floy_[f] <= hi.y() && fhiy_[f] >= lo.y() &&
+           floz_[f] <= hi.z() && fhiz_[f] >= lo.z();
   }
 
   // Whether the box of capsule c of arm p meets the box of any capsule of arm q: a cheap
   // vector test (compares only) that spares most kernel calls between neighbouring arms.
-  bool box_meets_arm(int p, int c, int q) const {
+  bool box_meets_arm(int p, int c, int q, const int* mask) const {
     const size_t f = static_cast<size_t>(p) * stride_ + c;
     const float lx = flox_[f], ly = floy_[f], lz = floz_[f], hx = fhix_[f], hy = fhiy_[f], hz = fhiz_[f];
     int any = 0;
@@ -178,7 +177,8 @@ class NativeChecker final : public CollisionChecker {
       const float *qhx = fhix_.data() + o, *qhy = fhiy_.data() + o, *qhz = fhiz_.data() + o;
 #pragma omp simd reduction(| : any)
       for (int k = 0; k < kLanes; ++k) {
-        any |= (lx <= qhx[k]) & (hx >= qlx[k]) & (ly <= qhy[k]) & (hy >= qly[k]) & (lz <= qhz[k]) & (hz >= qlz[k]);
+        any |= (lx <= qhx[k]) & (hx >= qlx[k]) & (ly <= qhy[k]) & (hy >= qly[k]) & (lz <= qhz[k]) &
+               (hz >= qlz[k]) & (mask[block + k] != 0);
       }
     }
     return any != 0;
@@ -242,9 +242,15 @@ class NativeChecker final : public CollisionChecker {
     const int* masks[kRows];
     int count = 0;
     for (int c = 0; c < C; ++c) {
-      rows[count] = c;
-      masks[count] = self_mask_.data() + static_cast<size_t>(c) * stride_;
-      if (++count == kRows || c == C - 1) {
+      // Rows whose capsule box meets no checked capsule's box are skipped: in free
+      // configurations most non-adjacent links are apart, so few rows reach the kernel.
+      const int* mask = self_mask_.data() + static_cast<size_t>(c) * stride_;
+      if (box_meets_arm(arm, c, arm, mask)) {
+        rows[count] = c;
+        masks[count] = mask;
+        ++count;
+      }
+      if (count > 0 && (count == kRows || c == C - 1)) {
         if (group_hits(arm, arm, rows, masks, count)) return true;
         count = 0;
       }
@@ -262,7 +268,7 @@ class NativeChecker final : public CollisionChecker {
     const int* masks[kRows];
     int count = 0;
     for (int c = 0; c < C; ++c) {
-      if (box_overlap(static_cast<size_t>(p) * C + c, qlo, qhi) && box_meets_arm(p, c, q)) {
+      if (box_overlap(p, c, qlo, qhi) && box_meets_arm(p, c, q, all_lanes_.data())) {
         rows[count] = c;
         masks[count] = all_lanes_.data();
         ++count;
@@ -300,7 +306,6 @@ class NativeChecker final : public CollisionChecker {
 
   TeamCapsules caps_;
   ArmData scratch_;
-  std::vector<double> lox_, loy_, loz_, hix_, hiy_, hiz_;
   std::vector<float> fax_, fay_, faz_, fbx_, fby_, fbz_, fr_, finv_;
   std::vector<float> flox_, floy_, floz_, fhix_, fhiy_, fhiz_;
   std::vector<Vec3> arm_lo_, arm_hi_;

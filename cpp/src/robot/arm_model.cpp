@@ -1,5 +1,7 @@
 #include "armada/robot/arm_model.hpp"
 
+#include "robot/fast_sincos.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -185,6 +187,8 @@ void forward_kinematics(const ArmModel& model, const Transform& base, const Join
   const auto& frames = model.frames();
   const size_t count = frame_count > 0 ? static_cast<size_t>(frame_count) : frames.size();
   data.frames[0] = base;
+  double sines[kDof], cosines[kDof];
+  detail::sincos_batch<kDof>(q.data(), sines, cosines);
   Mat3 PR;
   for (size_t i = 1; i < count; ++i) {
     const FrameSpec& f = frames[i];
@@ -201,7 +205,7 @@ void forward_kinematics(const ArmModel& model, const Transform& base, const Join
       out.R = PR;
     } else if (f.unit_axis >= 0) {
       // Rotation about a unit axis touches only the other two columns.
-      const double s = std::sin(q[f.joint]), c = std::cos(q[f.joint]);
+      const double s = sines[f.joint], c = cosines[f.joint];
       const int ax = f.unit_axis, u = (ax + 1) % 3, v = (ax + 2) % 3;
       out.R.col(ax) = PR.col(ax);
       out.R.col(u) = c * PR.col(u) + s * PR.col(v);

@@ -1,0 +1,29 @@
+#include "robot/fast_sincos.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+using armada::detail::sincos_batch;
+
+TEST(FastSincos, MatchesLibmToTheLastBits) {
+  std::mt19937_64 rng(1);
+  std::uniform_real_distribution<double> u(-20.0, 20.0);
+  double max_err = 0;
+  for (int trial = 0; trial < 200000; ++trial) {
+    double x[4] = {u(rng), u(rng) * 1e-3, std::round(u(rng)) * M_PI / 2, u(rng)}, s[4], c[4];
+    sincos_batch<4>(x, s, c);
+    for (int i = 0; i < 4; ++i) {
+      max_err = std::max({max_err, std::abs(s[i] - std::sin(x[i])), std::abs(c[i] - std::cos(x[i]))});
+    }
+  }
+  EXPECT_LT(max_err, 1e-15);
+}
+
+TEST(FastSincos, LargeAndNonFiniteAnglesFallBackToLibm) {
+  double x[3] = {1e7, NAN, INFINITY}, s[3], c[3];
+  sincos_batch<3>(x, s, c);
+  EXPECT_DOUBLE_EQ(s[0], std::sin(1e7));
+  EXPECT_TRUE(std::isnan(s[1]) && std::isnan(c[2]));
+}
