@@ -49,6 +49,7 @@ add_library(armada
   cpp/src/collision/team.cpp
   cpp/src/collision/collision_checker.cpp
   cpp/src/collision/native_checker.cpp
+  cpp/src/task/task_sampler.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/ur5_model_text.cpp)
 add_library(armada::armada ALIAS armada)
 target_include_directories(armada
@@ -72,7 +73,7 @@ endif()
 if(ARMADA_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_core MODULE bindings/module.cpp bindings/robot.cpp bindings/collision.cpp)
+  pybind11_add_module(_core MODULE bindings/module.cpp bindings/robot.cpp bindings/collision.cpp bindings/task.cpp)
   target_link_libraries(_core PRIVATE armada armada_options)
   install(TARGETS _core LIBRARY DESTINATION armada)
 endif()

@@ -4,10 +4,12 @@
 namespace armada::bindings {
 void init_robot(pybind11::module_& m);
 void init_collision(pybind11::module_& m);
+void init_task(pybind11::module_& m);
 }  // namespace armada::bindings
 
 PYBIND11_MODULE(_core, m) {
-  m.doc() = "armada C++ core: UR5 kinematics, capsule collision model, multi-arm collision checking.";
+  m.doc() = "armada C++ core: UR5 kinematics, capsule collision model, multi-arm collision checking, task sampling.";
   armada::bindings::init_robot(m);
   armada::bindings::init_collision(m);
+  armada::bindings::init_task(m);
 }

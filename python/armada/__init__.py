@@ -8,12 +8,16 @@ public classes:
 - :class:`Team` -- n arms at fixed base poses ``(n, 7)`` ``[x, y, z, qx, qy, qz, qw]``.
 - :class:`CollisionChecker` -- self, arm-arm and ground checks on composite configurations
   ``Q (n, 6)``, with backends ``"native"`` (default), ``"fcl"`` and ``"bullet"``.
+- :func:`generate_tasks` / :class:`TaskSet` -- the paper's task generator and task files.
 """
 
 from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
                     available_collision_backends)
+from ._core import TaskSamplerOptions, layout_difficulty  # noqa: F401
 from .layout import random_layout, sample_free_configuration  # noqa: F401
+from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
 
 __version__ = "0.1.0"
 __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
-           "random_layout", "sample_free_configuration"]
+           "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
+           "TaskSet", "difficulty_bin", "generate_tasks"]

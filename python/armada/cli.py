@@ -83,6 +83,67 @@ def _draw(model, bases, Q, path, colliding) -> None:
     plt.close(fig)
 
 
+def _parse_arms(text: str) -> tuple[int, int]:
+    lo, _, hi = text.partition("-")
+    try:
+        return int(lo), int(hi or lo)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected arms as N or MIN-MAX, got {text!r}") from None
+
+
+def _generate_tasks(args) -> int:
+    """Chunked, resumable generation: chunk k holds tasks [k*chunk, (k+1)*chunk) and depends only
+    on (seed, task index), so an interrupted run resumes by skipping the chunks already written."""
+    import json
+    import os
+
+    from tqdm import tqdm
+
+    import armada
+    os.makedirs(args.out, exist_ok=True)
+    params = {"num": args.num, "arms": list(args.arms), "mode": args.mode, "seed": args.seed, "chunk": args.chunk,
+              "format_version": armada.tasks.VERSION}
+    manifest = os.path.join(args.out, "manifest.json")
+    if os.path.exists(manifest):
+        with open(manifest) as f:
+            old = json.load(f)
+        if old != params:
+            print(f"error: {args.out} holds a different data set {old}; choose another --out", file=sys.stderr)
+            return 2
+    else:
+        with open(manifest, "w") as f:
+            json.dump(params, f, indent=2)
+    chunks = range((args.num + args.chunk - 1) // args.chunk)
+    bar = tqdm(total=args.num, unit="task", desc="generate-tasks")
+    t0 = time.perf_counter()
+    for k in chunks:
+        path = os.path.join(args.out, f"chunk_{k:06d}.tasks")
+        count = min(args.chunk, args.num - k * args.chunk)
+        if os.path.exists(path):
+            try:
+                if len(armada.TaskSet.load(path)) == count:
+                    bar.update(count)
+                    continue
+            except ValueError:
+                pass  # damaged (interrupted write of an older version): regenerate
+        ts = armada.generate_tasks(count, arms=args.arms, mode=args.mode, seed=args.seed, threads=args.threads,
+                                   first=k * args.chunk)
+        ts.save(path)
+        bar.update(count)
+    bar.close()
+    full = armada.TaskSet.load(args.out)
+    summary = full.summary()
+    summary["parameters"] = params
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    print(f"{len(full)} tasks in {args.out} ({time.perf_counter() - t0:.1f} s this run); summary.json written")
+    for n, s in summary["by_arm_count"].items():
+        print(f"  {n} arms: {s['tasks']} tasks, bins {s['bins']}")
+    if args.jsonl:
+        full.to_jsonl(os.path.join(args.out, "tasks.jsonl"))
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -90,7 +151,20 @@ def main(argv=None) -> int:
     demo.add_argument("--arms", type=int, default=4, help="number of arms (default 4)")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="armada_demo.png", help="PNG to write ('' for none)")
+    gen = sub.add_parser("generate-tasks", help="generate a task data set (resumable)")
+    gen.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
+    gen.add_argument("--num", type=int, required=True, help="number of tasks")
+    gen.add_argument("--arms", type=_parse_arms, default=(1, 4), help="arm count N or range MIN-MAX (default 1-4)")
+    gen.add_argument("--mode", choices=["static", "dynamic"], default="static")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
+    gen.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
+    gen.add_argument("--jsonl", action="store_true", help="also export tasks.jsonl")
     args = parser.parse_args(argv)
+    if args.command == "generate-tasks":
+        if args.num < 1 or args.chunk < 1:
+            parser.error("--num and --chunk must be positive")
+        return _generate_tasks(args)
     if args.command == "demo":
         if args.arms < 1:
             parser.error("--arms must be at least 1")

@@ -7,7 +7,8 @@ set(ARMADA_TEST_SOURCES
   test_team.cpp
   test_collision_checker.cpp
   test_native_checker.cpp
-  test_backend_agreement.cpp)
+  test_backend_agreement.cpp
+  test_task_sampler.cpp)
 add_executable(armada_tests ${ARMADA_TEST_SOURCES})
 target_link_libraries(armada_tests PRIVATE armada armada_options GTest::gtest_main)
 target_include_directories(armada_tests PRIVATE ${CMAKE_SOURCE_DIR}/cpp/src)

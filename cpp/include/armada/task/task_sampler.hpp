@@ -1,0 +1,73 @@
+// The multi-arm task generator of the paper (section 4.1) and its difficulty measure.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "armada/collision/team.hpp"
+
+namespace armada {
+
+/// Options of the task sampler (defaults: the original implementation's numbers).
+struct TaskSamplerOptions {
+  /// Bases by a random walk with steps U(-base_step, base_step)^2 m.
+  double base_step = 1.0;
+  /// Every pair of bases farther apart than this (m).
+  double min_base_distance = 0.3;
+  /// Radius of each arm's workspace hemisphere (m); targets lie within it.
+  double workspace_radius = 0.85;
+  /// Dynamic targets move at U(min_speed, max_speed) m/s.
+  double min_speed = 0.01;
+  /// See min_speed.
+  double max_speed = 0.15;
+  /// Whole configuration sets tried per task before the layout is resampled.
+  int attempts_per_layout = 50;
+  /// Layouts tried per task before giving up (the result then reports failure).
+  int max_layouts = 200;
+  /// Grid points per axis of the difficulty integration (error < 0.005 at 40, see tests).
+  int difficulty_grid = 40;
+  /// IK iterations toward each random point.
+  int ik_iterations = 100;
+};
+
+/// One task: bases, start, goal (and the goal path's end for moving targets), target poses.
+struct Task {
+  /// Base poses (n).
+  std::vector<Pose> base_poses;
+  /// Start configuration (n x 6).
+  TeamConfiguration start;
+  /// Goal configuration (n x 6); the targets are its end-effector poses.
+  TeamConfiguration goal;
+  /// For dynamic tasks, the end of the targets' path (targets move from FK(goal) to FK(goal_end)).
+  TeamConfiguration goal_end;
+  /// End-effector target poses FK(goal) (n).
+  std::vector<Pose> target_poses;
+  /// Target speed (m/s); 0 for static tasks.
+  double speed = 0;
+  /// Max over arms of the fraction of its workspace hemisphere inside other arms' spheres.
+  double difficulty = 0;
+  /// Whether sampling succeeded (false: the options admit no valid task quickly).
+  bool valid = false;
+};
+
+/// Samples one task with n arms from its own seed (deterministic for a given seed).
+Task sample_task(const ArmModel& model, int num_arms, bool dynamic, std::uint64_t seed,
+                 const TaskSamplerOptions& options = {});
+
+/// The seed of task `index` of a data set generated with `seed` (SplitMix64 of both), so task
+/// i is the same whatever the thread count or chunking.
+std::uint64_t task_seed(std::uint64_t seed, std::uint64_t index);
+
+/// Difficulty of a layout: the max over arms of the fraction of the arm's upper workspace
+/// hemisphere (radius r) that lies inside any other arm's sphere of radius r, integrated on a
+/// grid of `grid` points per axis.
+double layout_difficulty(const std::vector<Pose>& base_poses, double radius, int grid);
+
+/// Samples tasks first..first+count-1 of a data set, arm counts cycling from arms_min to
+/// arms_max by index, on `threads` threads (0: hardware concurrency). Task i depends only on
+/// (seed, i), so results are identical for any thread count and any chunking.
+std::vector<Task> sample_tasks(const ArmModel& model, std::uint64_t first, std::uint64_t count, int arms_min,
+                               int arms_max, bool dynamic, std::uint64_t seed, int threads,
+                               const TaskSamplerOptions& options = {});
+
+}  // namespace armada

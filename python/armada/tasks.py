@@ -1,0 +1,284 @@
+"""Multi-arm motion planning tasks (paper section 4.1): generation, storage and loading.
+
+A :class:`TaskSet` holds tasks as flat arrays: per task its arm count, speed and difficulty, and
+per arm (tasks concatenated in order) base pose, start, goal, goal_end and target pose.
+
+Binary format (``.tasks`` files), little-endian, version 1::
+
+    magic        8 bytes   b"ARMADATS"
+    version      uint32    1
+    flags        uint32    bit 0: dynamic targets
+    num_tasks    uint64    N
+    total_arms   uint64    T = sum of arm counts
+    payload:
+      arm_counts   uint8[N]
+      speed        float64[N]      target speed (m/s), 0 for static tasks
+      difficulty   float64[N]
+      base_poses   float64[T, 7]   [x, y, z, qx, qy, qz, qw]
+      start        float64[T, 6]
+      goal         float64[T, 6]
+      goal_end     float64[T, 6]   end of the target path (= goal for static tasks)
+      target_poses float64[T, 7]   FK of goal
+    crc32        uint32    zlib.crc32 of the payload
+
+A file that is truncated, has another magic or version, or fails its checksum raises
+ValueError; nothing is loaded silently from a damaged file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+
+__all__ = ["Task", "TaskSet", "generate_tasks", "DIFFICULTY_BINS", "difficulty_bin"]
+
+MAGIC = b"ARMADATS"
+VERSION = 1
+_HEADER = struct.Struct("<8sIIQQ")
+_ARM_FIELDS = (("base_poses", 7), ("start", 6), ("goal", 6), ("goal_end", 6), ("target_poses", 7))
+
+#: Difficulty bins of the paper's Table 1, plus "extreme" (> 0.5) reported on its own.
+DIFFICULTY_BINS = (("easy", 0.0, 0.35), ("medium", 0.35, 0.45), ("hard", 0.45, 0.5), ("extreme", 0.5, 1.0))
+
+
+def difficulty_bin(d: float) -> str:
+    """The bin name of a difficulty: easy [0, .35), medium [.35, .45), hard [.45, .5], extreme (.5, 1]."""
+    if d < 0.35:
+        return "easy"
+    if d < 0.45:
+        return "medium"
+    if d <= 0.5:
+        return "hard"
+    return "extreme"
+
+
+@dataclass
+class Task:
+    """One task; arrays have one row per arm."""
+    base_poses: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    goal_end: np.ndarray
+    target_poses: np.ndarray
+    speed: float
+    difficulty: float
+    dynamic: bool
+
+    @property
+    def num_arms(self) -> int:
+        return len(self.base_poses)
+
+
+class TaskSet:
+    """A sequence of tasks backed by flat arrays; supports len, indexing, slicing, iteration."""
+
+    def __init__(self, arm_counts, speed, difficulty, base_poses, start, goal, goal_end, target_poses,
+                 dynamic: bool):
+        self.arm_counts = np.asarray(arm_counts, dtype=np.uint8)
+        self.speed = np.asarray(speed, dtype=np.float64)
+        self.difficulty = np.asarray(difficulty, dtype=np.float64)
+        self.base_poses = np.asarray(base_poses, dtype=np.float64).reshape(-1, 7)
+        self.start = np.asarray(start, dtype=np.float64).reshape(-1, 6)
+        self.goal = np.asarray(goal, dtype=np.float64).reshape(-1, 6)
+        self.goal_end = np.asarray(goal_end, dtype=np.float64).reshape(-1, 6)
+        self.target_poses = np.asarray(target_poses, dtype=np.float64).reshape(-1, 7)
+        self.dynamic = bool(dynamic)
+        n, total = len(self.arm_counts), int(self.arm_counts.sum(dtype=np.int64))
+        if len(self.speed) != n or len(self.difficulty) != n:
+            raise ValueError(f"expected {n} speeds and difficulties, got {len(self.speed)} and {len(self.difficulty)}")
+        for name, _ in _ARM_FIELDS:
+            if len(getattr(self, name)) != total:
+                raise ValueError(f"expected {total} rows of {name} (sum of arm counts), got {len(getattr(self, name))}")
+        self.offsets = np.concatenate([[0], np.cumsum(self.arm_counts, dtype=np.int64)])
+
+    # -- sequence protocol ----------------------------------------------------------------------
+    def __len__(self) -> int:
+        return len(self.arm_counts)
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            idx = np.arange(len(self))[index]
+            return self.select(idx)
+        if not isinstance(index, (int, np.integer)):
+            raise TypeError(f"expected an int or a slice, got {type(index).__name__}")
+        i = int(index)
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(f"task index {index} out of range for {len(self)} tasks")
+        a, b = self.offsets[i], self.offsets[i + 1]
+        return Task(self.base_poses[a:b], self.start[a:b], self.goal[a:b], self.goal_end[a:b],
+                    self.target_poses[a:b], float(self.speed[i]), float(self.difficulty[i]), self.dynamic)
+
+    def __iter__(self):
+        for i in range(len(self)):
+            yield self[i]
+
+    def select(self, indices) -> "TaskSet":
+        """The tasks at the given indices, as a new TaskSet."""
+        indices = np.asarray(indices, dtype=np.int64)
+        rows = np.concatenate([np.arange(self.offsets[i], self.offsets[i + 1]) for i in indices]) \
+            if len(indices) else np.zeros(0, dtype=np.int64)
+        return TaskSet(self.arm_counts[indices], self.speed[indices], self.difficulty[indices],
+                       *(getattr(self, name)[rows] for name, _ in _ARM_FIELDS), dynamic=self.dynamic)
+
+    @staticmethod
+    def concatenate(sets) -> "TaskSet":
+        """One TaskSet from several (all static or all dynamic)."""
+        sets = list(sets)
+        if not sets:
+            raise ValueError("expected at least one TaskSet to concatenate")
+        if len({s.dynamic for s in sets}) != 1:
+            raise ValueError("cannot concatenate static and dynamic task sets")
+        return TaskSet(np.concatenate([s.arm_counts for s in sets]), np.concatenate([s.speed for s in sets]),
+                       np.concatenate([s.difficulty for s in sets]),
+                       *(np.concatenate([getattr(s, name) for s in sets]) for name, _ in _ARM_FIELDS),
+                       dynamic=sets[0].dynamic)
+
+    def __repr__(self) -> str:
+        counts = sorted(set(self.arm_counts.tolist()))
+        return f"TaskSet({len(self)} {'dynamic' if self.dynamic else 'static'} tasks, arms {counts})"
+
+    # -- summary --------------------------------------------------------------------------------
+    def summary(self, bins: int = 20) -> dict:
+        """Per arm count: task count, difficulty-bin counts and a difficulty histogram."""
+        out = {"num_tasks": len(self), "dynamic": self.dynamic, "by_arm_count": {}}
+        edges = np.linspace(0.0, 1.0, bins + 1)
+        for n in sorted(set(self.arm_counts.tolist())):
+            d = self.difficulty[self.arm_counts == n]
+            hist, _ = np.histogram(d, bins=edges)
+            out["by_arm_count"][str(n)] = {
+                "tasks": int(len(d)),
+                "bins": {name: int(sum(difficulty_bin(x) == name for x in d)) for name, _, _ in DIFFICULTY_BINS},
+                "histogram_edges": edges.round(4).tolist(),
+                "histogram": hist.tolist(),
+            }
+        return out
+
+    # -- files ----------------------------------------------------------------------------------
+    def save(self, path: str) -> None:
+        """Writes the binary format described in the module docstring (atomically)."""
+        payload = b"".join([self.arm_counts.tobytes(), self.speed.astype("<f8").tobytes(),
+                            self.difficulty.astype("<f8").tobytes()] +
+                           [getattr(self, name).astype("<f8").tobytes() for name, _ in _ARM_FIELDS])
+        header = _HEADER.pack(MAGIC, VERSION, 1 if self.dynamic else 0, len(self), int(self.offsets[-1]))
+        tmp = f"{path}.tmp{os.getpid()}"
+        with open(tmp, "wb") as f:
+            f.write(header)
+            f.write(payload)
+            f.write(struct.pack("<I", zlib.crc32(payload)))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+
+    @staticmethod
+    def load(path: str) -> "TaskSet":
+        """Loads a ``.tasks`` file, or every chunk of a directory written by ``armada generate-tasks``."""
+        if os.path.isdir(path):
+            chunks = sorted(f for f in os.listdir(path) if f.endswith(".tasks"))
+            if not chunks:
+                raise ValueError(f"{path}: no .tasks files in this directory")
+            return TaskSet.concatenate(TaskSet.load(os.path.join(path, c)) for c in chunks)
+        with open(path, "rb") as f:
+            data = f.read()
+        if len(data) < _HEADER.size + 4:
+            raise ValueError(f"{path}: truncated task file ({len(data)} bytes, header alone is {_HEADER.size})")
+        magic, version, flags, n, total = _HEADER.unpack_from(data)
+        if magic != MAGIC:
+            raise ValueError(f"{path}: not an armada task file (magic {magic!r}, expected {MAGIC!r})")
+        if version != VERSION:
+            raise ValueError(f"{path}: unsupported task file version {version} (this armada reads {VERSION})")
+        expected = n * (1 + 8 + 8) + total * 8 * sum(w for _, w in _ARM_FIELDS)
+        payload = data[_HEADER.size:-4]
+        if len(payload) != expected:
+            raise ValueError(f"{path}: truncated or oversized payload ({len(payload)} bytes, expected {expected})")
+        (crc,) = struct.unpack("<I", data[-4:])
+        if zlib.crc32(payload) != crc:
+            raise ValueError(f"{path}: checksum mismatch, the file is damaged")
+        off = 0
+
+        def take(count, dtype, width=1):
+            nonlocal off
+            size = count * width * np.dtype(dtype).itemsize
+            arr = np.frombuffer(payload, dtype=dtype, count=count * width, offset=off)
+            off += size
+            return arr.reshape(count, width) if width > 1 else arr
+
+        arm_counts = take(n, np.uint8)
+        if int(arm_counts.sum(dtype=np.int64)) != total:
+            raise ValueError(f"{path}: arm counts sum to {int(arm_counts.sum())}, header says {total}")
+        speed, difficulty = take(n, "<f8"), take(n, "<f8")
+        arms = [take(total, "<f8", w) for _, w in _ARM_FIELDS]
+        return TaskSet(arm_counts.copy(), speed.copy(), difficulty.copy(), *(a.copy() for a in arms),
+                       dynamic=bool(flags & 1))
+
+    def to_jsonl(self, path: str) -> None:
+        """Writes one JSON object per task (keys as Task's fields)."""
+        with open(path, "w") as f:
+            for t in self:
+                f.write(json.dumps({"num_arms": t.num_arms, "base_poses": t.base_poses.tolist(),
+                                    "start": t.start.tolist(), "goal": t.goal.tolist(),
+                                    "goal_end": t.goal_end.tolist(), "target_poses": t.target_poses.tolist(),
+                                    "speed": t.speed, "difficulty": t.difficulty, "dynamic": t.dynamic}) + "\n")
+
+
+def _arm_range(arms) -> tuple[int, int]:
+    if isinstance(arms, (int, np.integer)):
+        lo = hi = int(arms)
+    else:
+        try:
+            lo, hi = (int(a) for a in arms)
+        except (TypeError, ValueError):
+            raise ValueError(f"expected arms as an int or a (min, max) pair, got {arms!r}") from None
+    if lo < 1 or hi < lo:
+        raise ValueError(f"expected 1 <= min arms <= max arms, got {lo}..{hi}")
+    if hi > 255:
+        raise ValueError(f"at most 255 arms per task are supported, got {hi}")
+    return lo, hi
+
+
+def generate_tasks(num: int, arms=(1, 4), mode: str = "static", seed: int = 0, threads: int | None = None,
+                   first: int = 0, options: "_core.TaskSamplerOptions | None" = None,
+                   progress: bool = False, chunk: int = 2000) -> TaskSet:
+    """Samples ``num`` tasks (paper section 4.1) with arm counts cycling over ``arms``.
+
+    Task i depends only on (seed, first + i): the result is bit-identical for any thread count.
+    ``mode`` is "static" or "dynamic" (targets moving along FK of goal -> goal_end). Raises
+    RuntimeError when a task cannot be sampled (an impossible layout for the options).
+    """
+    if mode not in ("static", "dynamic"):
+        raise ValueError(f"expected mode 'static' or 'dynamic', got {mode!r}")
+    if num < 0:
+        raise ValueError(f"expected num >= 0, got {num}")
+    lo, hi = _arm_range(arms)
+    threads = 0 if threads is None else int(threads)
+    opts = options or _core.TaskSamplerOptions()
+    parts = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=num, unit="task", desc="tasks")
+    for start in range(0, num, chunk):
+        count = min(chunk, num - start)
+        raw = _core.sample_tasks(first + start, count, lo, hi, mode == "dynamic", seed, threads, opts)
+        bad = np.flatnonzero(~raw["valid"])
+        if len(bad):
+            raise RuntimeError(f"could not sample task {first + start + bad[0]}: no collision-free layout found "
+                               f"within the attempt limits (min base distance {opts.min_base_distance} m)")
+        parts.append(TaskSet(raw["arm_counts"], raw["speed"], raw["difficulty"], raw["base_poses"], raw["start"],
+                             raw["goal"], raw["goal_end"], raw["target_poses"], dynamic=mode == "dynamic"))
+        if bar is not None:
+            bar.update(count)
+    if bar is not None:
+        bar.close()
+    if not parts:
+        return TaskSet(np.zeros(0, np.uint8), [], [], *(np.zeros((0, w)) for _, w in _ARM_FIELDS),
+                       dynamic=mode == "dynamic")
+    return TaskSet.concatenate(parts)

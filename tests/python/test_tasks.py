@@ -1,0 +1,118 @@
+import json
+import os
+import struct
+
+import numpy as np
+import pytest
+
+import armada
+from armada import cli
+
+
+@pytest.fixture(scope="module")
+def small():
+    return armada.generate_tasks(40, arms=(1, 4), seed=3, threads=1)
+
+
+def test_generation_contract(small):
+    assert len(small) == 40
+    assert small.arm_counts.tolist() == [1 + i % 4 for i in range(40)]
+    model = armada.ArmModel.ur5()
+    for t in small[:8]:
+        checker = armada.CollisionChecker(armada.Team(t.base_poses))
+        assert not checker.in_collision(t.start) and not checker.in_collision(t.goal)
+        np.testing.assert_allclose(t.target_poses, [model.ee_pose(q, b) for q, b in zip(t.goal, t.base_poses)],
+                                   atol=1e-12)
+        assert 0 <= t.difficulty <= 1 and t.speed == 0
+
+
+def test_bit_identical_for_any_thread_count(small):
+    other = armada.generate_tasks(40, arms=(1, 4), seed=3, threads=2, chunk=7)
+    for name in ("base_poses", "start", "goal", "goal_end", "target_poses", "difficulty", "speed"):
+        assert getattr(small, name).tobytes() == getattr(other, name).tobytes(), name
+
+
+def test_dynamic_tasks_have_speed_and_goal_end():
+    ts = armada.generate_tasks(6, arms=2, mode="dynamic", seed=1)
+    assert ts.dynamic and np.all((ts.speed >= 0.01) & (ts.speed <= 0.15))
+    assert not np.array_equal(ts.goal, ts.goal_end)
+
+
+def test_indexing_slicing_iteration(small):
+    assert small[-1].num_arms == small.arm_counts[-1]
+    part = small[5:15:2]
+    assert len(part) == 5 and part.arm_counts.tolist() == small.arm_counts[5:15:2].tolist()
+    np.testing.assert_array_equal(part[1].start, small[7].start)
+    assert sum(1 for _ in small) == 40
+    with pytest.raises(IndexError):
+        small[40]
+
+
+def test_save_load_round_trip_and_jsonl(small, tmp_path):
+    path = tmp_path / "a.tasks"
+    small.save(str(path))
+    back = armada.TaskSet.load(str(path))
+    for name in ("base_poses", "start", "goal", "goal_end", "target_poses", "difficulty", "speed", "arm_counts"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(small, name))
+    small.to_jsonl(str(tmp_path / "a.jsonl"))
+    rows = [json.loads(line) for line in open(tmp_path / "a.jsonl")]
+    assert len(rows) == 40 and rows[3]["num_arms"] == 4
+
+
+def test_damaged_files_never_load(small, tmp_path):
+    path = tmp_path / "a.tasks"
+    small.save(str(path))
+    data = path.read_bytes()
+    (tmp_path / "trunc.tasks").write_bytes(data[:-100])
+    with pytest.raises(ValueError, match="truncated"):
+        armada.TaskSet.load(str(tmp_path / "trunc.tasks"))
+    flipped = bytearray(data)
+    flipped[200] ^= 0xFF
+    (tmp_path / "flip.tasks").write_bytes(bytes(flipped))
+    with pytest.raises(ValueError, match="checksum"):
+        armada.TaskSet.load(str(tmp_path / "flip.tasks"))
+    (tmp_path / "ver.tasks").write_bytes(data[:8] + struct.pack("<I", 99) + data[12:])
+    with pytest.raises(ValueError, match="version 99"):
+        armada.TaskSet.load(str(tmp_path / "ver.tasks"))
+    (tmp_path / "junk.tasks").write_bytes(b"hello")
+    with pytest.raises(ValueError, match="truncated"):
+        armada.TaskSet.load(str(tmp_path / "junk.tasks"))
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="arms"):
+        armada.generate_tasks(3, arms=0)
+    with pytest.raises(ValueError, match="mode"):
+        armada.generate_tasks(3, mode="moving")
+    opts = armada.TaskSamplerOptions()
+    opts.min_base_distance = 5.0
+    opts.max_layouts = 2
+    with pytest.raises(RuntimeError, match="could not sample"):
+        armada.generate_tasks(2, arms=3, options=opts)
+
+
+def test_difficulty_bins_and_summary(small):
+    assert armada.difficulty_bin(0.2) == "easy" and armada.difficulty_bin(0.5) == "hard"
+    assert armada.difficulty_bin(0.51) == "extreme"
+    s = small.summary()
+    assert sum(v["tasks"] for v in s["by_arm_count"].values()) == 40
+    assert all(sum(v["histogram"]) == v["tasks"] for v in s["by_arm_count"].values())
+
+
+def test_cli_generate_tasks_resumes(tmp_path):
+    out = str(tmp_path / "ds")
+    args = ["generate-tasks", "--out", out, "--num", "25", "--arms", "1-3", "--seed", "5", "--chunk", "10"]
+    assert cli.main(args) == 0
+    full = armada.TaskSet.load(out)
+    assert len(full) == 25
+    # Interrupted run: one chunk missing, one damaged. The rerun restores the same data set.
+    os.remove(os.path.join(out, "chunk_000001.tasks"))
+    with open(os.path.join(out, "chunk_000002.tasks"), "r+b") as f:
+        f.truncate(50)
+    assert cli.main(args) == 0
+    again = armada.TaskSet.load(out)
+    assert again.start.tobytes() == full.start.tobytes()
+    summary = json.load(open(os.path.join(out, "summary.json")))
+    assert summary["num_tasks"] == 25
+    # A different data set in the same directory is refused.
+    assert cli.main(["generate-tasks", "--out", out, "--num", "25", "--seed", "6"]) == 2
