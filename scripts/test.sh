@@ -34,5 +34,7 @@ cmake --build "$BUILD/consumer" -j "$JOBS"
 echo "== benchmark smoke run"
 .venv/bin/python bench/run_benchmarks.py --smoke --binary "$BUILD/bench/bench_collision" --out "$BUILD/bench_smoke.json"
 
+.venv/bin/python bench/bench_tasks.py --smoke --out "$BUILD/bench_tasks_smoke.json"
+
 echo "== Python tests"
 .venv/bin/python -m pytest -q tests/python
