@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import struct
 import zlib
 from dataclasses import dataclass
@@ -218,6 +219,65 @@ class TaskSet:
         arms = [take(total, "<f8", w) for _, w in _ARM_FIELDS]
         return TaskSet(arm_counts.copy(), speed.copy(), difficulty.copy(), *(a.copy() for a in arms),
                        dynamic=bool(flags & 1))
+
+    @staticmethod
+    def from_original(path: str) -> "TaskSet":
+        """Imports the original implementation's JSON task files (a file or a directory searched
+        recursively for ``*.json``, skipping names with "config", in sorted order).
+
+        Keys: ``base_poses`` and ``target_eff_poses`` as [[x, y, z], [qx, qy, qz, qw]] per arm,
+        ``start_config`` and ``goal_config`` (6 joints per arm), optional ``start_goal_config``
+        (dynamic tasks: the targets move from FK(start_goal_config) to FK(goal_config)),
+        ``difficulty``, ``dynamic_speed``, ``ur5_count``. Dynamic tasks map to goal =
+        start_goal_config and goal_end = goal_config, with target_poses recomputed as FK(goal).
+        """
+        if os.path.isdir(path):
+            files = sorted(str(p) for p in pathlib.Path(path).rglob("*.json")
+                           if "config" not in p.name)
+        else:
+            files = [path]
+        if not files:
+            raise ValueError(f"{path}: no task .json files found")
+        model = _core.ArmModel.ur5()
+        rows = {name: [] for name, _ in _ARM_FIELDS}
+        counts, speeds, difficulties, modes = [], [], [], set()
+        for fn in files:
+            try:
+                with open(fn) as f:
+                    d = json.load(f)
+                n = len(d["start_config"])
+                bases = np.array([list(p[0]) + list(p[1]) for p in d["base_poses"]], dtype=np.float64)
+                start = np.array(d["start_config"], dtype=np.float64)
+                goal = np.array(d["goal_config"], dtype=np.float64)
+                targets = np.array([list(p[0]) + list(p[1]) for p in d["target_eff_poses"]], dtype=np.float64)
+                sgc = d.get("start_goal_config")
+                dynamic = sgc is not None and all(c is not None for c in sgc)
+            except (KeyError, TypeError, IndexError, ValueError) as e:
+                raise ValueError(f"{fn}: not a task file of the original format ({type(e).__name__}: {e})") from None
+            for name, arr, width in (("base_poses", bases, 7), ("start_config", start, 6), ("goal_config", goal, 6),
+                                     ("target_eff_poses", targets, 7)):
+                if arr.shape != (n, width):
+                    raise ValueError(f"{fn}: expected {name} of shape ({n}, {width}), got {arr.shape}")
+            if "ur5_count" in d and int(d["ur5_count"]) != n:
+                raise ValueError(f"{fn}: ur5_count {d['ur5_count']} but {n} start configurations")
+            modes.add(dynamic)
+            if dynamic:
+                goal_start = np.array(sgc, dtype=np.float64).reshape(n, 6)
+                goal, goal_end = goal_start, goal
+                targets = np.array([model.ee_pose(q, b) for q, b in zip(goal, bases)])
+            else:
+                goal_end = goal
+            for name, arr in (("base_poses", bases), ("start", start), ("goal", goal), ("goal_end", goal_end),
+                              ("target_poses", targets)):
+                rows[name].append(arr)
+            counts.append(n)
+            speeds.append(float(d.get("dynamic_speed") or 0.0))
+            diff = d.get("difficulty")
+            difficulties.append(float(diff) if diff is not None else _core.layout_difficulty(bases))
+        if len(modes) > 1:
+            raise ValueError(f"{path}: mixes static and dynamic tasks; import them separately")
+        return TaskSet(counts, speeds, difficulties, *(np.concatenate(rows[name]) for name, _ in _ARM_FIELDS),
+                       dynamic=modes.pop())
 
     def to_jsonl(self, path: str) -> None:
         """Writes one JSON object per task (keys as Task's fields)."""

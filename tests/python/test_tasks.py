@@ -116,3 +116,37 @@ def test_cli_generate_tasks_resumes(tmp_path):
     assert summary["num_tasks"] == 25
     # A different data set in the same directory is refused.
     assert cli.main(["generate-tasks", "--out", out, "--num", "25", "--seed", "6"]) == 2
+
+
+def _write_original(task, path, dynamic=False):
+    pose = lambda p: [list(p[:3]), list(p[3:])]  # noqa: E731
+    d = {"base_poses": [pose(b) for b in task.base_poses.tolist()],
+         "start_config": task.start.tolist(), "goal_config": task.goal_end.tolist() if dynamic else task.goal.tolist(),
+         "target_eff_poses": [pose(t) for t in task.target_poses.tolist()], "difficulty": task.difficulty,
+         "ur5_count": task.num_arms, "dynamic_speed": task.speed if dynamic else None,
+         "start_goal_config": task.goal.tolist() if dynamic else [None] * task.num_arms}
+    with open(path, "w") as f:
+        json.dump(d, f)
+
+
+def test_import_original_json_tasks(small, tmp_path):
+    for i in range(5):
+        _write_original(small[i], tmp_path / f"{i:03d}.json")
+    (tmp_path / "config.json").write_text("{}")  # skipped, as the original's loader does
+    imported = armada.TaskSet.from_original(str(tmp_path))
+    assert len(imported) == 5 and not imported.dynamic
+    np.testing.assert_array_equal(imported.start, small[:5].start)
+    np.testing.assert_array_equal(imported.target_poses, small[:5].target_poses)
+    dyn = armada.generate_tasks(2, arms=2, mode="dynamic", seed=4)
+    ddir = tmp_path / "dyn"
+    ddir.mkdir()
+    for i in range(2):
+        _write_original(dyn[i], ddir / f"{i}.json", dynamic=True)
+    back = armada.TaskSet.from_original(str(ddir))
+    assert back.dynamic
+    np.testing.assert_allclose(back.goal_end, dyn.goal_end)
+    np.testing.assert_allclose(back.target_poses, dyn.target_poses, atol=1e-12)
+    (tmp_path / "bad").mkdir()
+    (tmp_path / "bad" / "x.json").write_text(json.dumps({"start_config": [[0] * 6]}))
+    with pytest.raises(ValueError, match="original format"):
+        armada.TaskSet.from_original(str(tmp_path / "bad"))
