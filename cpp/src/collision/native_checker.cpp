@@ -1,9 +1,10 @@
 // The native backend: structure-of-arrays capsules with each arm's capsules padded to a full
-// vector (16 floats on AVX-512), a broad phase in three levels (static base distance, arm
-// boxes, capsule box against arm box), a float kernel that tests one capsule against all of
-// another arm's capsules in one vector op (contiguous loads, no gathers) with a safety margin,
-// and an exact double check of the few pairs the screen passes. in_collision computes arms one
-// at a time and stops at the first collision.
+// vector (16 floats on AVX-512); a broad phase in levels (static base distance, arm boxes, a
+// capsule's box against the other arm's box, then against each of its capsules' boxes in one
+// vector op); a float kernel that tests two capsules against all of an arm's capsules per call
+// (contiguous loads, no gathers) with a safety margin; and an exact double check of the few
+// pairs the screen passes. in_collision computes arms one at a time and stops at the first
+// collision.
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -20,8 +21,10 @@ constexpr float kScreenMargin = 1e-4f;
 // Each arm's capsules are padded to a multiple of this many lanes (the AVX-512 float width)
 // with points far away, so the kernel never falls back to a scalar remainder loop.
 constexpr int kLanes = 16;
-// Capsules tested together per kernel call (independent chains for the CPU to overlap).
+// Capsules tested together per kernel call (independent chains for the CPU to overlap);
+// capsules_near_arm is written out for exactly this many.
 constexpr int kRows = 2;
+static_assert(kRows == 2, "capsules_near_arm tests exactly two capsules per call");
 
 class NativeChecker final : public CollisionChecker {
  public:
