@@ -1,8 +1,10 @@
 """The ``armada`` command line.
 
-``armada demo`` places a random multi-arm team, samples a start and a goal configuration,
-prints every arm's end-effector pose and the collision verdicts of every backend, and draws the
-team's capsules to a PNG. (The learned policy replaces this once it exists.)
+``armada demo`` samples a multi-arm task (bases, start, goal), prints every arm's end-effector
+pose and the collision verdicts of every backend on the straight joint-space edge from start to
+goal, and draws the team's capsules to a PNG. (The learned policy replaces this once it exists.)
+
+``armada generate-tasks`` writes a task data set (see :mod:`armada.tasks`).
 """
 
 from __future__ import annotations
@@ -16,14 +18,15 @@ import numpy as np
 
 def _demo(args) -> int:
     import armada
-    rng = np.random.default_rng(args.seed)
     model = armada.ArmModel.ur5()
-    bases = armada.random_layout(args.arms, rng)
+    # A task from the paper's sampler: random-walk bases, start and goal from IK toward random
+    # points of each arm's workspace.
+    task = armada.generate_tasks(1, arms=args.arms, seed=args.seed)[0]
+    bases, start, goal = task.base_poses, task.start, task.goal
     team = armada.Team(bases)
     checker = armada.CollisionChecker(team)
-    print(f"armada demo: {args.arms} UR5 arms, seed {args.seed}, backends {armada.available_collision_backends()}")
-    start = armada.sample_free_configuration(checker, rng)
-    goal = armada.sample_free_configuration(checker, rng)
+    print(f"armada demo: {args.arms} UR5 arms, seed {args.seed}, task difficulty {task.difficulty:.3f} "
+          f"({armada.difficulty_bin(task.difficulty)}), backends {armada.available_collision_backends()}")
     for name, Q in (("start", start), ("goal", goal)):
         print(f"\n{name} configuration:")
         for i in range(args.arms):
