@@ -6,30 +6,18 @@
 #include <vector>
 
 #include "armada/collision/collision_checker.hpp"
+#include "armada/task/task_sampler.hpp"
 
 namespace armada::bench {
 
-/// Bases by the paper's random walk (steps U(-1, 1)^2 m, every pair > 0.3 m apart, yaw U(0, 2pi)),
-/// then scaled down toward the centroid until every pair is within 1.2 m of a neighbour: tight.
+/// Bases by the task sampler's random walk with steps of at most 0.6 m instead of 1 m: tight.
 inline std::vector<Pose> tight_layout(int n, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> step(-1.0, 1.0), yaw(0.0, 2 * M_PI);
-  for (;;) {
-    std::vector<Vec3> p{Vec3::Zero()};
-    while (static_cast<int>(p.size()) < n) {
-      Vec3 c = p.back() + Vec3(step(rng), step(rng), 0.0) * 0.6;
-      bool ok = true;
-      for (const auto& o : p) ok &= (o - c).norm() > 0.3;
-      if (ok) p.push_back(c);
-    }
-    std::vector<Pose> poses;
-    for (const auto& c : p) {
-      const double th = yaw(rng);
-      Pose pose;
-      pose << c, 0, 0, std::sin(th / 2), std::cos(th / 2);
-      poses.push_back(pose);
-    }
-    return poses;
+  TaskSamplerOptions options;
+  options.base_step = 0.6;
+  std::vector<Pose> poses;
+  while (!random_walk_layout(n, options, rng, poses)) {
   }
+  return poses;
 }
 
 /// Configurations near home (each joint within +-spread rad). With free_only, colliding arms

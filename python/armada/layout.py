@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._core import ArmModel, CollisionChecker, Team
+from ._core import ArmModel, CollisionChecker
 
 
 def random_layout(num_arms: int, rng: np.random.Generator, step: float = 1.0,
@@ -48,4 +48,4 @@ def sample_free_configuration(checker: CollisionChecker, rng: np.random.Generato
     raise RuntimeError(f"no collision-free configuration found in {attempts} attempts")
 
 
-__all__ = ["random_layout", "sample_free_configuration", "Team"]
+__all__ = ["random_layout", "sample_free_configuration"]

@@ -6,27 +6,16 @@
 #include <random>
 
 #include "armada/collision/collision_checker.hpp"
+#include "armada/task/task_sampler.hpp"
 
 using namespace armada;
 
 namespace {
 
-// Bases by the task sampler's random walk: steps U(-1, 1)^2 m, pairs > 0.3 m apart, random yaw.
+// Bases by the task sampler's random walk (steps U(-1, 1)^2 m, pairs > 0.3 m apart, random yaw).
 std::vector<Pose> random_layout(int n, std::mt19937_64& rng) {
-  std::uniform_real_distribution<double> step(-1, 1), yaw(0, 2 * M_PI);
-  std::vector<Vec3> p{Vec3::Zero()};
-  while (static_cast<int>(p.size()) < n) {
-    const Vec3 c = p.back() + Vec3(step(rng), step(rng), 0);
-    bool ok = true;
-    for (const auto& o : p) ok &= (o - c).norm() > 0.3;
-    if (ok) p.push_back(c);
-  }
   std::vector<Pose> poses;
-  for (const auto& c : p) {
-    const double th = yaw(rng);
-    Pose pose;
-    pose << c, 0, 0, std::sin(th / 2), std::cos(th / 2);
-    poses.push_back(pose);
+  while (!random_walk_layout(n, TaskSamplerOptions{}, rng, poses)) {
   }
   return poses;
 }

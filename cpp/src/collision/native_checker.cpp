@@ -239,41 +239,18 @@ class NativeChecker final : public CollisionChecker {
     return false;
   }
 
-  bool self_hit(int arm) const {
+  // Whether any capsule of arm p collides with arm q. row_mask(c) gives capsule c's lane mask
+  // over q's capsules, or null to skip the row; the rows kept go to the kernel kRows at a time.
+  template <typename RowMask>
+  bool rows_hit(int p, int q, RowMask row_mask) const {
     const int C = caps_.per_arm;
     int rows[kRows];
     const int* masks[kRows];
     int count = 0;
     for (int c = 0; c < C; ++c) {
-      // Rows whose capsule box meets no checked capsule's box are skipped: in free
-      // configurations most non-adjacent links are apart, so few rows reach the kernel.
-      const int* mask = self_mask_.data() + static_cast<size_t>(c) * stride_;
-      if (box_meets_arm(arm, c, arm, mask)) {
+      if (const int* mask = row_mask(c)) {
         rows[count] = c;
         masks[count] = mask;
-        ++count;
-      }
-      if (count > 0 && (count == kRows || c == C - 1)) {
-        if (group_hits(arm, arm, rows, masks, count)) return true;
-        count = 0;
-      }
-    }
-    return false;
-  }
-
-  // Arms p and q: disjoint arm boxes never touch; otherwise the capsules of p whose boxes meet
-  // q's box are tested, kRows at a time, against all of q's capsules.
-  bool arms_hit(int p, int q) const {
-    const Vec3 &plo = arm_lo_[p], &phi = arm_hi_[p], &qlo = arm_lo_[q], &qhi = arm_hi_[q];
-    if ((plo.array() > qhi.array()).any() || (qlo.array() > phi.array()).any()) return false;
-    const int C = caps_.per_arm;
-    int rows[kRows];
-    const int* masks[kRows];
-    int count = 0;
-    for (int c = 0; c < C; ++c) {
-      if (box_overlap(p, c, qlo, qhi) && box_meets_arm(p, c, q, all_lanes_.data())) {
-        rows[count] = c;
-        masks[count] = all_lanes_.data();
         ++count;
       }
       if (count > 0 && (count == kRows || c == C - 1)) {
@@ -282,6 +259,26 @@ class NativeChecker final : public CollisionChecker {
       }
     }
     return false;
+  }
+
+  // Rows whose capsule box meets no checked capsule's box are skipped: in free configurations
+  // most non-adjacent links are apart, so few rows reach the kernel.
+  bool self_hit(int arm) const {
+    return rows_hit(arm, arm, [&](int c) -> const int* {
+      const int* mask = self_mask_.data() + static_cast<size_t>(c) * stride_;
+      return box_meets_arm(arm, c, arm, mask) ? mask : nullptr;
+    });
+  }
+
+  // Arms p and q: disjoint arm boxes never touch; otherwise the capsules of p whose boxes meet
+  // q's box and one of its capsules' boxes are tested against all of q's capsules.
+  bool arms_hit(int p, int q) const {
+    const Vec3 &plo = arm_lo_[p], &phi = arm_hi_[p], &qlo = arm_lo_[q], &qhi = arm_hi_[q];
+    if ((plo.array() > qhi.array()).any() || (qlo.array() > phi.array()).any()) return false;
+    const int* all = all_lanes_.data();
+    return rows_hit(p, q, [&](int c) -> const int* {
+      return box_overlap(p, c, qlo, qhi) && box_meets_arm(p, c, q, all) ? all : nullptr;
+    });
   }
 
   // Exact (double) contact test of capsules i and j.

@@ -4,7 +4,6 @@
 #include <atomic>
 #include <memory>
 #include <cmath>
-#include <random>
 #include <stdexcept>
 #include <thread>
 
@@ -58,8 +57,6 @@ double layout_difficulty(const std::vector<Pose>& base_poses, double radius, int
   return worst;
 }
 
-namespace {
-
 bool random_walk_layout(int n, const TaskSamplerOptions& o, std::mt19937_64& rng, std::vector<Pose>& out) {
   std::uniform_real_distribution<double> step(-o.base_step, o.base_step), yaw(0.0, 2.0 * M_PI);
   std::vector<Vec3> c{Vec3::Zero()};
@@ -79,6 +76,8 @@ bool random_walk_layout(int n, const TaskSamplerOptions& o, std::mt19937_64& rng
   }
   return true;
 }
+
+namespace {
 
 // One configuration of the team from IK toward random points of each arm's hemisphere, seeded
 // at home. An arm whose IK fails, or whose solution touches itself or the ground, draws a new

@@ -75,35 +75,12 @@ std::vector<std::string> available_collision_backends();
 std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team,
                                                          const std::string& backend = "native");
 
-/// Squared distance between segments p1-q1 and p2-q2 (branch-free closest points; exact for
-/// non-degenerate and degenerate segments alike).
-template <typename Real>
-inline Real segment_distance_squared(Real p1x, Real p1y, Real p1z, Real q1x, Real q1y, Real q1z,
-                                     Real p2x, Real p2y, Real p2z, Real q2x, Real q2y, Real q2z) {
-  const Real d1x = q1x - p1x, d1y = q1y - p1y, d1z = q1z - p1z;
-  const Real d2x = q2x - p2x, d2y = q2y - p2y, d2z = q2z - p2z;
-  const Real rx = p1x - p2x, ry = p1y - p2y, rz = p1z - p2z;
-  const Real a = d1x * d1x + d1y * d1y + d1z * d1z;
-  const Real e = d2x * d2x + d2y * d2y + d2z * d2z;
-  const Real f = d2x * rx + d2y * ry + d2z * rz;
-  const Real c = d1x * rx + d1y * ry + d1z * rz;
-  const Real b = d1x * d2x + d1y * d2y + d1z * d2z;
-  const Real tiny = Real(1e-12);
-  const Real denom = a * e - b * b;
-  auto clamp01 = [](Real x) { return x < Real(0) ? Real(0) : (x > Real(1) ? Real(1) : x); };
-  // Closest point on the infinite lines, then clamp t and re-solve s for the clamped t
-  // (Ericson, Real-Time Collision Detection, 5.1.9), written without branches.
-  Real s = denom > tiny * a * e ? clamp01((b * f - c * e) / denom) : Real(0);
-  const Real t = clamp01((b * s + f) / (e > tiny ? e : tiny));
-  s = clamp01((b * t - c) / (a > tiny ? a : tiny));
-  const Real dx = rx + d1x * s - d2x * t;
-  const Real dy = ry + d1y * s - d2y * t;
-  const Real dz = rz + d1z * s - d2z * t;
-  return dx * dx + dy * dy + dz * dz;
-}
-
-/// As segment_distance_squared, with the reciprocal squared lengths 1/|q1-p1|^2 and
-/// 1/|q2-p2|^2 given (0 for a point): a capsule's length is fixed, so only one division is left.
+/// Squared distance between segments p1-q1 and p2-q2, given the reciprocal squared lengths
+/// inv_a = 1/|q1-p1|^2 and inv_e = 1/|q2-p2|^2 (0, or any finite value, for a point): a
+/// capsule's length is fixed, so callers precompute them and only one division is left.
+/// Closest points on the infinite lines, then t clamped and s re-solved for the clamped t
+/// (Ericson, Real-Time Collision Detection, 5.1.9), written without branches; exact for
+/// non-degenerate and degenerate segments alike.
 template <typename Real>
 inline Real segment_distance_squared_inv(Real p1x, Real p1y, Real p1z, Real q1x, Real q1y, Real q1z,
                                          Real inv_a, Real p2x, Real p2y, Real p2z, Real q2x, Real q2y,
@@ -125,6 +102,19 @@ inline Real segment_distance_squared_inv(Real p1x, Real p1y, Real p1z, Real q1x,
   const Real dy = ry + d1y * s - d2y * t;
   const Real dz = rz + d1z * s - d2z * t;
   return dx * dx + dy * dy + dz * dz;
+}
+
+/// Squared distance between segments p1-q1 and p2-q2 (see segment_distance_squared_inv).
+template <typename Real>
+inline Real segment_distance_squared(Real p1x, Real p1y, Real p1z, Real q1x, Real q1y, Real q1z,
+                                     Real p2x, Real p2y, Real p2z, Real q2x, Real q2y, Real q2z) {
+  const Real tiny = Real(1e-12);
+  const Real d1x = q1x - p1x, d1y = q1y - p1y, d1z = q1z - p1z;
+  const Real d2x = q2x - p2x, d2y = q2y - p2y, d2z = q2z - p2z;
+  const Real a = d1x * d1x + d1y * d1y + d1z * d1z;
+  const Real e = d2x * d2x + d2y * d2y + d2z * d2z;
+  return segment_distance_squared_inv(p1x, p1y, p1z, q1x, q1y, q1z, Real(1) / (a > tiny ? a : tiny), p2x, p2y,
+                                      p2z, q2x, q2y, q2z, Real(1) / (e > tiny ? e : tiny));
 }
 
 }  // namespace armada

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <random>
 #include <vector>
 
 #include "armada/collision/team.hpp"
@@ -49,6 +50,12 @@ struct Task {
   /// Whether sampling succeeded (false: the options admit no valid task quickly).
   bool valid = false;
 };
+
+/// Bases by the paper's random walk: steps U(-base_step, base_step)^2 m from the previous base,
+/// every pair more than min_base_distance apart, yaw U(0, 2 pi), all on z = 0. Returns false
+/// (after 1000 n draws) when no such layout is found.
+bool random_walk_layout(int num_arms, const TaskSamplerOptions& options, std::mt19937_64& rng,
+                        std::vector<Pose>& base_poses);
 
 /// Samples one task with n arms from its own seed (deterministic for a given seed).
 Task sample_task(const ArmModel& model, int num_arms, bool dynamic, std::uint64_t seed,
