@@ -50,6 +50,13 @@ add_library(armada
   cpp/src/collision/collision_checker.cpp
   cpp/src/collision/native_checker.cpp
   cpp/src/task/task_sampler.cpp
+  cpp/src/env/env_config.cpp
+  cpp/src/env/curriculum.cpp
+  cpp/src/env/multi_arm_env.cpp
+  cpp/src/env/task_source.cpp
+  cpp/src/env/thread_pool.cpp
+  cpp/src/env/batched_env.cpp
+  cpp/src/planning/jacobian_baseline.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/ur5_model_text.cpp)
 add_library(armada::armada ALIAS armada)
 target_include_directories(armada
@@ -73,7 +80,8 @@ endif()
 if(ARMADA_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 CONFIG REQUIRED)
-  pybind11_add_module(_core MODULE bindings/module.cpp bindings/robot.cpp bindings/collision.cpp bindings/task.cpp)
+  pybind11_add_module(_core MODULE bindings/module.cpp bindings/robot.cpp bindings/collision.cpp bindings/task.cpp
+                    bindings/env.cpp)
   target_link_libraries(_core PRIVATE armada armada_options)
   install(TARGETS _core LIBRARY DESTINATION armada)
 endif()

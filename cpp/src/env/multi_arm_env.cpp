@@ -1,0 +1,300 @@
+#include "armada/env/multi_arm_env.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <string>
+
+namespace armada {
+
+namespace {
+
+// Angle 2 acos|<qa, qb>| between two rotations, from the trace of Ra^T Rb: |<qa, qb>|^2 =
+// (1 + trace) / 4. No quaternion conversion, so it is cheap enough for every substep.
+double orientation_error(const Mat3& a, const Mat3& b) {
+  const double trace = a.cwiseProduct(b).sum();
+  const double c = std::sqrt(std::clamp((1.0 + trace) * 0.25, 0.0, 1.0));
+  return 2.0 * std::acos(c);
+}
+
+// Writes a pose of a world transform T expressed in the frame whose inverse is `inv`.
+void write_pose(const Transform& inv, const Transform& T, float* out) {
+  const Vec3 p = inv.apply(T.t);
+  Eigen::Quaterniond q(Mat3(inv.R * T.R));
+  q.normalize();
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  out[0] = static_cast<float>(p.x());
+  out[1] = static_cast<float>(p.y());
+  out[2] = static_cast<float>(p.z());
+  out[3] = static_cast<float>(q.x());
+  out[4] = static_cast<float>(q.y());
+  out[5] = static_cast<float>(q.z());
+  out[6] = static_cast<float>(q.w());
+}
+
+// World end-effector transform and reference points of every arm at configuration Q.
+void compute_arm_state(const EnvModel& model, EnvData& d, const TeamConfiguration& Q) {
+  const ArmModel& arm = *model.arm;
+  const auto& points = arm.reference_points();
+  const int np = static_cast<int>(points.size());
+  for (int i = 0; i < d.num_arms; ++i) {
+    forward_kinematics(arm, d.base[i], Q.row(i).transpose(), *d.scratch);
+    d.ee[i] = d.scratch->frames[arm.end_effector()];
+    for (int k = 0; k < np; ++k) d.links[i * np + k] = d.scratch->frames[points[k].frame].apply(points[k].offset);
+  }
+}
+
+// Targets of a dynamic task after `steps` actions: FK of goal -> goal_end at a progress that
+// moves the farthest-travelling target at the task's speed, held at goal_end once reached.
+void update_dynamic_targets(const EnvModel& model, EnvData& d) {
+  const double action_dt = model.config.substeps * model.config.substep_dt;
+  const double s = std::min(1.0, d.steps * action_dt * d.interpolation_rate);
+  d.q_interp = d.task.goal + s * (d.task.goal_end - d.task.goal);
+  const ArmModel& arm = *model.arm;
+  for (int i = 0; i < d.num_arms; ++i) {
+    forward_kinematics(arm, d.base[i], d.q_interp.row(i).transpose(), *d.scratch, arm.end_effector() + 1);
+    d.target[i] = d.scratch->frames[arm.end_effector()];
+  }
+}
+
+// Length of the path of arm i's end effector along goal -> goal_end (polyline of 16 chords).
+double target_path_length(const EnvModel& model, EnvData& d, int i) {
+  const ArmModel& arm = *model.arm;
+  constexpr int kChords = 16;
+  double length = 0;
+  Vec3 prev = Vec3::Zero();
+  for (int k = 0; k <= kChords; ++k) {
+    const double s = static_cast<double>(k) / kChords;
+    const JointVector q = (d.task.goal.row(i) + s * (d.task.goal_end.row(i) - d.task.goal.row(i))).transpose();
+    forward_kinematics(arm, d.base[i], q, *d.scratch, arm.end_effector() + 1);
+    const Vec3 p = d.scratch->frames[arm.end_effector()].t;
+    if (k > 0) length += (p - prev).norm();
+    prev = p;
+  }
+  return length;
+}
+
+// Collision and reach of every arm at configuration d.q: fills the per-arm flags and errors
+// and returns (any collision, all within tolerance).
+std::pair<bool, bool> evaluate(const EnvModel& model, EnvData& d) {
+  const ArmModel& arm = *model.arm;
+  const bool hit = d.checker->in_collision(d.q);
+  if (hit) d.checker->colliding_arms(d.q, d.collided);
+  else std::fill(d.collided.begin(), d.collided.begin() + d.num_arms, 0);
+  bool all = true;
+  for (int i = 0; i < d.num_arms; ++i) {
+    forward_kinematics(arm, d.base[i], d.q.row(i).transpose(), *d.scratch, arm.end_effector() + 1);
+    const Transform& ee = d.scratch->frames[arm.end_effector()];
+    d.position_error[i] = (ee.t - d.target[i].t).norm();
+    d.orientation_error[i] = orientation_error(ee.R, d.target[i].R);
+    d.reached[i] = d.position_error[i] < d.position_tolerance && d.orientation_error[i] < d.orientation_tolerance;
+    all = all && d.reached[i];
+  }
+  return {hit, all};
+}
+
+}  // namespace
+
+EnvModel::EnvModel(const EnvConfig& c, const ArmModel& a) : arm(&a), config(c) {
+  config.validate();
+  if (static_cast<int>(a.reference_points().size()) != obs::kLinkCount) {
+    throw std::invalid_argument("env model: expected an arm model with " + std::to_string(obs::kLinkCount) +
+                                " reference points (the observation's link positions), got " +
+                                std::to_string(a.reference_points().size()));
+  }
+}
+
+void env_reset(const EnvModel& model, EnvData& d, const Task& task) {
+  const int n = static_cast<int>(task.base_poses.size());
+  auto bad = [](const std::string& what) { throw std::invalid_argument("env reset: " + what); };
+  if (n < 1) bad("expected a task with at least one arm");
+  if (task.start.rows() != n || task.goal.rows() != n || static_cast<int>(task.target_poses.size()) != n) {
+    bad("expected start, goal and target_poses for each of the " + std::to_string(n) + " arms");
+  }
+  const bool dynamic = task.speed > 0;
+  if (dynamic && task.goal_end.rows() != n) bad("expected goal_end rows for each arm of a dynamic task");
+  const ArmModel& arm = *model.arm;
+  for (int i = 0; i < n; ++i) {
+    if (!arm.within_limits(task.start.row(i).transpose())) {
+      bad("expected the start of arm " + std::to_string(i) + " within the joint limits");
+    }
+  }
+
+  d.task = task;
+  d.team = std::make_unique<Team>(arm, task.base_poses);
+  d.checker = make_collision_checker(*d.team, model.config.collision_backend);
+  if (!d.scratch) d.scratch = std::make_unique<ArmData>(arm);
+  d.num_arms = n;
+  d.capacity = std::max(d.capacity, n);
+  const int np = static_cast<int>(arm.reference_points().size());
+  d.ee.resize(n);
+  d.target.resize(n);
+  d.base.resize(n);
+  d.base_inv.resize(n);
+  d.links.resize(static_cast<size_t>(n) * np);
+  d.neighbours.assign(static_cast<size_t>(d.capacity) * d.capacity, -1);
+  d.sequence_length.assign(n, 0);
+  d.reward.assign(n, 0.0);
+  d.collided.assign(n, 0);
+  d.reached.assign(n, 0);
+  d.position_error.assign(n, 0.0);
+  d.orientation_error.assign(n, 0.0);
+  d.steps = 0;
+  d.done = false;
+  d.last = StepOutcome{};
+  d.position_tolerance = model.config.position_tolerance;
+  d.orientation_tolerance = model.config.orientation_tolerance;
+
+  for (int i = 0; i < n; ++i) {
+    d.base[i] = d.team->base(i);
+    d.base_inv[i] = d.base[i].inverse();
+  }
+  d.q = task.start;
+  d.q_prev = d.q;
+  d.joint_target = d.q;
+  d.q_interp = task.goal;
+
+  d.interpolation_rate = 0;
+  if (dynamic) {
+    double longest = 0;
+    for (int i = 0; i < n; ++i) longest = std::max(longest, target_path_length(model, d, i));
+    d.interpolation_rate = longest > 1e-9 ? task.speed / longest : 0.0;
+  }
+  if (d.interpolation_rate > 0) {
+    update_dynamic_targets(model, d);
+  } else {
+    for (int i = 0; i < n; ++i) d.target[i] = pose_to_transform(task.target_poses[i]);
+  }
+  compute_arm_state(model, d, d.q);
+  d.ee_prev = d.ee;
+  d.links_prev = d.links;
+  d.target_prev = d.target;
+
+  // Observation neighbourhoods depend only on the bases: sorted by decreasing base distance,
+  // the observing arm last.
+  std::vector<std::pair<double, int>> order;
+  for (int i = 0; i < n; ++i) {
+    order.clear();
+    for (int j = 0; j < n; ++j) {
+      if (j == i) continue;
+      const double dist = (d.base[j].t - d.base[i].t).norm();
+      if (dist <= model.config.observation_radius) order.emplace_back(dist, j);
+    }
+    std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+      return a.first != b.first ? a.first > b.first : a.second < b.second;
+    });
+    int k = 0;
+    for (const auto& o : order) d.neighbours[i * d.capacity + k++] = o.second;
+    d.neighbours[i * d.capacity + k++] = i;
+    d.sequence_length[i] = k;
+  }
+  evaluate(model, d);
+}
+
+StepOutcome env_step(const EnvModel& model, EnvData& d, const double* actions) {
+  if (d.num_arms == 0) throw std::logic_error("env step: call env_reset first");
+  if (d.done) return d.last;
+  const EnvConfig& c = model.config;
+  const ArmModel& arm = *model.arm;
+  const int n = d.num_arms;
+
+  ++d.steps;
+  d.q_prev = d.q;
+  d.ee_prev = d.ee;
+  d.links_prev = d.links;
+  d.target_prev = d.target;
+  for (int i = 0; i < n; ++i) {
+    for (int k = 0; k < kDof; ++k) {
+      double a = actions[i * kDof + k];
+      if (!std::isfinite(a)) a = 0;
+      d.joint_target(i, k) = d.q(i, k) + std::clamp(a, -c.action_limit, c.action_limit);
+    }
+  }
+  if (d.interpolation_rate > 0) update_dynamic_targets(model, d);
+
+  std::fill(d.reward.begin(), d.reward.end(), 0.0);
+  StepOutcome out;
+  const JointVector& lower = arm.lower();
+  const JointVector& upper = arm.upper();
+  const JointVector max_move = arm.velocity_limits() * c.substep_dt;
+  for (int s = 0; s < c.substeps; ++s) {
+    // The original's effective position control: a proportional move per substep, limited
+    // by the joint velocity and then by the joint range.
+    for (int i = 0; i < n; ++i) {
+      for (int k = 0; k < kDof; ++k) {
+        const double move = std::clamp(c.kp * (d.joint_target(i, k) - d.q(i, k)), -max_move[k], max_move[k]);
+        d.q(i, k) = std::clamp(d.q(i, k) + move, lower[k], upper[k]);
+      }
+    }
+    const auto [hit, all] = evaluate(model, d);
+    for (int i = 0; i < n; ++i) {
+      if (d.collided[i]) d.reward[i] += c.collision_penalty;
+      if (d.reached[i]) d.reward[i] += c.reach_reward;
+      if (all) d.reward[i] += c.team_reward;
+    }
+    out.collided = hit;
+    if (hit || all) {
+      out.terminated = true;
+      out.success = all && !hit;
+      break;
+    }
+  }
+  compute_arm_state(model, d, d.q);
+  out.truncated = !out.terminated && d.steps >= c.max_steps;
+  d.done = out.terminated || out.truncated;
+  d.last = out;
+  return out;
+}
+
+void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_capacity, std::int32_t* lengths) {
+  const int n = d.num_arms;
+  if (seq_capacity < n) throw std::invalid_argument("env observe: expected seq_capacity >= the arm count");
+  const int np = static_cast<int>(model.arm->reference_points().size());
+  const size_t row = static_cast<size_t>(seq_capacity) * obs::kElementSize;
+  for (int i = 0; i < n; ++i) {
+    float* seq = out + i * row;
+    const Transform& inv = d.base_inv[i];
+    const int len = d.sequence_length[i];
+    lengths[i] = len;
+    for (int k = 0; k < len; ++k) {
+      const int j = d.neighbours[i * d.capacity + k];
+      float* e = seq + k * obs::kElementSize;
+      for (int m = 0; m < kDof; ++m) {
+        e[obs::kJointsPrev + m] = static_cast<float>(d.q_prev(j, m));
+        e[obs::kJoints + m] = static_cast<float>(d.q(j, m));
+      }
+      write_pose(inv, d.ee_prev[j], e + obs::kEndEffectorPrev);
+      write_pose(inv, d.ee[j], e + obs::kEndEffector);
+      write_pose(inv, d.target_prev[j], e + obs::kTargetPrev);
+      write_pose(inv, d.target[j], e + obs::kTarget);
+      for (int p = 0; p < np; ++p) {
+        const Vec3 a = inv.apply(d.links_prev[j * np + p]);
+        const Vec3 b = inv.apply(d.links[j * np + p]);
+        for (int m = 0; m < 3; ++m) {
+          e[obs::kLinksPrev + 3 * p + m] = static_cast<float>(a[m]);
+          e[obs::kLinks + 3 * p + m] = static_cast<float>(b[m]);
+        }
+      }
+      write_pose(inv, d.base[j], e + obs::kBase);
+    }
+    std::fill(seq + len * obs::kElementSize, seq + row, 0.0f);
+  }
+}
+
+StepOutcome MultiArmEnv::step(const TeamConfiguration& actions) {
+  if (actions.rows() != data_.num_arms) {
+    throw std::invalid_argument("env step: expected " + std::to_string(data_.num_arms) + " x 6 actions, got " +
+                                std::to_string(actions.rows()) + " rows");
+  }
+  return env_step(model_, data_, actions.data());
+}
+
+void MultiArmEnv::observe(std::vector<float>& out, std::vector<std::int32_t>& lengths) const {
+  const int n = data_.num_arms;
+  out.assign(static_cast<size_t>(n) * n * obs::kElementSize, 0.0f);
+  lengths.assign(n, 0);
+  env_observe(model_, data_, out.data(), n, lengths.data());
+}
+
+}  // namespace armada
