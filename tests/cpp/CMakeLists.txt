@@ -8,7 +8,14 @@ set(ARMADA_TEST_SOURCES
   test_collision_checker.cpp
   test_native_checker.cpp
   test_backend_agreement.cpp
-  test_task_sampler.cpp)
+  test_task_sampler.cpp
+  test_env_config.cpp
+  test_curriculum.cpp
+  test_multi_arm_env.cpp
+  test_task_source.cpp
+  test_thread_pool.cpp
+  test_batched_env.cpp
+  test_jacobian_baseline.cpp)
 add_executable(armada_tests ${ARMADA_TEST_SOURCES})
 target_link_libraries(armada_tests PRIVATE armada armada_options GTest::gtest_main)
 target_include_directories(armada_tests PRIVATE ${CMAKE_SOURCE_DIR}/cpp/src)

@@ -45,34 +45,43 @@ void compute_arm_state(const EnvModel& model, EnvData& d, const TeamConfiguratio
   }
 }
 
-// Targets of a dynamic task after `steps` actions: FK of goal -> goal_end at a progress that
-// moves the farthest-travelling target at the task's speed, held at goal_end once reached.
+constexpr int kArcChords = 32;
+
+// Cumulative path length of arm i's end effector along goal -> goal_end at kArcChords + 1
+// evenly spaced progress values.
+void target_arc_length(const EnvModel& model, EnvData& d, int i, std::vector<double>& out) {
+  const ArmModel& arm = *model.arm;
+  out.assign(kArcChords + 1, 0.0);
+  Vec3 prev = Vec3::Zero();
+  for (int k = 0; k <= kArcChords; ++k) {
+    const double s = static_cast<double>(k) / kArcChords;
+    const JointVector q = (d.task.goal.row(i) + s * (d.task.goal_end.row(i) - d.task.goal.row(i))).transpose();
+    forward_kinematics(arm, d.base[i], q, *d.scratch, arm.end_effector() + 1);
+    const Vec3 p = d.scratch->frames[arm.end_effector()].t;
+    if (k > 0) out[k] = out[k - 1] + (p - prev).norm();
+    prev = p;
+  }
+}
+
+// Targets of a dynamic task after `steps` actions: FK of the composite interpolation goal ->
+// goal_end, at the progress where the farthest-travelling target has covered speed * time
+// along its path (so it moves at the task's speed), held at goal_end once there.
 void update_dynamic_targets(const EnvModel& model, EnvData& d) {
   const double action_dt = model.config.substeps * model.config.substep_dt;
-  const double s = std::min(1.0, d.steps * action_dt * d.interpolation_rate);
+  const std::vector<double>& arc = d.target_arc_length;
+  const double covered = d.steps * action_dt * d.task.speed;
+  double s = 1.0;
+  if (covered < arc.back()) {
+    const int k = static_cast<int>(std::upper_bound(arc.begin(), arc.end(), covered) - arc.begin()) - 1;
+    const double span = arc[k + 1] - arc[k];
+    s = (k + (span > 0 ? (covered - arc[k]) / span : 0.0)) / kArcChords;
+  }
   d.q_interp = d.task.goal + s * (d.task.goal_end - d.task.goal);
   const ArmModel& arm = *model.arm;
   for (int i = 0; i < d.num_arms; ++i) {
     forward_kinematics(arm, d.base[i], d.q_interp.row(i).transpose(), *d.scratch, arm.end_effector() + 1);
     d.target[i] = d.scratch->frames[arm.end_effector()];
   }
-}
-
-// Length of the path of arm i's end effector along goal -> goal_end (polyline of 16 chords).
-double target_path_length(const EnvModel& model, EnvData& d, int i) {
-  const ArmModel& arm = *model.arm;
-  constexpr int kChords = 16;
-  double length = 0;
-  Vec3 prev = Vec3::Zero();
-  for (int k = 0; k <= kChords; ++k) {
-    const double s = static_cast<double>(k) / kChords;
-    const JointVector q = (d.task.goal.row(i) + s * (d.task.goal_end.row(i) - d.task.goal.row(i))).transpose();
-    forward_kinematics(arm, d.base[i], q, *d.scratch, arm.end_effector() + 1);
-    const Vec3 p = d.scratch->frames[arm.end_effector()].t;
-    if (k > 0) length += (p - prev).norm();
-    prev = p;
-  }
-  return length;
 }
 
 // Collision and reach of every arm at configuration d.q: fills the per-arm flags and errors
@@ -155,13 +164,17 @@ void env_reset(const EnvModel& model, EnvData& d, const Task& task) {
   d.joint_target = d.q;
   d.q_interp = task.goal;
 
-  d.interpolation_rate = 0;
+  d.target_arc_length.clear();
   if (dynamic) {
-    double longest = 0;
-    for (int i = 0; i < n; ++i) longest = std::max(longest, target_path_length(model, d, i));
-    d.interpolation_rate = longest > 1e-9 ? task.speed / longest : 0.0;
+    std::vector<double> arc;
+    for (int i = 0; i < n; ++i) {
+      target_arc_length(model, d, i, arc);
+      if (arc.back() > 1e-9 && (d.target_arc_length.empty() || arc.back() > d.target_arc_length.back())) {
+        d.target_arc_length = arc;
+      }
+    }
   }
-  if (d.interpolation_rate > 0) {
+  if (!d.target_arc_length.empty()) {
     update_dynamic_targets(model, d);
   } else {
     for (int i = 0; i < n; ++i) d.target[i] = pose_to_transform(task.target_poses[i]);
@@ -211,7 +224,7 @@ StepOutcome env_step(const EnvModel& model, EnvData& d, const double* actions) {
       d.joint_target(i, k) = d.q(i, k) + std::clamp(a, -c.action_limit, c.action_limit);
     }
   }
-  if (d.interpolation_rate > 0) update_dynamic_targets(model, d);
+  if (!d.target_arc_length.empty()) update_dynamic_targets(model, d);
 
   std::fill(d.reward.begin(), d.reward.end(), 0.0);
   StepOutcome out;

@@ -81,8 +81,9 @@ struct EnvData {
   double position_tolerance = 0.02;
   /// See position_tolerance.
   double orientation_tolerance = 0.1;
-  /// Progress of dynamic targets along goal -> goal_end per second (0 for static tasks).
-  double interpolation_rate = 0;
+  /// Dynamic targets: cumulative end-effector path length (m) at evenly spaced progress values
+  /// along goal -> goal_end, of the arm whose target travels farthest; empty for static tasks.
+  std::vector<double> target_arc_length;
   /// Outcome of the latest step (returned again when a finished episode is stepped).
   StepOutcome last;
   /// Kinematic scratch.
