@@ -9,6 +9,11 @@ public classes:
 - :class:`CollisionChecker` -- self, arm-arm and ground checks on composite configurations
   ``Q (n, 6)``, with backends ``"native"`` (default), ``"fcl"`` and ``"bullet"``.
 - :func:`generate_tasks` / :class:`TaskSet` -- the paper's task generator and task files.
+- :class:`VecEnv`, :class:`MultiArmEnv` (``armada/MultiArm-v0``), :func:`envs.parallel_env` --
+  the multi-arm environment for Gymnasium and PettingZoo, stepped in C++ (:mod:`armada.envs`);
+  :class:`EnvConfig` its options.
+- :class:`JacobianBaseline` -- the no-learning planner; :mod:`armada.render` draws teams and
+  writes episodes as GIF / MP4.
 """
 
 from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
@@ -16,8 +21,14 @@ from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
 from ._core import TaskSamplerOptions, layout_difficulty  # noqa: F401
 from .layout import random_layout, sample_free_configuration  # noqa: F401
 from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
+from ._core import BatchedEnv, CurriculumLevel, EnvConfig  # noqa: F401
+from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
+from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
+from .baselines import JacobianBaseline, run_episodes  # noqa: F401
 
 __version__ = "0.1.0"
 __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
-           "TaskSet", "difficulty_bin", "generate_tasks"]
+           "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
+           "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline",
+           "run_episodes"]

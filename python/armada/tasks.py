@@ -148,6 +148,13 @@ class TaskSet:
         return f"TaskSet({len(self)} {'dynamic' if self.dynamic else 'static'} tasks, arms {counts})"
 
     # -- summary --------------------------------------------------------------------------------
+    def to_source(self) -> "_core.TaskList":
+        """The tasks as a C++ task list for :class:`armada.VecEnv` and the batched env."""
+        if len(self) == 0:
+            raise ValueError("expected a non-empty TaskSet")
+        return _core.TaskList(self.arm_counts.astype(np.int32), self.speed, self.difficulty, self.base_poses,
+                              self.start, self.goal, self.goal_end, self.target_poses)
+
     def summary(self, bins: int = 20) -> dict:
         """Per arm count: task count, difficulty-bin counts and a difficulty histogram."""
         out = {"num_tasks": len(self), "dynamic": self.dynamic, "by_arm_count": {}}

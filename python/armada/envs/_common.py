@@ -1,0 +1,103 @@
+"""Pieces shared by the three env front ends: config and task-source resolution, spaces."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from gymnasium import spaces
+
+from .. import _core
+from ..tasks import TaskSet, _arm_range
+
+#: Floats per element of an arm's observation sequence (see ``armada.envs`` for the layout).
+OBSERVATION_SIZE = 107
+
+
+def config_dir() -> Path:
+    """The directory of the shipped YAML configs (in the wheel, or the source tree's configs/)."""
+    here = Path(__file__).resolve().parent.parent
+    for candidate in (here / "configs", here.parent.parent / "configs"):
+        if (candidate / "env").is_dir():
+            return candidate
+    raise FileNotFoundError("armada's configs directory was not found next to the package")
+
+
+def load_env_config(config=None) -> _core.EnvConfig:
+    """An :class:`EnvConfig` from None (the defaults), an EnvConfig, a dict of overrides, a YAML
+    path, or the name of a shipped preset in configs/env/ ("default", "curriculum")."""
+    if config is None:
+        return _core.EnvConfig()
+    if isinstance(config, _core.EnvConfig):
+        return config
+    if isinstance(config, dict):
+        import yaml
+        return _core.EnvConfig.from_yaml_string(yaml.safe_dump(config))
+    if isinstance(config, (str, os.PathLike)):
+        path = Path(config)
+        if not path.suffix and not path.exists():
+            path = config_dir() / "env" / f"{config}.yaml"
+        if not path.exists():
+            raise FileNotFoundError(f"expected an env config file or preset name, got {config!r}")
+        return _core.EnvConfig.from_yaml_file(str(path))
+    raise TypeError(f"expected config as None, EnvConfig, dict or a path, got {type(config).__name__}")
+
+
+def task_source(tasks=None, arms=(1, 4), mode: str = "static"):
+    """A C++ task source: a TaskSet (or a path TaskSet.load reads), or, for None, the online
+    sampler with ``arms`` (int or (min, max)) and ``mode`` ("static" or "dynamic")."""
+    if tasks is None:
+        if mode not in ("static", "dynamic"):
+            raise ValueError(f"expected mode 'static' or 'dynamic', got {mode!r}")
+        lo, hi = _arm_range(arms)
+        return _core.TaskSamplerSource(lo, hi, mode == "dynamic")
+    if isinstance(tasks, (str, os.PathLike)):
+        tasks = TaskSet.load(str(tasks))
+    if isinstance(tasks, TaskSet):
+        return tasks.to_source()
+    if isinstance(tasks, _core.TaskSource):
+        return tasks
+    raise TypeError(f"expected tasks as a TaskSet, a task file path or None, got {type(tasks).__name__}")
+
+
+def observation_bound(config) -> float:
+    """A bound on every observation value: joint angles are within 2 pi, and every position is
+    within the observation radius plus two arm reaches of the observing base."""
+    return float(max(7.0, config.observation_radius + 3.0))
+
+
+def observation_space(max_arms: int, bound: float) -> spaces.Dict:
+    """One env's observation: every arm slot's sequence (A, A, 107) and its length (A,)."""
+    return spaces.Dict({
+        "sequence": spaces.Box(-bound, bound, (max_arms, max_arms, OBSERVATION_SIZE), np.float32),
+        "length": spaces.Box(0, max_arms, (max_arms,), np.int32),
+    })
+
+
+def action_space(max_arms: int, limit: float) -> spaces.Box:
+    """One env's action: a joint step per arm slot (A, 6) in rad."""
+    return spaces.Box(-limit, limit, (max_arms, 6), np.float32)
+
+
+def info_of(core, index=slice(None), copy=True) -> dict:
+    """Per-step info arrays of the batched env (rows ``index``)."""
+    take = (lambda a: np.array(a[index])) if copy else (lambda a: a[index])
+    return {
+        "num_arms": take(core.num_arms),
+        "arm_mask": take(core.lengths) > 0,
+        "collided": take(core.collided),
+        "reached": take(core.reached),
+        "position_error": take(core.position_error),
+        "orientation_error": take(core.orientation_error),
+        "arm_rewards": take(core.rewards),
+        "success": take(core.success),
+        "episode_steps": take(core.episode_steps),
+        "task_index": take(core.task_keys),
+    }
+
+
+def fresh_seed(rng: np.random.Generator | None = None) -> int:
+    """A 63-bit seed from ``rng`` (or from OS entropy)."""
+    rng = rng if rng is not None else np.random.default_rng()
+    return int(rng.integers(0, 2**63 - 1))

@@ -1,0 +1,42 @@
+"""Rendering: the capsule renderer and episode recording."""
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import armada
+from armada.render import COLLISION_COLOR, Renderer, record_episode, save_animation
+
+
+def test_rgb_array_draws_the_team():
+    env = armada.MultiArmEnv(num_arms=2, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    background = np.array([246, 246, 243])
+    drawn = np.any(frame != background, axis=-1).mean()
+    assert 0.02 < drawn < 0.9
+
+
+def test_colliding_arms_are_drawn_red():
+    r = Renderer(320, 240)
+    bases = np.array([[0, 0, 0, 0, 0, 0, 1.0]])
+    q = armada.ArmModel.ur5().home[None]
+    red = np.all(r.draw_team(bases, q, colliding=[True]) == COLLISION_COLOR, axis=-1).sum()
+    assert red > 50
+    assert np.all(r.draw_team(bases, q, colliding=[False]) == COLLISION_COLOR, axis=-1).sum() == 0
+    with pytest.raises(ValueError):
+        r.draw_team(bases, np.zeros((2, 6)))
+
+
+def test_record_episode_writes_a_gif(tmp_path):
+    env = armada.MultiArmEnv(num_arms=2, render_mode="rgb_array", config={"max_steps": 6})
+    path = tmp_path / "episode.gif"
+    result = record_episode(env, armada.JacobianBaseline(), str(path), seed=3)
+    assert path.exists()
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(result["frames"]) == result["steps"] + 1
+    with pytest.raises(ValueError, match="gif"):
+        save_animation(result["frames"], str(tmp_path / "x.avi"))
+    with pytest.raises(ValueError, match="render_mode"):
+        record_episode(armada.MultiArmEnv(num_arms=1), armada.JacobianBaseline())
