@@ -1,3 +1,5 @@
 find_package(benchmark REQUIRED)
 add_executable(bench_collision bench_collision.cpp)
 target_link_libraries(bench_collision PRIVATE armada armada_options benchmark::benchmark)
+add_executable(bench_env bench_env.cpp)
+target_link_libraries(bench_env PRIVATE armada armada_options benchmark::benchmark)

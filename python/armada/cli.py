@@ -1,8 +1,9 @@
 """The ``armada`` command line.
 
-``armada demo`` samples a multi-arm task (bases, start, goal), prints every arm's end-effector
-pose and the collision verdicts of every backend on the straight joint-space edge from start to
-goal, and draws the team's capsules to a PNG. (The learned policy replaces this once it exists.)
+``armada demo`` samples a multi-arm task, runs the no-learning Jacobian baseline on it through
+the env, reports every arm's outcome, writes the episode as an animated GIF (or MP4), and
+evaluates the baseline on a batch of tasks per arm count. (The pretrained policy takes the
+baseline's place once it exists.)
 
 ``armada generate-tasks`` writes a task data set (see :mod:`armada.tasks`).
 """
@@ -18,72 +19,58 @@ import numpy as np
 
 def _demo(args) -> int:
     import armada
-    model = armada.ArmModel.ur5()
+    from armada.render import record_episode
+
     # A task from the paper's sampler: random-walk bases, start and goal from IK toward random
     # points of each arm's workspace.
-    task = armada.generate_tasks(1, arms=args.arms, seed=args.seed)[0]
-    bases, start, goal = task.base_poses, task.start, task.goal
-    team = armada.Team(bases)
-    checker = armada.CollisionChecker(team)
+    tasks = armada.generate_tasks(1, arms=args.arms, seed=args.seed)
+    task = tasks[0]
     print(f"armada demo: {args.arms} UR5 arms, seed {args.seed}, task difficulty {task.difficulty:.3f} "
-          f"({armada.difficulty_bin(task.difficulty)}), backends {armada.available_collision_backends()}")
-    for name, Q in (("start", start), ("goal", goal)):
-        print(f"\n{name} configuration:")
-        for i in range(args.arms):
-            pose = model.ee_pose(Q[i], bases[i])
-            print(f"  arm {i}: base ({bases[i, 0]:+.2f}, {bases[i, 1]:+.2f})  ee position "
-                  f"({pose[0]:+.3f}, {pose[1]:+.3f}, {pose[2]:+.3f})")
-    # The straight joint-space edge start -> goal: verdicts of every backend, with timings.
-    print("\nstraight edge start -> goal, checked at 0.05 rad:")
+          f"({armada.difficulty_bin(task.difficulty)}); collision backends {armada.available_collision_backends()}")
+    team = armada.Team(task.base_poses)
+    verdicts = []
     for backend in armada.available_collision_backends():
         c = armada.CollisionChecker(team, backend)
-        t0 = time.perf_counter()
-        hit = c.motion_in_collision(start, goal, 0.05)
-        dt = time.perf_counter() - t0
-        print(f"  {backend:7s} edge {'COLLIDES' if hit else 'free':8s}  {c.checks:4d} checks  "
-              f"{1e6 * dt / max(c.checks, 1):7.2f} us/check")
-    steps = max(1, int(np.ceil(np.abs(goal - start).max() / 0.05)))
-    path = start + (goal - start) * (np.arange(steps + 1) / steps)[:, None, None]
-    first = next((k for k, Q in enumerate(path) if checker.in_collision(Q)), None)
-    if first is not None:
-        arms = np.flatnonzero(checker.colliding_arms(path[first]))
-        print(f"  first collision at sample {first}/{steps}, arms {arms.tolist()}, "
-              f"min distance {checker.min_distance(path[first]):+.4f} m")
+        verdicts.append(f"{backend} {'collides' if c.motion_in_collision(task.start, task.goal, 0.05) else 'free'}")
+    print("straight joint-space edge start -> goal at 0.05 rad: " + ", ".join(verdicts))
+
+    # The no-learning baseline through the env: each arm follows its own Jacobian toward its
+    # target, ignoring the others. (The pretrained policy takes its place once it exists.)
+    planner = armada.JacobianBaseline()
+    env = armada.MultiArmEnv(tasks=tasks, render_mode="rgb_array" if args.out else None)
+    t0 = time.perf_counter()
     if args.out:
-        _draw(model, bases, path[first] if first is not None else goal, args.out,
-              checker.colliding_arms(path[first] if first is not None else goal))
-        print(f"\nwrote {args.out}")
+        result = record_episode(env, planner, args.out, seed=args.seed)
+    else:
+        obs, info = env.reset(seed=args.seed)
+        done, steps = False, 0
+        while not done:
+            obs, _, term, trunc, info = env.step(planner(obs))
+            done, steps = term or trunc, steps + 1
+        n = int(info["num_arms"])
+        result = {"steps": steps, "success": bool(info["success"]), "collided": info["collided"][:n],
+                  "reached": info["reached"][:n], "position_error": info["position_error"][:n],
+                  "orientation_error": info["orientation_error"][:n]}
+    dt = time.perf_counter() - t0
+    print(f"\nJacobian baseline on this task: {'SUCCESS' if result['success'] else 'failure'} after "
+          f"{result['steps']} steps ({result['steps'] * 0.05:.2f} s simulated, {dt:.2f} s wall incl. drawing)")
+    for i in range(args.arms):
+        state = "COLLIDED" if result["collided"][i] else ("reached" if result["reached"][i] else "not reached")
+        print(f"  arm {i}: {state:11s} position error {100 * result['position_error'][i]:6.2f} cm, "
+              f"orientation error {result['orientation_error'][i]:.3f} rad")
+    if args.out:
+        print(f"wrote {args.out} ({len(result['frames'])} frames)")
+
+    if args.episodes > 0:
+        print(f"\nJacobian baseline over {args.episodes} tasks per arm count (2 cm / 0.1 rad, 500 steps):")
+        for n in range(1, args.arms + 1):
+            ts = armada.generate_tasks(args.episodes, arms=n, seed=args.seed + 1000)
+            t0 = time.perf_counter()
+            r = armada.run_episodes(planner, ts, num_envs=16, threads=2)
+            dt = time.perf_counter() - t0
+            print(f"  {n} arms: success {100 * r['success_rate']:5.1f}%  collision {100 * r['collided'].mean():5.1f}%  "
+                  f"truncated {100 * r['truncated'].mean():5.1f}%  ({dt:.2f} s)")
     return 0
-
-
-# Arm colours; red is kept for colliding arms.
-_PALETTE = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:gray",
-            "tab:olive", "tab:cyan"]
-
-
-def _draw(model, bases, Q, path, colliding) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    for i, (base, q) in enumerate(zip(bases, Q)):
-        color = "tab:red" if colliding[i] else _PALETTE[i % len(_PALETTE)]
-        for a0, a1, a2, b0, b1, b2, r in model.capsules(q, base):
-            ax.plot([a0, b0], [a1, b1], [a2, b2], color=color, linewidth=max(1.0, r * 120), alpha=0.6,
-                    solid_capstyle="round")
-        ee = model.ee_pose(q, base)
-        ax.scatter(*ee[:3], color="k", s=10)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
-    ax.set_title("armada demo: capsules (red = colliding arm)")
-    lo, hi = bases[:, :2].min() - 1.0, bases[:, :2].max() + 1.0
-    ax.set_xlim(lo, hi)
-    ax.set_ylim(lo, hi)
-    ax.set_zlim(0, max(1.2, 0.5 * (hi - lo)))
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def _parse_arms(text: str) -> tuple[int, int]:
@@ -150,10 +137,12 @@ def _generate_tasks(args) -> int:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="show a random multi-arm team: kinematics and collision verdicts")
+    demo = sub.add_parser("demo", help="plan a random multi-arm task through the env and animate it")
     demo.add_argument("--arms", type=int, default=4, help="number of arms (default 4)")
     demo.add_argument("--seed", type=int, default=0)
-    demo.add_argument("--out", default="armada_demo.png", help="PNG to write ('' for none)")
+    demo.add_argument("--out", default="armada_demo.gif", help="animation to write, .gif or .mp4 ('' for none)")
+    demo.add_argument("--episodes", type=int, default=50,
+                      help="also evaluate the baseline on this many tasks per arm count (0: skip)")
     gen = sub.add_parser("generate-tasks", help="generate a task data set (resumable)")
     gen.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
     gen.add_argument("--num", type=int, required=True, help="number of tasks")
