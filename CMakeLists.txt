@@ -8,6 +8,7 @@ option(ARMADA_BUILD_BENCHMARKS "Build the Google Benchmark programs" OFF)
 option(ARMADA_WITH_TORCH "Build the libtorch learning kernels (armada._learn)" OFF)
 option(ARMADA_WITH_FCL "Build the FCL collision backend when libfcl is found" ON)
 option(ARMADA_WITH_BULLET "Build the Bullet collision backend when Bullet is found" ON)
+option(ARMADA_WITH_OMPL "Build the OMPL planner backend when OMPL is found" ON)
 option(ARMADA_NATIVE_ARCH "Compile for this machine's instruction set (-march=native)" ON)
 option(ARMADA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
@@ -57,12 +58,21 @@ add_library(armada
   cpp/src/env/thread_pool.cpp
   cpp/src/env/batched_env.cpp
   cpp/src/planning/jacobian_baseline.cpp
+  cpp/src/planning/birrt.cpp
+  cpp/src/planning/native_birrt.cpp
+  cpp/src/planning/expert_actions.cpp
+  cpp/src/planning/expert.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/ur5_model_text.cpp)
 add_library(armada::armada ALIAS armada)
 target_include_directories(armada
   PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/cpp/src)
 target_link_libraries(armada PUBLIC Eigen3::Eigen PRIVATE yaml-cpp $<BUILD_INTERFACE:armada_options>)
+# Eigen's alignment is part of the ABI: a library built with -march=native (AVX-512: 64-byte
+# aligned heap blocks from Eigen's own allocator) and a consumer built without it would free
+# each other's matrices with different allocators. Fixing the maximum alignment for the library
+# and everything that links it keeps them compatible whatever each is compiled for.
+target_compile_definitions(armada PUBLIC EIGEN_MAX_ALIGN_BYTES=64)
 if(ARMADA_SANITIZE)
   target_link_options(armada PUBLIC -fsanitize=address,undefined)
 endif()
@@ -77,11 +87,17 @@ if(ARMADA_HAVE_BULLET)
   target_link_libraries(armada PRIVATE armada_bullet)
 endif()
 
+if(ARMADA_HAVE_OMPL)
+  target_sources(armada PRIVATE cpp/src/planning/ompl_birrt.cpp)
+  target_compile_definitions(armada PUBLIC ARMADA_WITH_OMPL)
+  target_link_libraries(armada PRIVATE armada_ompl)
+endif()
+
 if(ARMADA_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core MODULE bindings/module.cpp bindings/robot.cpp bindings/collision.cpp bindings/task.cpp
-                    bindings/env.cpp)
+                    bindings/env.cpp bindings/planning.cpp)
   target_link_libraries(_core PRIVATE armada armada_options)
   install(TARGETS _core LIBRARY DESTINATION armada)
 endif()
@@ -98,7 +114,7 @@ endif()
 # Installation of the C++ library for find_package(armada) (not part of Python wheels).
 if(NOT SKBUILD)
   install(DIRECTORY cpp/include/armada DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
-  install(TARGETS armada armada_bullet EXPORT armadaTargets
+  install(TARGETS armada armada_bullet armada_ompl EXPORT armadaTargets
           ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
   install(EXPORT armadaTargets NAMESPACE armada:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/armada)
   configure_package_config_file(cmake/armadaConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/armadaConfig.cmake

@@ -42,3 +42,19 @@ if(ARMADA_WITH_BULLET)
     message(STATUS "armada: Bullet not found, the 'bullet' collision backend is not built")
   endif()
 endif()
+
+# OMPL (the "ompl" planner backend): an old-style config, wrapped in an interface target. Its
+# include list names /usr/include itself, which must not become a -isystem path (it breaks
+# the standard library's #include_next), so only OMPL's own directory is kept.
+set(ARMADA_HAVE_OMPL OFF)
+add_library(armada_ompl INTERFACE)
+if(ARMADA_WITH_OMPL)
+  find_package(ompl QUIET)
+  if(OMPL_FOUND AND OMPL_INCLUDE_DIR)
+    set(ARMADA_HAVE_OMPL ON)
+    target_include_directories(armada_ompl SYSTEM INTERFACE $<BUILD_INTERFACE:${OMPL_INCLUDE_DIR}>)
+    target_link_libraries(armada_ompl INTERFACE ${OMPL_LIBRARIES})
+  else()
+    message(STATUS "armada: OMPL not found, the 'ompl' planner backend is not built")
+  endif()
+endif()

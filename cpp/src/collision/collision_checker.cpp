@@ -49,13 +49,13 @@ void TeamCapsules::update_arm(const Team& team, int arm, const JointVector& q, A
 }
 
 bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
-                                           double resolution) {
+                                           double resolution, bool check_start) {
   if (!(resolution > 0)) throw std::invalid_argument("expected a positive resolution");
   const double span = (Qb - Qa).cwiseAbs().maxCoeff();
   const int steps = std::max(1, static_cast<int>(std::ceil(span / resolution)));
   // Ends first, then the samples in bisection order: collisions are found sooner on average
   // than by walking the edge from one end (as OMPL's DiscreteMotionValidator does).
-  if (in_collision(Qb) || in_collision(Qa)) return true;
+  if (in_collision(Qb) || (check_start && in_collision(Qa))) return true;
   motion_scratch_.resize(Qa.rows(), kDof);
   for (int stride = 1 << static_cast<int>(std::ceil(std::log2(steps))); stride >= 1; stride >>= 1) {
     for (int i = stride; i < steps; i += 2 * stride) {

@@ -205,11 +205,24 @@ void env_reset(const EnvModel& model, EnvData& d, const Task& task) {
   evaluate(model, d);
 }
 
+void joint_substep(const EnvModel& model, TeamConfiguration& q, const TeamConfiguration& target) {
+  // The original's effective position control: a proportional move per substep, limited by the
+  // joint velocity and then by the joint range.
+  const ArmModel& arm = *model.arm;
+  const double kp = model.config.kp, dt = model.config.substep_dt;
+  for (int i = 0; i < q.rows(); ++i) {
+    for (int k = 0; k < kDof; ++k) {
+      const double max_move = arm.velocity_limits()[k] * dt;
+      const double move = std::clamp(kp * (target(i, k) - q(i, k)), -max_move, max_move);
+      q(i, k) = std::clamp(q(i, k) + move, arm.lower()[k], arm.upper()[k]);
+    }
+  }
+}
+
 StepOutcome env_step(const EnvModel& model, EnvData& d, const double* actions) {
   if (d.num_arms == 0) throw std::logic_error("env step: call env_reset first");
   if (d.done) return d.last;
   const EnvConfig& c = model.config;
-  const ArmModel& arm = *model.arm;
   const int n = d.num_arms;
 
   ++d.steps;
@@ -228,18 +241,8 @@ StepOutcome env_step(const EnvModel& model, EnvData& d, const double* actions) {
 
   std::fill(d.reward.begin(), d.reward.end(), 0.0);
   StepOutcome out;
-  const JointVector& lower = arm.lower();
-  const JointVector& upper = arm.upper();
-  const JointVector max_move = arm.velocity_limits() * c.substep_dt;
   for (int s = 0; s < c.substeps; ++s) {
-    // The original's effective position control: a proportional move per substep, limited
-    // by the joint velocity and then by the joint range.
-    for (int i = 0; i < n; ++i) {
-      for (int k = 0; k < kDof; ++k) {
-        const double move = std::clamp(c.kp * (d.joint_target(i, k) - d.q(i, k)), -max_move[k], max_move[k]);
-        d.q(i, k) = std::clamp(d.q(i, k) + move, lower[k], upper[k]);
-      }
-    }
+    joint_substep(model, d.q, d.joint_target);
     const auto [hit, all] = evaluate(model, d);
     for (int i = 0; i < n; ++i) {
       if (d.collided[i]) d.reward[i] += c.collision_penalty;

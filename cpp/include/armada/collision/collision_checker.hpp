@@ -49,8 +49,9 @@ class CollisionChecker {
   virtual double min_distance(const TeamConfiguration& Q) = 0;
   /// True when the straight joint-space edge Qa -> Qb collides anywhere when sampled so that
   /// consecutive samples differ by at most `resolution` rad in every joint (both ends included).
+  /// With check_start false, Qa is taken as known to be collision-free (a planner's tree node).
   bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
-                           double resolution = 0.05);
+                           double resolution = 0.05, bool check_start = true);
   /// Number of in_collision calls since creation (motion checks count every sample).
   long long checks() const { return checks_; }
   /// The team this checker was made for.

@@ -101,6 +101,11 @@ void env_reset(const EnvModel& model, EnvData& data, const Task& task);
 /// Non-finite actions are treated as zero steps.
 StepOutcome env_step(const EnvModel& model, EnvData& data, const double* actions);
 
+/// One substep of the joint position control, as env_step applies it: q <- q + kp (target - q),
+/// each joint's move clamped by its velocity limit times substep_dt, then q clamped to the
+/// joint limits.
+void joint_substep(const EnvModel& model, TeamConfiguration& q, const TeamConfiguration& target);
+
 /// Writes every arm's observation sequence: arm i's element k at
 /// out[(i * seq_capacity + k) * 107], zero-padded up to seq_capacity elements (seq_capacity >=
 /// num_arms), and lengths[i] = its sequence length.

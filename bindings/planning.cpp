@@ -1,0 +1,248 @@
+// Bindings of armada/planning: the BiRRT expert (native and OMPL) and the path -> action
+// conversion. Planning releases the GIL.
+#include <pybind11/stl.h>
+
+#include "armada/planning/birrt.hpp"
+#include "armada/planning/expert.hpp"
+#include "armada/planning/expert_actions.hpp"
+#include "common.hpp"
+
+namespace armada::bindings {
+
+namespace {
+
+// Reads a composite configuration (n, 6) of a team.
+TeamConfiguration configuration(const py::object& obj, const char* name, int n) {
+  DoubleArray a = finite_array(obj, name);
+  if (a.ndim() != 2 || a.shape(0) != n || a.shape(1) != kDof) bad_shape(name, "(" + std::to_string(n) + ", 6)", a);
+  return Eigen::Map<const TeamConfiguration>(a.data(), n, kDof);
+}
+
+// A path as an array (waypoints, n, 6).
+py::array_t<double> path_array(const std::vector<double>& path, int n) {
+  const py::ssize_t T = static_cast<py::ssize_t>(path.size() / (n * kDof));
+  py::array_t<double> out({T, static_cast<py::ssize_t>(n), py::ssize_t{kDof}});
+  std::copy(path.begin(), path.end(), out.mutable_data());
+  return out;
+}
+
+struct PyPlanResult {
+  PlanResult result;
+  int num_arms;
+};
+
+class PyBiRRT {
+ public:
+  PyBiRRT(const Team& team, const std::string& backend, const BiRRTOptions& options)
+      : planner_(make_birrt(team, options, backend)), arms_(team.size()) {}
+  PyPlanResult plan(const py::object& start, const py::object& goal, const py::object& time_limit) {
+    const TeamConfiguration s = configuration(start, "start", arms_), g = configuration(goal, "goal", arms_);
+    const double limit = time_limit.is_none() ? 0.0 : time_limit.cast<double>();
+    PyPlanResult r{{}, arms_};
+    py::gil_scoped_release release;
+    r.result = planner_->plan(s, g, limit);
+    return r;
+  }
+  const BiRRT& planner() const { return *planner_; }
+
+ private:
+  std::unique_ptr<BiRRT> planner_;
+  int arms_;
+};
+
+}  // namespace
+
+void init_planning(py::module_& m) {
+  py::class_<BiRRTOptions>(m, "BiRRTOptions", "Options of the BiRRT expert.")
+      .def(py::init<>())
+      .def_readwrite("max_iterations", &BiRRTOptions::max_iterations, "Random samples before giving up.")
+      .def_readwrite("resolution", &BiRRTOptions::resolution, "Edge-check resolution (rad, max-norm).")
+      .def_readwrite("range", &BiRRTOptions::range, "Longest extension (rad, Euclidean); 0: OMPL's default.")
+      .def_readwrite("try_direct", &BiRRTOptions::try_direct, "Try the straight edge first.")
+      .def_readwrite("shortcut", &BiRRTOptions::shortcut, "Shorten found paths by random shortcutting.")
+      .def_readwrite("shortcut_iterations", &BiRRTOptions::shortcut_iterations, "Shortcut attempts.")
+      .def_readwrite("seed", &BiRRTOptions::seed, "Seed of the planner's random stream.");
+
+  py::class_<PyPlanResult>(m, "PlanResult", "Outcome of one planning query.")
+      .def_property_readonly("success", [](const PyPlanResult& r) { return r.result.success; },
+                             "Whether a collision-free path was found.")
+      .def_property_readonly("status", [](const PyPlanResult& r) { return r.result.status; },
+                             "solved, invalid start, invalid goal, iteration limit or time limit.")
+      .def_property_readonly("path", [](const PyPlanResult& r) { return path_array(r.result.path, r.num_arms); },
+                             "Waypoints (T, n, 6): exactly start first and goal last; empty on failure.")
+      .def_property_readonly("iterations", [](const PyPlanResult& r) { return r.result.iterations; },
+                             "Random samples drawn.")
+      .def_property_readonly("collision_checks", [](const PyPlanResult& r) { return r.result.collision_checks; },
+                             "Composite collision checks made.")
+      .def_property_readonly("time", [](const PyPlanResult& r) { return r.result.seconds; }, "Wall time (s).")
+      .def_property_readonly("path_length", [](const PyPlanResult& r) { return r.result.path_length; },
+                             "Euclidean joint-space length (rad).")
+      .def_property_readonly("raw_path_length", [](const PyPlanResult& r) { return r.result.raw_path_length; },
+                             "Length before shortcutting (rad).")
+      .def_property_readonly("tree_nodes", [](const PyPlanResult& r) { return r.result.tree_nodes; },
+                             "Nodes in both trees at the end.")
+      .def("__bool__", [](const PyPlanResult& r) { return r.result.success; })
+      .def("__repr__", [](const PyPlanResult& r) {
+        return "PlanResult(status='" + r.result.status + "', waypoints=" + std::to_string(r.result.waypoints) +
+               ", iterations=" + std::to_string(r.result.iterations) + ", time=" +
+               std::to_string(r.result.seconds) + ")";
+      });
+
+  py::class_<PyBiRRT>(m, "BiRRT",
+                      "Centralized BiRRT (RRT-Connect) in the composite joint space of a team: backend "
+                      "'native' or 'ompl' (ompl::geometric::RRTConnect with the project's checker).")
+      .def(py::init([](const Team& team, const std::string& backend, int max_iterations, double resolution,
+                       std::uint64_t seed, double range, bool shortcut, int shortcut_iterations, bool try_direct) {
+             BiRRTOptions o;
+             o.max_iterations = max_iterations;
+             o.resolution = resolution;
+             o.seed = seed;
+             o.range = range;
+             o.shortcut = shortcut;
+             o.shortcut_iterations = shortcut_iterations;
+             o.try_direct = try_direct;
+             return std::make_unique<PyBiRRT>(team, backend, o);
+           }),
+           py::arg("team"), py::kw_only(), py::arg("backend") = "native", py::arg("max_iterations") = 4000,
+           py::arg("resolution") = 0.05, py::arg("seed") = 0, py::arg("range") = 1.0, py::arg("shortcut") = false,
+           py::arg("shortcut_iterations") = 200, py::arg("try_direct") = true)
+      .def("plan", &PyBiRRT::plan, py::arg("start"), py::arg("goal"), py::arg("time_limit") = py::none(),
+           "Plans from start to goal (n, 6) each; returns a PlanResult.")
+      .def_property_readonly("backend", [](const PyBiRRT& p) { return std::string(p.planner().backend()); })
+      .def_property_readonly("options", [](const PyBiRRT& p) { return p.planner().options(); },
+                             "The options in force (range resolved).");
+
+  m.def("available_planner_backends", &available_planner_backends, "Planner backends compiled in.");
+
+  m.def("path_to_actions", [](const py::object& path, double angle_tolerance, double max_step,
+                              const EnvConfig& config) {
+    DoubleArray p = finite_array(path, "path");
+    if (p.ndim() != 3 || p.shape(2) != kDof || p.shape(0) < 1) bad_shape("path", "(T, n, 6) with T >= 1", p);
+    const int n = static_cast<int>(p.shape(1));
+    std::vector<double> flat(p.data(), p.data() + p.size());
+    ExpertActionOptions o;
+    o.angle_tolerance = angle_tolerance;
+    o.max_step = max_step;
+    std::vector<double> actions;
+    {
+      py::gil_scoped_release release;
+      actions = path_to_actions(EnvModel(config), flat, n, o);
+    }
+    return path_array(actions, n);
+  }, py::arg("path"), py::arg("angle_tolerance") = 0.01, py::arg("max_step") = 0.5,
+     py::arg("config") = EnvConfig{},
+     "Env actions (K, n, 6) that execute a path (T, n, 6) from its first waypoint: the path is "
+     "decimated with the angle tolerance, then every action moves the joints along the current "
+     "segment (at most max_step per joint), ending exactly on each kept waypoint.");
+
+  py::class_<ExpertActionOptions>(m, "ExpertActionOptions", "Options of the path -> action conversion.")
+      .def(py::init<>())
+      .def_readwrite("angle_tolerance", &ExpertActionOptions::angle_tolerance, "Decimation angle tolerance (rad).")
+      .def_readwrite("max_step", &ExpertActionOptions::max_step, "Largest joint step of an action (rad).");
+
+  m.def("plan_experts", [](const TaskSource& tasks, const py::object& keys, const EnvConfig& config,
+                           const std::string& backend, const BiRRTOptions& birrt,
+                           const ExpertActionOptions& actions, bool execute, int threads, bool return_actions,
+                           double retry_resolution) {
+    py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast> k =
+        py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(keys);
+    if (!k || k.ndim() != 1) throw py::value_error("expected keys as a 1-d array of task indices");
+    std::vector<std::uint64_t> key_list(k.data(), k.data() + k.size());
+    if (tasks.size() >= 0) {
+      for (auto key : key_list) {
+        if (key >= static_cast<std::uint64_t>(tasks.size())) {
+          throw py::value_error("expected task indices below " + std::to_string(tasks.size()) + ", got " +
+                                std::to_string(key));
+        }
+      }
+    }
+    ExpertOptions o;
+    o.backend = backend;
+    o.birrt = birrt;
+    o.actions = actions;
+    o.execute = execute;
+    o.retry_resolution = retry_resolution;
+    std::vector<ExpertDemo> demos;
+    {
+      py::gil_scoped_release release;
+      demos = plan_experts(tasks, key_list, config, o, threads);
+    }
+    const py::ssize_t K = static_cast<py::ssize_t>(demos.size());
+    py::ssize_t way_rows = 0, act_rows = 0;
+    for (const auto& d : demos) {
+      way_rows += static_cast<py::ssize_t>(d.waypoints.size() / kDof);
+      act_rows += static_cast<py::ssize_t>(d.actions.size() / kDof);
+    }
+    py::array_t<std::uint64_t> task_index(K);
+    py::array_t<std::int32_t> num_arms(K), iterations(K), waypoint_counts(K), steps(K), action_counts(K);
+    py::array_t<std::int64_t> checks(K);
+    py::array_t<bool> success(K), executed(K), reached(K), collided(K), retried(K);
+    py::array_t<double> seconds(K), length(K), raw_length(K);
+    py::list status;
+    py::array_t<double> waypoints({way_rows, py::ssize_t{kDof}});
+    py::array_t<double> action_rows({return_actions ? act_rows : 0, py::ssize_t{kDof}});
+    py::ssize_t w = 0, a = 0;
+    for (py::ssize_t i = 0; i < K; ++i) {
+      const ExpertDemo& d = demos[i];
+      task_index.mutable_data()[i] = d.task_key;
+      num_arms.mutable_data()[i] = d.num_arms;
+      iterations.mutable_data()[i] = d.plan.iterations;
+      checks.mutable_data()[i] = d.plan.collision_checks;
+      success.mutable_data()[i] = d.plan.success;
+      seconds.mutable_data()[i] = d.plan.seconds;
+      length.mutable_data()[i] = d.plan.path_length;
+      raw_length.mutable_data()[i] = d.plan.raw_path_length;
+      executed.mutable_data()[i] = d.executed;
+      reached.mutable_data()[i] = d.reached;
+      collided.mutable_data()[i] = d.collided;
+      retried.mutable_data()[i] = d.retried;
+      steps.mutable_data()[i] = d.steps;
+      status.append(d.plan.status);
+      const int dof = std::max(1, d.num_arms * kDof);
+      waypoint_counts.mutable_data()[i] = static_cast<std::int32_t>(d.waypoints.size() / dof);
+      action_counts.mutable_data()[i] = static_cast<std::int32_t>(d.actions.size() / dof);
+      std::copy(d.waypoints.begin(), d.waypoints.end(), waypoints.mutable_data() + w * kDof);
+      w += static_cast<py::ssize_t>(d.waypoints.size() / kDof);
+      if (return_actions) {
+        std::copy(d.actions.begin(), d.actions.end(), action_rows.mutable_data() + a * kDof);
+        a += static_cast<py::ssize_t>(d.actions.size() / kDof);
+      }
+    }
+    py::dict out;
+    out["task_index"] = task_index;
+    out["num_arms"] = num_arms;
+    out["status"] = status;
+    out["success"] = success;
+    out["iterations"] = iterations;
+    out["collision_checks"] = checks;
+    out["seconds"] = seconds;
+    out["path_length"] = length;
+    out["raw_path_length"] = raw_length;
+    out["executed"] = executed;
+    out["reached"] = reached;
+    out["collided"] = collided;
+    out["retried"] = retried;
+    out["steps"] = steps;
+    out["waypoint_counts"] = waypoint_counts;
+    out["waypoints"] = waypoints;
+    out["action_counts"] = action_counts;
+    if (return_actions) out["actions"] = action_rows;
+    return out;
+  }, py::arg("tasks"), py::arg("keys"), py::arg("config") = EnvConfig{}, py::arg("backend") = "native",
+     py::arg("birrt") = BiRRTOptions{}, py::arg("actions") = ExpertActionOptions{}, py::arg("execute") = true,
+     py::arg("threads") = 0, py::arg("return_actions") = false, py::arg("retry_resolution") = 0.01,
+     "Plans (and executes through the env) tasks `keys` of a source on a thread pool; returns flat "
+     "arrays: per task fields, waypoints rows (sum of waypoint_counts * num_arms, 6) and, with "
+     "return_actions, action rows (sum of action_counts * num_arms, 6).");
+
+  m.def("decimate_path", [](const py::object& path, double angle_tolerance) {
+    DoubleArray p = finite_array(path, "path");
+    if (p.ndim() != 3 || p.shape(2) != kDof || p.shape(0) < 1) bad_shape("path", "(T, n, 6) with T >= 1", p);
+    const int n = static_cast<int>(p.shape(1));
+    std::vector<double> flat(p.data(), p.data() + p.size());
+    return path_array(decimate_path(flat, n * kDof, angle_tolerance), n);
+  }, py::arg("path"), py::arg("angle_tolerance") = 0.01,
+     "The path without the interior waypoints where it turns by less than the angle tolerance.");
+}
+
+}  // namespace armada::bindings

@@ -1,0 +1,99 @@
+#include "armada/planning/birrt.hpp"
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include "planning/birrt_backends.hpp"
+
+namespace armada {
+
+namespace detail {
+
+void check_query(const Team& team, const TeamConfiguration& start, const TeamConfiguration& goal) {
+  const std::string n = std::to_string(team.size());
+  for (const auto* q : {&start, &goal}) {
+    const char* name = q == &start ? "start" : "goal";
+    if (q->rows() != team.size()) {
+      throw std::invalid_argument(std::string("birrt: expected ") + name + " of " + n + " x 6, got " +
+                                  std::to_string(q->rows()) + " rows");
+    }
+    for (int i = 0; i < team.size(); ++i) {
+      if (!team.model().within_limits(q->row(i).transpose())) {
+        throw std::invalid_argument(std::string("birrt: expected the ") + name + " of arm " + std::to_string(i) +
+                                    " to be finite and within the joint limits");
+      }
+    }
+  }
+}
+
+}  // namespace detail
+
+std::vector<std::string> available_planner_backends() {
+  std::vector<std::string> names{"native"};
+#ifdef ARMADA_WITH_OMPL
+  names.emplace_back("ompl");
+#endif
+  return names;
+}
+
+std::unique_ptr<BiRRT> make_birrt(const Team& team, const BiRRTOptions& options, const std::string& backend) {
+  BiRRTOptions o = options;
+  if (o.max_iterations < 1) throw std::invalid_argument("birrt: expected max_iterations >= 1");
+  if (!(o.resolution > 0)) throw std::invalid_argument("birrt: expected a positive resolution");
+  if (!(o.range >= 0) || !std::isfinite(o.range)) throw std::invalid_argument("birrt: expected range >= 0");
+  if (o.shortcut_iterations < 0) throw std::invalid_argument("birrt: expected shortcut_iterations >= 0");
+  if (o.range == 0) {
+    // OMPL's default: a fifth of the joint-limit box's diagonal.
+    double d2 = 0;
+    for (int k = 0; k < kDof; ++k) {
+      const double w = team.model().upper()[k] - team.model().lower()[k];
+      d2 += w * w;
+    }
+    o.range = 0.2 * std::sqrt(d2 * team.size());
+  }
+  if (backend == "native") return detail::make_native_birrt(team, o);
+#ifdef ARMADA_WITH_OMPL
+  if (backend == "ompl") return detail::make_ompl_birrt(team, o);
+#endif
+  std::string names;
+  for (const auto& b : available_planner_backends()) names += (names.empty() ? "" : ", ") + b;
+  throw std::invalid_argument("unknown planner backend '" + backend + "': expected one of " + names);
+}
+
+double path_length(const std::vector<double>& path, int dof) {
+  double length = 0;
+  const size_t n = path.size() / dof;
+  for (size_t k = 1; k < n; ++k) {
+    double d2 = 0;
+    for (int j = 0; j < dof; ++j) {
+      const double t = path[k * dof + j] - path[(k - 1) * dof + j];
+      d2 += t * t;
+    }
+    length += std::sqrt(d2);
+  }
+  return length;
+}
+
+void shortcut_path(CollisionChecker& checker, std::vector<double>& path, int dof, int iterations, double resolution,
+                   std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  const int arms = dof / kDof;
+  TeamConfiguration qa(arms, kDof), qb(arms, kDof);
+  for (int it = 0; it < iterations; ++it) {
+    const int n = static_cast<int>(path.size() / dof);
+    if (n < 3) return;
+    int i = std::uniform_int_distribution<int>(0, n - 1)(rng);
+    int j = std::uniform_int_distribution<int>(0, n - 1)(rng);
+    if (i > j) std::swap(i, j);
+    if (j - i < 2) continue;
+    std::copy(path.begin() + static_cast<long>(i) * dof, path.begin() + static_cast<long>(i + 1) * dof, qa.data());
+    std::copy(path.begin() + static_cast<long>(j) * dof, path.begin() + static_cast<long>(j + 1) * dof, qb.data());
+    if (!checker.motion_in_collision(qa, qb, resolution, false)) {
+      path.erase(path.begin() + static_cast<long>(i + 1) * dof, path.begin() + static_cast<long>(j) * dof);
+    }
+  }
+}
+
+}  // namespace armada

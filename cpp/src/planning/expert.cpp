@@ -1,0 +1,73 @@
+#include "armada/planning/expert.hpp"
+
+#include <atomic>
+
+#include "armada/env/thread_pool.hpp"
+
+namespace armada {
+
+namespace {
+
+void execute(const EnvModel& model, const Task& task, ExpertDemo& demo) {
+  EnvData data;
+  env_reset(model, data, task);
+  const int dof = demo.num_arms * kDof;
+  const int steps = static_cast<int>(demo.actions.size() / dof);
+  StepOutcome out;
+  for (int k = 0; k < steps && !data.done; ++k) out = env_step(model, data, demo.actions.data() + k * dof);
+  demo.executed = true;
+  demo.reached = out.success;
+  demo.collided = out.collided;
+  demo.steps = data.steps;
+}
+
+}  // namespace
+
+std::vector<ExpertDemo> plan_experts(const TaskSource& tasks, const std::vector<std::uint64_t>& keys,
+                                     const EnvConfig& env_config, const ExpertOptions& options, int threads) {
+  const EnvModel model(env_config);
+  std::vector<ExpertDemo> demos(keys.size());
+  ThreadPool pool(threads);
+  std::atomic<size_t> next{0};
+  // One range per thread; each takes the next task as it finishes one (planning times vary by
+  // orders of magnitude).
+  pool.parallel_for(pool.size(), [&](int, int) {
+    Task task;
+    for (size_t i; (i = next++) < keys.size();) {
+      ExpertDemo& demo = demos[i];
+      demo.task_key = keys[i];
+      tasks.get(keys[i], task);
+      demo.num_arms = static_cast<int>(task.base_poses.size());
+      const Team team(*model.arm, task.base_poses);
+      auto checker = make_collision_checker(team, "native");
+      BiRRTOptions birrt = options.birrt;
+      birrt.seed = task_seed(options.birrt.seed, keys[i]);
+      auto attempt = [&](const BiRRTOptions& o) {
+        demo.plan = make_birrt(team, o, options.backend)->plan(task.start, task.goal);
+        demo.waypoints.clear();
+        demo.actions.clear();
+        if (!demo.plan.success) return;
+        const int dof = demo.num_arms * kDof;
+        demo.waypoints = decimate_path(demo.plan.path, dof, options.actions.angle_tolerance, checker.get(), o.resolution);
+        ExpertActionOptions follow = options.actions;
+        follow.angle_tolerance = 0;  // the waypoints are decimated already: follow them as they are
+        demo.actions = path_to_actions(model, demo.waypoints, demo.num_arms, follow);
+        if (options.execute) execute(model, task, demo);
+      };
+      attempt(birrt);
+      if (demo.executed && demo.collided && options.retry_resolution > 0 &&
+          options.retry_resolution < birrt.resolution) {
+        const long long checks = demo.plan.collision_checks;
+        const double seconds = demo.plan.seconds;
+        birrt.resolution = options.retry_resolution;
+        attempt(birrt);
+        demo.retried = true;
+        demo.plan.collision_checks += checks;
+        demo.plan.seconds += seconds;
+      }
+    }
+  });
+  return demos;
+}
+
+}  // namespace armada
