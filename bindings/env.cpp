@@ -196,6 +196,8 @@ void init_env(py::module_& m) {
   add_view("ee_poses", &BatchedEnv::ee_poses, true, {7}, nullptr, "World end-effector poses (num_envs, max_arms, 7).");
   add_view("target_poses", &BatchedEnv::target_poses, true, {7}, nullptr, "World target poses (num_envs, max_arms, 7).");
   add_view("base_poses", &BatchedEnv::base_poses, true, {7}, nullptr, "World base poses (num_envs, max_arms, 7).");
+  add_view("goal_configurations", &BatchedEnv::goal_configurations, true, {kDof}, nullptr,
+           "Configurations whose end effectors are the current targets (num_envs, max_arms, 6).");
 
   py::class_<JacobianBaselineOptions>(m, "JacobianBaselineOptions", "Options of the Jacobian baseline.")
       .def(py::init<>())

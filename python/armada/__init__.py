@@ -12,6 +12,9 @@ public classes:
 - :class:`VecEnv`, :class:`MultiArmEnv` (``armada/MultiArm-v0``), :func:`envs.parallel_env` --
   the multi-arm environment for Gymnasium and PettingZoo, stepped in C++ (:mod:`armada.envs`);
   :class:`EnvConfig` its options.
+- :class:`BiRRT` (native / OMPL), :func:`path_to_actions`, :func:`plan_experts` /
+  :class:`ExpertSet` -- the centralized expert and its demonstrations (:mod:`armada.expert`);
+  :class:`ReplanningBiRRT` -- the paper's replanning BiRRT baseline for dynamic targets.
 - :class:`JacobianBaseline` -- the no-learning planner; :mod:`armada.render` draws teams and
   writes episodes as GIF / MP4.
 """
@@ -24,11 +27,14 @@ from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
 from ._core import BatchedEnv, CurriculumLevel, EnvConfig  # noqa: F401
 from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
-from .baselines import JacobianBaseline, run_episodes  # noqa: F401
+from .baselines import JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
+from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, decimate_path,  # noqa: F401
+                     path_to_actions, plan_experts)
 
 __version__ = "0.1.0"
 __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline",
-           "run_episodes"]
+           "run_episodes", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
+           "decimate_path", "path_to_actions", "plan_experts"]

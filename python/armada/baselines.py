@@ -90,3 +90,73 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
     return {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
             "success_rate": float(success.mean()), "success_by_arms": by_arms}
+
+
+class ReplanningBiRRT:
+    """The paper's BiRRT baseline (section 5) as a planner for :class:`armada.VecEnv`: for each env,
+    plan from the arms' current configuration to the configuration of the current targets
+    (for dynamic tasks, the current point of goal -> goal_end), execute the whole plan through
+    the env, then plan again from wherever the arms are. A static task is planned once; a failed
+    plan holds the arms still for a step and tries again (the planner's random stream moves on).
+
+    ``compute_time`` (per env, seconds) accumulates the planning time of the current episode and
+    ``last_episode_time`` keeps that of each env's previous episode.
+
+    Args:
+        backend, max_iterations, resolution, range, seed: BiRRT options (see :class:`armada.BiRRT`).
+        config: the env config (for the path -> action conversion; must match the env's).
+        max_step: largest joint step of an action.
+    """
+
+    def __init__(self, backend: str = "native", max_iterations: int = 4000, resolution: float = 0.05,
+                 range: float = 1.0, seed: int = 0, config=None, max_step: float = 0.5):
+        from .envs import load_env_config
+        self.options = dict(backend=backend, max_iterations=int(max_iterations), resolution=float(resolution),
+                            range=float(range))
+        self.seed = int(seed)
+        self.config = load_env_config(config)
+        self.max_step = float(max_step)
+        self._queues: dict[int, list] = {}
+        self._planners: dict[int, tuple] = {}
+        self.compute_time = None
+        self.last_episode_time = None
+
+    def _planner(self, e: int, base_poses: np.ndarray):
+        key = base_poses.tobytes()
+        cached = self._planners.get(e)
+        if cached is None or cached[0] != key:
+            self.seed += 1
+            cached = (key, _core.BiRRT(_core.Team(base_poses), seed=self.seed, **self.options))
+            self._planners[e] = cached
+        return cached[1]
+
+    def act(self, env) -> np.ndarray:
+        """Actions (E, A, 6) for the env's current state (the VecEnv itself is the input: the
+        planner needs configurations, which observations hold only in arm frames)."""
+        core = env.core
+        E, A = core.num_envs, core.max_arms
+        if self.compute_time is None or len(self.compute_time) != E:
+            self.compute_time = np.zeros(E)
+            self.last_episode_time = np.zeros(E)
+        actions = np.zeros((E, A, 6))
+        q, goal, bases = core.joint_positions, core.goal_configurations, core.base_poses
+        steps, num_arms = core.episode_steps, core.num_arms
+        done = core.terminated | core.truncated
+        for e in range(E):
+            if done[e]:
+                continue  # the env resets on this step and ignores the action
+            n = int(num_arms[e])
+            if steps[e] == 0:  # a new episode: forget the old plan
+                self.last_episode_time[e] = self.compute_time[e]
+                self.compute_time[e] = 0.0
+                self._queues[e] = []
+            queue = self._queues.setdefault(e, [])
+            if not queue:
+                r = self._planner(e, np.array(bases[e, :n])).plan(np.array(q[e, :n]), np.array(goal[e, :n]))
+                self.compute_time[e] += r.time
+                if r.success:
+                    queue.extend(_core.path_to_actions(r.path, angle_tolerance=0.01, max_step=self.max_step,
+                                                       config=self.config))
+            if queue:
+                actions[e, :n] = queue.pop(0)
+        return actions

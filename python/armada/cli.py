@@ -6,6 +6,7 @@ evaluates the baseline on a batch of tasks per arm count. (The pretrained policy
 baseline's place once it exists.)
 
 ``armada generate-tasks`` writes a task data set (see :mod:`armada.tasks`).
+``armada plan-experts`` writes BiRRT demonstrations for a task set (see :mod:`armada.expert`).
 """
 
 from __future__ import annotations
@@ -134,6 +135,66 @@ def _generate_tasks(args) -> int:
     return 0
 
 
+def _plan_experts(args) -> int:
+    """Chunked, resumable expert planning: chunk k holds the demonstrations of tasks
+    [k*chunk, (k+1)*chunk) and depends only on the parameters, so an interrupted run resumes by
+    skipping the chunks already written (each written atomically)."""
+    import json
+    import os
+    from tqdm import tqdm
+    import armada
+
+    tasks = armada.TaskSet.load(args.tasks)
+    os.makedirs(args.out, exist_ok=True)
+    params = {"tasks": os.path.abspath(args.tasks), "num_tasks": len(tasks), "backend": args.backend,
+              "max_iterations": args.max_iterations, "resolution": args.resolution, "range": args.range,
+              "seed": args.seed, "shortcut": args.shortcut, "chunk": args.chunk,
+              "format_version": armada.expert.FORMAT_VERSION}
+    manifest = os.path.join(args.out, "manifest.json")
+    if os.path.exists(manifest):
+        with open(manifest) as f:
+            old = json.load(f)
+        if old != params:
+            print(f"error: {args.out} holds demonstrations made with {old}; choose another --out", file=sys.stderr)
+            return 2
+    else:
+        with open(manifest, "w") as f:
+            json.dump(params, f, indent=2)
+    bar = tqdm(total=len(tasks), unit="task", desc="plan-experts")
+    t0 = time.perf_counter()
+    for k in range((len(tasks) + args.chunk - 1) // args.chunk):
+        path = os.path.join(args.out, f"chunk_{k:06d}.experts")
+        lo, hi = k * args.chunk, min(len(tasks), (k + 1) * args.chunk)
+        if os.path.exists(path):
+            try:
+                if len(armada.ExpertSet.load(path)) == hi - lo:
+                    bar.update(hi - lo)
+                    continue
+            except ValueError:
+                pass  # damaged: plan it again
+        parts = []
+        for start in range(lo, hi, 500):
+            idx = np.arange(start, min(hi, start + 500))
+            parts.append(armada.plan_experts(tasks, idx, threads=args.threads, backend=args.backend,
+                                             max_iterations=args.max_iterations, resolution=args.resolution,
+                                             range=args.range, seed=args.seed, shortcut=args.shortcut))
+            bar.update(len(idx))
+        chunk = armada.ExpertSet.concatenate(parts)
+        chunk.meta = parts[0].meta
+        chunk.save(path)
+    bar.close()
+    experts = armada.ExpertSet.load(args.out)
+    summary = {"by_arm_count": experts.summary(), "parameters": params,
+               "failures": {s: int((experts.status == i).sum()) for i, s in enumerate(armada.expert.STATUSES) if i}}
+    with open(os.path.join(args.out, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    print(f"{len(experts)} demonstrations in {args.out} ({time.perf_counter() - t0:.1f} s this run); summary.json written")
+    for n, s in summary["by_arm_count"].items():
+        print(f"  {n} arms: planned {100 * s['plan_rate']:5.1f}%, executed to the targets {100 * s['execution_rate']:6.2f}%, "
+              f"planning median {s['ms_median']:.2f} ms, p95 {s['ms_p95']:.1f} ms")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -152,7 +213,24 @@ def main(argv=None) -> int:
     gen.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
     gen.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
     gen.add_argument("--jsonl", action="store_true", help="also export tasks.jsonl")
+    exp = sub.add_parser("plan-experts", help="plan BiRRT demonstrations for a task set (resumable)")
+    exp.add_argument("--tasks", required=True, help="task file or directory (armada generate-tasks output)")
+    exp.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
+    exp.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
+    exp.add_argument("--backend", choices=["native", "ompl"], default="native")
+    exp.add_argument("--max-iterations", type=int, default=4000)
+    exp.add_argument("--resolution", type=float, default=0.05, help="edge-check resolution (rad)")
+    exp.add_argument("--range", type=float, default=1.0, help="longest tree extension (rad)")
+    exp.add_argument("--seed", type=int, default=0)
+    exp.add_argument("--shortcut", action="store_true", help="shortcut the paths")
+    exp.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
     args = parser.parse_args(argv)
+    if args.command == "plan-experts":
+        if args.chunk < 1 or args.max_iterations < 1 or not args.resolution > 0:
+            parser.error("--chunk and --max-iterations must be positive, --resolution > 0")
+        if args.backend not in __import__("armada").available_planner_backends():
+            parser.error(f"planner backend {args.backend} is not built in")
+        return _plan_experts(args)
     if args.command == "generate-tasks":
         if args.num < 1 or args.chunk < 1:
             parser.error("--num and --chunk must be positive")

@@ -15,7 +15,10 @@ set(ARMADA_TEST_SOURCES
   test_task_source.cpp
   test_thread_pool.cpp
   test_batched_env.cpp
-  test_jacobian_baseline.cpp)
+  test_jacobian_baseline.cpp
+  test_birrt.cpp
+  test_expert_actions.cpp
+  test_expert.cpp)
 add_executable(armada_tests ${ARMADA_TEST_SOURCES})
 target_link_libraries(armada_tests PRIVATE armada armada_options GTest::gtest_main)
 target_include_directories(armada_tests PRIVATE ${CMAKE_SOURCE_DIR}/cpp/src)

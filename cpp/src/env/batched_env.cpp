@@ -45,6 +45,7 @@ BatchedEnv::BatchedEnv(const EnvConfig& config, std::shared_ptr<const TaskSource
   reached_.assign(E * A, 0);
   task_keys_.assign(E, 0);
   joint_positions_.assign(E * A * kDof, 0.0);
+  goal_configurations_.assign(E * A * kDof, 0.0);
   ee_poses_.assign(E * A * 7, 0.0);
   target_poses_.assign(E * A * 7, 0.0);
   base_poses_.assign(E * A * 7, 0.0);
@@ -96,6 +97,7 @@ void BatchedEnv::start_episode(int e, const Task* task) {
   std::fill_n(position_error_.begin() + e * A, A, 0.0);
   std::fill_n(orientation_error_.begin() + e * A, A, 0.0);
   std::fill_n(joint_positions_.begin() + e * A * kDof, A * kDof, 0.0);
+  std::fill_n(goal_configurations_.begin() + e * A * kDof, A * kDof, 0.0);
   std::fill_n(ee_poses_.begin() + e * A * 7, A * 7, 0.0);
   std::fill_n(target_poses_.begin() + e * A * 7, A * 7, 0.0);
   std::fill_n(base_poses_.begin() + e * A * 7, A * 7, 0.0);
@@ -121,7 +123,10 @@ void BatchedEnv::write_outputs(int e, bool after_reset) {
     reached_[s] = d.reached[i];
     position_error_[s] = d.position_error[i];
     orientation_error_[s] = d.orientation_error[i];
-    for (int k = 0; k < kDof; ++k) joint_positions_[s * kDof + k] = d.q(i, k);
+    for (int k = 0; k < kDof; ++k) {
+      joint_positions_[s * kDof + k] = d.q(i, k);
+      goal_configurations_[s * kDof + k] = d.q_interp(i, k);
+    }
     const Pose ee = transform_to_pose(d.ee[i]);
     const Pose target = transform_to_pose(d.target[i]);
     for (int k = 0; k < 7; ++k) {

@@ -106,8 +106,10 @@ class VecEnv(VectorEnv):
     @property
     def state(self) -> dict:
         """World-frame state copies: joint_positions (E, A, 6), ee_poses, target_poses and
-        base_poses (E, A, 7), num_arms (E,)."""
+        base_poses (E, A, 7), goal_configurations (E, A, 6: the configuration whose end effectors
+        are the current targets), num_arms (E,)."""
         return {"joint_positions": np.array(self.core.joint_positions), "ee_poses": np.array(self.core.ee_poses),
+                "goal_configurations": np.array(self.core.goal_configurations),
                 "target_poses": np.array(self.core.target_poses), "base_poses": np.array(self.core.base_poses),
                 "num_arms": np.array(self.core.num_arms)}
 

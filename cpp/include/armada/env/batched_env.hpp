@@ -99,6 +99,9 @@ class BatchedEnv {
   double* target_poses() { return target_poses_.data(); }
   /// World base poses: num_envs x max_arms x 7.
   double* base_poses() { return base_poses_.data(); }
+  /// The composite configuration whose end effectors are the current targets: the task's goal,
+  /// or for dynamic targets the current point of goal -> goal_end (num_envs x max_arms x 6).
+  double* goal_configurations() { return goal_configurations_.data(); }
 
  private:
   void start_episode(int e, const Task* task);
@@ -123,7 +126,7 @@ class BatchedEnv {
   std::vector<double> rewards_, position_error_, orientation_error_;
   std::vector<std::uint8_t> terminated_, truncated_, success_, collided_, reached_;
   std::vector<std::uint64_t> task_keys_;
-  std::vector<double> joint_positions_, ee_poses_, target_poses_, base_poses_;
+  std::vector<double> joint_positions_, ee_poses_, target_poses_, base_poses_, goal_configurations_;
 };
 
 }  // namespace armada

@@ -1,0 +1,138 @@
+#include "armada/planning/birrt.hpp"
+
+#include <gtest/gtest.h>
+
+#include <stdexcept>
+
+#include "env_test_util.hpp"
+
+using namespace armada;
+using armada::test::at_home;
+using armada::test::base_at;
+
+namespace {
+
+class BiRRTBackends : public ::testing::TestWithParam<std::string> {};
+
+// Tasks whose straight edge collides, so the trees must grow.
+std::vector<Task> blocked_tasks(int arms, int count) {
+  std::vector<Task> out;
+  for (std::uint64_t s = 0; out.size() < static_cast<size_t>(count) && s < 500; ++s) {
+    Task t = sample_task(ArmModel::ur5(), arms, false, task_seed(21, s));
+    auto checker = make_collision_checker(Team(t.base_poses));
+    if (t.valid && checker->motion_in_collision(t.start, t.goal, 0.05)) out.push_back(t);
+  }
+  return out;
+}
+
+TeamConfiguration waypoint(const PlanResult& r, int k, int arms) {
+  return Eigen::Map<const TeamConfiguration>(r.path.data() + static_cast<size_t>(k) * arms * kDof, arms, kDof);
+}
+
+}  // namespace
+
+TEST_P(BiRRTBackends, PathsRunExactlyFromStartToGoalOverCollisionFreeEdges) {
+  const auto tasks = blocked_tasks(3, 6);
+  ASSERT_EQ(tasks.size(), 6u);
+  int solved = 0;
+  for (const Task& t : tasks) {
+    const Team team(t.base_poses);
+    BiRRTOptions o;
+    o.seed = 5;
+    auto planner = make_birrt(team, o, GetParam());
+    const PlanResult r = planner->plan(t.start, t.goal);
+    if (!r.success) {
+      EXPECT_EQ(r.status, "iteration limit");
+      continue;
+    }
+    ++solved;
+    EXPECT_EQ(r.status, "solved");
+    ASSERT_GE(r.waypoints, 3);  // the direct edge collides
+    EXPECT_EQ(waypoint(r, 0, 3), t.start);
+    EXPECT_EQ(waypoint(r, r.waypoints - 1, 3), t.goal);
+    auto checker = make_collision_checker(team);
+    for (int k = 0; k + 1 < r.waypoints; ++k) {
+      EXPECT_FALSE(checker->motion_in_collision(waypoint(r, k, 3), waypoint(r, k + 1, 3), 0.05)) << "edge " << k;
+    }
+    EXPECT_GT(r.iterations, 0);
+    EXPECT_GT(r.collision_checks, 0);
+    EXPECT_GT(r.path_length, 0);
+    EXPECT_EQ(r.path_length, r.raw_path_length);
+  }
+  EXPECT_GE(solved, 5);
+}
+
+TEST_P(BiRRTBackends, ADirectEdgeIsReturnedWithoutGrowingTrees) {
+  const Team team({base_at(0, 0)});
+  TeamConfiguration goal = at_home(1);
+  goal(0, 0) += 0.5;
+  const PlanResult r = make_birrt(team, {}, GetParam())->plan(at_home(1), goal);
+  ASSERT_TRUE(r.success);
+  EXPECT_EQ(r.waypoints, 2);
+  EXPECT_EQ(r.iterations, 0);
+}
+
+TEST_P(BiRRTBackends, InvalidEndsAndTheIterationCapAreReportedNotThrown) {
+  const Team team({base_at(0, 0), base_at(0.05, 0)});  // overlapping bases: home collides
+  const PlanResult r = make_birrt(team, {}, GetParam())->plan(at_home(2), at_home(2));
+  EXPECT_FALSE(r.success);
+  EXPECT_EQ(r.status, "invalid start");
+  const auto tasks = blocked_tasks(4, 1);
+  ASSERT_EQ(tasks.size(), 1u);
+  BiRRTOptions o;
+  o.max_iterations = 1;
+  o.range = 0.05;
+  const PlanResult capped = make_birrt(Team(tasks[0].base_poses), o, GetParam())->plan(tasks[0].start, tasks[0].goal);
+  if (!capped.success) {
+    EXPECT_EQ(capped.status, "iteration limit");
+  }
+  EXPECT_LE(capped.iterations, 1);
+  EXPECT_THROW(make_birrt(team, {}, GetParam())->plan(at_home(1), at_home(2)), std::invalid_argument);
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, BiRRTBackends, ::testing::ValuesIn(available_planner_backends()));
+
+TEST(BiRRT, TheNativePlannerIsDeterministicForASeed) {
+  const auto tasks = blocked_tasks(2, 3);
+  for (const Task& t : tasks) {
+    BiRRTOptions o;
+    o.seed = 9;
+    const PlanResult a = make_birrt(Team(t.base_poses), o)->plan(t.start, t.goal);
+    const PlanResult b = make_birrt(Team(t.base_poses), o)->plan(t.start, t.goal);
+    EXPECT_EQ(a.path, b.path);
+    EXPECT_EQ(a.iterations, b.iterations);
+  }
+}
+
+TEST(BiRRT, ShortcuttingKeepsTheEndsAndNeverLengthensThePath) {
+  const auto tasks = blocked_tasks(2, 4);
+  for (const Task& t : tasks) {
+    BiRRTOptions o;
+    o.shortcut = true;
+    o.range = 0.3;
+    const Team team(t.base_poses);
+    const PlanResult r = make_birrt(team, o)->plan(t.start, t.goal);
+    if (!r.success) continue;
+    EXPECT_LE(r.path_length, r.raw_path_length + 1e-12);
+    EXPECT_EQ(waypoint(r, 0, 2), t.start);
+    EXPECT_EQ(waypoint(r, r.waypoints - 1, 2), t.goal);
+    auto checker = make_collision_checker(team);
+    for (int k = 0; k + 1 < r.waypoints; ++k) {
+      EXPECT_FALSE(checker->motion_in_collision(waypoint(r, k, 2), waypoint(r, k + 1, 2), 0.05));
+    }
+  }
+}
+
+TEST(BiRRT, BadOptionsAndBackendsAreRejected) {
+  const Team team({base_at(0, 0)});
+  BiRRTOptions o;
+  o.max_iterations = 0;
+  EXPECT_THROW(make_birrt(team, o), std::invalid_argument);
+  o = {};
+  o.resolution = 0;
+  EXPECT_THROW(make_birrt(team, o), std::invalid_argument);
+  EXPECT_THROW(make_birrt(team, {}, "prm"), std::invalid_argument);
+  o = {};
+  o.range = 0;  // OMPL's default range
+  EXPECT_NEAR(make_birrt(team, o)->options().range, 0.2 * std::sqrt(5 * 16 * M_PI * M_PI + 4 * M_PI * M_PI), 1e-9);
+}

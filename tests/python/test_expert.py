@@ -1,0 +1,138 @@
+"""The BiRRT expert, path -> action conversion, demonstration sets and the replanning baseline."""
+
+import json
+
+import numpy as np
+import pytest
+
+import armada
+from armada import cli
+
+
+@pytest.fixture(scope="module")
+def blocked():
+    """3-arm tasks whose straight edge collides (the trees must grow)."""
+    ts = armada.generate_tasks(60, arms=3, seed=8)
+    keep = [i for i in range(len(ts))
+            if armada.CollisionChecker(armada.Team(ts[i].base_poses)).motion_in_collision(ts[i].start, ts[i].goal)]
+    return ts.select(keep[:5])
+
+
+@pytest.mark.parametrize("backend", armada.available_planner_backends())
+def test_birrt_paths_are_exact_and_collision_free(blocked, backend):
+    assert set(armada.available_planner_backends()) == {"native", "ompl"}
+    solved = 0
+    for t in blocked:
+        planner = armada.BiRRT(armada.Team(t.base_poses), backend=backend, max_iterations=4000, resolution=0.05, seed=1)
+        r = planner.plan(t.start, t.goal)
+        if not r.success:
+            assert r.status == "iteration limit"
+            continue
+        solved += 1
+        assert r.path.shape[1:] == (3, 6) and len(r.path) >= 3
+        assert np.array_equal(r.path[0], t.start) and np.array_equal(r.path[-1], t.goal)
+        checker = armada.CollisionChecker(armada.Team(t.base_poses))
+        assert not any(checker.motion_in_collision(a, b, 0.05) for a, b in zip(r.path[:-1], r.path[1:]))
+        assert r.iterations > 0 and r.collision_checks > 0 and r.time > 0 and r.path_length > 0
+    assert solved >= 4
+
+
+def test_shortcutting_is_optional_and_reports_both_lengths(blocked):
+    t = blocked[0]
+    r = armada.BiRRT(armada.Team(t.base_poses), shortcut=True, range=0.3, seed=2).plan(t.start, t.goal)
+    assert r.success and r.path_length <= r.raw_path_length + 1e-12
+    plain = armada.BiRRT(armada.Team(t.base_poses), range=0.3, seed=2).plan(t.start, t.goal)
+    assert plain.path_length == plain.raw_path_length
+
+
+def test_planner_input_errors(blocked):
+    t = blocked[0]
+    planner = armada.BiRRT(armada.Team(t.base_poses))
+    with pytest.raises(ValueError, match=r"\(3, 6\)"):
+        planner.plan(t.start[:2], t.goal)
+    bad = t.goal.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        planner.plan(t.start, bad)
+    with pytest.raises(ValueError, match="backend"):
+        armada.BiRRT(armada.Team(t.base_poses), backend="prm")
+
+
+def test_path_to_actions_executes_through_the_env(blocked):
+    for i, t in enumerate(blocked):
+        r = armada.BiRRT(armada.Team(t.base_poses), seed=3).plan(t.start, t.goal)
+        if not r.success:
+            continue
+        actions = armada.path_to_actions(r.path, angle_tolerance=0.01, max_step=0.5)
+        assert actions.shape[1:] == (3, 6) and np.abs(actions).max() <= 0.5 + 1e-12
+        env = armada.MultiArmEnv(tasks=blocked.select([i]))
+        env.reset(seed=0)
+        for a in actions:
+            _, _, term, trunc, info = env.step(a.reshape(-1))
+            if term or trunc:
+                break
+        assert info["success"], f"task {i}"
+
+
+def test_plan_experts_reaches_the_targets_and_round_trips(tmp_path):
+    ts = armada.generate_tasks(40, arms=(1, 4), seed=4)
+    experts = armada.plan_experts(ts, threads=2)
+    assert len(experts) == 40
+    ok = experts.success
+    assert ok.mean() > 0.85 and experts.reached[ok].all() and not experts.collided[ok].any()
+    again = armada.plan_experts(ts, indices=np.arange(10, 20), threads=1)
+    for k in range(10, 20):
+        np.testing.assert_array_equal(again.path(k), experts.path(k))
+    path = tmp_path / "x.experts"
+    experts.save(str(path))
+    back = armada.ExpertSet.load(str(path))
+    assert np.array_equal(back.waypoints, experts.waypoints) and np.array_equal(back.steps, experts.steps)
+    k = int(np.flatnonzero(ok)[0])
+    assert back.actions(k).shape[1:] == (ts.arm_counts[k], 6)
+    summary = experts.summary()
+    assert set(summary) == {1, 2, 3, 4} and all(s["execution_rate"] == 1.0 for s in summary.values())
+    (tmp_path / "junk.experts").write_bytes(b"not an archive")
+    with pytest.raises(ValueError):
+        armada.ExpertSet.load(str(tmp_path / "junk.experts"))
+
+
+def test_plan_experts_cli_resumes_bit_identically(tmp_path, capsys):
+    tasks_dir, out = tmp_path / "tasks", tmp_path / "experts"
+    assert cli.main(["generate-tasks", "--out", str(tasks_dir), "--num", "30", "--arms", "1-3", "--chunk", "30"]) == 0
+    args = ["plan-experts", "--tasks", str(tasks_dir), "--out", str(out), "--threads", "2", "--chunk", "12"]
+    assert cli.main(args) == 0
+    first = (out / "chunk_000001.experts").read_bytes()
+    (out / "chunk_000001.experts").unlink()
+    (out / "chunk_000002.experts").write_bytes(b"truncated")
+    assert cli.main(args) == 0
+    assert armada.ExpertSet.load(str(out / "chunk_000001.experts")).waypoints.tobytes() == \
+        armada.ExpertSet(*_fields(first)).waypoints.tobytes()
+    assert len(armada.ExpertSet.load(str(out))) == 30
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["by_arm_count"]) == {"1", "2", "3"}
+    assert "planned" in capsys.readouterr().out
+    assert cli.main(args[:-2] + ["--chunk", "10"]) == 2  # a different data set in the same directory
+
+
+def _fields(raw: bytes):
+    import io
+    with np.load(io.BytesIO(raw)) as z:
+        return {k: z[k] for k in armada.expert._FIELDS}, z["waypoints"]
+
+
+@pytest.mark.parametrize("mode", ["static", "dynamic"])
+def test_replanning_birrt_solves_tasks_through_the_env(mode):
+    ts = armada.generate_tasks(6, arms=2, mode=mode, seed=6)
+    env = armada.VecEnv(num_envs=3, tasks=ts, task_order="sequential")
+    planner = armada.ReplanningBiRRT(seed=1)
+    obs, info = env.reset(seed=0)
+    results = {}
+    for _ in range(600):
+        obs, _, term, trunc, info = env.step(planner.act(env))
+        for e in np.flatnonzero(term | trunc):
+            results.setdefault(int(info["task_index"][e]), bool(info["success"][e]))
+        if len(results) >= 6:
+            break
+    assert len(results) == 6
+    assert sum(results.values()) >= 5, results
+    assert (planner.last_episode_time >= 0).all()
