@@ -40,3 +40,10 @@ def test_record_episode_writes_a_gif(tmp_path):
         save_animation(result["frames"], str(tmp_path / "x.avi"))
     with pytest.raises(ValueError, match="render_mode"):
         record_episode(armada.MultiArmEnv(num_arms=1), armada.JacobianBaseline())
+
+
+def test_save_animation_writes_an_mp4(tmp_path):
+    frames = [np.full((64, 80, 3), 40 * k, np.uint8) for k in range(5)]
+    path = save_animation(frames, str(tmp_path / "clip.mp4"), fps=10)
+    data = open(path, "rb").read()
+    assert len(data) > 100 and b"ftyp" in data[:64]
