@@ -9,6 +9,10 @@
 #include <cmath>
 #include <limits>
 
+#ifdef __AVX512F__
+#include <immintrin.h>
+#endif
+
 #include "collision/backends.hpp"
 
 namespace armada::detail {
@@ -131,19 +135,30 @@ class NativeChecker final : public CollisionChecker {
   void update_arm(int arm, const JointVector& q) {
     caps_.update_arm(team_, arm, q, scratch_);
     const int C = caps_.per_arm;
-    float lx = 1e30f, ly = 1e30f, lz = 1e30f, hx = -1e30f, hy = -1e30f, hz = -1e30f;
+    const size_t k0 = static_cast<size_t>(arm) * C, f0 = static_cast<size_t>(arm) * stride_;
+    const double *ax = caps_.ax.data() + k0, *ay = caps_.ay.data() + k0, *az = caps_.az.data() + k0;
+    const double *bx = caps_.bx.data() + k0, *by = caps_.by.data() + k0, *bz = caps_.bz.data() + k0;
+    float *fax = fax_.data() + f0, *fay = fay_.data() + f0, *faz = faz_.data() + f0;
+    float *fbx = fbx_.data() + f0, *fby = fby_.data() + f0, *fbz = fbz_.data() + f0;
+    float *lox = flox_.data() + f0, *loy = floy_.data() + f0, *loz = floz_.data() + f0;
+    float *hix = fhix_.data() + f0, *hiy = fhiy_.data() + f0, *hiz = fhiz_.data() + f0;
+    const float* fr = fr_.data() + f0;  // the fixed radii
+    // Boxes widened by the screening margin, so float rounding can only make them larger.
+#pragma omp simd
     for (int c = 0; c < C; ++c) {
-      const size_t k = static_cast<size_t>(arm) * C + c, f = static_cast<size_t>(arm) * stride_ + c;
-      const float ax = static_cast<float>(caps_.ax[k]), ay = static_cast<float>(caps_.ay[k]);
-      const float az = static_cast<float>(caps_.az[k]), bx = static_cast<float>(caps_.bx[k]);
-      const float by = static_cast<float>(caps_.by[k]), bz = static_cast<float>(caps_.bz[k]);
-      const float rad = fr_[f] + kScreenMargin;  // fr_ holds the fixed radii
-      fax_[f] = ax, fay_[f] = ay, faz_[f] = az, fbx_[f] = bx, fby_[f] = by, fbz_[f] = bz;
-      // Boxes widened by the screening margin, so float rounding can only make them larger.
-      flox_[f] = std::min(ax, bx) - rad, floy_[f] = std::min(ay, by) - rad, floz_[f] = std::min(az, bz) - rad;
-      fhix_[f] = std::max(ax, bx) + rad, fhiy_[f] = std::max(ay, by) + rad, fhiz_[f] = std::max(az, bz) + rad;
-      lx = std::min(lx, flox_[f]), ly = std::min(ly, floy_[f]), lz = std::min(lz, floz_[f]);
-      hx = std::max(hx, fhix_[f]), hy = std::max(hy, fhiy_[f]), hz = std::max(hz, fhiz_[f]);
+      fax[c] = static_cast<float>(ax[c]), fay[c] = static_cast<float>(ay[c]), faz[c] = static_cast<float>(az[c]);
+      fbx[c] = static_cast<float>(bx[c]), fby[c] = static_cast<float>(by[c]), fbz[c] = static_cast<float>(bz[c]);
+      const float rad = fr[c] + kScreenMargin;
+      lox[c] = std::min(fax[c], fbx[c]) - rad, loy[c] = std::min(fay[c], fby[c]) - rad;
+      loz[c] = std::min(faz[c], fbz[c]) - rad;
+      hix[c] = std::max(fax[c], fbx[c]) + rad, hiy[c] = std::max(fay[c], fby[c]) + rad;
+      hiz[c] = std::max(faz[c], fbz[c]) + rad;
+    }
+    float lx = 1e30f, ly = 1e30f, lz = 1e30f, hx = -1e30f, hy = -1e30f, hz = -1e30f;
+#pragma omp simd reduction(min : lx, ly, lz) reduction(max : hx, hy, hz)
+    for (int c = 0; c < C; ++c) {
+      lx = std::min(lx, lox[c]), ly = std::min(ly, loy[c]), lz = std::min(lz, loz[c]);
+      hx = std::max(hx, hix[c]), hy = std::max(hy, hiy[c]), hz = std::max(hz, hiz[c]);
     }
     arm_lo_[arm] = Vec3(lx, ly, lz);
     arm_hi_[arm] = Vec3(hx, hy, hz);
@@ -173,18 +188,32 @@ class NativeChecker final : public CollisionChecker {
   bool box_meets_arm(int p, int c, int q, const int* mask) const {
     const size_t f = static_cast<size_t>(p) * stride_ + c;
     const float lx = flox_[f], ly = floy_[f], lz = floz_[f], hx = fhix_[f], hy = fhiy_[f], hz = fhiz_[f];
-    int any = 0;
     for (int block = 0; block < stride_; block += kLanes) {
       const size_t o = static_cast<size_t>(q) * stride_ + block;
       const float *qlx = flox_.data() + o, *qly = floy_.data() + o, *qlz = floz_.data() + o;
       const float *qhx = fhix_.data() + o, *qhy = fhiy_.data() + o, *qhz = fhiz_.data() + o;
+#ifdef __AVX512F__
+      // Compare masks combined and tested at once (an OR reduction over the lanes would need a
+      // horizontal shuffle sequence).
+      __mmask16 m = _mm512_cmpneq_epi32_mask(_mm512_loadu_si512(mask + block), _mm512_setzero_si512());
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(lx), _mm512_loadu_ps(qhx), _CMP_LE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hx), _mm512_loadu_ps(qlx), _CMP_GE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(ly), _mm512_loadu_ps(qhy), _CMP_LE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hy), _mm512_loadu_ps(qly), _CMP_GE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(lz), _mm512_loadu_ps(qhz), _CMP_LE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hz), _mm512_loadu_ps(qlz), _CMP_GE_OQ);
+      if (m) return true;
+#else
+      int any = 0;
 #pragma omp simd reduction(| : any)
       for (int k = 0; k < kLanes; ++k) {
         any |= (lx <= qhx[k]) & (hx >= qlx[k]) & (ly <= qhy[k]) & (hy >= qly[k]) & (lz <= qhz[k]) &
                (hz >= qlz[k]) & (mask[block + k] != 0);
       }
+      if (any) return true;
+#endif
     }
-    return any != 0;
+    return false;
   }
 
   // Whether capsule rows[0] or rows[1] of arm p may touch a lane of arm q selected by its mask
