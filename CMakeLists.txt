@@ -62,6 +62,7 @@ add_library(armada
   cpp/src/planning/native_birrt.cpp
   cpp/src/planning/expert_actions.cpp
   cpp/src/planning/expert.cpp
+  cpp/src/learn/policy.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/ur5_model_text.cpp)
 add_library(armada::armada ALIAS armada)
 target_include_directories(armada
@@ -97,7 +98,8 @@ if(ARMADA_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 CONFIG REQUIRED)
   pybind11_add_module(_core MODULE bindings/module.cpp bindings/robot.cpp bindings/collision.cpp bindings/task.cpp
-                    bindings/env.cpp bindings/planning.cpp)
+                    bindings/env.cpp bindings/planning.cpp
+                    bindings/learn.cpp)
   target_link_libraries(_core PRIVATE armada armada_options)
   install(TARGETS _core LIBRARY DESTINATION armada)
 endif()

@@ -15,6 +15,8 @@ public classes:
 - :class:`BiRRT` (native / OMPL), :func:`path_to_actions`, :func:`plan_experts` /
   :class:`ExpertSet` -- the centralized expert and its demonstrations (:mod:`armada.expert`);
   :class:`ReplanningBiRRT` -- the paper's replanning BiRRT baseline for dynamic targets.
+- :class:`Policy` -- the decentralized policy's Eigen forward pass (no libtorch), batched over
+  every arm of every env; ``Policy.load(path)``, ``policy.act(observations)``.
 - :class:`JacobianBaseline` -- the no-learning planner; :mod:`armada.render` draws teams and
   writes episodes as GIF / MP4.
 """
@@ -24,7 +26,7 @@ from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
 from ._core import TaskSamplerOptions, layout_difficulty  # noqa: F401
 from .layout import random_layout, sample_free_configuration  # noqa: F401
 from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
-from ._core import BatchedEnv, CurriculumLevel, EnvConfig  # noqa: F401
+from ._core import BatchedEnv, CurriculumLevel, EnvConfig, Policy  # noqa: F401
 from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
 from .baselines import JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
@@ -36,5 +38,5 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline",
-           "run_episodes", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
+           "run_episodes", "Policy", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts"]

@@ -1,0 +1,148 @@
+// Bindings of armada/learn's libtorch-free part: the policy's Eigen forward pass and its file
+// format (the libtorch kernels live in the separate module armada._learn).
+#include <pybind11/stl.h>
+
+#include "armada/learn/policy.hpp"
+#include "common.hpp"
+
+namespace armada::bindings {
+
+namespace {
+
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+using IntArray = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
+
+// Reads a row-major float matrix (rows, cols) into an Eigen matrix.
+Eigen::MatrixXf matrix_of(const py::dict& arrays, const std::string& key, long rows, long cols) {
+  if (!arrays.contains(key)) throw py::value_error("expected the array '" + key + "'");
+  FloatArray a = FloatArray::ensure(arrays[key.c_str()]);
+  if (!a || a.size() != rows * cols || (cols > 1 && a.ndim() != 2) || (cols == 1 && a.ndim() != 1)) {
+    throw py::value_error("expected '" + key + "' of shape (" + std::to_string(rows) +
+                          (cols > 1 ? ", " + std::to_string(cols) : std::string(",")) + ")");
+  }
+  Eigen::MatrixXf m(rows, cols);
+  for (long r = 0; r < rows; ++r) {
+    for (long c = 0; c < cols; ++c) m(r, c) = a.data()[r * cols + c];
+  }
+  return m;
+}
+
+py::array_t<float> array_of(const Eigen::MatrixXf& m, bool vector) {
+  py::array_t<float> out = vector ? py::array_t<float>(m.rows()) : py::array_t<float>({m.rows(), m.cols()});
+  for (long r = 0; r < m.rows(); ++r) {
+    for (long c = 0; c < m.cols(); ++c) out.mutable_data()[r * m.cols() + c] = m(r, c);
+  }
+  return out;
+}
+
+// Observations: a dict with "sequence" (..., S, 107) and "length" (...), or the two arrays.
+std::pair<FloatArray, IntArray> observation_arrays(const py::object& obs, const py::object& lengths, int input) {
+  py::object seq = obs, len = lengths;
+  if (py::isinstance<py::dict>(obs)) {
+    py::dict d = obs.cast<py::dict>();
+    if (!d.contains("sequence") || !d.contains("length")) {
+      throw py::value_error("expected an observation dict with 'sequence' and 'length'");
+    }
+    seq = d["sequence"];
+    len = d["length"];
+  }
+  if (len.is_none()) throw py::value_error("expected lengths with the observations");
+  FloatArray o = FloatArray::ensure(seq);
+  IntArray l = IntArray::ensure(len);
+  if (!o || o.ndim() < 2 || o.shape(o.ndim() - 1) != input) {
+    throw py::value_error("expected observations of shape (..., S, " + std::to_string(input) + ")");
+  }
+  const py::ssize_t S = o.shape(o.ndim() - 2);
+  const py::ssize_t count = S ? o.size() / (S * input) : 0;
+  if (!l || l.size() != count || (o.ndim() > 2 && l.ndim() != o.ndim() - 2)) {
+    throw py::value_error("expected lengths of shape observations.shape[:-2]");
+  }
+  for (py::ssize_t i = 0; i < count; ++i) {
+    if (l.data()[i] < 0 || l.data()[i] > S) throw py::value_error("expected lengths in [0, S]");
+  }
+  return {o, l};
+}
+
+}  // namespace
+
+void init_learn(py::module_& m) {
+  py::class_<Policy>(m, "Policy",
+                     "The decentralized policy's forward pass in Eigen (no libtorch), batched over every arm "
+                     "of every env: LSTM over each arm's neighbour sequence, then an MLP with tanh layers.")
+      .def_static("load", &Policy::load, py::arg("path"), "Loads a policy file (ARMADAPL format).")
+      .def_static("random", [](int hidden, const std::vector<int>& mlp, std::uint64_t seed) {
+        if (hidden < 1) throw py::value_error("expected hidden >= 1");
+        return Policy(PolicyWeights::random(hidden, mlp, seed));
+      }, py::arg("hidden") = 256, py::arg("mlp") = std::vector<int>{128, 64}, py::arg("seed") = 0,
+         "A policy with random weights (PyTorch's uniform initialisation), for tests and benchmarks.")
+      .def_static("from_arrays", [](const py::dict& arrays) {
+        FloatArray ih = FloatArray::ensure(arrays.contains("lstm.weight_ih_l0") ? arrays["lstm.weight_ih_l0"]
+                                                                                : py::object(py::none()));
+        if (!ih || ih.ndim() != 2) throw py::value_error("expected 'lstm.weight_ih_l0' of shape (4H, 107)");
+        PolicyWeights w;
+        w.hidden = static_cast<int>(ih.shape(0) / 4);
+        w.input_size = static_cast<int>(ih.shape(1));
+        const long H = w.hidden;
+        w.weight_ih = matrix_of(arrays, "lstm.weight_ih_l0", 4 * H, w.input_size);
+        w.weight_hh = matrix_of(arrays, "lstm.weight_hh_l0", 4 * H, H);
+        w.bias_ih = matrix_of(arrays, "lstm.bias_ih_l0", 4 * H, 1);
+        w.bias_hh = matrix_of(arrays, "lstm.bias_hh_l0", 4 * H, 1);
+        long in = H;
+        for (int k = 0;; ++k) {
+          const std::string key = "mlp." + std::to_string(k) + ".weight";
+          if (!arrays.contains(key)) break;
+          FloatArray wk = FloatArray::ensure(arrays[key.c_str()]);
+          if (!wk || wk.ndim() != 2) throw py::value_error("expected '" + key + "' to be a matrix");
+          w.mlp_weights.push_back(matrix_of(arrays, key, wk.shape(0), in));
+          w.mlp_biases.push_back(matrix_of(arrays, "mlp." + std::to_string(k) + ".bias", wk.shape(0), 1));
+          in = wk.shape(0);
+        }
+        return Policy(std::move(w));
+      }, py::arg("arrays"),
+         "A policy from PyTorch-named arrays: lstm.{weight_ih,weight_hh,bias_ih,bias_hh}_l0 and "
+         "mlp.{k}.{weight,bias} for k = 0, 1, ...")
+      .def("arrays", [](const Policy& p) {
+        const PolicyWeights& w = p.weights();
+        py::dict d;
+        d["lstm.weight_ih_l0"] = array_of(w.weight_ih, false);
+        d["lstm.weight_hh_l0"] = array_of(w.weight_hh, false);
+        d["lstm.bias_ih_l0"] = array_of(w.bias_ih, true);
+        d["lstm.bias_hh_l0"] = array_of(w.bias_hh, true);
+        for (size_t k = 0; k < w.mlp_weights.size(); ++k) {
+          d[("mlp." + std::to_string(k) + ".weight").c_str()] = array_of(w.mlp_weights[k], false);
+          d[("mlp." + std::to_string(k) + ".bias").c_str()] = array_of(w.mlp_biases[k], true);
+        }
+        return d;
+      }, "The weights as PyTorch-named arrays (see from_arrays).")
+      .def("save", [](const Policy& p, const std::string& path) { save_policy_weights(p.weights(), path); },
+           py::arg("path"), "Writes the policy file (atomically).")
+      .def_property_readonly("hidden", [](const Policy& p) { return p.weights().hidden; }, "LSTM hidden units.")
+      .def_property_readonly("input_size", [](const Policy& p) { return p.weights().input_size; })
+      .def_property_readonly("output_size", &Policy::output_size)
+      .def("forward", [](Policy& p, const py::object& obs, const py::object& lengths) {
+        auto [o, l] = observation_arrays(obs, lengths, p.weights().input_size);
+        const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.weights().input_size) : 0;
+        std::vector<py::ssize_t> shape(o.shape(), o.shape() + o.ndim() - 2);
+        shape.push_back(p.output_size());
+        py::array_t<float> out(shape);
+        py::gil_scoped_release release;
+        p.forward(o.data(), l.data(), static_cast<int>(count), static_cast<int>(S), out.mutable_data());
+        return out;
+      }, py::arg("observations"), py::arg("lengths") = py::none(),
+         "Network outputs (..., output_size) for observations (..., S, 107) with lengths (...), or an "
+         "observation dict.")
+      .def("act", [](Policy& p, const py::object& obs, const py::object& lengths) {
+        auto [o, l] = observation_arrays(obs, lengths, p.weights().input_size);
+        const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.weights().input_size) : 0;
+        std::vector<py::ssize_t> shape(o.shape(), o.shape() + o.ndim() - 2);
+        shape.push_back(6);
+        py::array_t<double> out(shape);
+        py::gil_scoped_release release;
+        p.act(o.data(), l.data(), static_cast<int>(count), static_cast<int>(S), out.mutable_data());
+        return out;
+      }, py::arg("observations"), py::arg("lengths") = py::none(),
+         "Deterministic actions (..., 6) for every arm: an observation dict from VecEnv (-> (E, A, 6)) or "
+         "MultiArmEnv (-> (A, 6)), or observations (..., S, 107) and lengths.");
+}
+
+}  // namespace armada::bindings

@@ -1,0 +1,83 @@
+// The decentralized policy's deployment forward pass (paper section 4.3, supplementary section 8),
+// in Eigen: no libtorch. One set of weights serves every arm; calls are batched over all arms
+// of all envs.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace armada {
+
+/// Weights of the policy network: an LSTM (input 107, `hidden` units, one layer, zero initial
+/// state) over an arm's neighbour sequence, whose final hidden state feeds an MLP with a tanh
+/// after every layer. The first 6 outputs are the action mean (rad, in [-1, 1]); the rest
+/// parametrise the Gaussian's spread during training. Matrices are row-major float32, with
+/// PyTorch's conventions: LSTM gate order (input, forget, cell, output), weight_ih (4H x 107),
+/// weight_hh (4H x H), both biases (4H); layer k of the MLP maps x to tanh(W_k x + b_k).
+struct PolicyWeights {
+  /// Floats per sequence element.
+  int input_size = 107;
+  /// LSTM hidden units (the paper: 256).
+  int hidden = 256;
+  /// LSTM input-to-hidden weights (4H x input_size).
+  Eigen::MatrixXf weight_ih;
+  /// LSTM hidden-to-hidden weights (4H x H).
+  Eigen::MatrixXf weight_hh;
+  /// LSTM biases (4H each).
+  Eigen::VectorXf bias_ih, bias_hh;
+  /// MLP layers (the paper: 256 -> 128 -> 64 -> 12).
+  std::vector<Eigen::MatrixXf> mlp_weights;
+  /// MLP biases.
+  std::vector<Eigen::VectorXf> mlp_biases;
+
+  /// Random weights (uniform in +-1/sqrt(fan_in), as PyTorch initialises), for tests and
+  /// benchmarks. `mlp` lists the hidden MLP widths; the output has 12 units.
+  static PolicyWeights random(int hidden, const std::vector<int>& mlp, std::uint64_t seed);
+  /// Throws std::invalid_argument when the shapes do not chain.
+  void validate() const;
+};
+
+/// Reads and writes policy files. Format (little endian): the 8 bytes "ARMADAPL", uint32
+/// version (1), uint32 input_size, uint32 hidden, uint32 number of MLP layers, then per layer
+/// uint32 (rows, cols); then float32 arrays in this order: weight_ih, weight_hh, bias_ih,
+/// bias_hh, and each MLP layer's weight then bias (row-major); then a uint32 CRC-32 of every
+/// byte before it.
+PolicyWeights load_policy_weights(const std::string& path);
+/// Writes weights in the format load_policy_weights reads (atomically: a temporary file, then
+/// a rename).
+void save_policy_weights(const PolicyWeights& weights, const std::string& path);
+
+/// The policy's batched forward pass. Not thread-safe (it owns scratch buffers): one per thread.
+class Policy {
+ public:
+  /// A policy with these weights (validated).
+  explicit Policy(PolicyWeights weights);
+  /// Loads a policy file (see load_policy_weights).
+  static Policy load(const std::string& path) { return Policy(load_policy_weights(path)); }
+
+  /// Network outputs for `count` arms: arm a's sequence is observations[(a * seq_capacity + k) *
+  /// input_size] for k < lengths[a] (the env's layout, see env/observation.hpp); writes
+  /// outputs[a * output_size() + j]. Arms with length 0 get zero outputs.
+  void forward(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, float* outputs);
+  /// Deterministic actions (count x 6, rad): the first 6 outputs of forward.
+  void act(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, double* actions);
+
+  /// Outputs per arm (12 for the paper's network).
+  int output_size() const { return static_cast<int>(w_.mlp_biases.back().size()); }
+  /// The weights.
+  const PolicyWeights& weights() const { return w_; }
+
+ private:
+  PolicyWeights w_;
+  using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  // Transposed weights, row-major (inputs x outputs), so a product streams each weight row once.
+  RowMatrix ih_t_, hh_t_;
+  std::vector<RowMatrix> mlp_t_;
+  Eigen::VectorXf bias_;  // bias_ih + bias_hh
+  RowMatrix x_, xproj_, h_, c_, gates_, layer_a_, layer_b_, out_;
+  std::vector<int> order_;
+};
+
+}  // namespace armada

@@ -1,0 +1,310 @@
+#include "armada/learn/policy.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <numeric>
+#include <random>
+#include <stdexcept>
+
+namespace armada {
+
+namespace {
+
+constexpr char kMagic[8] = {'A', 'R', 'M', 'A', 'D', 'A', 'P', 'L'};
+constexpr std::uint32_t kVersion = 1;
+
+std::uint32_t crc32(const unsigned char* data, size_t n) {
+  static std::uint32_t table[256] = {0};
+  if (!table[1]) {
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      table[i] = c;
+    }
+  }
+  std::uint32_t c = 0xFFFFFFFFu;
+  for (size_t i = 0; i < n; ++i) c = table[(c ^ data[i]) & 0xFF] ^ (c >> 8);
+  return c ^ 0xFFFFFFFFu;
+}
+
+[[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("policy: " + what); }
+
+// The arrays of a weights object in file order, with their shapes (rows, cols).
+template <typename W, typename F>
+void for_each_array(W& w, F&& f) {
+  f(w.weight_ih.data(), w.weight_ih.rows(), w.weight_ih.cols(), true);
+  f(w.weight_hh.data(), w.weight_hh.rows(), w.weight_hh.cols(), true);
+  f(w.bias_ih.data(), w.bias_ih.size(), 1, false);
+  f(w.bias_hh.data(), w.bias_hh.size(), 1, false);
+  for (size_t k = 0; k < w.mlp_weights.size(); ++k) {
+    f(w.mlp_weights[k].data(), w.mlp_weights[k].rows(), w.mlp_weights[k].cols(), true);
+    f(w.mlp_biases[k].data(), w.mlp_biases[k].size(), 1, false);
+  }
+}
+
+}  // namespace
+
+PolicyWeights PolicyWeights::random(int hidden, const std::vector<int>& mlp, std::uint64_t seed) {
+  PolicyWeights w;
+  w.hidden = hidden;
+  std::mt19937_64 rng(seed);
+  auto fill = [&](float* p, long n, int fan_in) {
+    std::uniform_real_distribution<float> u(-1.0f / std::sqrt(static_cast<float>(fan_in)),
+                                            1.0f / std::sqrt(static_cast<float>(fan_in)));
+    for (long i = 0; i < n; ++i) p[i] = u(rng);
+  };
+  w.weight_ih.resize(4 * hidden, w.input_size);
+  w.weight_hh.resize(4 * hidden, hidden);
+  w.bias_ih.resize(4 * hidden);
+  w.bias_hh.resize(4 * hidden);
+  fill(w.weight_ih.data(), w.weight_ih.size(), hidden);
+  fill(w.weight_hh.data(), w.weight_hh.size(), hidden);
+  fill(w.bias_ih.data(), w.bias_ih.size(), hidden);
+  fill(w.bias_hh.data(), w.bias_hh.size(), hidden);
+  int in = hidden;
+  std::vector<int> widths = mlp;
+  widths.push_back(12);
+  for (int out : widths) {
+    w.mlp_weights.emplace_back(out, in);
+    w.mlp_biases.emplace_back(out);
+    fill(w.mlp_weights.back().data(), w.mlp_weights.back().size(), in);
+    fill(w.mlp_biases.back().data(), out, in);
+    in = out;
+  }
+  return w;
+}
+
+void PolicyWeights::validate() const {
+  const long H = hidden;
+  if (input_size < 1 || hidden < 1) fail("expected positive input and hidden sizes");
+  if (weight_ih.rows() != 4 * H || weight_ih.cols() != input_size) fail("expected weight_ih of 4H x input_size");
+  if (weight_hh.rows() != 4 * H || weight_hh.cols() != H) fail("expected weight_hh of 4H x H");
+  if (bias_ih.size() != 4 * H || bias_hh.size() != 4 * H) fail("expected LSTM biases of 4H");
+  if (mlp_weights.empty() || mlp_weights.size() != mlp_biases.size()) fail("expected MLP layers with biases");
+  long in = H;
+  for (size_t k = 0; k < mlp_weights.size(); ++k) {
+    if (mlp_weights[k].cols() != in || mlp_biases[k].size() != mlp_weights[k].rows()) {
+      fail("MLP layer " + std::to_string(k) + " does not chain: expected " + std::to_string(in) + " inputs");
+    }
+    in = mlp_weights[k].rows();
+  }
+  if (in < 6) fail("expected at least 6 outputs (the action mean)");
+}
+
+PolicyWeights load_policy_weights(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) fail("cannot open " + path);
+  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  size_t pos = 0;
+  auto take = [&](void* out, size_t n) {
+    if (pos + n > bytes.size()) fail(path + " is truncated");
+    std::memcpy(out, bytes.data() + pos, n);
+    pos += n;
+  };
+  char magic[8];
+  take(magic, 8);
+  if (std::memcmp(magic, kMagic, 8) != 0) fail(path + " is not an armada policy file");
+  std::uint32_t version, input, hidden, layers;
+  take(&version, 4);
+  if (version != kVersion) fail("unsupported policy file version " + std::to_string(version));
+  take(&input, 4);
+  take(&hidden, 4);
+  take(&layers, 4);
+  if (input == 0 || hidden == 0 || layers == 0 || layers > 64 || hidden > 65536 || input > 65536) {
+    fail(path + " has implausible sizes");
+  }
+  PolicyWeights w;
+  w.input_size = static_cast<int>(input);
+  w.hidden = static_cast<int>(hidden);
+  w.weight_ih.resize(4 * hidden, input);
+  w.weight_hh.resize(4 * hidden, hidden);
+  w.bias_ih.resize(4 * hidden);
+  w.bias_hh.resize(4 * hidden);
+  for (std::uint32_t k = 0; k < layers; ++k) {
+    std::uint32_t rows, cols;
+    take(&rows, 4);
+    take(&cols, 4);
+    if (rows == 0 || cols == 0 || rows > 65536 || cols > 65536) fail(path + " has implausible layer sizes");
+    w.mlp_weights.emplace_back(rows, cols);
+    w.mlp_biases.emplace_back(rows);
+  }
+  for_each_array(w, [&](float* data, long rows, long cols, bool matrix) {
+    // Row-major on disk; Eigen's default is column-major.
+    std::vector<float> buf(static_cast<size_t>(rows * cols));
+    take(buf.data(), buf.size() * sizeof(float));
+    for (long r = 0; r < rows; ++r) {
+      for (long c = 0; c < cols; ++c) data[matrix ? c * rows + r : r] = buf[r * cols + c];
+    }
+  });
+  std::uint32_t stored;
+  const size_t body = pos;
+  take(&stored, 4);
+  if (pos != bytes.size()) fail(path + " has trailing bytes");
+  if (crc32(bytes.data(), body) != stored) fail(path + " is corrupt (CRC mismatch)");
+  w.validate();
+  return w;
+}
+
+void save_policy_weights(const PolicyWeights& w, const std::string& path) {
+  w.validate();
+  std::vector<unsigned char> bytes;
+  auto put = [&](const void* p, size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    bytes.insert(bytes.end(), c, c + n);
+  };
+  put(kMagic, 8);
+  const std::uint32_t header[4] = {kVersion, static_cast<std::uint32_t>(w.input_size),
+                                   static_cast<std::uint32_t>(w.hidden),
+                                   static_cast<std::uint32_t>(w.mlp_weights.size())};
+  put(header, sizeof(header));
+  for (const auto& m : w.mlp_weights) {
+    const std::uint32_t shape[2] = {static_cast<std::uint32_t>(m.rows()), static_cast<std::uint32_t>(m.cols())};
+    put(shape, sizeof(shape));
+  }
+  for_each_array(w, [&](const float* data, long rows, long cols, bool matrix) {
+    for (long r = 0; r < rows; ++r) {
+      for (long c = 0; c < cols; ++c) put(&data[matrix ? c * rows + r : r], sizeof(float));
+    }
+  });
+  const std::uint32_t crc = crc32(bytes.data(), bytes.size());
+  put(&crc, 4);
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) fail("cannot write " + tmp);
+    f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    if (!f) fail("cannot write " + tmp);
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) fail("cannot rename " + tmp + " to " + path);
+}
+
+Policy::Policy(PolicyWeights weights) : w_(std::move(weights)) {
+  w_.validate();
+  bias_ = w_.bias_ih + w_.bias_hh;
+  ih_t_ = w_.weight_ih.transpose();
+  hh_t_ = w_.weight_hh.transpose();
+  for (const auto& m : w_.mlp_weights) mlp_t_.emplace_back(m.transpose());
+}
+
+namespace {
+
+// out (rows x N, row-major, preset) += X (rows x K) * WT (K x N, row-major). A policy decision
+// multiplies a few rows by large weight matrices: a general matrix product spends its time
+// packing the weights on every call. This register-blocked kernel keeps a 4 x 64 block of
+// outputs in vector registers while it streams the matching 64 columns of every weight row.
+template <int R>
+void add_product_rows(const float* X, int K, const float* WT, int N, float* out) {
+  constexpr int kCols = 64;
+  int j0 = 0;
+  for (; j0 + kCols <= N; j0 += kCols) {
+    float acc[R][kCols] = {};
+    for (int k = 0; k < K; ++k) {
+      const float* w = WT + static_cast<size_t>(k) * N + j0;
+      for (int r = 0; r < R; ++r) {
+        const float xr = X[static_cast<size_t>(r) * K + k];
+#pragma omp simd
+        for (int j = 0; j < kCols; ++j) acc[r][j] += xr * w[j];
+      }
+    }
+    for (int r = 0; r < R; ++r) {
+      float* o = out + static_cast<size_t>(r) * N + j0;
+#pragma omp simd
+      for (int j = 0; j < kCols; ++j) o[j] += acc[r][j];
+    }
+  }
+  for (; j0 < N; ++j0) {  // remaining columns (layers narrower than a block)
+    for (int r = 0; r < R; ++r) {
+      float sum = 0;
+      for (int k = 0; k < K; ++k) sum += X[static_cast<size_t>(r) * K + k] * WT[static_cast<size_t>(k) * N + j0];
+      out[static_cast<size_t>(r) * N + j0] += sum;
+    }
+  }
+}
+
+void add_product(const float* X, int rows, int K, const float* WT, int N, float* out) {
+  int r = 0;
+  for (; r + 4 <= rows; r += 4) add_product_rows<4>(X + static_cast<size_t>(r) * K, K, WT, N, out + static_cast<size_t>(r) * N);
+  if (r + 2 <= rows) {
+    add_product_rows<2>(X + static_cast<size_t>(r) * K, K, WT, N, out + static_cast<size_t>(r) * N);
+    r += 2;
+  }
+  if (r < rows) add_product_rows<1>(X + static_cast<size_t>(r) * K, K, WT, N, out + static_cast<size_t>(r) * N);
+}
+
+}  // namespace
+
+void Policy::forward(const float* observations, const std::int32_t* lengths, int count, int seq_capacity,
+                     float* outputs) {
+  const int I = w_.input_size, H = w_.hidden, O = output_size();
+  std::fill(outputs, outputs + static_cast<size_t>(count) * O, 0.0f);
+  // Arms with a sequence, longest first: at step t the arms still running are a prefix, so
+  // every recurrent step is one matrix product over a contiguous block.
+  order_.clear();
+  for (int a = 0; a < count; ++a) {
+    if (lengths[a] < 0 || lengths[a] > seq_capacity) throw std::invalid_argument("policy: length out of range");
+    if (lengths[a] > 0) order_.push_back(a);
+  }
+  std::stable_sort(order_.begin(), order_.end(), [&](int a, int b) { return lengths[a] > lengths[b]; });
+  const int B = static_cast<int>(order_.size());
+  if (B == 0) return;
+  const int S = lengths[order_[0]];
+  // Inputs time-major: row t * B + b is element t of arm order_[b] (zeros past its length).
+  x_.setZero(static_cast<long>(S) * B, I);
+  for (int b = 0; b < B; ++b) {
+    const int a = order_[b];
+    for (int t = 0; t < lengths[a]; ++t) {
+      std::memcpy(x_.row(static_cast<long>(t) * B + b).data(),
+                  observations + (static_cast<size_t>(a) * seq_capacity + t) * I, sizeof(float) * I);
+    }
+  }
+  // Input projections of every element at once, then the recurrence.
+  xproj_.resize(static_cast<long>(S) * B, 4 * H);
+  xproj_.rowwise() = bias_.transpose();
+  for (int t = 0, rows = B; t < S; ++t) {
+    while (rows > 0 && lengths[order_[rows - 1]] <= t) --rows;  // only the arms still running
+    add_product(x_.row(static_cast<long>(t) * B).data(), rows, I, ih_t_.data(), 4 * H,
+                xproj_.row(static_cast<long>(t) * B).data());
+  }
+  h_.setZero(B, H);
+  c_.setZero(B, H);
+  int active = B;
+  for (int t = 0; t < S; ++t) {
+    while (active > 0 && lengths[order_[active - 1]] <= t) --active;
+    gates_ = xproj_.middleRows(static_cast<long>(t) * B, active);
+    if (t > 0) add_product(h_.data(), active, H, hh_t_.data(), 4 * H, gates_.data());
+    // sigmoid(x) = (1 + tanh(x / 2)) / 2 keeps everything on Eigen's vectorised tanh.
+    auto g = gates_.array();
+    const auto i = 0.5f * ((0.5f * g.leftCols(H)).tanh() + 1.0f);
+    const auto f = 0.5f * ((0.5f * g.middleCols(H, H)).tanh() + 1.0f);
+    const auto cell = g.middleCols(2 * H, H).tanh();
+    const auto o = 0.5f * ((0.5f * g.rightCols(H)).tanh() + 1.0f);
+    c_.topRows(active).array() = f * c_.topRows(active).array() + i * cell;
+    h_.topRows(active).array() = o * c_.topRows(active).array().tanh();
+  }
+  // The MLP on the final hidden states, a tanh after every layer.
+  layer_a_ = h_;
+  for (size_t k = 0; k < w_.mlp_weights.size(); ++k) {
+    layer_b_.resize(B, mlp_t_[k].cols());
+    layer_b_.rowwise() = w_.mlp_biases[k].transpose();
+    add_product(layer_a_.data(), B, static_cast<int>(mlp_t_[k].rows()), mlp_t_[k].data(),
+                static_cast<int>(mlp_t_[k].cols()), layer_b_.data());
+    layer_a_ = layer_b_.array().tanh();
+  }
+  for (int b = 0; b < B; ++b) {
+    std::memcpy(outputs + static_cast<size_t>(order_[b]) * O, layer_a_.row(b).data(), sizeof(float) * O);
+  }
+}
+
+void Policy::act(const float* observations, const std::int32_t* lengths, int count, int seq_capacity,
+                 double* actions) {
+  out_.resize(count, output_size());
+  forward(observations, lengths, count, seq_capacity, out_.data());
+  for (int a = 0; a < count; ++a) {
+    for (int k = 0; k < 6; ++k) actions[a * 6 + k] = out_(a, k);
+  }
+}
+
+}  // namespace armada

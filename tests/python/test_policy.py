@@ -1,0 +1,98 @@
+"""The policy's Eigen forward pass (no libtorch): a NumPy reference, the file format, the env."""
+
+import numpy as np
+import pytest
+
+import armada
+
+
+def reference_forward(arrays, seq, lengths):
+    """PyTorch's LSTM (gates i, f, g, o; zero initial state) over each sequence's first
+    `length` elements, then tanh MLP layers, in float64 NumPy."""
+    sig = lambda x: 1 / (1 + np.exp(-x))  # noqa: E731
+    Wih, Whh = arrays["lstm.weight_ih_l0"].astype(np.float64), arrays["lstm.weight_hh_l0"].astype(np.float64)
+    b = arrays["lstm.bias_ih_l0"].astype(np.float64) + arrays["lstm.bias_hh_l0"].astype(np.float64)
+    H = Whh.shape[1]
+    flat, lens = seq.reshape(-1, *seq.shape[-2:]), lengths.reshape(-1)
+    k = 0
+    layers = []
+    while f"mlp.{k}.weight" in arrays:
+        layers.append((arrays[f"mlp.{k}.weight"].astype(np.float64), arrays[f"mlp.{k}.bias"].astype(np.float64)))
+        k += 1
+    out = np.zeros((len(flat), layers[-1][0].shape[0]))
+    for a, (x, n) in enumerate(zip(flat, lens)):
+        if n == 0:
+            continue
+        h, c = np.zeros(H), np.zeros(H)
+        for t in range(n):
+            g = Wih @ x[t] + Whh @ h + b
+            i, f, gg, o = sig(g[:H]), sig(g[H:2 * H]), np.tanh(g[2 * H:3 * H]), sig(g[3 * H:])
+            c = f * c + i * gg
+            h = o * np.tanh(c)
+        y = h
+        for W, bias in layers:
+            y = np.tanh(W @ y + bias)
+        out[a] = y
+    return out.reshape(*seq.shape[:-2], -1)
+
+
+@pytest.fixture(scope="module")
+def observations():
+    env = armada.VecEnv(num_envs=6, tasks=armada.generate_tasks(12, arms=(1, 4), seed=3))
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step(np.random.default_rng(0).uniform(-0.3, 0.3, env.action_space.shape))
+    return obs
+
+
+@pytest.mark.parametrize("hidden", [32, 256])
+def test_eigen_forward_matches_the_reference(observations, hidden):
+    policy = armada.Policy.random(hidden=hidden, mlp=[128, 64], seed=hidden)
+    out = policy.forward(observations)
+    assert out.shape == (6, 4, 12) and out.dtype == np.float32
+    ref = reference_forward(policy.arrays(), observations["sequence"], observations["length"])
+    np.testing.assert_allclose(out, ref, atol=1e-5)
+    assert not out[observations["length"] == 0].any()
+
+
+def test_act_gives_bounded_actions_for_every_front_end(observations):
+    policy = armada.Policy.random(hidden=64, seed=1)
+    actions = policy.act(observations)
+    assert actions.shape == (6, 4, 6) and np.abs(actions).max() <= 1.0
+    np.testing.assert_allclose(actions, policy.forward(observations)[..., :6], atol=0)
+    env = armada.MultiArmEnv(num_arms=3)
+    obs, _ = env.reset(seed=2)
+    assert policy.act(obs).shape == (3, 6)
+    env.step(policy.act(obs).reshape(-1))
+
+
+def test_files_round_trip_and_corruption_is_detected(tmp_path):
+    policy = armada.Policy.random(hidden=48, mlp=[32], seed=5)
+    path = tmp_path / "p.policy"
+    policy.save(str(path))
+    back = armada.Policy.load(str(path))
+    for k, v in policy.arrays().items():
+        np.testing.assert_array_equal(back.arrays()[k], v)
+    again = armada.Policy.from_arrays(policy.arrays())
+    assert again.hidden == 48 and again.output_size == 12
+    data = bytearray(path.read_bytes())
+    data[100] ^= 0xFF
+    (tmp_path / "bad.policy").write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="corrupt"):
+        armada.Policy.load(str(tmp_path / "bad.policy"))
+    (tmp_path / "short.policy").write_bytes(bytes(data[:50]))
+    with pytest.raises(ValueError, match="truncated"):
+        armada.Policy.load(str(tmp_path / "short.policy"))
+    with pytest.raises(ValueError, match="not an armada policy"):
+        armada.Policy.load(__file__)
+
+
+def test_bad_inputs_raise(observations):
+    policy = armada.Policy.random(hidden=16, seed=0)
+    with pytest.raises(ValueError, match="107"):
+        policy.act(np.zeros((2, 3, 100), np.float32), np.ones(2, np.int32))
+    with pytest.raises(ValueError, match="lengths"):
+        policy.act(observations["sequence"], np.full((6, 4), 9, np.int32))
+    bad = policy.arrays()
+    bad["mlp.0.bias"] = bad["mlp.0.bias"][:-1]
+    with pytest.raises(ValueError):
+        armada.Policy.from_arrays(bad)
