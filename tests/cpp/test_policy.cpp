@@ -1,0 +1,79 @@
+#include "armada/learn/policy.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <random>
+#include <stdexcept>
+
+using namespace armada;
+
+namespace {
+float sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
+
+// The LSTM + tanh MLP written out step by step for one sequence.
+std::vector<float> reference(const PolicyWeights& w, const std::vector<float>& seq, int length) {
+  const int H = w.hidden, I = w.input_size;
+  Eigen::VectorXf h = Eigen::VectorXf::Zero(H), c = Eigen::VectorXf::Zero(H);
+  for (int t = 0; t < length; ++t) {
+    const Eigen::Map<const Eigen::VectorXf> x(seq.data() + t * I, I);
+    const Eigen::VectorXf g = w.weight_ih * x + w.weight_hh * h + w.bias_ih + w.bias_hh;
+    for (int j = 0; j < H; ++j) {
+      const float i = sigmoid(g[j]), f = sigmoid(g[H + j]), gg = std::tanh(g[2 * H + j]), o = sigmoid(g[3 * H + j]);
+      c[j] = f * c[j] + i * gg;
+      h[j] = o * std::tanh(c[j]);
+    }
+  }
+  Eigen::VectorXf y = h;
+  for (size_t k = 0; k < w.mlp_weights.size(); ++k) y = (w.mlp_weights[k] * y + w.mlp_biases[k]).array().tanh();
+  return std::vector<float>(y.data(), y.data() + y.size());
+}
+}  // namespace
+
+TEST(Policy, BatchedVariableLengthForwardMatchesTheStepByStepReference) {
+  const PolicyWeights w = PolicyWeights::random(40, {24, 16}, 3);
+  Policy policy(w);
+  const int count = 7, S = 5, I = w.input_size;
+  std::vector<float> obs(static_cast<size_t>(count) * S * I, 0.0f);
+  std::vector<std::int32_t> len{3, 0, 5, 1, 5, 2, 4};
+  std::mt19937 rng(1);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (int a = 0; a < count; ++a) {
+    for (int k = 0; k < len[a] * I; ++k) obs[static_cast<size_t>(a) * S * I + k] = u(rng);
+  }
+  std::vector<float> out(count * 12);
+  policy.forward(obs.data(), len.data(), count, S, out.data());
+  for (int a = 0; a < count; ++a) {
+    const std::vector<float> seq(obs.begin() + static_cast<long>(a) * S * I, obs.begin() + static_cast<long>(a + 1) * S * I);
+    const std::vector<float> ref = len[a] ? reference(w, seq, len[a]) : std::vector<float>(12, 0.0f);
+    for (int j = 0; j < 12; ++j) EXPECT_NEAR(out[a * 12 + j], ref[j], 1e-5) << "arm " << a << " output " << j;
+  }
+  std::vector<double> actions(count * 6);
+  policy.act(obs.data(), len.data(), count, S, actions.data());
+  EXPECT_FLOAT_EQ(static_cast<float>(actions[6 * 2 + 3]), out[12 * 2 + 3]);
+}
+
+TEST(Policy, FilesRoundTripAndCorruptionIsRejected) {
+  const PolicyWeights w = PolicyWeights::random(16, {8}, 4);
+  const std::string path = ::testing::TempDir() + "/armada_policy_test.policy";
+  save_policy_weights(w, path);
+  const PolicyWeights back = load_policy_weights(path);
+  EXPECT_EQ(back.weight_ih, w.weight_ih);
+  EXPECT_EQ(back.weight_hh, w.weight_hh);
+  ASSERT_EQ(back.mlp_weights.size(), 2u);
+  EXPECT_EQ(back.mlp_weights[1], w.mlp_weights[1]);
+  EXPECT_EQ(back.mlp_biases[0], w.mlp_biases[0]);
+  {
+    std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(64);
+    f.put('\x7f');
+  }
+  EXPECT_THROW(load_policy_weights(path), std::invalid_argument);
+  std::remove(path.c_str());
+  EXPECT_THROW(load_policy_weights(path), std::invalid_argument);
+  PolicyWeights bad = w;
+  bad.mlp_weights[0].resize(8, 3);
+  EXPECT_THROW(Policy{bad}, std::invalid_argument);
+}
