@@ -63,6 +63,8 @@ add_library(armada
   cpp/src/planning/expert_actions.cpp
   cpp/src/planning/expert.cpp
   cpp/src/learn/policy.cpp
+  cpp/src/learn/replay_buffer.cpp
+  cpp/src/learn/demonstrations.cpp
   ${CMAKE_CURRENT_BINARY_DIR}/generated/ur5_model_text.cpp)
 add_library(armada::armada ALIAS armada)
 target_include_directories(armada

@@ -2,7 +2,10 @@
 // format (the libtorch kernels live in the separate module armada._learn).
 #include <pybind11/stl.h>
 
+#include "armada/env/task_source.hpp"
+#include "armada/learn/demonstrations.hpp"
 #include "armada/learn/policy.hpp"
+#include "armada/learn/replay_buffer.hpp"
 #include "common.hpp"
 
 namespace armada::bindings {
@@ -65,7 +68,101 @@ std::pair<FloatArray, IntArray> observation_arrays(const py::object& obs, const 
 
 }  // namespace
 
+// The replay buffer with its own random stream.
+struct PyReplayBuffer {
+  SequenceReplayBuffer buffer;
+  std::mt19937_64 rng;
+  PyReplayBuffer(long capacity, long elements, std::uint64_t seed) : buffer(capacity, elements), rng(seed) {}
+};
+
 void init_learn(py::module_& m) {
+  py::class_<PyReplayBuffer>(m, "ReplayBuffer",
+                             "Transitions of variable-length neighbour sequences kept in C++ without padding; "
+                             "the oldest are evicted when full.")
+      .def(py::init([](long capacity, long elements, std::uint64_t seed) {
+             if (capacity < 1) throw py::value_error("expected capacity >= 1");
+             return std::make_unique<PyReplayBuffer>(capacity, elements > 0 ? elements : 8 * capacity, seed);
+           }),
+           py::arg("capacity"), py::arg("element_capacity") = 0, py::arg("seed") = 0,
+           "A buffer of `capacity` transitions and `element_capacity` sequence elements (default 8 per "
+           "transition: observation and next observation together).")
+      .def("__len__", [](const PyReplayBuffer& b) { return b.buffer.size(); })
+      .def_property_readonly("elements", [](const PyReplayBuffer& b) { return b.buffer.elements(); },
+                             "Sequence elements held (no padding).")
+      .def("add_batch", [](PyReplayBuffer& b, const py::dict& obs, const py::object& actions, const py::object& rewards,
+                           const py::dict& next_obs, const py::object& terminal) {
+        FloatArray o = FloatArray::ensure(obs["sequence"]), n = FloatArray::ensure(next_obs["sequence"]);
+        IntArray l = IntArray::ensure(obs["length"]), nl = IntArray::ensure(next_obs["length"]);
+        DoubleArray a = DoubleArray::ensure(actions), r = DoubleArray::ensure(rewards);
+        py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast> t =
+            py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(terminal);
+        if (!o || !n || o.ndim() < 2 || o.shape(o.ndim() - 1) != 107 || n.size() != o.size()) {
+          throw py::value_error("expected observation dicts of equal shape (..., S, 107)");
+        }
+        const py::ssize_t S = o.shape(o.ndim() - 2), count = o.size() / (S * 107);
+        if (!l || !nl || l.size() != count || nl.size() != count || !a || a.size() != count * 6 || !r ||
+            r.size() != count || !t || t.size() != count) {
+          throw py::value_error("expected lengths, rewards and terminal flags per arm slot and actions (..., 6)");
+        }
+        py::gil_scoped_release release;
+        return b.buffer.add_batch(o.data(), l.data(), static_cast<int>(count), static_cast<int>(S), a.data(), r.data(),
+                                  n.data(), nl.data(), t.data());
+      }, py::arg("obs"), py::arg("actions"), py::arg("rewards"), py::arg("next_obs"), py::arg("terminal"),
+         "Adds every arm slot's transition of a batched env step (per-arm rewards and terminal flags); "
+         "slots with an empty sequence are skipped. Returns the number added.")
+      .def("sample", [](PyReplayBuffer& b, int batch) {
+        if (batch < 1) throw py::value_error("expected batch >= 1");
+        if (b.buffer.size() == 0) throw py::value_error("the replay buffer is empty");
+        const int S = b.buffer.max_length();
+        py::array_t<float> obs({batch, S, 107}), next({batch, S, 107}), actions({batch, 6}), rewards(batch),
+            terminal(batch);
+        py::array_t<std::int32_t> len(batch), next_len(batch);
+        {
+          py::gil_scoped_release release;
+          b.buffer.sample(batch, b.rng, S, obs.mutable_data(), len.mutable_data(), actions.mutable_data(),
+                          rewards.mutable_data(), next.mutable_data(), next_len.mutable_data(), terminal.mutable_data());
+        }
+        py::dict d;
+        d["obs"] = obs;
+        d["length"] = len;
+        d["actions"] = actions;
+        d["rewards"] = rewards;
+        d["next_obs"] = next;
+        d["next_length"] = next_len;
+        d["terminal"] = terminal;
+        return d;
+      }, py::arg("batch"), "A uniform batch: obs / next_obs (B, S, 107) padded to the longest stored sequence, "
+                          "length / next_length (B,), actions (B, 6), rewards (B,), terminal (B,).")
+      .def("record_demonstrations", [](PyReplayBuffer& b, const TaskSource& tasks, const py::object& keys,
+                                       const py::object& action_rows, const py::object& action_counts,
+                                       const EnvConfig& config) {
+        py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast> k =
+            py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(keys);
+        IntArray counts = IntArray::ensure(action_counts);
+        DoubleArray rows = DoubleArray::ensure(action_rows);
+        if (!k || !counts || counts.size() != k.size() || !rows || (rows.size() % 6) != 0) {
+          throw py::value_error("expected task keys, per-task action counts and action rows (R, 6)");
+        }
+        const EnvModel model(config);
+        int reached = 0;
+        py::gil_scoped_release release;
+        size_t offset = 0;
+        Task task;
+        for (py::ssize_t i = 0; i < k.size(); ++i) {
+          tasks.get(k.data()[i], task);
+          const size_t n = static_cast<size_t>(counts.data()[i]) * task.base_poses.size() * 6;
+          if (offset + n > static_cast<size_t>(rows.size())) throw std::invalid_argument("action rows run out");
+          std::vector<double> actions(rows.data() + offset, rows.data() + offset + n);
+          offset += n;
+          if (actions.empty()) continue;
+          reached += record_demonstration(model, task, actions, b.buffer).success;
+        }
+        return reached;
+      }, py::arg("tasks"), py::arg("keys"), py::arg("action_rows"), py::arg("action_counts"),
+         py::arg("config") = EnvConfig{},
+         "Executes each task's demonstration actions through the env and stores every arm's transitions; "
+         "returns how many executions reached the targets.");
+
   py::class_<Policy>(m, "Policy",
                      "The decentralized policy's forward pass in Eigen (no libtorch), batched over every arm "
                      "of every env: LSTM over each arm's neighbour sequence, then an MLP with tanh layers.")

@@ -5,6 +5,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cstring>
+
 #include "armada/learn/networks.hpp"
 
 namespace py = pybind11;
@@ -69,6 +71,53 @@ class TorchActor {
   armada::Actor actor_{nullptr};
 };
 
+// Behaviour cloning of the actor's action mean (paper's "No RL (BC)" baseline and SAC's
+// optional warm start): mean-squared error to the expert's (clipped) actions, Adam.
+class BehaviourCloning {
+ public:
+  BehaviourCloning(int hidden, const std::vector<int>& widths, double lr, std::uint64_t seed) {
+    torch::manual_seed(seed);
+    actor_ = armada::Actor(107, hidden, widths);
+    optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(), torch::optim::AdamOptions(lr));
+  }
+
+  double update(const py::object& sequences, const py::object& lengths, const py::object& actions) {
+    FloatArray s = FloatArray::ensure(sequences), a = FloatArray::ensure(actions);
+    IntArray l = IntArray::ensure(lengths);
+    if (!s || s.ndim() != 3 || !l || l.size() != s.shape(0) || !a || a.ndim() != 2 || a.shape(0) != s.shape(0) ||
+        a.shape(1) != 6) {
+      throw py::value_error("expected sequences (B, S, 107), lengths (B,) and actions (B, 6)");
+    }
+    py::gil_scoped_release release;
+    actor_->train();
+    auto seq = torch::from_blob(const_cast<float*>(s.data()), {s.shape(0), s.shape(1), s.shape(2)}, torch::kFloat32);
+    auto len = torch::from_blob(const_cast<std::int32_t*>(l.data()), {l.shape(0)}, torch::kInt32);
+    auto target = torch::from_blob(const_cast<float*>(a.data()), {a.shape(0), 6}, torch::kFloat32).clamp(-1, 1);
+    auto mean = actor_->forward(seq, len).slice(1, 0, 6);
+    auto loss = torch::mse_loss(mean, target);
+    optimizer_->zero_grad();
+    loss.backward();
+    optimizer_->step();
+    return loss.item<double>();
+  }
+
+  py::dict arrays() const {
+    py::dict d;
+    for (const auto& p : actor_->named_parameters()) {
+      torch::Tensor v = p.value().detach().contiguous();
+      std::vector<py::ssize_t> shape(v.sizes().begin(), v.sizes().end());
+      py::array_t<float> out(shape);
+      std::memcpy(out.mutable_data(), v.data_ptr<float>(), sizeof(float) * v.numel());
+      d[p.key().c_str()] = out;
+    }
+    return d;
+  }
+
+ private:
+  armada::Actor actor_{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer_;
+};
+
 }  // namespace
 
 PYBIND11_MODULE(_learn, m) {
@@ -77,6 +126,13 @@ PYBIND11_MODULE(_learn, m) {
       .def(py::init<const py::dict&>(), py::arg("arrays"))
       .def("forward", &TorchActor::forward, py::arg("sequences"), py::arg("lengths"),
            "Outputs (N, 12) for sequences (N, S, 107) with lengths (N,) >= 1 (packed LSTM).");
+  py::class_<BehaviourCloning>(m, "BehaviourCloning",
+                               "Behaviour cloning of the actor's action mean: MSE to expert actions, Adam.")
+      .def(py::init<int, const std::vector<int>&, double, std::uint64_t>(), py::arg("hidden") = 256,
+           py::arg("widths") = std::vector<int>{128, 64, 12}, py::arg("lr") = 1e-3, py::arg("seed") = 0)
+      .def("update", &BehaviourCloning::update, py::arg("sequences"), py::arg("lengths"), py::arg("actions"),
+           "One gradient step on a batch; returns the loss.")
+      .def("arrays", &BehaviourCloning::arrays, "The actor's weights (armada.Policy.from_arrays names).");
   m.def("set_num_threads", [](int n) { torch::set_num_threads(n); }, py::arg("threads"),
         "Sets libtorch's intra-op thread count.");
   m.def("torch_version", [] { return std::string(TORCH_VERSION); });

@@ -1,0 +1,100 @@
+"""Behaviour cloning from expert demonstrations: the paper's "No RL (BC)" baseline, and a warm
+start for SAC.
+
+The loop is thin: demonstrations are planned (:func:`armada.plan_experts`), executed through the
+env into a C++ replay buffer (every arm's observation sequence and applied action), and the actor
+(libtorch, ``armada._learn``) is fitted to them batch by batch. The result is an
+:class:`armada.Policy` (Eigen inference).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from .expert import plan_experts
+from .tasks import TaskSet
+
+
+@dataclass
+class BCOptions:
+    """Options of :func:`train_bc`."""
+
+    hidden: int = 256
+    """LSTM hidden units."""
+    widths: tuple = (128, 64, 12)
+    """MLP widths; the last is the output size (6 means, 6 spreads)."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    batch: int = 256
+    """Transitions per gradient step."""
+    updates: int = 2000
+    """Gradient steps."""
+    buffer: int = 500_000
+    """Replay buffer capacity (transitions)."""
+    seed: int = 0
+    """Seed of the network initialisation and of the batch sampling."""
+    threads: int = 2
+    """Threads for planning the demonstrations (libtorch keeps its own setting)."""
+
+
+def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads: int = 2, config=None,
+                           progress: bool = False, batch: int = 500) -> dict:
+    """Plans every task with BiRRT and executes the solved ones through the env into ``buffer``.
+    Returns counts: tasks, planned, reached (executions that reached the targets), transitions."""
+    from .envs import load_env_config
+    cfg = load_env_config(config)
+    source = tasks.to_source()
+    planned = reached = 0
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(tasks), unit="task", desc="demonstrations")
+    for start in range(0, len(tasks), batch):
+        keys = np.arange(start, min(len(tasks), start + batch), dtype=np.uint64)
+        raw = _core.plan_experts(source, keys, cfg, "native", _core.BiRRTOptions(), _core.ExpertActionOptions(),
+                                 False, threads, True, 0.01)
+        planned += int(raw["success"].sum())
+        reached += buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], cfg)
+        if bar is not None:
+            bar.update(len(keys))
+    if bar is not None:
+        bar.close()
+    return {"tasks": len(tasks), "planned": planned, "reached": reached, "transitions": len(buffer)}
+
+
+def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, progress: bool = True,
+             log_every: int = 100) -> tuple["_core.Policy", dict]:
+    """Behaviour cloning on the demonstrations of ``tasks``. Returns the policy and a report:
+    ``loss`` [(update, loss, seconds)] and ``demonstrations`` (see collect_demonstrations)."""
+    try:
+        from . import _learn
+    except ImportError as e:
+        raise ImportError("behaviour cloning needs armada._learn (build with libtorch-dev installed)") from e
+    o = options or BCOptions()
+    buffer = _core.ReplayBuffer(o.buffer, seed=o.seed)
+    stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress)
+    if len(buffer) == 0:
+        raise RuntimeError("no demonstrations: no task was solved")
+    trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed)
+    log = []
+    t0 = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=o.updates, unit="update", desc="bc")
+    for u in range(1, o.updates + 1):
+        b = buffer.sample(o.batch)
+        loss = trainer.update(b["obs"], b["length"], b["actions"])
+        if u % log_every == 0 or u == o.updates:
+            log.append((u, loss, time.perf_counter() - t0))
+            if bar is not None:
+                bar.set_postfix(loss=f"{loss:.4f}")
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return _core.Policy.from_arrays(trainer.arrays()), {"loss": log, "demonstrations": stats}

@@ -1,0 +1,65 @@
+"""The replay buffer of variable-length sequences, demonstrations as transitions, and behaviour
+cloning (libtorch)."""
+
+import numpy as np
+import pytest
+
+import armada
+from armada import _core
+
+
+def test_replay_buffer_stores_env_steps_without_padding():
+    env = armada.VecEnv(num_envs=4, tasks=armada.generate_tasks(8, arms=(1, 3), seed=2))
+    buf = _core.ReplayBuffer(1000, seed=1)
+    obs, info = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    total_len = 0
+    for _ in range(5):
+        actions = rng.uniform(-0.2, 0.2, env.action_space.shape)
+        nxt, _, term, trunc, info = env.step(actions)
+        terminal = np.repeat(term[:, None], env.max_arms, axis=1)
+        added = buf.add_batch(obs, actions, info["arm_rewards"], nxt, terminal)
+        both = (obs["length"] > 0) & (nxt["length"] > 0)
+        assert added == both.sum()
+        total_len += (obs["length"][both] + nxt["length"][both]).sum()
+        obs = nxt
+    assert buf.elements == total_len  # exactly the sequence elements, no padding
+    batch = buf.sample(32)
+    S = batch["obs"].shape[1]
+    assert S >= max(batch["length"].max(), batch["next_length"].max())
+    for b in range(32):
+        assert not batch["obs"][b, batch["length"][b]:].any()
+    with pytest.raises(ValueError, match="empty"):
+        _core.ReplayBuffer(10).sample(1)
+
+
+def test_recorded_demonstrations_replay_the_expert():
+    tasks = armada.generate_tasks(6, arms=2, seed=4)
+    buf = _core.ReplayBuffer(10000)
+    from armada.bc import collect_demonstrations
+    stats = collect_demonstrations(tasks, buf, threads=1)
+    assert stats["planned"] >= 5 and stats["reached"] == stats["planned"]
+    batch = buf.sample(64)
+    assert np.abs(batch["actions"]).max() <= 0.5 + 1e-6  # expert steps are at most 0.5 rad
+    assert batch["terminal"].any() or len(buf) > 64
+
+
+learn = pytest.importorskip("armada._learn", reason="armada._learn not built (libtorch-dev not installed)")
+
+
+def test_behaviour_cloning_fits_a_batch_and_exports_to_the_eigen_policy():
+    learn.set_num_threads(1)
+    tasks = armada.generate_tasks(10, arms=1, seed=5)
+    buf = _core.ReplayBuffer(10000, seed=2)
+    from armada.bc import collect_demonstrations
+    collect_demonstrations(tasks, buf, threads=1)
+    batch = buf.sample(64)
+    bc = learn.BehaviourCloning(hidden=32, widths=[32, 12], lr=3e-3, seed=0)
+    first = bc.update(batch["obs"], batch["length"], batch["actions"])
+    for _ in range(150):
+        last = bc.update(batch["obs"], batch["length"], batch["actions"])
+    assert last < 0.3 * first
+    policy = armada.Policy.from_arrays(bc.arrays())
+    actor = learn.TorchActor(bc.arrays())
+    np.testing.assert_allclose(policy.forward(batch["obs"], batch["length"]),
+                               actor.forward(batch["obs"], batch["length"]), atol=1e-5)
