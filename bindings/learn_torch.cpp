@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "armada/learn/networks.hpp"
+#include "armada/learn/sac.hpp"
 
 namespace py = pybind11;
 
@@ -71,6 +72,31 @@ class TorchActor {
   armada::Actor actor_{nullptr};
 };
 
+torch::Tensor float_tensor(const py::dict& d, const char* key, int ndim) {
+  FloatArray a = FloatArray::ensure(d[key]);
+  if (!a || a.ndim() != ndim) throw py::value_error(std::string("expected '") + key + "' with " + std::to_string(ndim) + " dims");
+  std::vector<int64_t> shape(a.shape(), a.shape() + a.ndim());
+  return torch::from_blob(const_cast<float*>(a.data()), shape, torch::kFloat32).clone();
+}
+
+torch::Tensor int_tensor(const py::dict& d, const char* key) {
+  IntArray a = IntArray::ensure(d[key]);
+  if (!a || a.ndim() != 1) throw py::value_error(std::string("expected '") + key + "' as a 1-d int array");
+  return torch::from_blob(const_cast<std::int32_t*>(a.data()), {a.shape(0)}, torch::kInt32).clone();
+}
+
+py::dict named_arrays(torch::nn::Module& module) {
+  py::dict d;
+  for (const auto& p : module.named_parameters()) {
+    torch::Tensor v = p.value().detach().contiguous();
+    std::vector<py::ssize_t> shape(v.sizes().begin(), v.sizes().end());
+    py::array_t<float> out(shape);
+    std::memcpy(out.mutable_data(), v.data_ptr<float>(), sizeof(float) * v.numel());
+    d[p.key().c_str()] = out;
+  }
+  return d;
+}
+
 // Behaviour cloning of the actor's action mean (paper's "No RL (BC)" baseline and SAC's
 // optional warm start): mean-squared error to the expert's (clipped) actions, Adam.
 class BehaviourCloning {
@@ -101,17 +127,7 @@ class BehaviourCloning {
     return loss.item<double>();
   }
 
-  py::dict arrays() const {
-    py::dict d;
-    for (const auto& p : actor_->named_parameters()) {
-      torch::Tensor v = p.value().detach().contiguous();
-      std::vector<py::ssize_t> shape(v.sizes().begin(), v.sizes().end());
-      py::array_t<float> out(shape);
-      std::memcpy(out.mutable_data(), v.data_ptr<float>(), sizeof(float) * v.numel());
-      d[p.key().c_str()] = out;
-    }
-    return d;
-  }
+  py::dict arrays() { return named_arrays(*actor_); }
 
  private:
   armada::Actor actor_{nullptr};
@@ -133,6 +149,42 @@ PYBIND11_MODULE(_learn, m) {
       .def("update", &BehaviourCloning::update, py::arg("sequences"), py::arg("lengths"), py::arg("actions"),
            "One gradient step on a batch; returns the loss.")
       .def("arrays", &BehaviourCloning::arrays, "The actor's weights (armada.Policy.from_arrays names).");
+  py::class_<armada::SacOptions>(m, "SacOptions", "Options of the SAC learner (defaults: the paper's).")
+      .def(py::init<>())
+      .def_readwrite("hidden", &armada::SacOptions::hidden)
+      .def_readwrite("actor_widths", &armada::SacOptions::actor_widths)
+      .def_readwrite("critic_widths", &armada::SacOptions::critic_widths)
+      .def_readwrite("critic_layer_norm", &armada::SacOptions::critic_layer_norm)
+      .def_readwrite("actor_lr", &armada::SacOptions::actor_lr)
+      .def_readwrite("critic_lr", &armada::SacOptions::critic_lr)
+      .def_readwrite("gamma", &armada::SacOptions::gamma)
+      .def_readwrite("tau", &armada::SacOptions::tau)
+      .def_readwrite("alpha", &armada::SacOptions::alpha)
+      .def_readwrite("min_variance", &armada::SacOptions::min_variance)
+      .def_readwrite("max_variance", &armada::SacOptions::max_variance)
+      .def_readwrite("seed", &armada::SacOptions::seed);
+  py::class_<armada::Sac>(m, "Sac", "The SAC learner: actor, twin critics with Polyak targets, Adam.")
+      .def(py::init<const armada::SacOptions&>(), py::arg("options") = armada::SacOptions{})
+      .def("update", [](armada::Sac& sac, const py::dict& b) {
+        auto obs = float_tensor(b, "obs", 3), next = float_tensor(b, "next_obs", 3);
+        auto len = int_tensor(b, "length"), next_len = int_tensor(b, "next_length");
+        auto actions = float_tensor(b, "actions", 2), rewards = float_tensor(b, "rewards", 1);
+        auto terminal = float_tensor(b, "terminal", 1);
+        armada::SacStats s;
+        {
+          py::gil_scoped_release release;
+          s = sac.update(obs, len, actions, rewards, next, next_len, terminal);
+        }
+        py::dict out;
+        out["critic_loss"] = s.critic_loss;
+        out["actor_loss"] = s.actor_loss;
+        out["q_mean"] = s.q_mean;
+        out["log_prob"] = s.log_prob;
+        return out;
+      }, py::arg("batch"), "One update on a ReplayBuffer.sample() batch; returns its statistics.")
+      .def("actor_arrays", [](armada::Sac& sac) { return named_arrays(*sac.actor()); },
+           "The actor's weights (armada.Policy.from_arrays names).")
+      .def_property_readonly("updates", &armada::Sac::updates);
   m.def("set_num_threads", [](int n) { torch::set_num_threads(n); }, py::arg("threads"),
         "Sets libtorch's intra-op thread count.");
   m.def("torch_version", [] { return std::string(TORCH_VERSION); });

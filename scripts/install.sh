@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 
 PACKAGES=(build-essential cmake pkg-config libeigen3-dev libyaml-cpp-dev libfcl-dev libccd-dev
           libbullet-dev libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
-          libboost-program-options-dev libtorch-dev libgtest-dev libbenchmark-dev)
+          libboost-program-options-dev libtorch-dev libopenblas-dev libgtest-dev libbenchmark-dev)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

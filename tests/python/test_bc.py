@@ -63,3 +63,25 @@ def test_behaviour_cloning_fits_a_batch_and_exports_to_the_eigen_policy():
     actor = learn.TorchActor(bc.arrays())
     np.testing.assert_allclose(policy.forward(batch["obs"], batch["length"]),
                                actor.forward(batch["obs"], batch["length"]), atol=1e-5)
+
+
+def test_sac_update_learns_on_a_fixed_batch_and_exports_the_actor():
+    learn.set_num_threads(1)
+    tasks = armada.generate_tasks(8, arms=(1, 2), seed=6)
+    buf = _core.ReplayBuffer(10000, seed=3)
+    from armada.bc import collect_demonstrations
+    collect_demonstrations(tasks, buf, threads=1)
+    options = learn.SacOptions()
+    options.hidden, options.actor_widths, options.critic_widths = 32, [32, 12], [32]
+    options.tau = 0.05
+    sac = learn.Sac(options)
+    batch = buf.sample(128)
+    first = sac.update(batch)
+    for _ in range(60):
+        stats = sac.update(batch)
+    assert sac.updates == 61
+    assert stats["critic_loss"] < first["critic_loss"]
+    assert set(stats) == {"critic_loss", "actor_loss", "q_mean", "log_prob"}
+    policy = armada.Policy.from_arrays(sac.actor_arrays())
+    actions = policy.act(batch["obs"], batch["length"])
+    assert actions.shape == (128, 6) and np.abs(actions).max() <= 1.0

@@ -7,11 +7,12 @@ SequenceEncoderImpl::SequenceEncoderImpl(int input, int hidden) {
 }
 
 torch::Tensor SequenceEncoderImpl::forward(const torch::Tensor& sequences, const torch::Tensor& lengths) {
-  auto packed = torch::nn::utils::rnn::pack_padded_sequence(sequences, lengths.to(torch::kCPU).to(torch::kInt64),
-                                                            /*batch_first=*/true, /*enforce_sorted=*/false);
-  auto out = lstm->forward_with_packed_input(packed);
-  // h_n: (layers, N, hidden) in the original batch order.
-  return std::get<0>(std::get<1>(out))[0];
+  // Sequences are zero-padded at the end, so the output at step length - 1 is exactly the final
+  // state of the unpadded sequence: run the padded batch and gather it there (libtorch 1.13's
+  // packed-sequence LSTM is several times slower on CPU than the padded one).
+  torch::Tensor out = std::get<0>(lstm->forward(sequences));  // (N, S, hidden)
+  torch::Tensor last = (lengths.to(torch::kInt64) - 1).clamp_min(0).view({-1, 1, 1}).expand({-1, 1, out.size(2)});
+  return out.gather(1, last).squeeze(1);
 }
 
 ActorImpl::ActorImpl(int input, int hidden, const std::vector<int>& widths) {

@@ -9,8 +9,8 @@
 namespace armada {
 
 /// Encodes variable-length neighbour sequences with a one-layer LSTM (zero initial state) and
-/// returns each sequence's final hidden state. Sequences are packed, so padding costs nothing
-/// and never reaches the state.
+/// returns each sequence's final hidden state: the output at step length - 1 of the end-padded
+/// batch, which padding never reaches (a mask by gathering; packing is slower in libtorch 1.13).
 struct SequenceEncoderImpl : torch::nn::Module {
   /// An encoder of `input` floats per element into `hidden` units.
   SequenceEncoderImpl(int input, int hidden);

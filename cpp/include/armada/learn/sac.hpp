@@ -1,0 +1,105 @@
+// Soft Actor-Critic (Haarnoja et al., "Soft Actor-Critic: Off-Policy Maximum Entropy Deep
+// Reinforcement Learning with a Stochastic Actor", ICML 2018) for the decentralized policy, in
+// libtorch, with the paper's choices (supplementary Table 3): fixed temperature, a Gaussian
+// without tanh squashing whose variance lies in [min_variance, max_variance], twin critics with
+// Polyak-averaged targets. Built only with ARMADA_WITH_TORCH.
+#pragma once
+
+#include <torch/torch.h>
+
+#include <memory>
+#include <vector>
+
+#include "armada/learn/networks.hpp"
+
+namespace armada {
+
+/// A Q network: the sequence encoder, the action concatenated to its final state, an MLP with
+/// tanh hidden layers and a linear output (optionally LayerNorm after each hidden layer, as RLPD).
+struct CriticImpl : torch::nn::Module {
+  /// A critic with `hidden` LSTM units and hidden MLP widths `widths` (output 1).
+  CriticImpl(int input, int hidden, const std::vector<int>& widths, bool layer_norm);
+  /// Q values (N,) of sequences (N, S, input) with lengths (N,) and actions (N, 6).
+  torch::Tensor forward(const torch::Tensor& sequences, const torch::Tensor& lengths, const torch::Tensor& actions);
+  /// Q values from encodings already computed (N, hidden).
+  torch::Tensor head(const torch::Tensor& encoding, const torch::Tensor& actions);
+  /// The encoder.
+  SequenceEncoder encoder{nullptr};
+  /// Hidden layers, their norms, and the output layer.
+  torch::nn::ModuleList layers, norms;
+  /// Output layer.
+  torch::nn::Linear out{nullptr};
+};
+TORCH_MODULE(Critic);
+
+/// Options of the SAC learner (defaults: the paper's preset).
+struct SacOptions {
+  /// LSTM hidden units of the actor and the critics.
+  int hidden = 256;
+  /// Actor MLP widths (the last is 12: 6 means, 6 variance parameters).
+  std::vector<int> actor_widths{128, 64, 12};
+  /// Critic hidden MLP widths (the output layer of 1 is added).
+  std::vector<int> critic_widths{128, 64};
+  /// LayerNorm after each critic hidden layer (RLPD).
+  bool critic_layer_norm = false;
+  /// Adam learning rate of the actor.
+  double actor_lr = 5e-4;
+  /// Adam learning rate of the critics.
+  double critic_lr = 1e-3;
+  /// Discount factor.
+  double gamma = 0.99;
+  /// Polyak factor of the target critics.
+  double tau = 0.001;
+  /// Fixed entropy temperature.
+  double alpha = 0.001;
+  /// Variance range of the Gaussian policy.
+  double min_variance = 1e-8;
+  /// See min_variance.
+  double max_variance = 0.1;
+  /// Seed of the initialisation and of the policy noise.
+  std::uint64_t seed = 0;
+};
+
+/// Statistics of one update.
+struct SacStats {
+  /// Critic loss (sum of both critics' mean-squared TD errors).
+  double critic_loss = 0;
+  /// Actor loss.
+  double actor_loss = 0;
+  /// Mean Q of the batch's actions.
+  double q_mean = 0;
+  /// Mean log-probability of the actor's sampled actions.
+  double log_prob = 0;
+};
+
+/// The learner: actor, twin critics, target critics and their optimisers.
+class Sac {
+ public:
+  /// A learner with freshly initialised networks.
+  explicit Sac(const SacOptions& options);
+  /// One SAC update on a batch: sequences (B, S, 107), lengths (B,), actions (B, 6), rewards (B,),
+  /// next sequences and lengths, terminal flags (B,) in {0, 1}. The actor's loss reaches the
+  /// critics only through their heads: the critics' encodings of the batch are computed once and
+  /// detached for it.
+  SacStats update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions,
+                  const torch::Tensor& rewards, const torch::Tensor& next_obs, const torch::Tensor& next_lengths,
+                  const torch::Tensor& terminal);
+  /// Action mean (N, 6) and variance (N, 6) of the actor for sequences.
+  std::pair<torch::Tensor, torch::Tensor> distribution(const torch::Tensor& obs, const torch::Tensor& lengths);
+  /// The actor (named like armada.Policy's arrays).
+  Actor& actor() { return actor_; }
+  /// The options.
+  const SacOptions& options() const { return options_; }
+  /// Updates made.
+  long long updates() const { return updates_; }
+
+ private:
+  std::pair<torch::Tensor, torch::Tensor> split(const torch::Tensor& out) const;
+  SacOptions options_;
+  Actor actor_{nullptr};
+  Critic q1_{nullptr}, q2_{nullptr}, q1_target_{nullptr}, q2_target_{nullptr};
+  std::unique_ptr<torch::optim::Adam> actor_opt_, critic_opt_;
+  long long updates_ = 0;
+};
+
+}  // namespace armada
