@@ -74,6 +74,24 @@ def _demo(args) -> int:
     return 0
 
 
+def _claim_output(out: str, params: dict, holds: str) -> bool:
+    """Records the parameters of a resumable run in out/manifest.json, or checks them against the
+    ones already there (False, with a message, when they differ)."""
+    import json
+    import os
+    manifest = os.path.join(out, "manifest.json")
+    if os.path.exists(manifest):
+        with open(manifest) as f:
+            old = json.load(f)
+        if old != params:
+            print(f"error: {out} holds {holds} {old}; choose another --out", file=sys.stderr)
+            return False
+    else:
+        with open(manifest, "w") as f:
+            json.dump(params, f, indent=2)
+    return True
+
+
 def _parse_arms(text: str) -> tuple[int, int]:
     lo, _, hi = text.partition("-")
     try:
@@ -94,16 +112,8 @@ def _generate_tasks(args) -> int:
     os.makedirs(args.out, exist_ok=True)
     params = {"num": args.num, "arms": list(args.arms), "mode": args.mode, "seed": args.seed, "chunk": args.chunk,
               "format_version": armada.tasks.VERSION}
-    manifest = os.path.join(args.out, "manifest.json")
-    if os.path.exists(manifest):
-        with open(manifest) as f:
-            old = json.load(f)
-        if old != params:
-            print(f"error: {args.out} holds a different data set {old}; choose another --out", file=sys.stderr)
-            return 2
-    else:
-        with open(manifest, "w") as f:
-            json.dump(params, f, indent=2)
+    if not _claim_output(args.out, params, "a different data set"):
+        return 2
     chunks = range((args.num + args.chunk - 1) // args.chunk)
     bar = tqdm(total=args.num, unit="task", desc="generate-tasks")
     t0 = time.perf_counter()
@@ -150,16 +160,8 @@ def _plan_experts(args) -> int:
               "max_iterations": args.max_iterations, "resolution": args.resolution, "range": args.range,
               "seed": args.seed, "shortcut": args.shortcut, "chunk": args.chunk,
               "format_version": armada.expert.FORMAT_VERSION}
-    manifest = os.path.join(args.out, "manifest.json")
-    if os.path.exists(manifest):
-        with open(manifest) as f:
-            old = json.load(f)
-        if old != params:
-            print(f"error: {args.out} holds demonstrations made with {old}; choose another --out", file=sys.stderr)
-            return 2
-    else:
-        with open(manifest, "w") as f:
-            json.dump(params, f, indent=2)
+    if not _claim_output(args.out, params, "demonstrations made with"):
+        return 2
     bar = tqdm(total=len(tasks), unit="task", desc="plan-experts")
     t0 = time.perf_counter()
     for k in range((len(tasks) + args.chunk - 1) // args.chunk):
