@@ -101,3 +101,28 @@ def fresh_seed(rng: np.random.Generator | None = None) -> int:
     """A 63-bit seed from ``rng`` (or from OS entropy)."""
     rng = rng if rng is not None else np.random.default_rng()
     return int(rng.integers(0, 2**63 - 1))
+
+
+def check_render_mode(render_mode) -> None:
+    """Raises ValueError unless render_mode is None or "rgb_array"."""
+    if render_mode not in (None, "rgb_array"):
+        raise ValueError(f"expected render_mode None or 'rgb_array', got {render_mode!r}")
+
+
+def single_env(num_arms, tasks, config, mode):
+    """The config, task source and one-env batched core (no autoreset) of the single-env front
+    ends (the team env and the PettingZoo env)."""
+    cfg = load_env_config(config)
+    source = task_source(tasks, int(num_arms), mode)
+    return cfg, source, _core.BatchedEnv(cfg, source, num_envs=1, threads=1, autoreset=False)
+
+
+def draw_env(owner, e: int = 0):
+    """An RGB frame of env e of ``owner.core``, drawn by the owner's renderer (made on first use)."""
+    from ..render import Renderer
+    if getattr(owner, "_renderer", None) is None:
+        owner._renderer = Renderer()
+    c = owner.core
+    n = int(c.num_arms[e])
+    return owner._renderer.draw_team(c.base_poses[e, :n], c.joint_positions[e, :n], c.target_poses[e, :n],
+                                     c.collided[e, :n])

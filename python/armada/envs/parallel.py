@@ -8,8 +8,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from .. import _core
-from ._common import OBSERVATION_SIZE, fresh_seed, load_env_config, observation_bound, task_source
+from ._common import OBSERVATION_SIZE, check_render_mode, draw_env, fresh_seed, observation_bound, single_env
 
 
 class MultiArmParallelEnv(ParallelEnv):
@@ -26,11 +25,8 @@ class MultiArmParallelEnv(ParallelEnv):
 
     def __init__(self, num_arms: int = 2, tasks=None, config=None, mode: str = "static",
                  render_mode: str | None = None):
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"expected render_mode None or 'rgb_array', got {render_mode!r}")
-        self.config = load_env_config(config)
-        self.tasks = task_source(tasks, int(num_arms), mode)
-        self.core = _core.BatchedEnv(self.config, self.tasks, num_envs=1, threads=1, autoreset=False)
+        check_render_mode(render_mode)
+        self.config, self.tasks, self.core = single_env(num_arms, tasks, config, mode)
         self.max_arms = self.core.max_arms
         self.possible_agents = [f"arm_{i}" for i in range(self.max_arms)]
         self.agents = []
@@ -89,15 +85,7 @@ class MultiArmParallelEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        from ..render import Renderer
-        if self._renderer is None:
-            self._renderer = Renderer()
-        n = int(self.core.num_arms[0])
-        c = self.core
-        return self._renderer.draw_team(c.base_poses[0, :n], c.joint_positions[0, :n], c.target_poses[0, :n],
-                                        c.collided[0, :n])
+        return draw_env(self) if self.render_mode == "rgb_array" else None
 
     def close(self):
         pass

@@ -6,8 +6,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .. import _core
-from ._common import fresh_seed, info_of, load_env_config, observation_bound, observation_space, task_source
+from ._common import (check_render_mode, draw_env, fresh_seed, info_of, observation_bound, observation_space,
+                      single_env)
 
 
 class MultiArmEnv(gym.Env):
@@ -30,11 +30,8 @@ class MultiArmEnv(gym.Env):
 
     def __init__(self, num_arms: int = 2, tasks=None, config=None, mode: str = "static",
                  render_mode: str | None = None):
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"expected render_mode None or 'rgb_array', got {render_mode!r}")
-        self.config = load_env_config(config)
-        self.tasks = task_source(tasks, int(num_arms), mode)
-        self.core = _core.BatchedEnv(self.config, self.tasks, num_envs=1, threads=1, autoreset=False)
+        check_render_mode(render_mode)
+        self.config, self.tasks, self.core = single_env(num_arms, tasks, config, mode)
         self.max_arms = self.core.max_arms
         A = self.max_arms
         self.observation_space = observation_space(A, observation_bound(self.config))
@@ -75,12 +72,4 @@ class MultiArmEnv(gym.Env):
                 "base_poses": np.array(self.core.base_poses[0, :n])}
 
     def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        from ..render import Renderer
-        if self._renderer is None:
-            self._renderer = Renderer()
-        st = self.state
-        n = len(st["base_poses"])
-        return self._renderer.draw_team(st["base_poses"], st["joint_positions"], st["target_poses"],
-                                        self.core.collided[0, :n])
+        return draw_env(self) if self.render_mode == "rgb_array" else None

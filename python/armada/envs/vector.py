@@ -7,8 +7,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import _core
-from ._common import (action_space, fresh_seed, info_of, load_env_config, observation_bound, observation_space,
-                      task_source)
+from ._common import (action_space, check_render_mode, draw_env, fresh_seed, info_of, load_env_config,
+                      observation_bound, observation_space, task_source)
 
 
 class VecEnv(VectorEnv):
@@ -53,8 +53,7 @@ class VecEnv(VectorEnv):
             arms = int(num_arms)
         if task_order not in ("random", "sequential"):
             raise ValueError(f"expected task_order 'random' or 'sequential', got {task_order!r}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"expected render_mode None or 'rgb_array', got {render_mode!r}")
+        check_render_mode(render_mode)
         if int(num_envs) < 1:
             raise ValueError(f"expected num_envs >= 1, got {num_envs}")
         self.config = load_env_config(config)
@@ -122,10 +121,4 @@ class VecEnv(VectorEnv):
         """RGB frames (H, W, 3) uint8, one per env, when render_mode is "rgb_array"."""
         if self.render_mode != "rgb_array":
             return None
-        from ..render import Renderer
-        if self._renderer is None:
-            self._renderer = Renderer()
-        st = self.state
-        return tuple(self._renderer.draw_team(st["base_poses"][e, :n], st["joint_positions"][e, :n],
-                                              st["target_poses"][e, :n], self.core.collided[e, :n])
-                     for e, n in enumerate(st["num_arms"]))
+        return tuple(draw_env(self, e) for e in range(self.num_envs))
