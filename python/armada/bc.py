@@ -55,8 +55,10 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
         bar = tqdm(total=len(tasks), unit="task", desc="demonstrations")
     for start in range(0, len(tasks), batch):
         keys = np.arange(start, min(len(tasks), start + batch), dtype=np.uint64)
+        # Executed in planning too, so a demonstration that collides in the env is replanned at
+        # the finer resolution before it is recorded.
         raw = _core.plan_experts(source, keys, cfg, "native", _core.BiRRTOptions(), _core.ExpertActionOptions(),
-                                 False, threads, True, 0.01)
+                                 True, threads, True, 0.01)
         planned += int(raw["success"].sum())
         reached += buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], cfg)
         if bar is not None:
