@@ -26,6 +26,14 @@ py::array_t<double> path_array(const std::vector<double>& path, int n) {
   return out;
 }
 
+// Reads a path argument (T, n, 6), T >= 1, as flat waypoints; n is set to its arm count.
+std::vector<double> path_argument(const py::object& path, int& n) {
+  DoubleArray p = finite_array(path, "path");
+  if (p.ndim() != 3 || p.shape(2) != kDof || p.shape(0) < 1) bad_shape("path", "(T, n, 6) with T >= 1", p);
+  n = static_cast<int>(p.shape(1));
+  return std::vector<double>(p.data(), p.data() + p.size());
+}
+
 struct PyPlanResult {
   PlanResult result;
   int num_arms;
@@ -116,10 +124,8 @@ void init_planning(py::module_& m) {
 
   m.def("path_to_actions", [](const py::object& path, double angle_tolerance, double max_step,
                               const EnvConfig& config) {
-    DoubleArray p = finite_array(path, "path");
-    if (p.ndim() != 3 || p.shape(2) != kDof || p.shape(0) < 1) bad_shape("path", "(T, n, 6) with T >= 1", p);
-    const int n = static_cast<int>(p.shape(1));
-    std::vector<double> flat(p.data(), p.data() + p.size());
+    int n = 0;
+    std::vector<double> flat = path_argument(path, n);
     ExpertActionOptions o;
     o.angle_tolerance = angle_tolerance;
     o.max_step = max_step;
@@ -236,10 +242,8 @@ void init_planning(py::module_& m) {
      "return_actions, action rows (sum of action_counts * num_arms, 6).");
 
   m.def("decimate_path", [](const py::object& path, double angle_tolerance) {
-    DoubleArray p = finite_array(path, "path");
-    if (p.ndim() != 3 || p.shape(2) != kDof || p.shape(0) < 1) bad_shape("path", "(T, n, 6) with T >= 1", p);
-    const int n = static_cast<int>(p.shape(1));
-    std::vector<double> flat(p.data(), p.data() + p.size());
+    int n = 0;
+    std::vector<double> flat = path_argument(path, n);
     return path_array(decimate_path(flat, n * kDof, angle_tolerance), n);
   }, py::arg("path"), py::arg("angle_tolerance") = 0.01,
      "The path without the interior waypoints where it turns by less than the angle tolerance.");
