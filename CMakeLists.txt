@@ -62,6 +62,7 @@ add_library(armada
   cpp/src/planning/native_birrt.cpp
   cpp/src/planning/expert_actions.cpp
   cpp/src/planning/expert.cpp
+  cpp/src/learn/binary_file.cpp
   cpp/src/learn/policy.cpp
   cpp/src/learn/replay_buffer.cpp
   cpp/src/learn/demonstrations.cpp

@@ -2,6 +2,8 @@
 // format (the libtorch kernels live in the separate module armada._learn).
 #include <pybind11/stl.h>
 
+#include <sstream>
+
 #include "armada/env/task_source.hpp"
 #include "armada/learn/demonstrations.hpp"
 #include "armada/learn/policy.hpp"
@@ -89,6 +91,27 @@ void init_learn(py::module_& m) {
       .def("__len__", [](const PyReplayBuffer& b) { return b.buffer.size(); })
       .def_property_readonly("elements", [](const PyReplayBuffer& b) { return b.buffer.elements(); },
                              "Sequence elements held (no padding).")
+      .def_property_readonly("capacity", [](const PyReplayBuffer& b) { return b.buffer.capacity(); },
+                             "Transition capacity.")
+      .def("save", [](const PyReplayBuffer& b, const std::string& path) {
+        py::gil_scoped_release release;
+        b.buffer.save(path);
+      }, py::arg("path"), "Writes every transition, oldest first, to a file (atomically; format ARMADARB v1).")
+      .def("load", [](PyReplayBuffer& b, const std::string& path) {
+        py::gil_scoped_release release;
+        b.buffer.load(path);
+      }, py::arg("path"), "Replaces the contents with a save()d file's (a smaller buffer keeps the newest).")
+      .def_property("rng_state", [](const PyReplayBuffer& b) {
+        std::ostringstream s;
+        s << b.rng;
+        return s.str();
+      }, [](PyReplayBuffer& b, const std::string& state) {
+        std::istringstream s(state);
+        std::mt19937_64 rng;
+        s >> rng;
+        if (s.fail()) throw py::value_error("expected a state string from ReplayBuffer.rng_state");
+        b.rng = rng;
+      }, "The sampling stream's state (a string), to save and restore with the contents.")
       .def("add_batch", [](PyReplayBuffer& b, const py::dict& obs, const py::object& actions, const py::object& rewards,
                            const py::dict& next_obs, const py::object& terminal) {
         FloatArray o = FloatArray::ensure(obs["sequence"]), n = FloatArray::ensure(next_obs["sequence"]);

@@ -73,13 +73,14 @@ class TorchActor {
 };
 
 torch::Tensor float_tensor(const py::dict& d, const char* key, int ndim) {
+  if (!d.contains(key)) throw py::value_error(std::string("expected the key '") + key + "'");
   FloatArray a = FloatArray::ensure(d[key]);
   if (!a || a.ndim() != ndim) throw py::value_error(std::string("expected '") + key + "' with " + std::to_string(ndim) + " dims");
-  std::vector<int64_t> shape(a.shape(), a.shape() + a.ndim());
-  return torch::from_blob(const_cast<float*>(a.data()), shape, torch::kFloat32).clone();
+  return tensor_of(a);
 }
 
 torch::Tensor int_tensor(const py::dict& d, const char* key) {
+  if (!d.contains(key)) throw py::value_error(std::string("expected the key '") + key + "'");
   IntArray a = IntArray::ensure(d[key]);
   if (!a || a.ndim() != 1) throw py::value_error(std::string("expected '") + key + "' as a 1-d int array");
   return torch::from_blob(const_cast<std::int32_t*>(a.data()), {a.shape(0)}, torch::kInt32).clone();
@@ -162,26 +163,53 @@ PYBIND11_MODULE(_learn, m) {
       .def_readwrite("alpha", &armada::SacOptions::alpha)
       .def_readwrite("min_variance", &armada::SacOptions::min_variance)
       .def_readwrite("max_variance", &armada::SacOptions::max_variance)
+      .def_readwrite("bc_weight", &armada::SacOptions::bc_weight)
       .def_readwrite("seed", &armada::SacOptions::seed);
   py::class_<armada::Sac>(m, "Sac", "The SAC learner: actor, twin critics with Polyak targets, Adam.")
       .def(py::init<const armada::SacOptions&>(), py::arg("options") = armada::SacOptions{})
-      .def("update", [](armada::Sac& sac, const py::dict& b) {
+      .def("update", [](armada::Sac& sac, const py::dict& b, bool update_actor) {
         auto obs = float_tensor(b, "obs", 3), next = float_tensor(b, "next_obs", 3);
         auto len = int_tensor(b, "length"), next_len = int_tensor(b, "next_length");
         auto actions = float_tensor(b, "actions", 2), rewards = float_tensor(b, "rewards", 1);
         auto terminal = float_tensor(b, "terminal", 1);
+        torch::Tensor demo = b.contains("demonstration") ? float_tensor(b, "demonstration", 1) : torch::Tensor();
+        const int64_t B = obs.size(0);
+        if (len.size(0) != B || next.size(0) != B || next_len.size(0) != B || actions.size(0) != B ||
+            actions.size(1) != 6 || rewards.size(0) != B || terminal.size(0) != B || (demo.defined() && demo.size(0) != B)) {
+          throw py::value_error("expected every array of the batch to have the same first dimension and actions (B, 6)");
+        }
         armada::SacStats s;
         {
           py::gil_scoped_release release;
-          s = sac.update(obs, len, actions, rewards, next, next_len, terminal);
+          s = sac.update(obs, len, actions, rewards, next, next_len, terminal, demo, update_actor);
         }
         py::dict out;
         out["critic_loss"] = s.critic_loss;
         out["actor_loss"] = s.actor_loss;
         out["q_mean"] = s.q_mean;
         out["log_prob"] = s.log_prob;
+        out["bc_loss"] = s.bc_loss;
         return out;
-      }, py::arg("batch"), "One update on a ReplayBuffer.sample() batch; returns its statistics.")
+      }, py::arg("batch"), py::arg("update_actor") = true,
+         "One update on a ReplayBuffer.sample() batch (an optional 'demonstration' (B,) flag array feeds the "
+         "bc_weight term); with update_actor False only the critics learn. Returns the batch's statistics.")
+      .def("bc_update", [](armada::Sac& sac, const py::dict& b) {
+        auto obs = float_tensor(b, "obs", 3), actions = float_tensor(b, "actions", 2);
+        auto len = int_tensor(b, "length");
+        if (len.size(0) != obs.size(0) || actions.size(0) != obs.size(0) || actions.size(1) != 6) {
+          throw py::value_error("expected obs (B, S, 107), length (B,) and actions (B, 6)");
+        }
+        py::gil_scoped_release release;
+        return sac.bc_update(obs, len, actions);
+      }, py::arg("batch"), "One behaviour-cloning step of the actor on a batch's obs and actions; returns the loss.")
+      .def("save", [](const armada::Sac& sac, const std::string& path) {
+        py::gil_scoped_release release;
+        sac.save(path);
+      }, py::arg("path"), "Writes networks, targets, optimiser states and the update count (atomically).")
+      .def("load", [](armada::Sac& sac, const std::string& path) {
+        py::gil_scoped_release release;
+        sac.load(path);
+      }, py::arg("path"), "Restores a save(); the options must give networks of the same sizes.")
       .def("actor_arrays", [](armada::Sac& sac) { return named_arrays(*sac.actor()); },
            "The actor's weights (armada.Policy.from_arrays names).")
       .def_property_readonly("updates", &armada::Sac::updates);

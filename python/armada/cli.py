@@ -7,6 +7,8 @@ baseline's place once it exists.)
 
 ``armada generate-tasks`` writes a task data set (see :mod:`armada.tasks`).
 ``armada plan-experts`` writes BiRRT demonstrations for a task set (see :mod:`armada.expert`).
+``armada train`` trains the policy from a YAML preset into a run directory, resumable (see
+:mod:`armada.train`).
 """
 
 from __future__ import annotations
@@ -197,6 +199,43 @@ def _plan_experts(args) -> int:
     return 0
 
 
+def _parse_override(text: str):
+    """KEY=VALUE with VALUE read as YAML (numbers, booleans, lists)."""
+    import yaml
+    if "=" not in text:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    key, value = text.split("=", 1)
+    return key.strip(), yaml.safe_load(value)
+
+
+def _train(args) -> int:
+    from armada.train import TrainConfig, train
+    overrides = dict(args.set or [])
+    if args.resume:
+        if overrides or args.config:
+            print("armada train: --resume continues the run with its saved config; drop --config and --set",
+                  file=sys.stderr)
+            return 2
+        summary = train(out=args.out, resume=True, progress=not args.quiet)
+    else:
+        try:
+            cfg = TrainConfig.from_yaml(args.config or "fast")
+            if overrides:
+                cfg = cfg.replace(**overrides)
+        except (ValueError, FileNotFoundError, TypeError) as e:
+            print(f"armada train: {e}", file=sys.stderr)
+            return 2
+        try:
+            summary = train(cfg, out=args.out, progress=not args.quiet)
+        except FileExistsError as e:
+            print(f"armada train: {e}", file=sys.stderr)
+            return 2
+    print(f"armada train: {summary['updates']} updates, {summary['env_steps']} env steps, "
+          f"{summary['wall_time'] / 60:.1f} min; held-out success {summary.get('eval_success', float('nan')):.1%}; "
+          f"policy in {args.out}/policy.armadapl")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -226,7 +265,17 @@ def main(argv=None) -> int:
     exp.add_argument("--seed", type=int, default=0)
     exp.add_argument("--shortcut", action="store_true", help="shortcut the paths")
     exp.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
+    tr = sub.add_parser("train", help="train the decentralized policy (SAC + expert demonstrations; resumable)")
+    tr.add_argument("--config", default=None, help="preset name in configs/train/ (paper, fast) or a YAML path "
+                                                  "(default: fast)")
+    tr.add_argument("--out", required=True, help="run directory (config, log.csv, checkpoints, policy.armadapl)")
+    tr.add_argument("--set", type=_parse_override, action="append", metavar="KEY=VALUE",
+                    help="override one option of the config (repeatable), e.g. --set arms=[1,1]")
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+    tr.add_argument("--quiet", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
+    if args.command == "train":
+        return _train(args)
     if args.command == "plan-experts":
         if args.chunk < 1 or args.max_iterations < 1 or not args.resolution > 0:
             parser.error("--chunk and --max-iterations must be positive, --resolution > 0")

@@ -1,5 +1,7 @@
 #include "armada/learn/policy.hpp"
 
+#include "armada/learn/binary_file.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -15,20 +17,6 @@ namespace {
 
 constexpr char kMagic[8] = {'A', 'R', 'M', 'A', 'D', 'A', 'P', 'L'};
 constexpr std::uint32_t kVersion = 1;
-
-std::uint32_t crc32(const unsigned char* data, size_t n) {
-  static std::uint32_t table[256] = {0};
-  if (!table[1]) {
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      table[i] = c;
-    }
-  }
-  std::uint32_t c = 0xFFFFFFFFu;
-  for (size_t i = 0; i < n; ++i) c = table[(c ^ data[i]) & 0xFF] ^ (c >> 8);
-  return c ^ 0xFFFFFFFFu;
-}
 
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("policy: " + what); }
 
@@ -171,14 +159,11 @@ void save_policy_weights(const PolicyWeights& w, const std::string& path) {
   });
   const std::uint32_t crc = crc32(bytes.data(), bytes.size());
   put(&crc, 4);
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) fail("cannot write " + tmp);
-    f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    if (!f) fail("cannot write " + tmp);
+  try {
+    write_file_atomically(path, bytes);
+  } catch (const std::runtime_error& e) {
+    fail(e.what());
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) fail("cannot rename " + tmp + " to " + path);
 }
 
 Policy::Policy(PolicyWeights weights) : w_(std::move(weights)) {

@@ -1,5 +1,7 @@
 #include "armada/learn/replay_buffer.hpp"
 
+#include "armada/learn/binary_file.hpp"
+
 #include <algorithm>
 #include <cstring>
 #include <stdexcept>
@@ -119,6 +121,97 @@ int SequenceReplayBuffer::max_length() const {
   int longest = 0;
   for (long k = 0; k < count_; ++k) longest = std::max({longest, at(k).len, at(k).next_len});
   return longest;
+}
+
+}  // namespace armada
+
+namespace armada {
+
+namespace {
+constexpr char kBufferMagic[8] = {'A', 'R', 'M', 'A', 'D', 'A', 'R', 'B'};
+constexpr std::uint32_t kBufferVersion = 1;
+}  // namespace
+
+void SequenceReplayBuffer::save(const std::string& path) const {
+  std::vector<unsigned char> bytes;
+  size_t total = 0;
+  for (long k = 0; k < count_; ++k) total += static_cast<size_t>(at(k).len + at(k).next_len) * element_size_;
+  bytes.reserve(32 + static_cast<size_t>(count_) * (16 + 4 * action_size_) + 4 * total);
+  auto put = [&](const void* p, size_t n) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    bytes.insert(bytes.end(), c, c + n);
+  };
+  put(kBufferMagic, 8);
+  const std::uint32_t header[3] = {kBufferVersion, static_cast<std::uint32_t>(element_size_),
+                                   static_cast<std::uint32_t>(action_size_)};
+  put(header, sizeof(header));
+  const std::int64_t count = count_;
+  put(&count, 8);
+  for (long k = 0; k < count_; ++k) {
+    const Record& r = at(k);
+    const std::int32_t lens[2] = {r.len, r.next_len};
+    put(lens, sizeof(lens));
+    put(&r.reward, 4);
+    const std::uint8_t terminal = r.terminal;
+    put(&terminal, 1);
+    put(actions_.data() + ((head_ + k) % capacity_) * action_size_, sizeof(float) * action_size_);
+    put(elements_.data() + static_cast<size_t>(r.start) * element_size_,
+        sizeof(float) * static_cast<size_t>(r.len + r.next_len) * element_size_);
+  }
+  const std::uint32_t crc = crc32(bytes.data(), bytes.size());
+  put(&crc, 4);
+  write_file_atomically(path, bytes);
+}
+
+void SequenceReplayBuffer::load(const std::string& path) {
+  auto fail = [&](const std::string& what) -> void { throw std::invalid_argument("replay buffer: " + path + " " + what); };
+  std::vector<unsigned char> bytes;
+  try {
+    bytes = read_file(path);
+  } catch (const std::runtime_error&) {
+    fail("cannot be opened");
+  }
+  if (bytes.size() < 8 + 12 + 8 + 4) fail("is truncated");
+  if (std::memcmp(bytes.data(), kBufferMagic, 8) != 0) fail("is not an armada replay buffer");
+  std::uint32_t stored;
+  std::memcpy(&stored, bytes.data() + bytes.size() - 4, 4);
+  if (crc32(bytes.data(), bytes.size() - 4) != stored) fail("is corrupt (CRC mismatch)");
+  size_t pos = 8;
+  const size_t end = bytes.size() - 4;
+  auto take = [&](void* out, size_t n) {
+    if (pos + n > end) fail("is truncated");
+    std::memcpy(out, bytes.data() + pos, n);
+    pos += n;
+  };
+  std::uint32_t header[3];
+  take(header, sizeof(header));
+  if (header[0] != kBufferVersion) fail("has unsupported version " + std::to_string(header[0]));
+  if (static_cast<int>(header[1]) != element_size_ || static_cast<int>(header[2]) != action_size_) {
+    fail("holds elements of " + std::to_string(header[1]) + " and actions of " + std::to_string(header[2]) +
+         " floats, this buffer " + std::to_string(element_size_) + " and " + std::to_string(action_size_));
+  }
+  std::int64_t count;
+  take(&count, 8);
+  if (count < 0) fail("has a negative count");
+  clear();
+  std::vector<float> action(action_size_), seq;
+  std::vector<double> action_d(action_size_);
+  for (std::int64_t k = 0; k < count; ++k) {
+    std::int32_t lens[2];
+    take(lens, sizeof(lens));
+    if (lens[0] < 1 || lens[1] < 1 || lens[0] + lens[1] > element_capacity_) fail("has an implausible sequence length");
+    float reward;
+    std::uint8_t terminal;
+    take(&reward, 4);
+    take(&terminal, 1);
+    take(action.data(), sizeof(float) * action_size_);
+    seq.resize(static_cast<size_t>(lens[0] + lens[1]) * element_size_);
+    take(seq.data(), sizeof(float) * seq.size());
+    for (int j = 0; j < action_size_; ++j) action_d[j] = action[j];
+    add(seq.data(), lens[0], action_d.data(), reward, seq.data() + static_cast<size_t>(lens[0]) * element_size_,
+        lens[1], terminal != 0);
+  }
+  if (pos != end) fail("has trailing bytes");
 }
 
 }  // namespace armada

@@ -1,6 +1,8 @@
 #include "armada/learn/sac.hpp"
 
 #include <cmath>
+#include <cstdio>
+#include <stdexcept>
 
 namespace armada {
 
@@ -76,7 +78,7 @@ std::pair<torch::Tensor, torch::Tensor> sample(const torch::Tensor& mean, const 
 
 SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions,
                      const torch::Tensor& rewards, const torch::Tensor& next_obs, const torch::Tensor& next_lengths,
-                     const torch::Tensor& terminal) {
+                     const torch::Tensor& terminal, const torch::Tensor& demonstration, bool update_actor) {
   const SacOptions& o = options_;
   SacStats stats;
   // Targets: r + gamma (1 - terminal) (min Q_target(s', a') - alpha log pi(a'|s')).
@@ -99,13 +101,25 @@ SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, con
   // Actor: alpha log pi(a|s) - min Q(s, a) with a reparametrised; no gradient through the
   // critics' LSTMs (their encodings are detached) and none into the critics' weights (only the
   // actor's optimiser steps; the critics' gradients are cleared before their next step).
-  auto [mean, var] = distribution(obs, lengths);
-  auto [action, log_prob] = sample(mean, var);
-  torch::Tensor q_new = torch::min(q1_->head(enc1.detach(), action), q2_->head(enc2.detach(), action));
-  torch::Tensor actor_loss = (o.alpha * log_prob - q_new).mean();
-  actor_opt_->zero_grad();
-  actor_loss.backward();
-  actor_opt_->step();
+  if (update_actor) {
+    auto [mean, var] = distribution(obs, lengths);
+    auto [action, log_prob] = sample(mean, var);
+    torch::Tensor q_new = torch::min(q1_->head(enc1.detach(), action), q2_->head(enc2.detach(), action));
+    torch::Tensor actor_loss = (o.alpha * log_prob - q_new).mean();
+    if (o.bc_weight > 0 && demonstration.defined()) {
+      torch::Tensor count = demonstration.sum();
+      if (count.item<double>() > 0) {
+        torch::Tensor bc = ((mean - actions.clamp(-1, 1)).pow(2).mean(1) * demonstration).sum() / count;
+        actor_loss = actor_loss + o.bc_weight * bc;
+        stats.bc_loss = bc.item<double>();
+      }
+    }
+    actor_opt_->zero_grad();
+    actor_loss.backward();
+    actor_opt_->step();
+    stats.actor_loss = actor_loss.item<double>();
+    stats.log_prob = log_prob.mean().item<double>();
+  }
   // Polyak averaging of the targets.
   {
     torch::NoGradGuard no_grad;
@@ -116,10 +130,67 @@ SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, con
   }
   ++updates_;
   stats.critic_loss = critic_loss.item<double>();
-  stats.actor_loss = actor_loss.item<double>();
   stats.q_mean = q1.mean().item<double>();
-  stats.log_prob = log_prob.mean().item<double>();
   return stats;
+}
+
+double Sac::bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions) {
+  torch::Tensor mean = distribution(obs, lengths).first;
+  torch::Tensor loss = torch::mse_loss(mean, actions.clamp(-1, 1));
+  actor_opt_->zero_grad();
+  loss.backward();
+  actor_opt_->step();
+  return loss.item<double>();
+}
+
+namespace {
+// The archive entries: every network and optimiser under its name.
+template <typename F>
+void for_each_part(F&& f, Actor& actor, Critic& q1, Critic& q2, Critic& q1t, Critic& q2t,
+                   torch::optim::Adam& actor_opt, torch::optim::Adam& critic_opt) {
+  f("actor", *actor);
+  f("q1", *q1);
+  f("q2", *q2);
+  f("q1_target", *q1t);
+  f("q2_target", *q2t);
+  f("actor_optimizer", actor_opt);
+  f("critic_optimizer", critic_opt);
+}
+}  // namespace
+
+void Sac::save(const std::string& path) const {
+  torch::serialize::OutputArchive archive;
+  auto* self = const_cast<Sac*>(this);  // serialising reads the modules; the API takes them non-const
+  for_each_part(
+      [&](const char* name, auto& part) {
+        torch::serialize::OutputArchive sub;
+        part.save(sub);
+        archive.write(name, sub);
+      },
+      self->actor_, self->q1_, self->q2_, self->q1_target_, self->q2_target_, *self->actor_opt_, *self->critic_opt_);
+  archive.write("updates", torch::tensor(static_cast<int64_t>(updates_)));
+  const std::string tmp = path + ".tmp";
+  archive.save_to(tmp);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error("cannot rename " + tmp + " to " + path);
+}
+
+void Sac::load(const std::string& path) {
+  torch::serialize::InputArchive archive;
+  try {
+    archive.load_from(path);
+    for_each_part(
+        [&](const char* name, auto& part) {
+          torch::serialize::InputArchive sub;
+          archive.read(name, sub);
+          part.load(sub);
+        },
+        actor_, q1_, q2_, q1_target_, q2_target_, *actor_opt_, *critic_opt_);
+    torch::Tensor updates;
+    archive.read("updates", updates);
+    updates_ = updates.item<int64_t>();
+  } catch (const c10::Error& e) {
+    throw std::invalid_argument("sac: cannot load " + path + ": " + e.what_without_backtrace());
+  }
 }
 
 }  // namespace armada

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <random>
+#include <string>
 #include <vector>
 
 namespace armada {
@@ -50,6 +51,14 @@ class SequenceReplayBuffer {
   int max_length() const;
   /// Removes every transition.
   void clear();
+
+  /// Writes every transition, oldest first, to `path` (format ARMADARB v1 with a CRC-32),
+  /// atomically: an interrupted save leaves the previous file intact.
+  void save(const std::string& path) const;
+  /// Replaces the contents with those of a file written by save(), oldest first (so a smaller
+  /// buffer keeps the newest). Throws std::invalid_argument for a missing, truncated, corrupt or
+  /// mismatched file (element or action size).
+  void load(const std::string& path);
 
  private:
   struct Record {

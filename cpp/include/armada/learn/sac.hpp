@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "armada/learn/networks.hpp"
@@ -56,6 +57,9 @@ struct SacOptions {
   double min_variance = 1e-8;
   /// See min_variance.
   double max_variance = 0.1;
+  /// Weight of a behaviour-cloning term in the actor's loss: the mean-squared distance between the
+  /// action mean and the batch's action on the transitions marked as demonstrations (0: off).
+  double bc_weight = 0;
   /// Seed of the initialisation and of the policy noise.
   std::uint64_t seed = 0;
 };
@@ -70,6 +74,8 @@ struct SacStats {
   double q_mean = 0;
   /// Mean log-probability of the actor's sampled actions.
   double log_prob = 0;
+  /// Behaviour-cloning loss of the demonstration transitions (0 when there are none or bc_weight is 0).
+  double bc_loss = 0;
 };
 
 /// The learner: actor, twin critics, target critics and their optimisers.
@@ -78,12 +84,23 @@ class Sac {
   /// A learner with freshly initialised networks.
   explicit Sac(const SacOptions& options);
   /// One SAC update on a batch: sequences (B, S, 107), lengths (B,), actions (B, 6), rewards (B,),
-  /// next sequences and lengths, terminal flags (B,) in {0, 1}. The actor's loss reaches the
-  /// critics only through their heads: the critics' encodings of the batch are computed once and
-  /// detached for it.
+  /// next sequences and lengths, terminal flags (B,) in {0, 1}, and optionally demonstration flags
+  /// (B,) in {0, 1} for the bc_weight term. The actor's loss reaches the critics only through their
+  /// heads: the critics' encodings of the batch are computed once and detached for it. With
+  /// `update_actor` false only the critics (and their targets) learn, as when the critics catch up
+  /// with a warm-started actor.
   SacStats update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions,
                   const torch::Tensor& rewards, const torch::Tensor& next_obs, const torch::Tensor& next_lengths,
-                  const torch::Tensor& terminal);
+                  const torch::Tensor& terminal, const torch::Tensor& demonstration = {}, bool update_actor = true);
+  /// One behaviour-cloning step of the actor (its own optimiser): mean-squared error between the
+  /// action mean and `actions` (B, 6), clipped to [-1, 1]. Returns the loss.
+  double bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions);
+  /// Writes the networks, target networks, optimiser states and the update count to `path`
+  /// (a libtorch archive), atomically.
+  void save(const std::string& path) const;
+  /// Restores what save() wrote. Throws std::invalid_argument when the file is missing or its
+  /// networks do not have this learner's sizes.
+  void load(const std::string& path);
   /// Action mean (N, 6) and variance (N, 6) of the actor for sequences.
   std::pair<torch::Tensor, torch::Tensor> distribution(const torch::Tensor& obs, const torch::Tensor& lengths);
   /// The actor (named like armada.Policy's arrays).

@@ -1,0 +1,50 @@
+# armada's fast preset for a small CPU budget: the expert is cheap here (hundreds of
+# demonstrations per second), an update is not, so the policy starts from behaviour cloning on
+# plentiful demonstrations and SAC fine-tunes it RLPD-style (Ball, Smith, Kostrikov, Levine,
+# ICML 2023): half of every batch from the demonstration buffer, LayerNorm in the critics,
+# critics warmed up before the actor follows them, and a behaviour-cloning term that keeps the
+# actor near the demonstrations while the critics are still poor. Smaller networks and batches
+# than the paper buy more updates per hour; failed tasks still get their demonstrations.
+
+env: curriculum
+arms: [1, 4]
+mode: static
+num_envs: 16
+env_threads: 1
+torch_threads: 2
+seed: 0
+
+hidden: 128
+actor_widths: [128, 64, 12]
+critic_widths: [128, 64]
+critic_layer_norm: true
+actor_lr: 1.0e-3
+critic_lr: 1.0e-3
+gamma: 0.99
+tau: 0.005
+alpha: 0.001
+min_variance: 1.0e-8
+max_variance: 0.1
+bc_weight: 1.0
+
+batch: 256
+replay: 200000
+warmup: 2000
+env_steps_per_round: 4
+updates_per_round: 1
+expert_on_failure: true
+expert_batch: 16
+demo_buffer: 300000
+demo_fraction: 0.5
+prefill_demonstrations: 5000
+bc_updates: 8000
+critic_warmup_updates: 500
+
+total_updates: 20000
+time_limit: 0
+log_every: 20
+checkpoint_every: 250
+eval_every: 500
+eval_tasks: 100
+eval_config: default
+keep_checkpoints: 2

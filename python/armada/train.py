@@ -1,0 +1,653 @@
+"""Training the decentralized policy: SAC with expert demonstrations on failed tasks (paper
+§4.2-4.4), configured by YAML presets (configs/train/), resumable after any interruption.
+
+The loop is thin Python over C++ kernels: :class:`armada.VecEnv` steps the envs, the Eigen
+:class:`armada.Policy` (synchronised with the learner after every update round) picks the
+exploratory actions, :class:`armada._core.ReplayBuffer` keeps the transitions, and
+``armada._learn.Sac`` runs the updates in libtorch. One round:
+
+1. ``env_steps_per_round`` vector steps with actions ``mean + sqrt(var) * noise``; every arm's
+   transition goes to the replay buffer (team reward, per-arm flags, curriculum tolerances).
+2. Every failed episode's task (collision or time-out) is queued; when ``expert_batch`` are
+   queued, BiRRT plans them from their start and the demonstrations are executed through the env
+   and stored (``expert_on_failure``): in the replay buffer (paper) or in a demonstration buffer
+   that supplies ``demo_fraction`` of every batch (RLPD, Ball et al. 2023).
+3. ``updates_per_round`` SAC updates once the buffer holds ``warmup`` transitions.
+
+An optional warm start plans ``prefill_demonstrations`` tasks into the demonstration buffer,
+fits the actor to them for ``bc_updates`` steps (behaviour cloning) and lets the critics catch up
+for ``critic_warmup_updates`` steps before the actor follows them.
+
+A run directory holds ``config.yaml`` (the resolved options), ``log.csv`` (one row per
+``log_every`` updates; TensorBoard events as well when ``tensorboardX`` is installed),
+``policy.armadapl`` (the latest actor, for :meth:`armada.Policy.load`), ``best.armadapl`` (the
+best evaluated one) and ``checkpoints/`` (learner, buffers and loop state every
+``checkpoint_every`` updates, written to a fresh directory that a ``latest`` file then points
+to, so a kill -9 loses at most one interval).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import shutil
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .envs import VecEnv, load_env_config
+from .envs._common import config_dir
+
+_SAC_FIELDS = ("hidden", "actor_widths", "critic_widths", "critic_layer_norm", "actor_lr", "critic_lr", "gamma",
+               "tau", "alpha", "min_variance", "max_variance", "bc_weight")
+
+
+@dataclass
+class TrainConfig:
+    """Options of :func:`train` (the defaults are the ``paper`` preset, configs/train/paper.yaml)."""
+
+    # -- env ---------------------------------------------------------------------------------
+    env: str = "curriculum"
+    """Env config: a preset name in configs/env/ or a YAML path (the curriculum preset tightens the
+    tolerances as the policy succeeds)."""
+    arms: list = field(default_factory=lambda: [1, 4])
+    """Arm counts of the training tasks, [min, max] (sampled online)."""
+    mode: str = "static"
+    """Training targets: "static" or "dynamic"."""
+    num_envs: int = 16
+    """Envs stepped together."""
+    env_threads: int = 1
+    """C++ threads stepping the envs."""
+    torch_threads: int = 2
+    """libtorch intra-op threads of the updates."""
+    seed: int = 0
+    """Seed of the networks, the env streams, the exploration noise and the buffers."""
+    # -- learner (armada._learn.SacOptions) -------------------------------------------------
+    hidden: int = 256
+    """LSTM hidden units of actor and critics."""
+    actor_widths: list = field(default_factory=lambda: [128, 64, 12])
+    """Actor MLP widths (the last is 12: 6 means, 6 variance parameters)."""
+    critic_widths: list = field(default_factory=lambda: [128, 64])
+    """Critic hidden MLP widths."""
+    critic_layer_norm: bool = False
+    """LayerNorm in the critics (RLPD)."""
+    actor_lr: float = 5e-4
+    """Adam learning rate of the actor (and of behaviour cloning)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critics."""
+    gamma: float = 0.99
+    """Discount."""
+    tau: float = 0.001
+    """Polyak factor of the target critics."""
+    alpha: float = 0.001
+    """Fixed entropy temperature."""
+    min_variance: float = 1e-8
+    """Smallest policy variance."""
+    max_variance: float = 0.1
+    """Largest policy variance."""
+    bc_weight: float = 0.0
+    """Weight of a behaviour-cloning term on demonstration transitions in the actor's loss."""
+    # -- data --------------------------------------------------------------------------------
+    batch: int = 4096
+    """Transitions per update."""
+    replay: int = 50_000
+    """Replay buffer capacity (transitions)."""
+    warmup: int = 20_000
+    """Transitions collected before the first update."""
+    env_steps_per_round: int = 1
+    """Vector env steps per round (each gives num_envs x arms transitions)."""
+    updates_per_round: int = 1
+    """Updates per round."""
+    expert_on_failure: bool = True
+    """Plan, execute and store the demonstration of every task the policy failed."""
+    expert_batch: int = 16
+    """Failed tasks planned together."""
+    demo_buffer: int = 0
+    """Capacity of a separate demonstration buffer (0: demonstrations go to the replay buffer)."""
+    demo_fraction: float = 0.5
+    """Share of every batch drawn from the demonstration buffer (when it is separate)."""
+    prefill_demonstrations: int = 0
+    """Tasks planned into the demonstration buffer before training (needs demo_buffer > 0)."""
+    bc_updates: int = 0
+    """Behaviour-cloning steps of the actor on the demonstration buffer before SAC."""
+    critic_warmup_updates: int = 0
+    """SAC updates of the critics alone after the warm start."""
+    # -- budget and bookkeeping ----------------------------------------------------------------
+    total_updates: int = 190_000
+    """SAC updates to run (the warm-start steps are not counted)."""
+    time_limit: float = 0.0
+    """Wall-clock seconds of training, summed over resumes (0: no limit)."""
+    log_every: int = 10
+    """Updates between log rows."""
+    checkpoint_every: int = 200
+    """Updates (or warm-start steps) between checkpoints."""
+    eval_every: int = 500
+    """Updates between evaluations (0: only at the end)."""
+    eval_tasks: int = 100
+    """Held-out tasks per evaluation, at the final 2 cm / 0.1 rad tolerances (deterministic actions)."""
+    eval_config: str = "default"
+    """Env config of the evaluation."""
+    keep_checkpoints: int = 2
+    """Checkpoints kept on disk."""
+
+    @classmethod
+    def from_yaml(cls, path) -> "TrainConfig":
+        """A config from a YAML file or a preset name in configs/train/ ("paper", "fast"). Unknown
+        keys raise ValueError naming them."""
+        import yaml
+        p = Path(path)
+        if not p.suffix and not p.exists():
+            p = config_dir() / "train" / f"{path}.yaml"
+        if not p.exists():
+            raise FileNotFoundError(f"expected a training config file or preset name, got {path!r}")
+        data = yaml.safe_load(p.read_text()) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"{p}: expected a mapping of options")
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "TrainConfig":
+        """A config from a dict of options; unknown keys raise ValueError naming them."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown training options {unknown}; expected some of {sorted(names)}")
+        config = cls(**data)
+        config.validate()
+        return config
+
+    def replace(self, **changes) -> "TrainConfig":
+        """A copy with some options changed (validated)."""
+        return TrainConfig.from_dict({**self.to_dict(), **changes})
+
+    def to_dict(self) -> dict:
+        """The options as plain data."""
+        return dataclasses.asdict(self)
+
+    def validate(self) -> None:
+        """Raises ValueError naming the first option out of range."""
+        positive = ("num_envs", "env_threads", "torch_threads", "hidden", "batch", "replay", "env_steps_per_round",
+                    "expert_batch", "log_every", "checkpoint_every", "keep_checkpoints")
+        for name in positive:
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"expected {name} >= 1, got {getattr(self, name)}")
+        for name in ("warmup", "updates_per_round", "demo_buffer", "prefill_demonstrations", "bc_updates",
+                     "critic_warmup_updates", "total_updates", "eval_every", "eval_tasks"):
+            if int(getattr(self, name)) < 0:
+                raise ValueError(f"expected {name} >= 0, got {getattr(self, name)}")
+        if self.mode not in ("static", "dynamic"):
+            raise ValueError(f"expected mode 'static' or 'dynamic', got {self.mode!r}")
+        if len(self.arms) != 2 or not 1 <= int(self.arms[0]) <= int(self.arms[1]):
+            raise ValueError(f"expected arms [min, max] with 1 <= min <= max, got {self.arms}")
+        if not 0.0 <= self.demo_fraction < 1.0:
+            raise ValueError(f"expected demo_fraction in [0, 1), got {self.demo_fraction}")
+        if (self.prefill_demonstrations or self.bc_updates) and not self.demo_buffer:
+            raise ValueError("prefill_demonstrations and bc_updates need a demo_buffer > 0")
+        if self.bc_updates and not self.prefill_demonstrations:
+            raise ValueError("bc_updates needs prefill_demonstrations > 0")
+        if not 0 < self.min_variance < self.max_variance:
+            raise ValueError(f"expected 0 < min_variance < max_variance, got {self.min_variance}, {self.max_variance}")
+        if self.actor_widths[-1] != 12:
+            raise ValueError(f"expected the last actor width 12 (6 means, 6 variances), got {self.actor_widths[-1]}")
+        for name in ("actor_lr", "critic_lr", "tau", "gamma"):
+            if not 0 < float(getattr(self, name)) <= 1:
+                raise ValueError(f"expected {name} in (0, 1], got {getattr(self, name)}")
+        if self.alpha < 0 or self.bc_weight < 0 or self.time_limit < 0:
+            raise ValueError("expected alpha, bc_weight and time_limit >= 0")
+
+    def sac_options(self):
+        """The learner's options (armada._learn.SacOptions)."""
+        from . import _learn
+        o = _learn.SacOptions()
+        for name in _SAC_FIELDS:
+            setattr(o, name, getattr(self, name))
+        o.seed = int(self.seed)
+        return o
+
+
+# Keys of the TaskSamplerSource reserved for the warm-start demonstrations (the envs draw theirs
+# from seeded 64-bit streams; these keys sit apart from the evaluation's generate_tasks seed).
+_PREFILL_KEY_BASE = 1 << 62
+_EVAL_SEED = 987_654_321
+
+_LOG_FIELDS = ["phase", "updates", "env_steps", "transitions", "episodes", "wall_time", "train_success",
+               "train_collision", "curriculum_level", "position_tolerance", "eval_success", "eval_collision",
+               "critic_loss", "actor_loss", "bc_loss", "q_mean", "log_prob", "replay", "demonstrations",
+               "expert_planned", "expert_stored"]
+
+
+class _Log:
+    """log.csv (and TensorBoard events when tensorboardX is installed), cut back to a checkpoint's
+    row count on resume."""
+
+    def __init__(self, run: Path, keep_rows: int | None):
+        self.path = run / "log.csv"
+        rows = []
+        if keep_rows is not None and self.path.exists():
+            with open(self.path, newline="") as f:
+                rows = list(csv.DictReader(f))[:keep_rows]
+        self.rows = len(rows)
+        self.file = open(self.path, "w", newline="")
+        self.writer = csv.DictWriter(self.file, fieldnames=_LOG_FIELDS)
+        self.writer.writeheader()
+        self.writer.writerows(rows)
+        self.file.flush()
+        try:
+            from tensorboardX import SummaryWriter
+            self.tb = SummaryWriter(str(run / "tensorboard"))
+        except ImportError:
+            self.tb = None
+
+    def write(self, row: dict) -> None:
+        self.writer.writerow({k: row.get(k, "") for k in _LOG_FIELDS})
+        self.file.flush()
+        self.rows += 1
+        if self.tb is not None:
+            for k, v in row.items():
+                if isinstance(v, (int, float)) and k not in ("updates", "phase"):
+                    self.tb.add_scalar(k, v, row["env_steps"])
+
+    def close(self) -> None:
+        self.file.close()
+        if self.tb is not None:
+            self.tb.close()
+
+
+class Trainer:
+    """One training run in a directory (see the module docstring). ``Trainer(config, out)`` starts a
+    run (``out`` must not hold one); ``Trainer(None, out, resume=True)`` continues the run in
+    ``out`` from its latest checkpoint with its saved config (a config given with resume must
+    equal it). :meth:`run` trains until the budget is spent and returns the summary."""
+
+    def __init__(self, config: TrainConfig | None, out, resume: bool = False, progress: bool = True):
+        try:
+            from . import _learn
+        except ImportError as e:
+            raise ImportError("training needs armada._learn (build with libtorch-dev installed)") from e
+        self._learn = _learn
+        self.run_dir = Path(out)
+        self.progress = progress
+        saved = self.run_dir / "config.yaml"
+        import yaml
+        if resume:
+            if not saved.exists():
+                raise FileNotFoundError(f"{self.run_dir} holds no run to resume (no config.yaml)")
+            stored = TrainConfig.from_yaml(saved)
+            if config is not None and config.to_dict() != stored.to_dict():
+                raise ValueError(f"{self.run_dir} was started with another config; resume it without one")
+            config = stored
+        else:
+            if config is None:
+                raise ValueError("expected a TrainConfig for a new run")
+            if saved.exists():
+                raise FileExistsError(f"{self.run_dir} already holds a run; pass resume=True (--resume) or another out")
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            tmp = saved.with_suffix(".yaml.tmp")
+            tmp.write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+            os.replace(tmp, saved)
+        config.validate()
+        self.config = c = config
+        _learn.set_num_threads(int(c.torch_threads))
+        self.sac = _learn.Sac(c.sac_options())
+        self.replay = _core.ReplayBuffer(c.replay, seed=c.seed)
+        self.demos = _core.ReplayBuffer(c.demo_buffer, seed=c.seed + 1) if c.demo_buffer else None
+        self.env = VecEnv(num_envs=c.num_envs, config=c.env, arms=tuple(c.arms), mode=c.mode,
+                          max_arms=int(c.arms[1]), threads=c.env_threads)
+        self.expert_config = load_env_config(c.env)
+        self.eval_tasks = None
+        self.state = {"updates": 0, "bc_steps": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
+                      "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
+                      "expert_planned": 0, "expert_stored": 0, "expert_tasks": 0, "best_eval": -1.0,
+                      "log_rows": 0, "outcomes": [], "pending_failures": [], "resumes": 0, "rng": None,
+                      "replay_rng": None, "demo_rng": None, "last": {}}
+        if resume:
+            self._load_checkpoint()
+        self.rng = np.random.default_rng(c.seed)
+        if self.state["rng"] is not None:
+            self.rng.bit_generator.state = self.state["rng"]
+        self.outcomes = deque(self.state["outcomes"], maxlen=100)  # 1 success, 0 time-out, -1 collision
+        self.log = _Log(self.run_dir, self.state["log_rows"] if resume else None)
+        self.policy = _core.Policy.from_arrays(self.sac.actor_arrays())
+        self._obs = None
+
+    # -- checkpoints ----------------------------------------------------------------------------
+    def _checkpoints(self) -> Path:
+        return self.run_dir / "checkpoints"
+
+    def save_checkpoint(self) -> Path:
+        """Writes the learner, buffers and loop state to a new checkpoint directory, then points
+        ``latest`` at it (atomically) and removes the oldest beyond keep_checkpoints."""
+        root = self._checkpoints()
+        root.mkdir(exist_ok=True)
+        name = f"ckpt-{self.state['updates']:09d}-{self.state['bc_steps']:07d}-{self.state['rounds']:09d}"
+        tmp = root / (name + ".tmp")
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        tmp.mkdir()
+        self.sac.save(str(tmp / "sac.pt"))
+        self.replay.save(str(tmp / "replay.bin"))
+        if self.demos is not None:
+            self.demos.save(str(tmp / "demos.bin"))
+        self.state["outcomes"] = list(self.outcomes)
+        self.state["rng"] = self.rng.bit_generator.state
+        self.state["replay_rng"] = self.replay.rng_state
+        self.state["demo_rng"] = self.demos.rng_state if self.demos is not None else None
+        self.state["curriculum_level"] = self.env.curriculum_level or 0
+        self.state["log_rows"] = self.log.rows
+        (tmp / "state.json").write_text(json.dumps(self.state))
+        final = root / name
+        if final.exists():
+            shutil.rmtree(final)
+        os.replace(tmp, final)
+        latest_tmp = root / "latest.tmp"
+        latest_tmp.write_text(name)
+        os.replace(latest_tmp, root / "latest")
+        kept = sorted(p for p in root.iterdir() if p.is_dir() and p.name.startswith("ckpt-") and p.suffix != ".tmp")
+        for old in kept[:-self.config.keep_checkpoints]:
+            if old.name != name:
+                shutil.rmtree(old, ignore_errors=True)
+        return final
+
+    def _load_checkpoint(self) -> None:
+        latest = self._checkpoints() / "latest"
+        if not latest.exists():
+            return  # interrupted before the first checkpoint: start over in the same directory
+        ckpt = self._checkpoints() / latest.read_text().strip()
+        self.state.update(json.loads((ckpt / "state.json").read_text()))
+        self.sac.load(str(ckpt / "sac.pt"))
+        self.replay.load(str(ckpt / "replay.bin"))
+        self.replay.rng_state = self.state["replay_rng"]
+        if self.demos is not None:
+            self.demos.load(str(ckpt / "demos.bin"))
+            self.demos.rng_state = self.state["demo_rng"]
+        if self.env.curriculum_level is not None:
+            self.env.core.set_curriculum_level(int(self.state["curriculum_level"]))
+        self.state["resumes"] += 1
+
+    # -- demonstrations ----------------------------------------------------------------------------
+    def _store_demonstrations(self, keys, buffer, tolerances=None) -> tuple[int, int]:
+        """Plans tasks ``keys`` of the env's task source and executes the solved ones into ``buffer``
+        at ``tolerances`` (position, orientation; default: the curriculum's in force, so an
+        execution ends, and is rewarded, as the env's episode would). Returns (planned, stored)."""
+        keys = np.asarray(keys, dtype=np.uint64)
+        cfg = self.expert_config
+        if tolerances is None:
+            tolerances = (self.env.core.position_tolerance, self.env.core.orientation_tolerance)
+        cfg.position_tolerance, cfg.orientation_tolerance = float(tolerances[0]), float(tolerances[1])
+        raw = _core.plan_experts(self.env.tasks, keys, cfg, "native", _core.BiRRTOptions(),
+                                 _core.ExpertActionOptions(), True, int(self.config.env_threads), True, 0.01)
+        stored = buffer.record_demonstrations(self.env.tasks, keys, raw["actions"], raw["action_counts"], cfg)
+        planned = int(raw["success"].sum())
+        self.state["expert_tasks"] += len(keys)
+        self.state["expert_planned"] += planned
+        self.state["expert_stored"] += stored
+        return planned, stored
+
+    def _prefill(self) -> None:
+        """Plans the warm-start demonstrations into the demonstration buffer at the evaluation's
+        tolerances: executions then run to the final precision, which behaviour cloning learns
+        (at the curriculum's loose first levels they would stop 10 cm short)."""
+        c = self.config
+        final = load_env_config(c.eval_config)
+        tolerances = (final.position_tolerance, final.orientation_tolerance)
+        bar = self._bar(c.prefill_demonstrations, "demonstrations", "task")
+        for start in range(0, c.prefill_demonstrations, 500):
+            n = min(500, c.prefill_demonstrations - start)
+            self._store_demonstrations(_PREFILL_KEY_BASE + np.arange(start, start + n, dtype=np.uint64), self.demos,
+                                       tolerances)
+            if bar is not None:
+                bar.update(n)
+        if bar is not None:
+            bar.close()
+        self.state["prefilled"] = True
+
+    # -- the loop ---------------------------------------------------------------------------------
+    def _bar(self, total, desc, unit):
+        if not self.progress:
+            return None
+        from tqdm import tqdm
+        return tqdm(total=total, desc=desc, unit=unit)
+
+    def _batch(self, buffer_only=None) -> dict:
+        """A training batch: demo_fraction of it from the demonstration buffer when it is separate
+        and holds data, the rest from the replay buffer; a "demonstration" flag per row."""
+        c = self.config
+        if buffer_only is not None:
+            b = buffer_only.sample(c.batch)
+            b["demonstration"] = np.ones(c.batch, np.float32)
+            return b
+        n_demo = int(round(c.batch * c.demo_fraction)) if self.demos is not None and len(self.demos) else 0
+        if n_demo == 0:
+            b = self.replay.sample(c.batch)
+            b["demonstration"] = np.zeros(c.batch, np.float32)
+            return b
+        parts = [self.demos.sample(n_demo), self.replay.sample(c.batch - n_demo)]
+        S = max(p["obs"].shape[1] for p in parts)
+        out = {}
+        for key in parts[0]:
+            arrays = [p[key] for p in parts]
+            if key in ("obs", "next_obs"):
+                arrays = [np.pad(a, ((0, 0), (0, S - a.shape[1]), (0, 0))) for a in arrays]
+            out[key] = np.concatenate(arrays)
+        out["demonstration"] = np.concatenate([np.ones(n_demo, np.float32), np.zeros(c.batch - n_demo, np.float32)])
+        return out
+
+    def _act(self, obs: dict) -> np.ndarray:
+        c = self.config
+        out = self.policy.forward(obs)
+        mean = out[..., :6].astype(np.float64)
+        var = c.min_variance + (c.max_variance - c.min_variance) * 0.5 * (out[..., 6:].astype(np.float64) + 1.0)
+        return mean + np.sqrt(var) * self.rng.standard_normal(mean.shape)
+
+    def _collect(self) -> None:
+        """One vector env step: transitions into the replay buffer, failures queued."""
+        env = self.env
+        obs = self._obs
+        actions = self._act(obs)
+        next_obs, _, term, trunc, info = env.step(actions)
+        # NEXT_STEP autoreset: an env that finished last step has just been reset, so its
+        # "transition" joins two episodes and is skipped (length 0 slots are not stored).
+        stored = {"sequence": obs["sequence"], "length": np.where(self._fresh[:, None], 0, obs["length"])}
+        terminal = np.repeat(term[:, None], env.max_arms, axis=1).astype(np.uint8)
+        added = self.replay.add_batch(stored, actions, info["arm_rewards"], next_obs, terminal)
+        self.state["transitions"] += int(added)
+        self.state["env_steps"] += int((~self._fresh).sum())
+        done = (term | trunc) & ~self._fresh
+        for e in np.flatnonzero(done):
+            success = bool(info["success"][e])
+            self.outcomes.append(1 if success else (-1 if term[e] else 0))
+            self.state["episodes"] += 1
+            if not success and self.config.expert_on_failure:
+                self.state["pending_failures"].append(int(info["task_index"][e]))
+        self._fresh = term | trunc
+        self._obs = next_obs
+        pending = self.state["pending_failures"]
+        if len(pending) >= self.config.expert_batch:
+            self._store_demonstrations(pending, self.demos if self.demos is not None else self.replay)
+            pending.clear()
+
+    def evaluate(self) -> dict:
+        """Success and collision rates of the current actor's mean on the held-out tasks at the
+        final tolerances."""
+        from .baselines import run_episodes
+        from .tasks import generate_tasks
+        c = self.config
+        if self.eval_tasks is None:
+            self.eval_tasks = generate_tasks(c.eval_tasks, arms=tuple(c.arms), mode=c.mode, seed=_EVAL_SEED)
+        result = run_episodes(self.policy, self.eval_tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
+                              threads=c.env_threads)
+        return {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
+
+    def _row(self, phase: str, stats: dict, t0: float) -> dict:
+        s = self.state
+        outcomes = np.array(self.outcomes) if self.outcomes else np.zeros(0)
+        return {"phase": phase, "updates": s["updates"], "env_steps": s["env_steps"], "transitions": s["transitions"],
+                "episodes": s["episodes"], "wall_time": round(s["wall_time"] + time.perf_counter() - t0, 2),
+                "train_success": float((outcomes == 1).mean()) if len(outcomes) else "",
+                "train_collision": float((outcomes == -1).mean()) if len(outcomes) else "",
+                "curriculum_level": self.env.curriculum_level if self.env.curriculum_level is not None else "",
+                "position_tolerance": float(self.env.core.position_tolerance), "replay": len(self.replay),
+                "demonstrations": len(self.demos) if self.demos is not None else 0,
+                "expert_planned": s["expert_planned"], "expert_stored": s["expert_stored"], **stats}
+
+    def _sync_policy(self) -> None:
+        self.policy = _core.Policy.from_arrays(self.sac.actor_arrays())
+
+    def _out_of_time(self, t0: float) -> bool:
+        limit = self.config.time_limit
+        return bool(limit) and self.state["wall_time"] + time.perf_counter() - t0 >= limit
+
+    def _checkpoint(self, t0: float) -> float:
+        """Checkpoints with the wall time up to now; returns the new interval start."""
+        now = time.perf_counter()
+        self.state["wall_time"] += now - t0
+        self.save_checkpoint()
+        return now
+
+    def run(self) -> dict:
+        """Trains until total_updates (or time_limit) and returns the final state with the last
+        evaluation; writes policy.armadapl (and best.armadapl)."""
+        c, s = self.config, self.state
+        t0 = time.perf_counter()
+        if self.demos is not None and c.prefill_demonstrations and not s["prefilled"]:
+            self._prefill()
+            t0 = self._checkpoint(t0)
+        # Behaviour-cloning warm start.
+        if s["bc_steps"] < c.bc_updates:
+            bar = self._bar(c.bc_updates, "bc warm start", "step")
+            if bar is not None:
+                bar.update(s["bc_steps"])
+            while s["bc_steps"] < c.bc_updates and not self._out_of_time(t0):
+                loss = self.sac.bc_update(self.demos.sample(c.batch))
+                s["bc_steps"] += 1
+                if bar is not None:
+                    bar.update(1)
+                if s["bc_steps"] % c.log_every == 0:
+                    self.log.write(self._row("bc", {"bc_loss": loss}, t0))
+                if s["bc_steps"] % c.checkpoint_every == 0 or s["bc_steps"] == c.bc_updates:
+                    t0 = self._checkpoint(t0)
+            if bar is not None:
+                bar.close()
+            self._sync_policy()
+        # SAC.
+        env_seed = (c.seed * 1_000_003 + s["resumes"]) % (2**63)
+        self._obs, _ = self.env.reset(seed=env_seed)
+        self._fresh = np.zeros(c.num_envs, bool)
+        bar = self._bar(c.total_updates, "sac", "update")
+        if bar is not None:
+            bar.update(s["updates"])
+        last_eval = None
+        stats = s.get("last", {})
+        while s["updates"] < c.total_updates and not self._out_of_time(t0):
+            for _ in range(c.env_steps_per_round):
+                self._collect()
+            s["rounds"] += 1
+            if len(self.replay) < c.warmup:
+                continue
+            for _ in range(c.updates_per_round):
+                critic_only = s["critic_warmup_done"] < c.critic_warmup_updates
+                stats = self.sac.update(self._batch(), update_actor=not critic_only)
+                if critic_only:
+                    s["critic_warmup_done"] += 1
+                    continue
+                s["updates"] += 1
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(success=self._row("", {}, t0)["train_success"], level=self.env.curriculum_level)
+                row = None
+                if c.eval_every and s["updates"] % c.eval_every == 0:
+                    self._sync_policy()
+                    last_eval = self.evaluate()
+                    row = self._row("sac", {**stats, **last_eval}, t0)
+                    if last_eval["eval_success"] > s["best_eval"]:
+                        s["best_eval"] = last_eval["eval_success"]
+                        self.policy.save(str(self.run_dir / "best.armadapl"))
+                elif s["updates"] % c.log_every == 0:
+                    row = self._row("sac", stats, t0)
+                if row is not None:
+                    self.log.write(row)
+                if s["updates"] % c.checkpoint_every == 0:
+                    s["last"] = {k: float(v) for k, v in stats.items()}
+                    self.policy.save(str(self.run_dir / "policy.armadapl"))
+                    t0 = self._checkpoint(t0)
+                if s["updates"] >= c.total_updates:
+                    break
+            self._sync_policy()
+        if bar is not None:
+            bar.close()
+        self._sync_policy()
+        final_eval = self.evaluate() if c.eval_tasks else {}
+        self.log.write(self._row("final", {**{k: float(v) for k, v in stats.items()}, **final_eval}, t0))
+        if final_eval and final_eval["eval_success"] > s["best_eval"]:
+            s["best_eval"] = final_eval["eval_success"]
+            self.policy.save(str(self.run_dir / "best.armadapl"))
+        self.policy.save(str(self.run_dir / "policy.armadapl"))
+        self._checkpoint(t0)
+        self.log.close()
+        return {**{k: v for k, v in s.items() if k not in ("outcomes", "rng", "replay_rng", "demo_rng",
+                                                             "pending_failures", "last")}, **final_eval}
+
+
+def train(config="fast", out="runs/default", resume: bool = False, progress: bool = True, **overrides) -> dict:
+    """Trains a policy (see the module docstring). ``config`` is a preset name ("paper", "fast"),
+    a YAML path or a :class:`TrainConfig`; keyword overrides change single options (a new run
+    only). With ``resume`` the run in ``out`` continues from its latest checkpoint. Returns the
+    summary; the policy is ``out/policy.armadapl``."""
+    if resume:
+        if overrides:
+            raise ValueError("a resumed run keeps its config: pass no overrides")
+        return Trainer(None, out, resume=True, progress=progress).run()
+    cfg = config if isinstance(config, TrainConfig) else TrainConfig.from_yaml(config)
+    if overrides:
+        cfg = cfg.replace(**overrides)
+    return Trainer(cfg, out, progress=progress).run()
+
+
+def load_log(run) -> dict:
+    """A run's log.csv as numpy arrays by column (empty cells are NaN; "phase" stays strings)."""
+    with open(Path(run) / "log.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    out = {}
+    for k in _LOG_FIELDS:
+        if k == "phase":
+            out[k] = np.array([r[k] for r in rows])
+        else:
+            out[k] = np.array([float(r[k]) if r.get(k) not in (None, "") else math.nan for r in rows])
+    return out
+
+
+def plot_learning_curves(runs: dict, path=None):
+    """Success against env steps and against wall time for runs {label: run directory}: the
+    training success (at the curriculum's tolerance, last 100 episodes) and the held-out success
+    at 2 cm / 0.1 rad. Returns the matplotlib figure (saved to ``path`` when given)."""
+    import matplotlib
+    if path is not None:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for label, run in runs.items():
+        log = load_log(run)
+        sac = log["phase"] != "bc"
+        for ax, x in zip(axes, ("env_steps", "wall_time")):
+            xs = log[x] if x == "env_steps" else log[x] / 3600.0
+            line, = ax.plot(xs[sac], log["train_success"][sac], alpha=0.5, label=f"{label}: training (curriculum)")
+            ev = sac & ~np.isnan(log["eval_success"])
+            ax.plot(xs[ev], log["eval_success"][ev], "o-", color=line.get_color(), label=f"{label}: held-out 2 cm")
+    axes[0].set_xlabel("env steps")
+    axes[1].set_xlabel("wall time (h)")
+    for ax in axes:
+        ax.set_ylabel("success rate")
+        ax.set_ylim(0, 1)
+        ax.grid(alpha=0.3)
+    axes[1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
