@@ -105,6 +105,8 @@ if(ARMADA_BUILD_PYTHON)
                     bindings/learn.cpp)
   target_link_libraries(_core PRIVATE armada armada_options)
   install(TARGETS _core LIBRARY DESTINATION armada)
+  # The YAML presets travel inside the wheel (armada/configs), found by armada.envs.config_dir().
+  install(DIRECTORY configs/ DESTINATION armada/configs FILES_MATCHING PATTERN "*.yaml")
   # armada._learn: the libtorch kernels, a module of its own so that importing armada (and its
   # env) never loads libtorch.
   if(ARMADA_WITH_TORCH)

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "armada/collision/team.hpp"
+#include "armada/task/task_sampler.hpp"
 
 namespace armada::bindings {
 
@@ -62,5 +63,9 @@ inline std::vector<Pose> base_poses(const py::object& obj) {
   for (py::ssize_t i = 0; i < a.shape(0); ++i) poses[i] = Eigen::Map<const Pose>(a.data() + 7 * i);
   return poses;
 }
+
+/// Tasks as the flat arrays of armada.TaskSet (arm_counts, valid, speed, difficulty, and per arm
+/// base_poses, start, goal, goal_end, target_poses); defined in task.cpp.
+py::dict task_arrays(const std::vector<Task>& tasks);
 
 }  // namespace armada::bindings

@@ -80,7 +80,18 @@ void init_env(py::module_& m) {
 
   py::class_<TaskSource, std::shared_ptr<TaskSource>>(m, "TaskSource", "A source of episodes for the batched env.")
       .def_property_readonly("size", &TaskSource::size, "Number of tasks, -1 for the unbounded sampler.")
-      .def_property_readonly("max_arms", &TaskSource::max_arms, "Largest arm count.");
+      .def_property_readonly("max_arms", &TaskSource::max_arms, "Largest arm count.")
+      .def("tasks", [](const TaskSource& source, const py::object& keys) {
+        py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast> k =
+            py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(keys);
+        if (!k || k.ndim() != 1) throw py::value_error("expected keys as a 1-d array");
+        std::vector<Task> tasks(k.size());
+        {
+          py::gil_scoped_release release;
+          for (py::ssize_t i = 0; i < k.size(); ++i) source.get(k.data()[i], tasks[i]);
+        }
+        return task_arrays(tasks);
+      }, py::arg("keys"), "The tasks of `keys` as armada.TaskSet's flat arrays (a dict).");
 
   py::class_<TaskList, TaskSource, std::shared_ptr<TaskList>>(
       m, "TaskList", "A fixed list of tasks in C++ (built from an armada.TaskSet's flat arrays).")

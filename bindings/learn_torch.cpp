@@ -202,6 +202,8 @@ PYBIND11_MODULE(_learn, m) {
         py::gil_scoped_release release;
         return sac.bc_update(obs, len, actions);
       }, py::arg("batch"), "One behaviour-cloning step of the actor on a batch's obs and actions; returns the loss.")
+      .def("set_actor_learning_rate", &armada::Sac::set_actor_learning_rate, py::arg("lr"),
+           "Sets the actor optimiser's learning rate.")
       .def("save", [](const armada::Sac& sac, const std::string& path) {
         py::gil_scoped_release release;
         sac.save(path);

@@ -6,6 +6,46 @@
 
 namespace armada::bindings {
 
+py::dict task_arrays(const std::vector<Task>& tasks) {
+  py::ssize_t total = 0;
+  for (const auto& t : tasks) total += static_cast<py::ssize_t>(t.base_poses.size());
+  const py::ssize_t n = static_cast<py::ssize_t>(tasks.size());
+  py::array_t<std::uint8_t> arms(n);
+  py::array_t<bool> valid(n);
+  py::array_t<double> speed(n), difficulty(n), bases({total, py::ssize_t{7}}), start({total, py::ssize_t{6}}),
+      goal({total, py::ssize_t{6}}), goal_end({total, py::ssize_t{6}}), targets({total, py::ssize_t{7}});
+  py::ssize_t row = 0;
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const Task& t = tasks[i];
+    arms.mutable_data()[i] = static_cast<std::uint8_t>(t.base_poses.size());
+    valid.mutable_data()[i] = t.valid;
+    speed.mutable_data()[i] = t.speed;
+    difficulty.mutable_data()[i] = t.difficulty;
+    for (size_t a = 0; a < t.base_poses.size(); ++a, ++row) {
+      for (int k = 0; k < 7; ++k) {
+        bases.mutable_at(row, k) = t.base_poses[a][k];
+        targets.mutable_at(row, k) = t.target_poses[a][k];
+      }
+      for (int k = 0; k < kDof; ++k) {
+        start.mutable_at(row, k) = t.start(a, k);
+        goal.mutable_at(row, k) = t.goal(a, k);
+        goal_end.mutable_at(row, k) = t.goal_end(a, k);
+      }
+    }
+  }
+  py::dict out;
+  out["arm_counts"] = arms;
+  out["valid"] = valid;
+  out["speed"] = speed;
+  out["difficulty"] = difficulty;
+  out["base_poses"] = bases;
+  out["start"] = start;
+  out["goal"] = goal;
+  out["goal_end"] = goal_end;
+  out["target_poses"] = targets;
+  return out;
+}
+
 void init_task(py::module_& m) {
   py::class_<TaskSamplerOptions>(m, "TaskSamplerOptions", "Options of the task sampler (paper section 4.1).")
       .def(py::init<>())
@@ -36,43 +76,7 @@ void init_task(py::module_& m) {
       py::gil_scoped_release release;
       tasks = sample_tasks(ArmModel::ur5(), first, count, arms_min, arms_max, dynamic, seed, threads, options);
     }
-    py::ssize_t total = 0;
-    for (const auto& t : tasks) total += static_cast<py::ssize_t>(t.base_poses.size());
-    const py::ssize_t n = static_cast<py::ssize_t>(count);
-    py::array_t<std::uint8_t> arms(n);
-    py::array_t<bool> valid(n);
-    py::array_t<double> speed(n), difficulty(n), bases({total, py::ssize_t{7}}), start({total, py::ssize_t{6}}),
-        goal({total, py::ssize_t{6}}), goal_end({total, py::ssize_t{6}}), targets({total, py::ssize_t{7}});
-    py::ssize_t row = 0;
-    for (py::ssize_t i = 0; i < n; ++i) {
-      const Task& t = tasks[i];
-      arms.mutable_data()[i] = static_cast<std::uint8_t>(t.base_poses.size());
-      valid.mutable_data()[i] = t.valid;
-      speed.mutable_data()[i] = t.speed;
-      difficulty.mutable_data()[i] = t.difficulty;
-      for (size_t a = 0; a < t.base_poses.size(); ++a, ++row) {
-        for (int k = 0; k < 7; ++k) {
-          bases.mutable_at(row, k) = t.base_poses[a][k];
-          targets.mutable_at(row, k) = t.target_poses[a][k];
-        }
-        for (int k = 0; k < kDof; ++k) {
-          start.mutable_at(row, k) = t.start(a, k);
-          goal.mutable_at(row, k) = t.goal(a, k);
-          goal_end.mutable_at(row, k) = t.goal_end(a, k);
-        }
-      }
-    }
-    py::dict out;
-    out["arm_counts"] = arms;
-    out["valid"] = valid;
-    out["speed"] = speed;
-    out["difficulty"] = difficulty;
-    out["base_poses"] = bases;
-    out["start"] = start;
-    out["goal"] = goal;
-    out["goal_end"] = goal_end;
-    out["target_poses"] = targets;
-    return out;
+    return task_arrays(tasks);
   }, py::arg("first"), py::arg("count"), py::arg("arms_min"), py::arg("arms_max"), py::arg("dynamic"),
      py::arg("seed"), py::arg("threads") = 0, py::arg("options") = TaskSamplerOptions{},
      "Samples tasks first..first+count-1 of a data set (UR5 arms) as flat arrays; task i depends "

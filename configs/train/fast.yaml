@@ -2,9 +2,12 @@
 # demonstrations per second), an update is not, so the policy starts from behaviour cloning on
 # plentiful demonstrations and SAC fine-tunes it RLPD-style (Ball, Smith, Kostrikov, Levine,
 # ICML 2023): half of every batch from the demonstration buffer, LayerNorm in the critics,
-# critics warmed up before the actor follows them, and a behaviour-cloning term that keeps the
-# actor near the demonstrations while the critics are still poor. Smaller networks and batches
-# than the paper buy more updates per hour; failed tasks still get their demonstrations.
+# critics warmed up before the actor follows them, a slower actor and a behaviour-cloning term
+# that keeps it near the demonstrations while the critics are still poor (without them the
+# first SAC updates undid the warm start: 1-arm held-out success fell to 1%). A failed task's
+# demonstration is planned from its start and from a state the failed episode visited, so the
+# demonstrations cover the states the policy drifts into. Smaller networks and batches than the
+# paper buy more updates per hour.
 
 env: curriculum
 arms: [1, 4]
@@ -18,14 +21,14 @@ hidden: 128
 actor_widths: [128, 64, 12]
 critic_widths: [128, 64]
 critic_layer_norm: true
-actor_lr: 1.0e-3
+actor_lr: 1.0e-4
 critic_lr: 1.0e-3
 gamma: 0.99
 tau: 0.005
 alpha: 0.001
 min_variance: 1.0e-8
 max_variance: 0.1
-bc_weight: 1.0
+bc_weight: 30.0
 
 batch: 256
 replay: 200000
@@ -34,16 +37,19 @@ env_steps_per_round: 4
 updates_per_round: 1
 expert_on_failure: true
 expert_batch: 16
-demo_buffer: 300000
+expert_from: both
+expert_rewind: 40
+demo_buffer: 1000000
 demo_fraction: 0.5
-prefill_demonstrations: 5000
-bc_updates: 8000
-critic_warmup_updates: 500
+prefill_demonstrations: 10000
+bc_updates: 12000
+bc_lr: 1.0e-3
+critic_warmup_updates: 2000
 
 total_updates: 20000
 time_limit: 0
 log_every: 20
-checkpoint_every: 250
+checkpoint_every: 1000
 eval_every: 500
 eval_tasks: 100
 eval_config: default

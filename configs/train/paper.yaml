@@ -32,10 +32,13 @@ env_steps_per_round: 1
 updates_per_round: 1
 expert_on_failure: true
 expert_batch: 16
+expert_from: start       # the task's start, as the original
+expert_rewind: 40
 demo_buffer: 0            # demonstrations share the replay buffer
 demo_fraction: 0.5        # (unused without a demo buffer)
 prefill_demonstrations: 0
 bc_updates: 0
+bc_lr: 0
 critic_warmup_updates: 0
 
 total_updates: 190000

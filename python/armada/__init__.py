@@ -19,6 +19,10 @@ public classes:
   every arm of every env; ``Policy.load(path)``, ``policy.act(observations)``.
 - :class:`JacobianBaseline` -- the no-learning planner; :mod:`armada.render` draws teams and
   writes episodes as GIF / MP4.
+- :func:`pretrained_policy` -- the shipped, trained policy; :mod:`armada.train` trains new ones
+  (SAC with expert demonstrations, needs ``armada._learn``).
+- :func:`evaluate` / :class:`EvaluationResult` / :func:`report` -- the paper's evaluation
+  (:mod:`armada.evaluate`).
 """
 
 from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
@@ -32,6 +36,8 @@ from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  
 from .baselines import JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
 from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, decimate_path,  # noqa: F401
                      path_to_actions, plan_experts)
+from .pretrained import available_policies, pretrained_policy  # noqa: F401
+from .evaluate import EvaluationResult, evaluate, report  # noqa: F401
 
 __version__ = "0.1.0"
 __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
@@ -39,4 +45,5 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline",
            "run_episodes", "Policy", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
-           "decimate_path", "path_to_actions", "plan_experts"]
+           "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
+           "EvaluationResult", "evaluate", "report"]

@@ -7,6 +7,8 @@ decentralized policy has to beat.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from . import _core
@@ -52,29 +54,46 @@ class JacobianBaseline:
 
 def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 1, max_episodes: int | None = None,
                  progress: bool = False) -> dict:
-    """Runs ``policy.act`` (observations -> (E, A, 6) actions) on every task of a TaskSet once,
-    in order, through :class:`armada.VecEnv`. Returns per-task arrays: success, collided (any
-    arm), truncated, steps, num_arms, and the summary success rate by arm count."""
+    """Runs ``policy`` on every task of a TaskSet once, in order, through :class:`armada.VecEnv`.
+    ``policy.act(obs)`` maps observations to (E, A, 6) actions; a planner that needs the env's
+    state instead (``uses_env = True``, as :class:`ReplanningBiRRT`) gets ``act(env)`` and reports
+    its own per-env ``compute_time``.
+
+    Returns per-task arrays: success, collided (any arm), truncated, steps, num_arms and
+    compute_time (seconds: for an observation policy, the time of each batched ``act`` call
+    shared among the envs in proportion to their arm counts, summed over the episode's steps),
+    and the summary success rate by arm count."""
     from .envs import VecEnv
 
     total = len(tasks) if max_episodes is None else min(len(tasks), int(max_episodes))
     num_envs = max(1, min(num_envs, total))
     env = VecEnv(num_envs=num_envs, tasks=tasks, config=config, threads=threads, task_order="sequential")
     obs, info = env.reset(seed=0)
+    uses_env = bool(getattr(policy, "uses_env", False))
     success = np.zeros(total, bool)
     collided = np.zeros(total, bool)
     truncated = np.zeros(total, bool)
     steps = np.zeros(total, np.int32)
+    compute_time = np.zeros(total)
     recorded = np.zeros(total, bool)
+    episode_time = np.zeros(num_envs)
+    fresh = np.zeros(num_envs, bool)  # reset on this step (its action is ignored)
     bar = None
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=total, unit="episode", desc="episodes")
     while not recorded.all():
-        obs, _, term, trunc, info = env.step(policy.act(obs))
+        t0 = time.perf_counter()
+        actions = policy.act(env) if uses_env else policy.act(obs)
+        dt = time.perf_counter() - t0
+        if not uses_env:
+            weight = np.where(fresh, 0, np.maximum(env.core.num_arms, 1)).astype(float)
+            episode_time += dt * weight / max(weight.sum(), 1.0)
+        obs, _, term, trunc, info = env.step(actions)
+        done = (term | trunc) & ~fresh
         # A finished env still reports its episode's task index; sequential order wraps around,
         # so tasks past `total` or already recorded are skipped.
-        for e in np.flatnonzero(term | trunc):
+        for e in np.flatnonzero(done):
             k = int(info["task_index"][e])
             if k < total and not recorded[k]:
                 recorded[k] = True
@@ -82,14 +101,17 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
                 collided[k] = term[e] and not info["success"][e]
                 truncated[k] = trunc[e]
                 steps[k] = info["episode_steps"][e]
+                compute_time[k] = policy.compute_time[e] if uses_env else episode_time[e]
                 if bar is not None:
                     bar.update(1)
+            episode_time[e] = 0.0
+        fresh = term | trunc
     if bar is not None:
         bar.close()
     counts = tasks.arm_counts[:total].astype(int)
     by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
     return {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
-            "success_rate": float(success.mean()), "success_by_arms": by_arms}
+            "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms}
 
 
 class ReplanningBiRRT:
@@ -107,6 +129,9 @@ class ReplanningBiRRT:
         config: the env config (for the path -> action conversion; must match the env's).
         max_step: largest joint step of an action.
     """
+
+    uses_env = True
+    """:func:`run_episodes` passes the env itself to :meth:`act`."""
 
     def __init__(self, backend: str = "native", max_iterations: int = 4000, resolution: float = 0.05,
                  range: float = 1.0, seed: int = 0, config=None, max_step: float = 0.5):

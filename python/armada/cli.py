@@ -7,6 +7,8 @@ baseline's place once it exists.)
 
 ``armada generate-tasks`` writes a task data set (see :mod:`armada.tasks`).
 ``armada plan-experts`` writes BiRRT demonstrations for a task set (see :mod:`armada.expert`).
+``armada evaluate`` runs a planner on a test set (resumable) and ``armada report`` writes the
+paper's tables and figures from result directories (see :mod:`armada.evaluate`).
 ``armada train`` trains the policy from a YAML preset into a run directory, resumable (see
 :mod:`armada.train`).
 """
@@ -216,7 +218,11 @@ def _train(args) -> int:
             print("armada train: --resume continues the run with its saved config; drop --config and --set",
                   file=sys.stderr)
             return 2
-        summary = train(out=args.out, resume=True, progress=not args.quiet)
+        try:
+            summary = train(None, out=args.out, resume=True, progress=not args.quiet)
+        except FileNotFoundError as e:
+            print(f"armada train: {e}", file=sys.stderr)
+            return 2
     else:
         try:
             cfg = TrainConfig.from_yaml(args.config or "fast")
@@ -233,6 +239,33 @@ def _train(args) -> int:
     print(f"armada train: {summary['updates']} updates, {summary['env_steps']} env steps, "
           f"{summary['wall_time'] / 60:.1f} min; held-out success {summary.get('eval_success', float('nan')):.1%}; "
           f"policy in {args.out}/policy.armadapl")
+    return 0
+
+
+def _evaluate(args) -> int:
+    from armada.evaluate import EvaluationResult, evaluate
+    try:
+        result = evaluate(args.planner, args.tasks, policy=args.policy, out=args.out, threads=args.threads,
+                          num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
+                          progress=not args.quiet)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"armada evaluate: {e}", file=sys.stderr)
+        return 2
+    assert isinstance(result, EvaluationResult)
+    print(f"{result.label}: {len(result)} {'dynamic' if result.dynamic else 'static'} tasks, "
+          f"success {100 * result.success_rate():.1f}%; results in {args.out}")
+    print(result.table())
+    return 0
+
+
+def _report(args) -> int:
+    from armada.evaluate import report
+    try:
+        path = report(args.results, args.out, title=args.title)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"armada report: {e}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
     return 0
 
 
@@ -273,7 +306,26 @@ def main(argv=None) -> int:
                     help="override one option of the config (repeatable), e.g. --set arms=[1,1]")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
+    ev = sub.add_parser("evaluate", help="run a planner on a test set (resumable; results.csv, summary.json)")
+    ev.add_argument("--planner", choices=["policy", "birrt", "baseline"], default="policy")
+    ev.add_argument("--tasks", required=True, help="task file or directory (armada generate-tasks output)")
+    ev.add_argument("--out", required=True, help="result directory")
+    ev.add_argument("--policy", default=None, help="policy file for --planner policy (default: the shipped one)")
+    ev.add_argument("--threads", type=int, default=2, help="C++ threads (default 2)")
+    ev.add_argument("--envs", type=int, default=16, help="envs stepped together (policy, baseline)")
+    ev.add_argument("--chunk", type=int, default=250, help="tasks per resumable chunk")
+    ev.add_argument("--seed", type=int, default=0, help="planner seed (BiRRT)")
+    ev.add_argument("--label", default=None, help="name in tables and legends")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
+    rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")
+    rep.add_argument("--out", required=True, help="report directory")
+    rep.add_argument("--title", default="armada evaluation")
     args = parser.parse_args(argv)
+    if args.command == "evaluate":
+        return _evaluate(args)
+    if args.command == "report":
+        return _report(args)
     if args.command == "train":
         return _train(args)
     if args.command == "plan-experts":

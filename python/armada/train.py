@@ -109,6 +109,12 @@ class TrainConfig:
     """Plan, execute and store the demonstration of every task the policy failed."""
     expert_batch: int = 16
     """Failed tasks planned together."""
+    expert_from: str = "start"
+    """Where a failed task's demonstration starts: "start" (the task's start, the paper),
+    "visited" (a state the failed episode visited, up to expert_rewind steps before it ended, so
+    the demonstration covers the states the policy actually reaches), or "both"."""
+    expert_rewind: int = 40
+    """Steps before a failed episode's end among which the "visited" start is drawn."""
     demo_buffer: int = 0
     """Capacity of a separate demonstration buffer (0: demonstrations go to the replay buffer)."""
     demo_fraction: float = 0.5
@@ -117,6 +123,8 @@ class TrainConfig:
     """Tasks planned into the demonstration buffer before training (needs demo_buffer > 0)."""
     bc_updates: int = 0
     """Behaviour-cloning steps of the actor on the demonstration buffer before SAC."""
+    bc_lr: float = 0.0
+    """Learning rate of the behaviour-cloning steps (0: actor_lr)."""
     critic_warmup_updates: int = 0
     """SAC updates of the critics alone after the warm start."""
     # -- budget and bookkeeping ----------------------------------------------------------------
@@ -182,6 +190,12 @@ class TrainConfig:
                      "critic_warmup_updates", "total_updates", "eval_every", "eval_tasks"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"expected {name} >= 0, got {getattr(self, name)}")
+        if self.expert_from not in ("start", "visited", "both"):
+            raise ValueError(f"expected expert_from 'start', 'visited' or 'both', got {self.expert_from!r}")
+        if self.expert_rewind < 1:
+            raise ValueError(f"expected expert_rewind >= 1, got {self.expert_rewind}")
+        if self.bc_lr < 0:
+            raise ValueError(f"expected bc_lr >= 0, got {self.bc_lr}")
         if self.mode not in ("static", "dynamic"):
             raise ValueError(f"expected mode 'static' or 'dynamic', got {self.mode!r}")
         if len(self.arms) != 2 or not 1 <= int(self.arms[0]) <= int(self.arms[1]):
@@ -296,8 +310,10 @@ class Trainer:
         self.config = c = config
         _learn.set_num_threads(int(c.torch_threads))
         self.sac = _learn.Sac(c.sac_options())
-        self.replay = _core.ReplayBuffer(c.replay, seed=c.seed)
-        self.demos = _core.ReplayBuffer(c.demo_buffer, seed=c.seed + 1) if c.demo_buffer else None
+        # A transition holds two sequences of at most arms[1] elements each.
+        per = 2 * int(c.arms[1])
+        self.replay = _core.ReplayBuffer(c.replay, c.replay * per, seed=c.seed)
+        self.demos = _core.ReplayBuffer(c.demo_buffer, c.demo_buffer * per, seed=c.seed + 1) if c.demo_buffer else None
         self.env = VecEnv(num_envs=c.num_envs, config=c.env, arms=tuple(c.arms), mode=c.mode,
                           max_arms=int(c.arms[1]), threads=c.env_threads)
         self.expert_config = load_env_config(c.env)
@@ -305,7 +321,7 @@ class Trainer:
         self.state = {"updates": 0, "bc_steps": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
                       "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
                       "expert_planned": 0, "expert_stored": 0, "expert_tasks": 0, "best_eval": -1.0,
-                      "log_rows": 0, "outcomes": [], "pending_failures": [], "resumes": 0, "rng": None,
+                      "log_rows": 0, "outcomes": [], "pending_failures": [], "pending_visited": [], "resumes": 0, "rng": None,
                       "replay_rng": None, "demo_rng": None, "last": {}}
         if resume:
             self._load_checkpoint()
@@ -372,23 +388,34 @@ class Trainer:
         self.state["resumes"] += 1
 
     # -- demonstrations ----------------------------------------------------------------------------
-    def _store_demonstrations(self, keys, buffer, tolerances=None) -> tuple[int, int]:
-        """Plans tasks ``keys`` of the env's task source and executes the solved ones into ``buffer``
-        at ``tolerances`` (position, orientation; default: the curriculum's in force, so an
-        execution ends, and is rewarded, as the env's episode would). Returns (planned, stored)."""
+    def _store_demonstrations(self, keys, buffer, tolerances=None, source=None) -> tuple[int, int]:
+        """Plans tasks ``keys`` of ``source`` (default: the env's task source) and executes the
+        solved ones into ``buffer`` at ``tolerances`` (position, orientation; default: the
+        curriculum's in force, so an execution ends, and is rewarded, as the env's episode would).
+        Returns (planned, stored)."""
         keys = np.asarray(keys, dtype=np.uint64)
+        source = self.env.tasks if source is None else source
         cfg = self.expert_config
         if tolerances is None:
             tolerances = (self.env.core.position_tolerance, self.env.core.orientation_tolerance)
         cfg.position_tolerance, cfg.orientation_tolerance = float(tolerances[0]), float(tolerances[1])
-        raw = _core.plan_experts(self.env.tasks, keys, cfg, "native", _core.BiRRTOptions(),
+        raw = _core.plan_experts(source, keys, cfg, "native", _core.BiRRTOptions(),
                                  _core.ExpertActionOptions(), True, int(self.config.env_threads), True, 0.01)
-        stored = buffer.record_demonstrations(self.env.tasks, keys, raw["actions"], raw["action_counts"], cfg)
+        stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], cfg)
         planned = int(raw["success"].sum())
         self.state["expert_tasks"] += len(keys)
         self.state["expert_planned"] += planned
         self.state["expert_stored"] += stored
         return planned, stored
+
+    def _store_visited_demonstrations(self, pending: list, buffer) -> None:
+        """Plans failed tasks from visited states: ``pending`` holds [task key, start rows]."""
+        from .tasks import TaskSet
+        tasks = self.env.tasks.tasks(np.array([k for k, _ in pending], dtype=np.uint64))
+        tasks["start"] = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for _, q in pending])
+        ts = TaskSet(tasks["arm_counts"], tasks["speed"], tasks["difficulty"], tasks["base_poses"], tasks["start"],
+                     tasks["goal"], tasks["goal_end"], tasks["target_poses"], dynamic=self.config.mode == "dynamic")
+        self._store_demonstrations(np.arange(len(ts)), buffer, source=ts.to_source())
 
     def _prefill(self) -> None:
         """Plans the warm-start demonstrations into the demonstration buffer at the evaluation's
@@ -460,18 +487,36 @@ class Trainer:
         self.state["transitions"] += int(added)
         self.state["env_steps"] += int((~self._fresh).sum())
         done = (term | trunc) & ~self._fresh
+        c = self.config
         for e in np.flatnonzero(done):
             success = bool(info["success"][e])
             self.outcomes.append(1 if success else (-1 if term[e] else 0))
             self.state["episodes"] += 1
-            if not success and self.config.expert_on_failure:
-                self.state["pending_failures"].append(int(info["task_index"][e]))
+            if not success and c.expert_on_failure:
+                key = int(info["task_index"][e])
+                if c.expert_from in ("start", "both"):
+                    self.state["pending_failures"].append(key)
+                if c.expert_from in ("visited", "both") and c.mode == "static":
+                    end = int(info["episode_steps"][e])
+                    step = int(self.rng.integers(max(0, end - c.expert_rewind), end)) if end > 0 else 0
+                    n = int(info["num_arms"][e])
+                    self.state["pending_visited"].append([key, self._history[step, e, :n].reshape(-1).tolist()])
         self._fresh = term | trunc
         self._obs = next_obs
-        pending = self.state["pending_failures"]
-        if len(pending) >= self.config.expert_batch:
-            self._store_demonstrations(pending, self.demos if self.demos is not None else self.replay)
-            pending.clear()
+        self._record_history()
+        buffer = self.demos if self.demos is not None else self.replay
+        if len(self.state["pending_failures"]) >= c.expert_batch:
+            self._store_demonstrations(self.state["pending_failures"], buffer)
+            self.state["pending_failures"] = []
+        if len(self.state["pending_visited"]) >= c.expert_batch:
+            self._store_visited_demonstrations(self.state["pending_visited"], buffer)
+            self.state["pending_visited"] = []
+
+    def _record_history(self) -> None:
+        """Keeps every env's joint positions by episode step (the "visited" demonstration starts)."""
+        core = self.env.core
+        steps = np.minimum(np.asarray(core.episode_steps), self._history.shape[0] - 1)
+        self._history[steps, np.arange(core.num_envs)] = core.joint_positions
 
     def evaluate(self) -> dict:
         """Success and collision rates of the current actor's mean on the held-out tasks at the
@@ -521,6 +566,7 @@ class Trainer:
             t0 = self._checkpoint(t0)
         # Behaviour-cloning warm start.
         if s["bc_steps"] < c.bc_updates:
+            self.sac.set_actor_learning_rate(c.bc_lr or c.actor_lr)
             bar = self._bar(c.bc_updates, "bc warm start", "step")
             if bar is not None:
                 bar.update(s["bc_steps"])
@@ -536,10 +582,16 @@ class Trainer:
             if bar is not None:
                 bar.close()
             self._sync_policy()
+            if s["bc_steps"] == c.bc_updates and c.eval_tasks:
+                # The warm start's own result: where the SAC curve starts from.
+                self.log.write(self._row("bc", {"bc_loss": loss, **self.evaluate()}, t0))
         # SAC.
+        self.sac.set_actor_learning_rate(c.actor_lr)
         env_seed = (c.seed * 1_000_003 + s["resumes"]) % (2**63)
         self._obs, _ = self.env.reset(seed=env_seed)
         self._fresh = np.zeros(c.num_envs, bool)
+        self._history = np.zeros((self.expert_config.max_steps + 1, c.num_envs, self.env.max_arms, 6))
+        self._record_history()
         bar = self._bar(c.total_updates, "sac", "update")
         if bar is not None:
             bar.update(s["updates"])
@@ -597,17 +649,18 @@ class Trainer:
 
 def train(config="fast", out="runs/default", resume: bool = False, progress: bool = True, **overrides) -> dict:
     """Trains a policy (see the module docstring). ``config`` is a preset name ("paper", "fast"),
-    a YAML path or a :class:`TrainConfig`; keyword overrides change single options (a new run
-    only). With ``resume`` the run in ``out`` continues from its latest checkpoint. Returns the
-    summary; the policy is ``out/policy.armadapl``."""
-    if resume:
+    a YAML path or a :class:`TrainConfig`; keyword overrides change single options. With
+    ``resume`` the run in ``out`` continues from its latest checkpoint with its saved config
+    (``config`` may then be None; any other config or override must equal the saved one).
+    Returns the summary; the policy is ``out/policy.armadapl``."""
+    cfg = None
+    if config is not None:
+        cfg = config if isinstance(config, TrainConfig) else TrainConfig.from_yaml(config)
         if overrides:
-            raise ValueError("a resumed run keeps its config: pass no overrides")
-        return Trainer(None, out, resume=True, progress=progress).run()
-    cfg = config if isinstance(config, TrainConfig) else TrainConfig.from_yaml(config)
-    if overrides:
-        cfg = cfg.replace(**overrides)
-    return Trainer(cfg, out, progress=progress).run()
+            cfg = cfg.replace(**overrides)
+    elif overrides:
+        raise ValueError("overrides need a config to change")
+    return Trainer(cfg, out, resume=resume, progress=progress).run()
 
 
 def load_log(run) -> dict:

@@ -20,7 +20,8 @@ set(ARMADA_TEST_SOURCES
   test_expert_actions.cpp
   test_expert.cpp
   test_policy.cpp
-  test_replay_buffer.cpp)
+  test_replay_buffer.cpp
+  test_binary_file.cpp)
 add_executable(armada_tests ${ARMADA_TEST_SOURCES})
 target_link_libraries(armada_tests PRIVATE armada armada_options GTest::gtest_main)
 target_include_directories(armada_tests PRIVATE ${CMAKE_SOURCE_DIR}/cpp/src)

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <iterator>
 #include <map>
 #include <stdexcept>
 
@@ -87,4 +89,78 @@ TEST(SequenceReplayBuffer, BatchAddSkipsEmptySlotsAndBadInputThrows) {
   std::mt19937_64 rng(0);
   EXPECT_THROW(empty.sample(1, rng, 2, obs.data(), len.data(), nullptr, nullptr, next.data(), next_len.data(), nullptr),
                std::logic_error);
+}
+
+TEST(SequenceReplayBuffer, SaveAndLoadRestoreEveryTransitionInOrder) {
+  SequenceReplayBuffer buf(5, 40, 3, 2);
+  Maker m;
+  for (int id = 1; id <= 8; ++id) {  // 8 into 5 slots: the first three are evicted
+    const auto o = m.obs(id, 1 + id % 3), n = m.obs(-id, 1 + (id + 1) % 3);
+    const double action[2] = {static_cast<double>(id), -0.25};
+    buf.add(o.data(), 1 + id % 3, action, 0.5 * id, n.data(), 1 + (id + 1) % 3, id % 2 == 0);
+  }
+  const std::string path = testing::TempDir() + "armada_buffer_test.bin";
+  buf.save(path);
+  SequenceReplayBuffer loaded(5, 40, 3, 2);
+  loaded.load(path);
+  ASSERT_EQ(loaded.size(), buf.size());
+  EXPECT_EQ(loaded.elements(), buf.elements());
+  // Same contents: the same seeded sample from both.
+  const int B = 32, S = 3;
+  auto draw = [&](const SequenceReplayBuffer& b) {
+    std::mt19937_64 rng(7);
+    std::vector<float> obs(B * S * 3), next(B * S * 3), actions(B * 2), rewards(B), terminal(B);
+    std::vector<std::int32_t> len(B), next_len(B);
+    b.sample(B, rng, S, obs.data(), len.data(), actions.data(), rewards.data(), next.data(), next_len.data(),
+             terminal.data());
+    std::vector<float> all = obs;
+    all.insert(all.end(), next.begin(), next.end());
+    all.insert(all.end(), actions.begin(), actions.end());
+    all.insert(all.end(), rewards.begin(), rewards.end());
+    all.insert(all.end(), terminal.begin(), terminal.end());
+    for (int k = 0; k < B; ++k) all.push_back(static_cast<float>(len[k] * 10 + next_len[k]));
+    return all;
+  };
+  EXPECT_EQ(draw(loaded), draw(buf));
+  // A smaller buffer keeps the newest.
+  SequenceReplayBuffer small(2, 40, 3, 2);
+  small.load(path);
+  EXPECT_EQ(small.size(), 2);
+  std::mt19937_64 rng(3);
+  std::vector<float> obs(6), next(6), actions(2), rewards(1), terminal(1);
+  std::vector<std::int32_t> len(1), next_len(1);
+  for (int k = 0; k < 20; ++k) {
+    small.sample(1, rng, 2 + 1, obs.data(), len.data(), actions.data(), rewards.data(), next.data(), next_len.data(),
+                 terminal.data());
+    EXPECT_GE(actions[0], 7.0f);
+  }
+}
+
+TEST(SequenceReplayBuffer, LoadRejectsMissingCorruptAndMismatchedFiles) {
+  SequenceReplayBuffer buf(4, 40, 3, 2);
+  const std::vector<float> o(3, 1.0f);
+  const double action[2] = {1, 2};
+  buf.add(o.data(), 1, action, 1.0, o.data(), 1, false);
+  const std::string path = testing::TempDir() + "armada_buffer_bad.bin";
+  buf.save(path);
+  SequenceReplayBuffer other(4, 40, 4, 2);
+  EXPECT_THROW(other.load(path), std::invalid_argument);  // element size differs
+  EXPECT_THROW(buf.load(path + ".missing"), std::invalid_argument);
+  std::string bytes;
+  {
+    std::ifstream f(path, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  }
+  bytes[30] ^= 0x10;
+  {
+    std::ofstream f(path, std::ios::binary | std::ios::trunc);
+    f << bytes;
+  }
+  try {
+    buf.load(path);
+    FAIL() << "a corrupt file loaded";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("corrupt"), std::string::npos);
+  }
+  EXPECT_EQ(buf.size(), 1);  // a failed load leaves the contents alone
 }

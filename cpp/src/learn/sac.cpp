@@ -143,6 +143,11 @@ double Sac::bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, co
   return loss.item<double>();
 }
 
+void Sac::set_actor_learning_rate(double lr) {
+  if (!(lr > 0)) throw std::invalid_argument("sac: expected a positive learning rate");
+  for (auto& group : actor_opt_->param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(lr);
+}
+
 namespace {
 // The archive entries: every network and optimiser under its name.
 template <typename F>
@@ -175,6 +180,9 @@ void Sac::save(const std::string& path) const {
 }
 
 void Sac::load(const std::string& path) {
+  // Loaded into a fresh learner first: libtorch's archive reading replaces tensors whatever their
+  // shape, so the sizes are compared before this learner takes the result.
+  Sac loaded(options_);
   torch::serialize::InputArchive archive;
   try {
     archive.load_from(path);
@@ -184,13 +192,27 @@ void Sac::load(const std::string& path) {
           archive.read(name, sub);
           part.load(sub);
         },
-        actor_, q1_, q2_, q1_target_, q2_target_, *actor_opt_, *critic_opt_);
+        loaded.actor_, loaded.q1_, loaded.q2_, loaded.q1_target_, loaded.q2_target_, *loaded.actor_opt_,
+        *loaded.critic_opt_);
     torch::Tensor updates;
     archive.read("updates", updates);
-    updates_ = updates.item<int64_t>();
+    loaded.updates_ = updates.item<int64_t>();
   } catch (const c10::Error& e) {
     throw std::invalid_argument("sac: cannot load " + path + ": " + e.what_without_backtrace());
   }
+  auto same_sizes = [](torch::nn::Module& a, torch::nn::Module& b) {
+    auto pa = a.named_parameters(), pb = b.named_parameters();
+    if (pa.size() != pb.size()) return false;
+    for (const auto& p : pa) {
+      const torch::Tensor* q = pb.find(p.key());
+      if (q == nullptr || q->sizes() != p.value().sizes()) return false;
+    }
+    return true;
+  };
+  if (!same_sizes(*loaded.actor_, *actor_) || !same_sizes(*loaded.q1_, *q1_) || !same_sizes(*loaded.q2_, *q2_) ||
+      !same_sizes(*loaded.q1_target_, *q1_target_) || !same_sizes(*loaded.q2_target_, *q2_target_)) {
+    throw std::invalid_argument("sac: cannot load " + path + ": its networks have other sizes than these options give");
+  }
+  *this = std::move(loaded);
 }
-
 }  // namespace armada

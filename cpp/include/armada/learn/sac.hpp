@@ -95,6 +95,8 @@ class Sac {
   /// One behaviour-cloning step of the actor (its own optimiser): mean-squared error between the
   /// action mean and `actions` (B, 6), clipped to [-1, 1]. Returns the loss.
   double bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions);
+  /// Sets the learning rate of the actor's optimiser (as between a warm start and SAC).
+  void set_actor_learning_rate(double lr);
   /// Writes the networks, target networks, optimiser states and the update count to `path`
   /// (a libtorch archive), atomically.
   void save(const std::string& path) const;

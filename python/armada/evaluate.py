@@ -1,0 +1,360 @@
+"""Evaluation of planners on task sets, as the paper's section 5, and its reports.
+
+:func:`evaluate` runs one planner on every task of a test set and returns an
+:class:`EvaluationResult`; with ``out`` it works in chunks written atomically to that directory,
+so an interrupted evaluation resumes where it stopped. Planners:
+
+- ``"policy"``: a decentralized :class:`armada.Policy` (the shipped one by default), closed loop
+  through :class:`armada.VecEnv` (deterministic actions, the action mean);
+- ``"baseline"``: the no-learning :class:`armada.JacobianBaseline`, the same way;
+- ``"birrt"``: the centralized BiRRT (4000 iterations, 0.05 rad). Static tasks are planned once
+  from start to goal and the plan is executed through the env (C++, one thread per task, tasks
+  in parallel); dynamic tasks use :class:`armada.ReplanningBiRRT`, which executes each plan and
+  then replans toward where the targets have moved.
+
+Success is the paper's: every arm within 2 cm / 0.1 rad of its target at some step, no collision,
+at most 500 steps. ``compute_time`` is the planner's computation per task on one thread: BiRRT's
+planning time (summed over replans), or a policy's decision time summed over the episode's steps
+(each batched decision's time shared among its envs in proportion to their arm counts).
+
+Result directories hold ``results.csv`` (one row per task: the columns of :data:`FIELDS`),
+``summary.json`` (planner, task set, success by arm count) and, while running, ``chunks/``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .tasks import DIFFICULTY_BINS, TaskSet
+
+#: Per-task columns of a result: the task's index in its set, arm count, difficulty and target
+#: speed (m/s), then the outcome (success, collided, truncated, steps) and compute_time (s).
+FIELDS = ("task_index", "num_arms", "difficulty", "speed", "success", "collided", "truncated", "steps",
+          "compute_time")
+PLANNERS = ("policy", "birrt", "baseline")
+#: Target speed bands of the paper's Fig. 6 (m/s): slow 1-5, medium 5-10, fast 10-15 cm/s.
+SPEED_BANDS = (("slow", 0.0, 0.05), ("medium", 0.05, 0.10), ("fast", 0.10, 1.0))
+
+
+class EvaluationResult:
+    """Per-task outcomes of one planner on one task set (arrays named as :data:`FIELDS`), with
+    ``label`` (for tables and legends) and ``dynamic`` (static or dynamic targets)."""
+
+    def __init__(self, records: dict, label: str, dynamic: bool, meta: dict | None = None):
+        missing = [f for f in FIELDS if f not in records]
+        if missing:
+            raise ValueError(f"expected the result columns {missing}")
+        self.records = {f: np.asarray(records[f]) for f in FIELDS}
+        self.label = label
+        self.dynamic = bool(dynamic)
+        self.meta = dict(meta or {})
+
+    def __len__(self) -> int:
+        return len(self.records["task_index"])
+
+    def __repr__(self) -> str:
+        return (f"EvaluationResult({self.label!r}, {len(self)} {'dynamic' if self.dynamic else 'static'} tasks, "
+                f"success {self.success_rate():.1%})")
+
+    def success_rate(self, mask=None) -> float:
+        """Success over all tasks (or those of a boolean mask); NaN when none."""
+        s = self.records["success"] if mask is None else self.records["success"][mask]
+        return float(s.mean()) if len(s) else float("nan")
+
+    def arm_counts(self) -> list[int]:
+        """The arm counts present, ascending."""
+        return sorted(int(n) for n in np.unique(self.records["num_arms"]))
+
+    def by_arms(self) -> dict:
+        """Per arm count: tasks, success, collision and time-out rates, and the mean and median
+        compute time (s)."""
+        out = {}
+        r = self.records
+        for n in self.arm_counts():
+            m = r["num_arms"] == n
+            out[n] = {"tasks": int(m.sum()), "success": self.success_rate(m), "collided": float(r["collided"][m].mean()),
+                      "truncated": float(r["truncated"][m].mean()),
+                      "compute_time_mean": float(r["compute_time"][m].mean()),
+                      "compute_time_median": float(np.median(r["compute_time"][m]))}
+        return out
+
+    def bins(self) -> tuple:
+        """The column bins of this result's table: difficulty bins (static) or speed bands (dynamic)."""
+        return SPEED_BANDS if self.dynamic else DIFFICULTY_BINS
+
+    def _bin_mask(self, name: str, lo: float, hi: float) -> np.ndarray:
+        x = self.records["speed"] if self.dynamic else self.records["difficulty"]
+        if not self.dynamic and name == "hard":
+            return (x >= lo) & (x <= hi)  # the paper's hard bin includes 0.5
+        if not self.dynamic and name == "extreme":
+            return x > lo
+        return (x >= lo) & (x < hi)
+
+    def table(self) -> str:
+        """A markdown table of success by arm count: Table 1's easy / medium / hard / average for
+        static tasks (the average over every task of that arm count, as the original computed it;
+        the extreme bin > 0.5 beside it), Fig. 6's slow / medium / fast for dynamic ones. Each cell
+        shows the success rate and the bin's task count."""
+        names = [b[0] for b in self.bins()]
+        lines = [f"| arms | {' | '.join(names)} | average | compute time (median) |",
+                 "|---|" + "---|" * (len(names) + 2)]
+        for n in self.arm_counts():
+            arm = self.records["num_arms"] == n
+            cells = []
+            for name, lo, hi in self.bins():
+                m = arm & self._bin_mask(name, lo, hi)
+                cells.append(f"{100 * self.success_rate(m):.1f}% ({int(m.sum())})" if m.any() else "- (0)")
+            t = float(np.median(self.records["compute_time"][arm]))
+            cells.append(f"{100 * self.success_rate(arm):.1f}% ({int(arm.sum())})")
+            cells.append(_seconds(t))
+            lines.append(f"| {n} | " + " | ".join(cells) + " |")
+        return "\n".join(lines)
+
+    def plot(self, kind: str | None = None, others=(), ax=None):
+        """Plots this result (and ``others``) on one axis: ``kind="time"`` (Fig. 5: mean compute
+        time per task against arm count, log scale), ``"success"`` (success against arm count) or
+        ``"speed"`` (Fig. 6 for dynamic results: success per speed band and arm count). Default:
+        "speed" for a dynamic result, else "time". Returns the axis."""
+        import matplotlib.pyplot as plt
+        kind = kind or ("speed" if self.dynamic else "time")
+        if kind not in ("time", "success", "speed"):
+            raise ValueError(f"expected kind 'time', 'success' or 'speed', got {kind!r}")
+        if ax is None:
+            _, ax = plt.subplots(figsize=(6, 4))
+        results = [self, *others]
+        for res in results:
+            arms = res.arm_counts()
+            stats = res.by_arms()
+            if kind == "time":
+                ax.plot(arms, [stats[n]["compute_time_mean"] for n in arms], "o-", label=res.label)
+            elif kind == "success":
+                ax.plot(arms, [stats[n]["success"] for n in arms], "o-", label=res.label)
+            else:
+                for name, lo, hi in SPEED_BANDS:
+                    rates = [res.success_rate((res.records["num_arms"] == n) & res._bin_mask(name, lo, hi))
+                             for n in arms]
+                    ax.plot(arms, rates, "o-", label=f"{res.label}: {name}")
+        ax.set_xlabel("arms")
+        if kind == "time":
+            ax.set_yscale("log")
+            ax.set_ylabel("computation time per task (s, one thread)")
+        else:
+            ax.set_ylabel("success rate")
+            ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        return ax
+
+    def save(self, out) -> None:
+        """Writes results.csv and summary.json into the directory ``out``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        r = self.records
+        tmp = out / "results.csv.tmp"
+        with open(tmp, "w") as f:
+            f.write(",".join(FIELDS) + "\n")
+            for i in range(len(self)):
+                f.write(f"{int(r['task_index'][i])},{int(r['num_arms'][i])},{r['difficulty'][i]:.6f},"
+                        f"{r['speed'][i]:.6f},{int(r['success'][i])},{int(r['collided'][i])},"
+                        f"{int(r['truncated'][i])},{int(r['steps'][i])},{r['compute_time'][i]:.9f}\n")
+        os.replace(tmp, out / "results.csv")
+        summary = {"label": self.label, "dynamic": self.dynamic, "tasks": len(self), "success": self.success_rate(),
+                   "by_arms": {str(k): v for k, v in self.by_arms().items()}, **self.meta}
+        tmp = out / "summary.json.tmp"
+        tmp.write_text(json.dumps(summary, indent=2))
+        os.replace(tmp, out / "summary.json")
+
+    @staticmethod
+    def load(path) -> "EvaluationResult":
+        """Reads a directory written by :meth:`save` (or by :func:`evaluate` with ``out``)."""
+        path = Path(path)
+        if not (path / "results.csv").exists():
+            raise FileNotFoundError(f"{path} holds no results.csv")
+        data = np.loadtxt(path / "results.csv", delimiter=",", skiprows=1, ndmin=2)
+        summary = json.loads((path / "summary.json").read_text())
+        cols = {f: data[:, k] for k, f in enumerate(FIELDS)}
+        for f in ("task_index", "num_arms", "steps"):
+            cols[f] = cols[f].astype(np.int64)
+        for f in ("success", "collided", "truncated"):
+            cols[f] = cols[f].astype(bool)
+        meta = {k: v for k, v in summary.items() if k not in ("label", "dynamic", "tasks", "success", "by_arms")}
+        return EvaluationResult(cols, summary["label"], summary["dynamic"], meta)
+
+
+def _seconds(t: float) -> str:
+    return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
+
+
+def _load_tasks(tasks) -> TaskSet:
+    if isinstance(tasks, TaskSet):
+        return tasks
+    if isinstance(tasks, (str, os.PathLike)):
+        return TaskSet.load(str(tasks))
+    raise TypeError(f"expected a TaskSet or a task file / directory, got {type(tasks).__name__}")
+
+
+def _make_planner(planner, policy, dynamic: bool, seed: int):
+    """The object to run and its label."""
+    if not isinstance(planner, str):
+        return planner, getattr(planner, "label", type(planner).__name__)
+    if planner not in PLANNERS:
+        raise ValueError(f"unknown planner {planner!r}: expected one of {PLANNERS}")
+    if planner == "policy":
+        from .pretrained import pretrained_policy
+        if policy is None:
+            return pretrained_policy(), "policy (shipped)"
+        if isinstance(policy, (str, os.PathLike)):
+            return _core.Policy.load(str(policy)), f"policy ({Path(policy).stem})"
+        return policy, "policy"
+    if planner == "baseline":
+        from .baselines import JacobianBaseline
+        return JacobianBaseline(), "no-learning baseline"
+    if dynamic:
+        from .baselines import ReplanningBiRRT
+        return ReplanningBiRRT(seed=seed), "BiRRT (replanning)"
+    return None, "BiRRT"  # static BiRRT runs in C++ (see _run_chunk)
+
+
+def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: int, num_envs: int,
+               seed: int) -> dict:
+    sub = tasks.select(indices)
+    if planner == "birrt" and not tasks.dynamic:
+        opts = _core.BiRRTOptions()
+        opts.seed = int(seed)
+        raw = _core.plan_experts(sub.to_source(), np.arange(len(sub), dtype=np.uint64), _core.EnvConfig(), "native",
+                                 opts, _core.ExpertActionOptions(), True, int(threads), False, 0.0)
+        success = raw["success"] & raw["reached"] & ~raw["collided"]
+        return {"success": success, "collided": raw["success"] & raw["collided"],
+                "truncated": raw["success"] & ~raw["reached"] & ~raw["collided"], "steps": raw["steps"],
+                "compute_time": raw["seconds"]}
+    from .baselines import run_episodes
+    r = run_episodes(runner, sub, num_envs=num_envs, threads=threads)
+    return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
+
+
+def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
+             chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True) -> EvaluationResult:
+    """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
+    task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
+
+    ``policy`` is the policy for "policy" (an :class:`armada.Policy` or a path; default: the
+    shipped one). ``threads`` are C++ threads (env stepping, or BiRRT tasks in parallel).
+    With ``out``, chunks of ``chunk`` tasks are written to ``out/chunks`` as they finish, a rerun
+    skips the chunks already there (after checking that they belong to the same evaluation), and
+    the final result is saved to ``out``."""
+    if tasks is None:
+        raise ValueError("expected a task set to evaluate")
+    ts = _load_tasks(tasks)
+    if len(ts) == 0:
+        raise ValueError("the task set is empty")
+    if chunk < 1 or threads < 1 or num_envs < 1:
+        raise ValueError("expected chunk, threads and num_envs >= 1")
+    runner, default_label = _make_planner(planner, policy, ts.dynamic, seed)
+    label = label or default_label
+    meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
+            if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
+    chunks_dir = None
+    if out is not None:
+        chunks_dir = Path(out) / "chunks"
+        chunks_dir.mkdir(parents=True, exist_ok=True)
+        manifest = Path(out) / "manifest.json"
+        claim = {**meta, "label": label, "chunk": int(chunk), "dynamic": ts.dynamic,
+                 "difficulty_sum": float(ts.difficulty.sum())}
+        if manifest.exists():
+            old = json.loads(manifest.read_text())
+            if old != claim:
+                raise ValueError(f"{out} holds another evaluation ({old}); choose another out")
+        else:
+            manifest.write_text(json.dumps(claim, indent=2))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(ts), unit="task", desc=f"evaluate {label}")
+    parts = []
+    for start in range(0, len(ts), chunk):
+        indices = np.arange(start, min(len(ts), start + chunk))
+        path = chunks_dir / f"chunk-{start // chunk:05d}.npz" if chunks_dir is not None else None
+        if path is not None and path.exists():
+            with np.load(path) as z:
+                part = {k: z[k] for k in z.files}
+        else:
+            part = _run_chunk(planner, runner, ts, indices, threads, num_envs, seed + start)
+            if path is not None:
+                tmp = path.with_suffix(".tmp.npz")
+                np.savez(tmp, **part)
+                os.replace(tmp, path)
+        parts.append(part)
+        if bar is not None:
+            bar.update(len(indices))
+    if bar is not None:
+        bar.close()
+    records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    records.update(task_index=np.arange(len(ts)), num_arms=ts.arm_counts.astype(np.int64), difficulty=ts.difficulty,
+                   speed=ts.speed)
+    result = EvaluationResult(records, label, ts.dynamic, meta)
+    if out is not None:
+        result.save(out)
+    return result
+
+
+def report(results, out, title: str = "armada evaluation") -> Path:
+    """Writes ``out/report.md`` and its figures for a list of results (or result directories):
+    Table 1 (static success by arm count and difficulty, one table per planner), Table 2 (the
+    average success of every static result side by side: the ablations), Fig. 5 (compute time
+    against arm count, fig5_time.png) and Fig. 6 (dynamic success by speed band,
+    fig6_dynamic.png). Returns the report's path."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    results = [r if isinstance(r, EvaluationResult) else EvaluationResult.load(r) for r in results]
+    if not results:
+        raise ValueError("expected at least one result")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    static = [r for r in results if not r.dynamic]
+    dynamic = [r for r in results if r.dynamic]
+    lines = [f"# {title}", "",
+             "Success: every arm within 2 cm / 0.1 rad of its target at some step, no collision, at most 500 "
+             "steps. Cells give the success rate and, in parentheses, the number of tasks in the bin. As in the "
+             "original, the easy / medium / hard columns hold only tasks of difficulty <= 0.5 while the average "
+             "holds every task of that arm count; the extreme column (> 0.5) shows the rest. Compute time is per "
+             "task on one thread.", ""]
+    for r in static:
+        lines += [f"## Table 1: {r.label}, static targets ({len(r)} tasks)", "", r.table(), ""]
+    if len(static) > 1:
+        arms = sorted(set().union(*(r.arm_counts() for r in static)))
+        lines += ["## Table 2: average static success by planner", "",
+                  "| planner | " + " | ".join(str(n) for n in arms) + " | all |", "|---|" + "---|" * (len(arms) + 1)]
+        for r in static:
+            cells = [f"{100 * r.success_rate(r.records['num_arms'] == n):.1f}%" if n in r.arm_counts() else "-"
+                     for n in arms]
+            lines.append(f"| {r.label} | " + " | ".join(cells) + f" | {100 * r.success_rate():.1f}% |")
+        lines.append("")
+    if static:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+        static[0].plot("time", others=static[1:], ax=axes[0])
+        axes[0].set_title("Fig. 5: computation time (static tasks)")
+        static[0].plot("success", others=static[1:], ax=axes[1])
+        axes[1].set_title("success (static tasks)")
+        fig.tight_layout()
+        fig.savefig(out / "fig5_time.png", dpi=110)
+        plt.close(fig)
+        lines += ["## Fig. 5: computation time against arm count", "", "![Fig. 5](fig5_time.png)", ""]
+    for r in dynamic:
+        lines += [f"## Fig. 6 data: {r.label}, dynamic targets ({len(r)} tasks)", "", r.table(), ""]
+    if dynamic:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        dynamic[0].plot("speed", others=dynamic[1:], ax=ax)
+        ax.set_title("Fig. 6: dynamic targets by speed band")
+        fig.tight_layout()
+        fig.savefig(out / "fig6_dynamic.png", dpi=110)
+        plt.close(fig)
+        lines += ["## Fig. 6: dynamic success by speed band", "", "![Fig. 6](fig6_dynamic.png)", ""]
+    path = out / "report.md"
+    path.write_text("\n".join(lines))
+    return path

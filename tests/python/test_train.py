@@ -1,0 +1,159 @@
+"""armada.train: presets, the training loop with expert demonstrations on failure, atomic
+checkpoints and resuming after kill -9, the `armada train` command."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import armada
+
+learn = pytest.importorskip("armada._learn", reason="armada._learn not built (libtorch-dev not installed)")
+from armada.train import TrainConfig, Trainer, load_log, plot_learning_curves, train  # noqa: E402
+
+# A run that exercises every phase in seconds.
+TINY = dict(arms=[1, 1], num_envs=8, hidden=16, actor_widths=[16, 12], critic_widths=[16], batch=32, replay=5000,
+            warmup=200, demo_buffer=5000, prefill_demonstrations=40, bc_updates=60, critic_warmup_updates=3,
+            total_updates=40, log_every=5, checkpoint_every=10, eval_every=20, eval_tasks=8, torch_threads=1,
+            expert_from="both", bc_lr=1e-3)
+
+
+def test_presets_load_and_bad_options_raise():
+    paper = TrainConfig.from_yaml("paper")
+    assert (paper.hidden, paper.batch, paper.actor_lr, paper.critic_lr, paper.gamma, paper.tau, paper.warmup,
+            paper.replay, paper.alpha) == (256, 4096, 5e-4, 1e-3, 0.99, 0.001, 20000, 50000, 0.001)
+    assert paper.expert_on_failure and paper.demo_buffer == 0 and paper.env == "curriculum"
+    fast = TrainConfig.from_yaml("fast")
+    assert fast.demo_buffer > 0 and fast.bc_updates > 0 and fast.critic_layer_norm
+    with pytest.raises(ValueError, match="unknown training options"):
+        TrainConfig.from_dict({"hiden": 3})
+    with pytest.raises(ValueError, match="batch"):
+        fast.replace(batch=0)
+    with pytest.raises(ValueError, match="demo_fraction"):
+        fast.replace(demo_fraction=1.5)
+    with pytest.raises(ValueError, match="demo_buffer"):
+        paper.replace(bc_updates=10)
+    with pytest.raises(FileNotFoundError):
+        TrainConfig.from_yaml("no-such-preset")
+
+
+def test_sac_save_and_load_restore_the_learner(tmp_path):
+    options = TrainConfig.from_dict(TINY).sac_options()
+    a = learn.Sac(options)
+    buf = armada._core.ReplayBuffer(1000, seed=0)
+    env = armada.VecEnv(num_envs=4, arms=2)
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        actions = np.random.default_rng(0).uniform(-0.2, 0.2, env.action_space.shape)
+        nxt, _, term, _, info = env.step(actions)
+        buf.add_batch(obs, actions, info["arm_rewards"], nxt, np.repeat(term[:, None], 2, 1))
+        obs = nxt
+    for _ in range(3):
+        a.update(buf.sample(16))
+    a.save(str(tmp_path / "sac.pt"))
+    b = learn.Sac(options.__class__())  # default sizes: loading must refuse them
+    with pytest.raises(ValueError, match="cannot load"):
+        b.load(str(tmp_path / "sac.pt"))
+    c = learn.Sac(TrainConfig.from_dict({**TINY, "seed": 5}).sac_options())
+    c.load(str(tmp_path / "sac.pt"))
+    assert c.updates == 3
+    for k, v in a.actor_arrays().items():
+        np.testing.assert_array_equal(c.actor_arrays()[k], v)
+    with pytest.raises(ValueError, match="cannot load"):
+        c.load(str(tmp_path / "missing.pt"))
+
+
+def test_replay_buffer_snapshot_round_trip(tmp_path):
+    buf = armada._core.ReplayBuffer(100, seed=3)
+    env = armada.VecEnv(num_envs=3, arms=(1, 3), max_arms=3)
+    obs, _ = env.reset(seed=1)
+    actions = np.zeros(env.action_space.shape)
+    nxt, _, term, _, info = env.step(actions)
+    buf.add_batch(obs, actions, info["arm_rewards"], nxt, np.repeat(term[:, None], 3, 1))
+    buf.save(str(tmp_path / "b.bin"))
+    other = armada._core.ReplayBuffer(100, seed=9)
+    other.load(str(tmp_path / "b.bin"))
+    other.rng_state = buf.rng_state
+    x, y = buf.sample(10), other.sample(10)
+    for k in x:
+        np.testing.assert_array_equal(x[k], y[k])
+    with pytest.raises(ValueError):
+        other.rng_state = "not a state"
+    (tmp_path / "bad.bin").write_bytes(b"garbage")
+    with pytest.raises(ValueError):
+        other.load(str(tmp_path / "bad.bin"))
+
+
+def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
+    run = tmp_path / "run"
+    summary = train(TrainConfig.from_dict(TINY), out=run, progress=False)
+    assert summary["updates"] == 40 and summary["bc_steps"] == 60 and summary["critic_warmup_done"] == 3
+    # Every failed episode's task was planned and its demonstration stored.
+    assert summary["expert_tasks"] >= 40 + 16 and summary["expert_stored"] > 40
+    assert summary["episodes"] > 0 and summary["transitions"] > 200
+    policy = armada.Policy.load(str(run / "policy.armadapl"))
+    assert policy.hidden == 16
+    assert (run / "best.armadapl").exists()
+    log = load_log(run)
+    bc = (log["phase"] == "bc") & np.isnan(log["eval_success"])
+    assert bc.sum() == 12 and log["bc_loss"][bc][-1] < log["bc_loss"][bc][0]  # cloning fits the demonstrations
+    assert np.isfinite(log["eval_success"][log["phase"] == "bc"]).sum() == 1  # the warm start is evaluated
+    sac = log["phase"] == "sac"
+    assert np.all(np.diff(log["updates"][sac]) > 0) and np.all(np.diff(log["env_steps"][sac]) >= 0)
+    assert np.isfinite(log["eval_success"][sac]).sum() == 2  # updates 20 and 40
+    assert log["phase"][-1] == "final"
+    kept = [p for p in (run / "checkpoints").iterdir() if p.is_dir()]
+    assert len(kept) == 2 and (run / "checkpoints" / "latest").read_text() in {p.name for p in kept}
+    with pytest.raises(FileExistsError):
+        Trainer(TrainConfig.from_dict(TINY), run, progress=False)
+    with pytest.raises(ValueError, match="another config"):
+        Trainer(TrainConfig.from_dict({**TINY, "seed": 1}), run, resume=True, progress=False)
+    fig = plot_learning_curves({"tiny": run}, tmp_path / "curves.png")
+    assert (tmp_path / "curves.png").stat().st_size > 1000 and len(fig.axes) == 2
+
+
+def test_kill_9_then_resume_loses_at_most_one_interval(tmp_path):
+    run = tmp_path / "run"
+    sets = [f"{k}={v}" for k, v in {**TINY, "total_updates": 400, "eval_every": 0, "eval_tasks": 0,
+                                     "checkpoint_every": 20}.items()]
+    args = [sys.executable, "-m", "armada.cli", "train", "--out", str(run), "--quiet"]
+    for s in sets:
+        args += ["--set", s.replace(" ", "")]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    latest = run / "checkpoints" / "latest"
+    deadline = time.time() + 120
+    # Kill once SAC checkpoints exist (the name holds the update count first).
+    while time.time() < deadline and proc.poll() is None:
+        if latest.exists() and int(latest.read_text().split("-")[1]) >= 40:
+            break
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.stdout.read().decode()
+    time.sleep(0.3)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    name = latest.read_text()
+    saved_updates = int(name.split("-")[1])
+    rows_before = load_log(run)
+    assert rows_before["updates"].max() < saved_updates + 20 + 5  # it died within the next interval
+    out = subprocess.run([sys.executable, "-m", "armada.cli", "train", "--out", str(run), "--resume", "--quiet"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    log = load_log(run)
+    sac = log["phase"] != "bc"
+    updates = log["updates"][sac]
+    # One row per log interval, none repeated or missing across the kill.
+    assert np.all(np.diff(updates[:-1]) == 5) and updates[-1] == 400
+    assert np.all(np.diff(log["wall_time"]) >= 0)
+    assert "400 updates" in out.stdout
+
+
+def test_cli_train_reports_bad_options(tmp_path):
+    from armada.cli import main
+    assert main(["train", "--out", str(tmp_path / "x"), "--set", "nosuch=1", "--quiet"]) == 2
+    assert main(["train", "--out", str(tmp_path / "x"), "--resume", "--set", "batch=3"]) == 2
+    assert main(["train", "--out", str(tmp_path / "empty"), "--resume", "--quiet"]) == 2
