@@ -1,9 +1,9 @@
 """The ``armada`` command line.
 
-``armada demo`` samples a multi-arm task, runs the no-learning Jacobian baseline on it through
-the env, reports every arm's outcome, writes the episode as an animated GIF (or MP4), and
-evaluates the baseline on a batch of tasks per arm count. (The pretrained policy takes the
-baseline's place once it exists.)
+``armada demo`` samples a multi-arm task, runs the shipped decentralized policy and the
+no-learning Jacobian baseline on it through the env, reports every arm's outcome, writes the
+policy's episode as an animated GIF (or MP4), and evaluates both on a batch of tasks per arm
+count.
 
 ``armada generate-tasks`` writes a task data set (see :mod:`armada.tasks`).
 ``armada plan-experts`` writes BiRRT demonstrations for a task set (see :mod:`armada.expert`).
@@ -39,42 +39,54 @@ def _demo(args) -> int:
         verdicts.append(f"{backend} {'collides' if c.motion_in_collision(task.start, task.goal, 0.05) else 'free'}")
     print("straight joint-space edge start -> goal at 0.05 rad: " + ", ".join(verdicts))
 
-    # The no-learning baseline through the env: each arm follows its own Jacobian toward its
-    # target, ignoring the others. (The pretrained policy takes its place once it exists.)
-    planner = armada.JacobianBaseline()
-    env = armada.MultiArmEnv(tasks=tasks, render_mode="rgb_array" if args.out else None)
-    t0 = time.perf_counter()
-    if args.out:
-        result = record_episode(env, planner, args.out, seed=args.seed)
+    # The shipped decentralized policy (every arm runs the same network on its own observation),
+    # beside the no-learning baseline, which steps each arm along its Jacobian ignoring the others.
+    planners = []
+    if args.policy or armada.available_policies():
+        policy = armada.Policy.load(args.policy) if args.policy else armada.pretrained_policy()
+        name = args.policy or f"shipped policy {armada.pretrained.DEFAULT!r}"
+        planners.append((f"decentralized policy ({name})", policy, lambda obs: policy.act(obs).reshape(-1)))
     else:
-        obs, info = env.reset(seed=args.seed)
-        done, steps = False, 0
-        while not done:
-            obs, _, term, trunc, info = env.step(planner(obs))
-            done, steps = term or trunc, steps + 1
-        n = int(info["num_arms"])
-        result = {"steps": steps, "success": bool(info["success"]), "collided": info["collided"][:n],
-                  "reached": info["reached"][:n], "position_error": info["position_error"][:n],
-                  "orientation_error": info["orientation_error"][:n]}
-    dt = time.perf_counter() - t0
-    print(f"\nJacobian baseline on this task: {'SUCCESS' if result['success'] else 'failure'} after "
-          f"{result['steps']} steps ({result['steps'] * 0.05:.2f} s simulated, {dt:.2f} s wall incl. drawing)")
-    for i in range(args.arms):
-        state = "COLLIDED" if result["collided"][i] else ("reached" if result["reached"][i] else "not reached")
-        print(f"  arm {i}: {state:11s} position error {100 * result['position_error'][i]:6.2f} cm, "
-              f"orientation error {result['orientation_error'][i]:.3f} rad")
-    if args.out:
-        print(f"wrote {args.out} ({len(result['frames'])} frames)")
+        print("no shipped policy in this installation: showing the no-learning baseline only")
+    baseline = armada.JacobianBaseline()
+    planners.append(("Jacobian baseline (no learning)", baseline, baseline))
+    for k, (label, _, act) in enumerate(planners):
+        record = args.out if k == 0 else ""
+        env = armada.MultiArmEnv(tasks=tasks, render_mode="rgb_array" if record else None)
+        t0 = time.perf_counter()
+        if record:
+            result = record_episode(env, act, record, seed=args.seed)
+        else:
+            obs, info = env.reset(seed=args.seed)
+            done, steps = False, 0
+            while not done:
+                obs, _, term, trunc, info = env.step(act(obs))
+                done, steps = term or trunc, steps + 1
+            n = int(info["num_arms"])
+            result = {"steps": steps, "success": bool(info["success"]), "collided": info["collided"][:n],
+                      "reached": info["reached"][:n], "position_error": info["position_error"][:n],
+                      "orientation_error": info["orientation_error"][:n]}
+        dt = time.perf_counter() - t0
+        print(f"\n{label}: {'SUCCESS' if result['success'] else 'failure'} after {result['steps']} steps "
+              f"({result['steps'] * 0.05:.2f} s simulated, {dt:.2f} s wall{' incl. drawing' if record else ''})")
+        for i in range(args.arms):
+            state = "COLLIDED" if result["collided"][i] else ("reached" if result["reached"][i] else "not reached")
+            print(f"  arm {i}: {state:11s} position error {100 * result['position_error'][i]:6.2f} cm, "
+                  f"orientation error {result['orientation_error'][i]:.3f} rad")
+        if record:
+            print(f"wrote {record} ({len(result['frames'])} frames)")
 
     if args.episodes > 0:
-        print(f"\nJacobian baseline over {args.episodes} tasks per arm count (2 cm / 0.1 rad, 500 steps):")
+        print(f"\nSuccess over {args.episodes} tasks per arm count (2 cm / 0.1 rad, no collision, 500 steps):")
         for n in range(1, args.arms + 1):
             ts = armada.generate_tasks(args.episodes, arms=n, seed=args.seed + 1000)
-            t0 = time.perf_counter()
-            r = armada.run_episodes(planner, ts, num_envs=16, threads=2)
-            dt = time.perf_counter() - t0
-            print(f"  {n} arms: success {100 * r['success_rate']:5.1f}%  collision {100 * r['collided'].mean():5.1f}%  "
-                  f"truncated {100 * r['truncated'].mean():5.1f}%  ({dt:.2f} s)")
+            for label, planner, _ in planners:
+                t0 = time.perf_counter()
+                r = armada.run_episodes(planner, ts, num_envs=16, threads=2)
+                dt = time.perf_counter() - t0
+                print(f"  {n} arms, {label.split(' (')[0]:22s}: success {100 * r['success_rate']:5.1f}%  "
+                      f"collision {100 * r['collided'].mean():5.1f}%  truncated {100 * r['truncated'].mean():5.1f}%  "
+                      f"({dt:.2f} s)")
     return 0
 
 
@@ -277,7 +289,8 @@ def main(argv=None) -> int:
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="armada_demo.gif", help="animation to write, .gif or .mp4 ('' for none)")
     demo.add_argument("--episodes", type=int, default=50,
-                      help="also evaluate the baseline on this many tasks per arm count (0: skip)")
+                      help="also evaluate the planners on this many tasks per arm count (0: skip)")
+    demo.add_argument("--policy", default=None, help="policy file to run (default: the shipped policy)")
     gen = sub.add_parser("generate-tasks", help="generate a task data set (resumable)")
     gen.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
     gen.add_argument("--num", type=int, required=True, help="number of tasks")

@@ -159,9 +159,9 @@ class EvaluationResult:
         with open(tmp, "w") as f:
             f.write(",".join(FIELDS) + "\n")
             for i in range(len(self)):
-                f.write(f"{int(r['task_index'][i])},{int(r['num_arms'][i])},{r['difficulty'][i]:.6f},"
-                        f"{r['speed'][i]:.6f},{int(r['success'][i])},{int(r['collided'][i])},"
-                        f"{int(r['truncated'][i])},{int(r['steps'][i])},{r['compute_time'][i]:.9f}\n")
+                f.write(f"{int(r['task_index'][i])},{int(r['num_arms'][i])},{r['difficulty'][i]:.17g},"
+                        f"{r['speed'][i]:.17g},{int(r['success'][i])},{int(r['collided'][i])},"
+                        f"{int(r['truncated'][i])},{int(r['steps'][i])},{r['compute_time'][i]:.9g}\n")
         os.replace(tmp, out / "results.csv")
         summary = {"label": self.label, "dynamic": self.dynamic, "tasks": len(self), "success": self.success_rate(),
                    "by_arms": {str(k): v for k, v in self.by_arms().items()}, **self.meta}

@@ -127,10 +127,10 @@ TEST(SequenceReplayBuffer, SaveAndLoadRestoreEveryTransitionInOrder) {
   small.load(path);
   EXPECT_EQ(small.size(), 2);
   std::mt19937_64 rng(3);
-  std::vector<float> obs(6), next(6), actions(2), rewards(1), terminal(1);
+  std::vector<float> obs(S * 3), next(S * 3), actions(2), rewards(1), terminal(1);
   std::vector<std::int32_t> len(1), next_len(1);
   for (int k = 0; k < 20; ++k) {
-    small.sample(1, rng, 2 + 1, obs.data(), len.data(), actions.data(), rewards.data(), next.data(), next_len.data(),
+    small.sample(1, rng, S, obs.data(), len.data(), actions.data(), rewards.data(), next.data(), next_len.data(),
                  terminal.data());
     EXPECT_GE(actions[0], 7.0f);
   }
