@@ -21,9 +21,10 @@ for ``critic_warmup_updates`` steps before the actor follows them.
 A run directory holds ``config.yaml`` (the resolved options), ``log.csv`` (one row per
 ``log_every`` updates; TensorBoard events as well when ``tensorboardX`` is installed),
 ``policy.armadapl`` (the latest actor, for :meth:`armada.Policy.load`), ``best.armadapl`` (the
-best evaluated one) and ``checkpoints/`` (learner, buffers and loop state every
-``checkpoint_every`` updates, written to a fresh directory that a ``latest`` file then points
-to, so a kill -9 loses at most one interval).
+best evaluated one), ``bc.armadapl`` (the actor at the end of the warm start) and
+``checkpoints/`` (learner, buffers and loop state every ``checkpoint_every`` updates, written to
+a fresh directory that a ``latest`` file then points to, so a kill -9 loses at most one
+interval).
 """
 
 from __future__ import annotations
@@ -582,6 +583,8 @@ class Trainer:
             if bar is not None:
                 bar.close()
             self._sync_policy()
+            if s["bc_steps"] == c.bc_updates:
+                self.policy.save(str(self.run_dir / "bc.armadapl"))  # the "No RL (BC)" policy of this run
             if s["bc_steps"] == c.bc_updates and c.eval_tasks:
                 # The warm start's own result: where the SAC curve starts from.
                 self.log.write(self._row("bc", {"bc_loss": loss, **self.evaluate()}, t0))
@@ -679,7 +682,8 @@ def load_log(run) -> dict:
 def plot_learning_curves(runs: dict, path=None):
     """Success against env steps and against wall time for runs {label: run directory}: the
     training success (at the curriculum's tolerance, last 100 episodes) and the held-out success
-    at 2 cm / 0.1 rad. Returns the matplotlib figure (saved to ``path`` when given)."""
+    at 2 cm / 0.1 rad (from the end of the warm start, marked by a dotted line, on). Returns the
+    matplotlib figure (saved to ``path`` when given)."""
     import matplotlib
     if path is not None:
         matplotlib.use("Agg")
@@ -688,14 +692,17 @@ def plot_learning_curves(runs: dict, path=None):
     for label, run in runs.items():
         log = load_log(run)
         sac = log["phase"] != "bc"
+        ev = ~np.isnan(log["eval_success"])  # the warm start's evaluation (a "bc" row) included
         for ax, x in zip(axes, ("env_steps", "wall_time")):
             xs = log[x] if x == "env_steps" else log[x] / 3600.0
             line, = ax.plot(xs[sac], log["train_success"][sac], alpha=0.5, label=f"{label}: training (curriculum)")
-            ev = sac & ~np.isnan(log["eval_success"])
             ax.plot(xs[ev], log["eval_success"][ev], "o-", color=line.get_color(), label=f"{label}: held-out 2 cm")
+            if (~sac).any():  # where the warm start (demonstrations, cloning) ended
+                ax.axvline(xs[~sac][-1], color=line.get_color(), ls=":", lw=1)
     axes[0].set_xlabel("env steps")
     axes[1].set_xlabel("wall time (h)")
     for ax in axes:
+        ax.set_xlim(left=0)
         ax.set_ylabel("success rate")
         ax.set_ylim(0, 1)
         ax.grid(alpha=0.3)

@@ -81,7 +81,21 @@ def test_sac_update_learns_on_a_fixed_batch_and_exports_the_actor():
         stats = sac.update(batch)
     assert sac.updates == 61
     assert stats["critic_loss"] < first["critic_loss"]
-    assert set(stats) == {"critic_loss", "actor_loss", "q_mean", "log_prob"}
+    assert set(stats) == {"critic_loss", "actor_loss", "q_mean", "log_prob", "bc_loss"}
+    assert stats["bc_loss"] == 0.0  # no bc_weight, no demonstration flags
+    # The behaviour-cloning term pulls the action mean toward the demonstrations' actions.
+    options.bc_weight = 10.0
+    anchored = learn.Sac(options)
+    flagged = {**batch, "demonstration": np.ones(128, np.float32)}
+    first_bc = anchored.update(flagged)["bc_loss"]
+    for _ in range(60):
+        last_bc = anchored.update(flagged)["bc_loss"]
+    assert 0 < last_bc < 0.5 * first_bc
+    # Critic-only updates leave the actor alone.
+    before = anchored.actor_arrays()
+    anchored.update(flagged, update_actor=False)
+    for k, v in anchored.actor_arrays().items():
+        np.testing.assert_array_equal(v, before[k])
     policy = armada.Policy.from_arrays(sac.actor_arrays())
     actions = policy.act(batch["obs"], batch["length"])
     assert actions.shape == (128, 6) and np.abs(actions).max() <= 1.0

@@ -98,7 +98,7 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
     assert summary["episodes"] > 0 and summary["transitions"] > 200
     policy = armada.Policy.load(str(run / "policy.armadapl"))
     assert policy.hidden == 16
-    assert (run / "best.armadapl").exists()
+    assert (run / "best.armadapl").exists() and (run / "bc.armadapl").exists()
     log = load_log(run)
     bc = (log["phase"] == "bc") & np.isnan(log["eval_success"])
     assert bc.sum() == 12 and log["bc_loss"][bc][-1] < log["bc_loss"][bc][0]  # cloning fits the demonstrations
