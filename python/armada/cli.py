@@ -226,13 +226,12 @@ def _train(args) -> int:
     from armada.train import TrainConfig, train
     overrides = dict(args.set or [])
     if args.resume:
-        if overrides or args.config:
-            print("armada train: --resume continues the run with its saved config; drop --config and --set",
-                  file=sys.stderr)
+        if args.config:
+            print("armada train: --resume continues the run with its saved config; drop --config", file=sys.stderr)
             return 2
         try:
-            summary = train(None, out=args.out, resume=True, progress=not args.quiet)
-        except FileNotFoundError as e:
+            summary = train(None, out=args.out, resume=True, progress=not args.quiet, **overrides)
+        except (FileNotFoundError, ValueError) as e:
             print(f"armada train: {e}", file=sys.stderr)
             return 2
     else:
@@ -317,7 +316,8 @@ def main(argv=None) -> int:
     tr.add_argument("--out", required=True, help="run directory (config, log.csv, checkpoints, policy.armadapl)")
     tr.add_argument("--set", type=_parse_override, action="append", metavar="KEY=VALUE",
                     help="override one option of the config (repeatable), e.g. --set arms=[1,1]")
-    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint "
+                                                         "(--set may then change only the budget and threads)")
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
     ev = sub.add_parser("evaluate", help="run a planner on a test set (resumable; results.csv, summary.json)")
     ev.add_argument("--planner", choices=["policy", "birrt", "baseline"], default="policy")

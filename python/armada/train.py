@@ -232,6 +232,10 @@ class TrainConfig:
 _PREFILL_KEY_BASE = 1 << 62
 _EVAL_SEED = 987_654_321
 
+#: Options a resumed run may change: its budget and the threads it runs on, never what it learns.
+RESUMABLE_CHANGES = ("torch_threads", "env_threads", "time_limit", "total_updates", "checkpoint_every",
+                     "keep_checkpoints")
+
 _LOG_FIELDS = ["phase", "updates", "env_steps", "transitions", "episodes", "wall_time", "train_success",
                "train_collision", "curriculum_level", "position_tolerance", "eval_success", "eval_collision",
                "critic_loss", "actor_loss", "bc_loss", "q_mean", "log_prob", "replay", "demonstrations",
@@ -278,8 +282,8 @@ class _Log:
 class Trainer:
     """One training run in a directory (see the module docstring). ``Trainer(config, out)`` starts a
     run (``out`` must not hold one); ``Trainer(None, out, resume=True)`` continues the run in
-    ``out`` from its latest checkpoint with its saved config (a config given with resume must
-    equal it). :meth:`run` trains until the budget is spent and returns the summary."""
+    ``out`` from its latest checkpoint with its saved config (a config given with resume may
+    differ from it only in :data:`RESUMABLE_CHANGES`). :meth:`run` trains until the budget is spent and returns the summary."""
 
     def __init__(self, config: TrainConfig | None, out, resume: bool = False, progress: bool = True):
         try:
@@ -295,8 +299,17 @@ class Trainer:
             if not saved.exists():
                 raise FileNotFoundError(f"{self.run_dir} holds no run to resume (no config.yaml)")
             stored = TrainConfig.from_yaml(saved)
-            if config is not None and config.to_dict() != stored.to_dict():
-                raise ValueError(f"{self.run_dir} was started with another config; resume it without one")
+            if config is not None:
+                changed = {k for k, v in config.to_dict().items() if stored.to_dict()[k] != v}
+                if changed - set(RESUMABLE_CHANGES):
+                    raise ValueError(f"{self.run_dir} was started with another config (differs in "
+                                     f"{sorted(changed - set(RESUMABLE_CHANGES))}); resume it without one, or change "
+                                     f"only {list(RESUMABLE_CHANGES)}")
+                if changed:  # budget and resources only: recorded for the next resume
+                    tmp = saved.with_suffix(".yaml.tmp")
+                    tmp.write_text(yaml.safe_dump(config.to_dict(), sort_keys=False))
+                    os.replace(tmp, saved)
+                stored = config
             config = stored
         else:
             if config is None:
@@ -578,16 +591,16 @@ class Trainer:
                     bar.update(1)
                 if s["bc_steps"] % c.log_every == 0:
                     self.log.write(self._row("bc", {"bc_loss": loss}, t0))
-                if s["bc_steps"] % c.checkpoint_every == 0 or s["bc_steps"] == c.bc_updates:
+                if s["bc_steps"] % c.checkpoint_every == 0 and s["bc_steps"] < c.bc_updates:
                     t0 = self._checkpoint(t0)
             if bar is not None:
                 bar.close()
             self._sync_policy()
             if s["bc_steps"] == c.bc_updates:
                 self.policy.save(str(self.run_dir / "bc.armadapl"))  # the "No RL (BC)" policy of this run
-            if s["bc_steps"] == c.bc_updates and c.eval_tasks:
-                # The warm start's own result: where the SAC curve starts from.
-                self.log.write(self._row("bc", {"bc_loss": loss, **self.evaluate()}, t0))
+                if c.eval_tasks:  # the warm start's own result: where the SAC curve starts from
+                    self.log.write(self._row("bc", {"bc_loss": loss, **self.evaluate()}, t0))
+                t0 = self._checkpoint(t0)
         # SAC.
         self.sac.set_actor_learning_rate(c.actor_lr)
         env_seed = (c.seed * 1_000_003 + s["resumes"]) % (2**63)
@@ -611,6 +624,8 @@ class Trainer:
                 stats = self.sac.update(self._batch(), update_actor=not critic_only)
                 if critic_only:
                     s["critic_warmup_done"] += 1
+                    if s["critic_warmup_done"] % c.checkpoint_every == 0:
+                        t0 = self._checkpoint(t0)
                     continue
                 s["updates"] += 1
                 if bar is not None:
@@ -654,7 +669,8 @@ def train(config="fast", out="runs/default", resume: bool = False, progress: boo
     """Trains a policy (see the module docstring). ``config`` is a preset name ("paper", "fast"),
     a YAML path or a :class:`TrainConfig`; keyword overrides change single options. With
     ``resume`` the run in ``out`` continues from its latest checkpoint with its saved config
-    (``config`` may then be None; any other config or override must equal the saved one).
+    (``config`` may then be None); overrides, or a config that differs from the saved one, may
+    change only :data:`RESUMABLE_CHANGES` (budget and threads).
     Returns the summary; the policy is ``out/policy.armadapl``."""
     cfg = None
     if config is not None:
@@ -662,7 +678,9 @@ def train(config="fast", out="runs/default", resume: bool = False, progress: boo
         if overrides:
             cfg = cfg.replace(**overrides)
     elif overrides:
-        raise ValueError("overrides need a config to change")
+        if not resume:
+            raise ValueError("overrides need a config to change")
+        cfg = TrainConfig.from_yaml(Path(out) / "config.yaml").replace(**overrides)
     return Trainer(cfg, out, resume=resume, progress=progress).run()
 
 

@@ -113,6 +113,9 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
         Trainer(TrainConfig.from_dict(TINY), run, progress=False)
     with pytest.raises(ValueError, match="another config"):
         Trainer(TrainConfig.from_dict({**TINY, "seed": 1}), run, resume=True, progress=False)
+    # The budget may grow on resume: the run continues to the new total.
+    more = train(None, out=run, resume=True, progress=False, total_updates=50, torch_threads=2)
+    assert more["updates"] == 50 and TrainConfig.from_yaml(run / "config.yaml").total_updates == 50
     fig = plot_learning_curves({"tiny": run}, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 1000 and len(fig.axes) == 2
 
@@ -156,4 +159,5 @@ def test_cli_train_reports_bad_options(tmp_path):
     from armada.cli import main
     assert main(["train", "--out", str(tmp_path / "x"), "--set", "nosuch=1", "--quiet"]) == 2
     assert main(["train", "--out", str(tmp_path / "x"), "--resume", "--set", "batch=3"]) == 2
+    assert main(["train", "--out", str(tmp_path / "x"), "--resume", "--config", "fast"]) == 2
     assert main(["train", "--out", str(tmp_path / "empty"), "--resume", "--quiet"]) == 2
