@@ -41,11 +41,21 @@ def _demo(args) -> int:
 
     # The shipped decentralized policy (every arm runs the same network on its own observation),
     # beside the no-learning baseline, which steps each arm along its Jacobian ignoring the others.
+    from armada.pretrained import policy_for_arms
+
+    def policy_of(n):  # (label, policy) for an n-arm team, None without one
+        if args.policy:
+            return args.policy, armada.Policy.load(args.policy)
+        if not armada.available_policies():
+            return None
+        name = policy_for_arms(n)
+        return f"shipped {name}", armada.pretrained_policy(name)
+
     planners = []
-    if args.policy or armada.available_policies():
-        policy = armada.Policy.load(args.policy) if args.policy else armada.pretrained_policy()
-        name = args.policy or f"shipped policy {armada.pretrained.DEFAULT!r}"
-        planners.append((f"decentralized policy ({name})", policy, lambda obs: policy.act(obs).reshape(-1)))
+    chosen = policy_of(args.arms)
+    if chosen is not None:
+        policy = chosen[1]
+        planners.append((f"decentralized policy ({chosen[0]})", policy, lambda obs: policy.act(obs).reshape(-1)))
     else:
         print("no shipped policy in this installation: showing the no-learning baseline only")
     baseline = armada.JacobianBaseline()
@@ -80,11 +90,15 @@ def _demo(args) -> int:
         print(f"\nSuccess over {args.episodes} tasks per arm count (2 cm / 0.1 rad, no collision, 500 steps):")
         for n in range(1, args.arms + 1):
             ts = armada.generate_tasks(args.episodes, arms=n, seed=args.seed + 1000)
-            for label, planner, _ in planners:
+            per_count = list(planners)
+            if chosen is not None and not args.policy:  # the shipped policy trained nearest this team size
+                label, policy_n = policy_of(n)
+                per_count[0] = (f"decentralized policy ({label})", policy_n, None)
+            for label, planner, _ in per_count:
                 t0 = time.perf_counter()
                 r = armada.run_episodes(planner, ts, num_envs=16, threads=2)
                 dt = time.perf_counter() - t0
-                print(f"  {n} arms, {label.split(' (')[0]:22s}: success {100 * r['success_rate']:5.1f}%  "
+                print(f"  {n} arms, {label:44s}: success {100 * r['success_rate']:5.1f}%  "
                       f"collision {100 * r['collided'].mean():5.1f}%  truncated {100 * r['truncated'].mean():5.1f}%  "
                       f"({dt:.2f} s)")
     return 0
@@ -284,7 +298,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="plan a random multi-arm task through the env and animate it")
-    demo.add_argument("--arms", type=int, default=4, help="number of arms (default 4)")
+    demo.add_argument("--arms", type=int, default=2, help="number of arms (default 2)")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="armada_demo.gif", help="animation to write, .gif or .mp4 ('' for none)")
     demo.add_argument("--episodes", type=int, default=50,

@@ -4,8 +4,9 @@
 :class:`EvaluationResult`; with ``out`` it works in chunks written atomically to that directory,
 so an interrupted evaluation resumes where it stopped. Planners:
 
-- ``"policy"``: a decentralized :class:`armada.Policy` (the shipped one by default), closed loop
-  through :class:`armada.VecEnv` (deterministic actions, the action mean);
+- ``"policy"``: a decentralized :class:`armada.Policy`, closed loop through :class:`armada.VecEnv`
+  (deterministic actions, the action mean); by default the shipped policies, each team driven by
+  the one trained for the nearest team size (:class:`armada.pretrained.ShippedPolicies`);
 - ``"baseline"``: the no-learning :class:`armada.JacobianBaseline`, the same way;
 - ``"birrt"``: the centralized BiRRT (4000 iterations, 0.05 rad). Static tasks are planned once
   from start to goal and the plan is executed through the env (C++, one thread per task, tasks
@@ -205,9 +206,9 @@ def _make_planner(planner, policy, dynamic: bool, seed: int):
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}: expected one of {PLANNERS}")
     if planner == "policy":
-        from .pretrained import pretrained_policy
+        from .pretrained import ShippedPolicies
         if policy is None:
-            return pretrained_policy(), "policy (shipped)"
+            return ShippedPolicies(), ShippedPolicies.label
         if isinstance(policy, (str, os.PathLike)):
             return _core.Policy.load(str(policy)), f"policy ({Path(policy).stem})"
         return policy, "policy"
@@ -243,7 +244,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
     ``policy`` is the policy for "policy" (an :class:`armada.Policy` or a path; default: the
-    shipped one). ``threads`` are C++ threads (env stepping, or BiRRT tasks in parallel).
+    shipped policies by team size). ``threads`` are C++ threads (env stepping, or BiRRT tasks in parallel).
     With ``out``, chunks of ``chunk`` tasks are written to ``out/chunks`` as they finish, a rerun
     skips the chunks already there (after checking that they belong to the same evaluation), and
     the final result is saved to ``out``."""

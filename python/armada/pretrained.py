@@ -12,7 +12,7 @@ from pathlib import Path
 from . import _core
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
-DEFAULT = "ur5-static"
+DEFAULT = "ur5-2arm"
 
 
 def available_policies() -> list[str]:
@@ -28,8 +28,26 @@ def pretrained_path(name: str = DEFAULT) -> Path:
     return path
 
 
-def pretrained_policy(name: str = DEFAULT) -> "_core.Policy":
-    """A shipped policy, loaded for Eigen inference (no libtorch)."""
+def policy_for_arms(num_arms: int) -> str:
+    """The name of the shipped policy trained on the team size nearest ``num_arms`` (by the
+    "arms" range of its training record; ties go to the larger teams), or DEFAULT when no record
+    says."""
+    best, best_gap = None, None
+    for name in available_policies():
+        arms = pretrained_info(name).get("arms")
+        if not arms:
+            continue
+        gap = 0 if arms[0] <= num_arms <= arms[1] else min(abs(num_arms - arms[0]), abs(num_arms - arms[1]))
+        if best_gap is None or gap < best_gap or (gap == best_gap and arms[1] > pretrained_info(best)["arms"][1]):
+            best, best_gap = name, gap
+    return best or DEFAULT
+
+
+def pretrained_policy(name: str | None = None, num_arms: int | None = None) -> "_core.Policy":
+    """A shipped policy, loaded for Eigen inference (no libtorch): ``name``, or the one trained
+    for teams nearest ``num_arms`` (see :func:`policy_for_arms`), or DEFAULT."""
+    if name is None:
+        name = policy_for_arms(num_arms) if num_arms is not None else DEFAULT
     return _core.Policy.load(str(pretrained_path(name)))
 
 
@@ -37,3 +55,32 @@ def pretrained_info(name: str = DEFAULT) -> dict:
     """The training record of a shipped policy (its JSON sidecar), or {} when it has none."""
     sidecar = pretrained_path(name).with_suffix(".json")
     return json.loads(sidecar.read_text()) if sidecar.exists() else {}
+
+
+class ShippedPolicies:
+    """The shipped policies as one planner: each env's team is driven by the policy trained for
+    the nearest team size (:func:`policy_for_arms`). ``act`` takes VecEnv observations (E, A, S,
+    107) or a MultiArmEnv observation (A, S, 107) like :meth:`armada.Policy.act`."""
+
+    label = "policy (shipped, by team size)"
+
+    def __init__(self):
+        self._policies: dict[str, "_core.Policy"] = {}
+
+    def _policy(self, num_arms: int) -> "_core.Policy":
+        name = policy_for_arms(num_arms)
+        if name not in self._policies:
+            self._policies[name] = pretrained_policy(name)
+        return self._policies[name]
+
+    def act(self, observation: dict):
+        import numpy as np
+        seq, length = np.asarray(observation["sequence"]), np.asarray(observation["length"])
+        if seq.ndim == 3:  # one env
+            return self._policy(max(1, int((length > 0).sum()))).act(observation)
+        teams = (length > 0).sum(axis=1)
+        out = np.zeros(length.shape + (6,))
+        for n in np.unique(teams):
+            rows = teams == n
+            out[rows] = self._policy(max(1, int(n))).act({"sequence": seq[rows], "length": length[rows]})
+        return out

@@ -15,6 +15,6 @@ def test_demo_runs_the_policy_and_the_baseline_and_writes_a_gif(tmp_path, capsys
     text = capsys.readouterr().out
     assert "3 UR5 arms" in text and "native" in text and "fcl" in text and "bullet" in text
     assert "decentralized policy (" in text and "Jacobian baseline (no learning):" in text and "arm 2:" in text
-    assert "3 arms, decentralized policy" in text and "3 arms, Jacobian baseline" in text
+    assert "3 arms, decentralized policy (" in text and "3 arms, Jacobian baseline" in text
     with Image.open(out) as gif:
         assert gif.n_frames >= 2

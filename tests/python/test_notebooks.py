@@ -34,12 +34,7 @@ def test_train_notebook_trains_evaluates_and_records(tmp_path):
 
 
 def test_evaluate_notebook_runs_every_planner_and_writes_the_report(tmp_path):
-    params = 'PER_ARMS = 2\nARMS = (1, 2)\nDYNAMIC_PER_ARMS = 1\nOUT = "ev"\nPOLICY = None'
-    policies = __import__("armada").available_policies()
-    if not policies:  # before a policy is shipped, a random one stands in
-        import armada
-        armada.Policy.random(hidden=16, seed=0).save(str(tmp_path / "random.armadapl"))
-        params = params.replace("POLICY = None", f"POLICY = {str(tmp_path / 'random.armadapl')!r}")
+    params = 'PER_ARMS = 2\nARMS = (1, 2)\nDYNAMIC_PER_ARMS = 1\nOUT = "ev"\nPOLICY = None'  # the shipped policy
     run_notebook("evaluate.ipynb", params, tmp_path)
     report = (tmp_path / "ev" / "report" / "report.md").read_text()
     assert "Table 1" in report and "Fig. 6" in report
