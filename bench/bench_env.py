@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import re
 import subprocess
 import sys
@@ -25,6 +24,8 @@ import time
 import numpy as np
 
 import armada
+
+from bench_results import machine, write_json
 
 
 def cpp_rows(binary: str, smoke: bool, repetitions: int) -> list[dict]:
@@ -95,15 +96,13 @@ def main(argv=None) -> int:
     for r in rows:
         r["arm_steps_per_s_per_thread"] = r["arm_steps_per_s"] / r["threads"]
     result = {
-        "machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
+        "machine": machine(),
         "goal": "arm-steps per second per core >= 50,000 (DESIGN section 4)",
         "num_envs": 16,
         "rows": rows,
         "smoke": a.smoke,
     }
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as f:
-        json.dump(result, f, indent=2)
+    write_json(a.out, result)
     print(f"\n{'via':7s} {'arms':>4s} {'thr':>3s} {'actions':7s} {'arm-steps/s':>12s} {'per thread':>11s} {'resets':>7s}")
     for r in rows:
         print(f"{r['via']:7s} {r['arms']:4d} {r['threads']:3d} {r['actions']:7s} {r['arm_steps_per_s']:12.0f} "

@@ -9,15 +9,14 @@ Usage: python bench/bench_planning.py --out bench/results/planning.json [--smoke
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
 import time
 
 import numpy as np
 
 import armada
+
+from bench_results import machine, write_json
 
 
 def main(argv=None) -> int:
@@ -62,13 +61,11 @@ def main(argv=None) -> int:
              "hours_for_1M": 1e6 / (num / dt) / 3600, "summary": experts.summary()}
     print(f"  demonstrations (1-4 arms, 2 threads): {num / dt:.0f} tasks/s -> {demos['hours_for_1M']:.2f} h for 1M")
 
-    result = {"machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
+    result = {"machine": machine(),
               "options": {"max_iterations": 4000, "resolution": 0.05, "range": 1.0, "threads": 1},
               "goals": "4-arm median <= 10 ms; 1M training demonstrations <= 6 h on 2 cores (DESIGN section 4)",
               "rows": rows, "demonstrations": demos, "smoke": a.smoke}
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as f:
-        json.dump(result, f, indent=2)
+    write_json(a.out, result)
     print(f"wrote {a.out}")
     return 0
 

@@ -12,15 +12,14 @@ Usage: OMP_NUM_THREADS=1 python bench/bench_policy.py --out bench/results/policy
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
 import time
 
 import numpy as np
 
 import armada
+
+from bench_results import machine, write_json
 
 
 def best_of(fn, repeats: int, number: int) -> float:
@@ -67,12 +66,10 @@ def main(argv=None) -> int:
             print(f"  hidden {hidden:3d}, {arms:2d} arms: Eigen {row['eigen_us_per_arm']:7.1f} us/arm"
                   + (f", libtorch {row['libtorch_us_per_arm']:8.1f} us/arm ({row['speedup']:.1f}x)" if actor else ""),
                   flush=True)
-    result = {"machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
+    result = {"machine": machine(),
               "threads": 1, "goal": "<= 50 us per arm at 4 arms, >= 10x faster than libtorch (DESIGN section 4)",
               "libtorch": learn.torch_version() if learn else None, "rows": rows, "smoke": a.smoke}
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as f:
-        json.dump(result, f, indent=2)
+    write_json(a.out, result)
     print(f"wrote {a.out}")
     return 0
 

@@ -9,15 +9,14 @@ Usage: OMP_NUM_THREADS=2 python bench/bench_sac.py --out bench/results/sac.json 
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import sys
 import time
 
 import armada
 from armada import _core
 from armada.bc import collect_demonstrations
+
+from bench_results import machine, write_json
 
 
 def main(argv=None) -> int:
@@ -48,11 +47,9 @@ def main(argv=None) -> int:
             dt = (time.perf_counter() - t0) / n
             rows.append({"hidden": hidden, "batch": batch, "seconds_per_update": dt, "samples_per_s": batch / dt})
             print(f"  hidden {hidden:3d}, batch {batch:4d}: {dt:6.2f} s/update, {batch / dt:7.0f} samples/s", flush=True)
-    result = {"machine": {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()},
+    result = {"machine": machine(),
               "threads": a.threads, "libtorch": learn.torch_version(), "rows": rows, "smoke": a.smoke}
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as f:
-        json.dump(result, f, indent=2)
+    write_json(a.out, result)
     print(f"wrote {a.out}")
     return 0
 

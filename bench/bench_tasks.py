@@ -7,13 +7,14 @@ Usage: python bench/bench_tasks.py --out bench/results/tasks.json [--smoke]
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import sys
 import time
 
 import armada
+
+from bench_results import write_json
 
 
 def main(argv=None) -> int:
@@ -41,10 +42,8 @@ def main(argv=None) -> int:
                      "projected_minutes_for_1M": 1e6 / (num / dt) / 60})
         print(f"  1-4 arms {threads} thread(s)  {num / dt:9.1f} tasks/s  -> 1M tasks in "
               f"{1e6 / (num / dt) / 60:.1f} min", flush=True)
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as f:
-        json.dump({"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()},
-                   "results": rows}, f, indent=2)
+    write_json(a.out, {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count()},
+                       "results": rows})
     print(f"wrote {a.out}")
     return 0
 

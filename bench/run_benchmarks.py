@@ -20,6 +20,9 @@ import subprocess
 import sys
 import tempfile
 
+from bench_results import write_json
+
+
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -72,9 +75,7 @@ def main(argv=None) -> int:
         if "native" in times:
             entry["speedup_vs_native"] = {k: v / times["native"] for k, v in times.items() if k != "native"}
         summary["composite_check"].append(entry)
-    os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
-    with open(a.out, "w") as f:
-        json.dump(summary, f, indent=2)
+    write_json(a.out, summary)
     print(f"wrote {a.out}")
     for e in summary["composite_check"]:
         t = e["median_ns"]

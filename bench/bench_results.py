@@ -1,0 +1,20 @@
+"""Shared by the benchmark scripts: the machine record at the head of their JSON output, and the
+write of that output."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+
+
+def machine() -> dict:
+    """Platform, processor and CPU count of this machine."""
+    return {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()}
+
+
+def write_json(path: str, result: dict) -> None:
+    """Writes ``result`` as indented JSON to ``path``, creating its directory."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, "w") as f:
+        json.dump(result, f, indent=2)
