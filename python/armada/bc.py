@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _core
-from .expert import plan_experts
 from .tasks import TaskSet
 
 
@@ -41,6 +40,19 @@ class BCOptions:
     """Threads for planning the demonstrations (libtorch keeps its own setting)."""
 
 
+def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
+                         threads: int = 2) -> tuple[int, int]:
+    """Plans tasks ``keys`` of a C++ task source with BiRRT and executes the solved ones through
+    the env (``config``: its tolerances end the execution) into ``buffer``. Planning executes them
+    too, so a demonstration that collides in the env is replanned at 0.01 rad before it is
+    stored. Returns (planned, stored)."""
+    keys = np.asarray(keys, dtype=np.uint64)
+    raw = _core.plan_experts(source, keys, config, "native", _core.BiRRTOptions(), _core.ExpertActionOptions(),
+                             True, int(threads), True, 0.01)
+    stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], config)
+    return int(raw["success"].sum()), int(stored)
+
+
 def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads: int = 2, config=None,
                            progress: bool = False, batch: int = 500) -> dict:
     """Plans every task with BiRRT and executes the solved ones through the env into ``buffer``.
@@ -55,12 +67,9 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
         bar = tqdm(total=len(tasks), unit="task", desc="demonstrations")
     for start in range(0, len(tasks), batch):
         keys = np.arange(start, min(len(tasks), start + batch), dtype=np.uint64)
-        # Executed in planning too, so a demonstration that collides in the env is replanned at
-        # the finer resolution before it is recorded.
-        raw = _core.plan_experts(source, keys, cfg, "native", _core.BiRRTOptions(), _core.ExpertActionOptions(),
-                                 True, threads, True, 0.01)
-        planned += int(raw["success"].sum())
-        reached += buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], cfg)
+        p, r = store_demonstrations(source, keys, buffer, cfg, threads)
+        planned += p
+        reached += r
         if bar is not None:
             bar.update(len(keys))
     if bar is not None:

@@ -32,14 +32,15 @@ def policy_for_arms(num_arms: int) -> str:
     """The name of the shipped policy trained on the team size nearest ``num_arms`` (by the
     "arms" range of its training record; ties go to the larger teams), or DEFAULT when no record
     says."""
-    best, best_gap = None, None
+    best, best_key = None, None
     for name in available_policies():
         arms = pretrained_info(name).get("arms")
         if not arms:
             continue
         gap = 0 if arms[0] <= num_arms <= arms[1] else min(abs(num_arms - arms[0]), abs(num_arms - arms[1]))
-        if best_gap is None or gap < best_gap or (gap == best_gap and arms[1] > pretrained_info(best)["arms"][1]):
-            best, best_gap = name, gap
+        key = (gap, -arms[1])
+        if best_key is None or key < best_key:
+            best, best_key = name, key
     return best or DEFAULT
 
 
@@ -65,13 +66,17 @@ class ShippedPolicies:
     label = "policy (shipped, by team size)"
 
     def __init__(self):
-        self._policies: dict[str, "_core.Policy"] = {}
+        self._by_name: dict[str, "_core.Policy"] = {}
+        self._by_arms: dict[int, "_core.Policy"] = {}
 
     def _policy(self, num_arms: int) -> "_core.Policy":
-        name = policy_for_arms(num_arms)
-        if name not in self._policies:
-            self._policies[name] = pretrained_policy(name)
-        return self._policies[name]
+        # Resolved once per team size: act() runs every step, the training records are files.
+        if num_arms not in self._by_arms:
+            name = policy_for_arms(num_arms)
+            if name not in self._by_name:
+                self._by_name[name] = pretrained_policy(name)
+            self._by_arms[num_arms] = self._by_name[name]
+        return self._by_arms[num_arms]
 
     def act(self, observation: dict):
         import numpy as np

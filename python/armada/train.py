@@ -407,16 +407,13 @@ class Trainer:
         solved ones into ``buffer`` at ``tolerances`` (position, orientation; default: the
         curriculum's in force, so an execution ends, and is rewarded, as the env's episode would).
         Returns (planned, stored)."""
-        keys = np.asarray(keys, dtype=np.uint64)
+        from .bc import store_demonstrations
         source = self.env.tasks if source is None else source
         cfg = self.expert_config
         if tolerances is None:
             tolerances = (self.env.core.position_tolerance, self.env.core.orientation_tolerance)
         cfg.position_tolerance, cfg.orientation_tolerance = float(tolerances[0]), float(tolerances[1])
-        raw = _core.plan_experts(source, keys, cfg, "native", _core.BiRRTOptions(),
-                                 _core.ExpertActionOptions(), True, int(self.config.env_threads), True, 0.01)
-        stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], cfg)
-        planned = int(raw["success"].sum())
+        planned, stored = store_demonstrations(source, keys, buffer, cfg, self.config.env_threads)
         self.state["expert_tasks"] += len(keys)
         self.state["expert_planned"] += planned
         self.state["expert_stored"] += stored
@@ -456,14 +453,10 @@ class Trainer:
         from tqdm import tqdm
         return tqdm(total=total, desc=desc, unit=unit)
 
-    def _batch(self, buffer_only=None) -> dict:
+    def _batch(self) -> dict:
         """A training batch: demo_fraction of it from the demonstration buffer when it is separate
         and holds data, the rest from the replay buffer; a "demonstration" flag per row."""
         c = self.config
-        if buffer_only is not None:
-            b = buffer_only.sample(c.batch)
-            b["demonstration"] = np.ones(c.batch, np.float32)
-            return b
         n_demo = int(round(c.batch * c.demo_fraction)) if self.demos is not None and len(self.demos) else 0
         if n_demo == 0:
             b = self.replay.sample(c.batch)
@@ -544,13 +537,19 @@ class Trainer:
                               threads=c.env_threads)
         return {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
 
+    def _rates(self) -> tuple:
+        """Success and collision rates over the last 100 training episodes ("" before any)."""
+        if not self.outcomes:
+            return "", ""
+        outcomes = np.array(self.outcomes)
+        return float((outcomes == 1).mean()), float((outcomes == -1).mean())
+
     def _row(self, phase: str, stats: dict, t0: float) -> dict:
         s = self.state
-        outcomes = np.array(self.outcomes) if self.outcomes else np.zeros(0)
+        success, collision = self._rates()
         return {"phase": phase, "updates": s["updates"], "env_steps": s["env_steps"], "transitions": s["transitions"],
                 "episodes": s["episodes"], "wall_time": round(s["wall_time"] + time.perf_counter() - t0, 2),
-                "train_success": float((outcomes == 1).mean()) if len(outcomes) else "",
-                "train_collision": float((outcomes == -1).mean()) if len(outcomes) else "",
+                "train_success": success, "train_collision": collision,
                 "curriculum_level": self.env.curriculum_level if self.env.curriculum_level is not None else "",
                 "position_tolerance": float(self.env.core.position_tolerance), "replay": len(self.replay),
                 "demonstrations": len(self.demos) if self.demos is not None else 0,
@@ -630,7 +629,7 @@ class Trainer:
                 s["updates"] += 1
                 if bar is not None:
                     bar.update(1)
-                    bar.set_postfix(success=self._row("", {}, t0)["train_success"], level=self.env.curriculum_level)
+                    bar.set_postfix(success=self._rates()[0], level=self.env.curriculum_level)
                 row = None
                 if c.eval_every and s["updates"] % c.eval_every == 0:
                     self._sync_policy()
