@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <numeric>
 #include <random>
 #include <stdexcept>
@@ -83,9 +82,12 @@ void PolicyWeights::validate() const {
 }
 
 PolicyWeights load_policy_weights(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) fail("cannot open " + path);
-  std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  std::vector<unsigned char> bytes;
+  try {
+    bytes = read_file(path);
+  } catch (const std::runtime_error&) {
+    fail("cannot open " + path);
+  }
   size_t pos = 0;
   auto take = [&](void* out, size_t n) {
     if (pos + n > bytes.size()) fail(path + " is truncated");
