@@ -50,6 +50,7 @@ add_library(armada
   cpp/src/collision/team.cpp
   cpp/src/collision/collision_checker.cpp
   cpp/src/collision/native_checker.cpp
+  cpp/src/collision/team_kinematics.cpp
   cpp/src/task/task_sampler.cpp
   cpp/src/env/env_config.cpp
   cpp/src/env/curriculum.cpp

@@ -1,81 +1,108 @@
-// The native backend: structure-of-arrays capsules with each arm's capsules padded to a full
-// vector (16 floats on AVX-512); a broad phase in levels (static base distance, arm boxes, a
-// capsule's box against the other arm's box, then against each of its capsules' boxes in one
-// vector op); a float kernel that tests two capsules against all of an arm's capsules per call
-// (contiguous loads, no gathers) with a safety margin; and an exact double check of the few
-// pairs the screen passes. in_collision computes arms one at a time and stops at the first
-// collision.
+// The native backend, in three stages:
+//  1. Forward kinematics of all arms at once, vectorized across arms (TeamKinematics: eight
+//     arms per AVX-512 instruction), then each capsule's box, the arms' boxes, the ground test
+//     and the self-collision test, all vectorized across arms in the same layout: a self pair
+//     is screened by its boxes for eight arms in one compare and computed exactly (double) only
+//     when some arm's boxes meet.
+//  2. Arm pairs: the static base distance, then the arms' boxes.
+//  3. Arm pairs whose boxes meet: structure-of-arrays float copies of both arms' capsules, each
+//     arm's capsules padded to a full vector (16 floats on AVX-512); a capsule's box against
+//     the other arm's box, then against each of its capsules' boxes in one vector op; a float
+//     kernel that tests two capsules against all of an arm's capsules per call (contiguous
+//     loads, no gathers) with a safety margin; and an exact double check of the few pairs the
+//     screen passes. Float copies are made only for arms that reach this stage.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
+#include <stdexcept>
+#include <string>
 
 #ifdef __AVX512F__
 #include <immintrin.h>
 #endif
 
 #include "collision/backends.hpp"
+#include "collision/team_kinematics.hpp"
 
 namespace armada::detail {
 namespace {
 
-// The float screen passes every pair whose float distance is below contact plus this margin.
-// Float rounding on coordinates of a few metres is ~1e-6 m, far below it, so no colliding pair
-// is screened out; the pairs it passes are decided in double precision.
+// Stage 3's float boxes are widened by this margin. Float rounding of coordinates within a
+// kilometre of the origin is below 6e-5 m, so no box shrinks past the double box it copies and
+// no colliding pair is screened out; the pairs the boxes pass are decided in double precision.
 constexpr float kScreenMargin = 1e-4f;
-// Each arm's capsules are padded to a multiple of this many lanes (the AVX-512 float width)
-// with points far away, so the kernel never falls back to a scalar remainder loop.
+// Each arm's capsule boxes are padded to a multiple of this many lanes (the AVX-512 float
+// width) with empty boxes, so a box test never falls back to a scalar remainder loop.
 constexpr int kLanes = 16;
-// Capsules tested together per kernel call (independent chains for the CPU to overlap);
-// capsules_near_arm is written out for exactly this many.
-constexpr int kRows = 2;
-static_assert(kRows == 2, "capsules_near_arm tests exactly two capsules per call");
+// A bit per capsule of an arm.
+using LaneMask = std::uint64_t;
+constexpr int kMaxCapsules = 64;
+inline int lowest_bit(LaneMask m) { return __builtin_ctzll(m); }
+// Stage 1 works on blocks of this many arms (the kinematics' lanes).
+constexpr int W = TeamKinematics::kLanes;
+// Box rows per capsule in stage 1: lo x, y, z, hi x, y, z.
+constexpr int kBoxRows = 6;
+// Stage 1 boxes are widened by this much, so that rounding in their corners can never
+// screen out a pair that the exact test finds in contact.
+constexpr double kBoxSlack = 1e-9;
 
 class NativeChecker final : public CollisionChecker {
  public:
   explicit NativeChecker(const Team& team)
-      : CollisionChecker(team), caps_(team), scratch_(team.model()) {
+      : CollisionChecker(team), caps_(team), kin_(team, team.model().collision_frame_count()) {
     const int n = team.size(), C = caps_.per_arm;
-    // Float copies, stride_ lanes per arm; the padding lanes are points 10 km away.
-    stride_ = (C + kLanes - 1) / kLanes * kLanes;
-    for (auto* v : {&fax_, &fay_, &faz_, &fbx_, &fby_, &fbz_, &fr_, &finv_}) {
-      v->assign(static_cast<size_t>(n) * stride_, 0.0f);
+    if (C > kMaxCapsules) {
+      throw std::invalid_argument("the native collision backend supports at most 64 capsules per arm, the model has " +
+                                  std::to_string(C));
     }
-    // Float capsule boxes per lane (widened by the screening margin); padding lanes are empty.
+    radius_.resize(C);
+    inv_len2_.resize(C);
+    for (int c = 0; c < C; ++c) {
+      const CapsuleSpec& cap = team.model().capsules()[c];
+      radius_[c] = cap.radius;
+      // A capsule's length is fixed: every distance test uses this reciprocal (the same
+      // guard for points as segment_distance_squared), so every query agrees to the bit.
+      inv_len2_[c] = 1.0 / std::max((cap.b - cap.a).squaredNorm(), 1e-12);
+    }
+    // Stage 3 float capsule boxes, stride_ lanes per arm; the padding lanes are empty boxes.
+    stride_ = (C + kLanes - 1) / kLanes * kLanes;
     for (auto* v : {&flox_, &floy_, &floz_}) v->assign(static_cast<size_t>(n) * stride_, 1e30f);
     for (auto* v : {&fhix_, &fhiy_, &fhiz_}) v->assign(static_cast<size_t>(n) * stride_, -1e30f);
-    // Capsule lengths are fixed: their reciprocal squared lengths are computed once.
-    const auto& specs = team.model().capsules();
-    for (int arm = 0; arm < n; ++arm) {
-      for (int c = 0; c < C; ++c) {
-        const double len2 = (specs[c].b - specs[c].a).squaredNorm();
-        finv_[arm * stride_ + c] = len2 > 1e-12 ? static_cast<float>(1.0 / len2) : 0.0f;
-        fr_[arm * stride_ + c] = static_cast<float>(specs[c].radius);
+    // Stage 1 buffers: capsule boxes of every block of arms, lanes that hold a real arm, and the
+    // squared contact distance of each self pair.
+    blocks_ = (n + W - 1) / W;
+    boxes_.assign(static_cast<size_t>(blocks_) * C * kBoxRows * W, 0.0);
+    lane_valid_.assign(blocks_, 0u);
+    for (int arm = 0; arm < n; ++arm) lane_valid_[arm / W] |= 1u << (arm % W);
+    // Self pairs by their first capsule; a row whose partners are exactly the capsules from
+    // some index on is screened against that suffix's box, computed once for all rows.
+    for (size_t pair = 0; pair < caps_.self_pairs.size(); ++pair) {
+      const auto [a, b] = caps_.self_pairs[pair];
+      if (self_rows_.empty() || self_rows_.back().capsule != a) self_rows_.push_back({a, pair, 0, -1});
+      ++self_rows_.back().count;
+      self_rr2_.push_back((radius_[a] + radius_[b]) * (radius_[a] + radius_[b]));
+    }
+    suffix_from_ = C;
+    for (SelfRow& row : self_rows_) {
+      const int first = caps_.self_pairs[row.first_pair].second;
+      bool suffix = first + static_cast<int>(row.count) == C;
+      for (size_t u = 0; suffix && u < row.count; ++u) suffix = caps_.self_pairs[row.first_pair + u].second == first + static_cast<int>(u);
+      if (suffix) {
+        row.suffix = first;
+        suffix_from_ = std::min(suffix_from_, first);
       }
     }
-    for (int arm = 0; arm < n; ++arm) {
-      for (int c = C; c < stride_; ++c) fax_[arm * stride_ + c] = fbx_[arm * stride_ + c] = 1e4f;
-    }
-    // self_mask_[i * stride_ + j] = 1 where capsule i is checked against capsule j > i of its arm.
-    self_mask_.assign(static_cast<size_t>(C) * stride_, 0);
-    for (auto [a, b] : caps_.self_pairs) self_mask_[a * stride_ + b] = 1;
-    all_lanes_.assign(stride_, 0);
-    for (int c = 0; c < C; ++c) all_lanes_[c] = 1;
+    suffix_boxes_.assign(static_cast<size_t>(C + 1) * kBoxRows * W, 0.0);
+    loaded_.assign(n, 0);
     arm_lo_.assign(n, Vec3::Zero());
     arm_hi_.assign(n, Vec3::Zero());
     for (int arm = 0; arm < n; ++arm) {
-      for (auto [a, b] : caps_.self_pairs) {
-        self_i_.push_back(arm * C + a);
-        self_j_.push_back(arm * C + b);
-      }
+      for (auto [a, b] : caps_.self_pairs) self_pairs_.add(offset(arm, a), offset(arm, b), a, b, radius_);
     }
-    earlier_arms_.resize(n);
     for (auto [p, q] : caps_.arm_pairs) {
-      earlier_arms_[q].push_back(p);
       for (int a = 0; a < C; ++a) {
-        for (int b = 0; b < C; ++b) {
-          cross_i_.push_back(p * C + a);
-          cross_j_.push_back(q * C + b);
-        }
+        for (int b = 0; b < C; ++b) cross_pairs_.add(offset(p, a), offset(q, b), a, b, radius_);
       }
     }
   }
@@ -84,38 +111,37 @@ class NativeChecker final : public CollisionChecker {
 
   bool in_collision(const TeamConfiguration& Q) override {
     ++checks_;
-    for (int arm = 0; arm < team_.size(); ++arm) {
-      update_arm(arm, Q.row(arm).transpose());
-      if (ground_hit(arm) || self_hit(arm)) return true;
-      for (int p : earlier_arms_[arm]) {
-        if (arms_hit(p, arm)) return true;
-      }
+    prepare(Q);
+    for (int block = 0; block < blocks_; ++block) {
+      if (block_self_or_ground_hit(block, nullptr)) return true;
+    }
+    for (auto [p, q] : caps_.arm_pairs) {
+      if (arm_boxes_meet(p, q) && arms_hit(p, q)) return true;
     }
     return false;
   }
 
   bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) override {
     ++checks_;
-    const int n = team_.size();
-    for (int arm = 0; arm < n; ++arm) update_arm(arm, Q.row(arm).transpose());
-    colliding.assign(n, 0);
-    for (int arm = 0; arm < n; ++arm) colliding[arm] = ground_hit(arm) || self_hit(arm);
+    prepare(Q);
+    colliding.assign(team_.size(), 0);
+    for (int block = 0; block < blocks_; ++block) block_self_or_ground_hit(block, colliding.data());
     for (auto [p, q] : caps_.arm_pairs) {
       if (colliding[p] && colliding[q]) continue;
-      if (arms_hit(p, q)) colliding[p] = colliding[q] = 1;
+      if (arm_boxes_meet(p, q) && arms_hit(p, q)) colliding[p] = colliding[q] = 1;
     }
     return std::any_of(colliding.begin(), colliding.end(), [](char c) { return c != 0; });
   }
 
   double min_distance(const TeamConfiguration& Q) override {
     ++checks_;
-    for (int arm = 0; arm < team_.size(); ++arm) update_arm(arm, Q.row(arm).transpose());
+    prepare(Q);
     double best = std::numeric_limits<double>::infinity();
     const int C = caps_.per_arm;
     for (int arm = 0; arm < team_.size(); ++arm) {
-      for (int g : caps_.ground_capsules) best = std::min(best, ground_gap(arm * C + g));
+      for (int g : caps_.ground_capsules) best = std::min(best, ground_gap(arm, g));
     }
-    best = std::min(best, pairs_min_distance(self_i_.data(), self_j_.data(), static_cast<int>(self_i_.size())));
+    best = std::min(best, pairs_min_distance(self_pairs_, 0, self_pairs_.size()));
     // Disjoint boxes bound the separation from below by their gap, so an arm pair whose boxes
     // are farther apart than the best distance so far cannot lower it. Overlapping boxes bound
     // nothing (the capsules may interpenetrate), so such pairs are always computed.
@@ -125,222 +151,304 @@ class NativeChecker final : public CollisionChecker {
       const Vec3 gap = (arm_lo_[p] - arm_hi_[q]).cwiseMax(arm_lo_[q] - arm_hi_[p]).cwiseMax(0.0);
       const double lower_bound = gap.norm();
       if (lower_bound > 0 && lower_bound >= best) continue;
-      best = std::min(best, pairs_min_distance(cross_i_.data() + a * block, cross_j_.data() + a * block, block));
+      best = std::min(best, pairs_min_distance(cross_pairs_, a * block, block));
     }
     return best;
   }
 
  private:
-  // World capsules of one arm (double and float copies), their boxes and the arm's box.
-  void update_arm(int arm, const JointVector& q) {
-    caps_.update_arm(team_, arm, q, scratch_);
+  // Offset of capsule c of arm `arm` in the kinematics' capsule data, and its coordinate k (ax,
+  // ay, az, bx, by, bz).
+  size_t offset(int arm, int c) const { return kin_.capsule_index(arm, c); }
+  double coordinate(size_t off, int k) const { return cap_[off + static_cast<size_t>(k) * TeamKinematics::kLanes]; }
+
+  // Stage 1 for configuration Q: kinematics, capsule boxes and arm boxes. Float copies are
+  // made later, per arm, when an arm pair needs them.
+  void prepare(const TeamConfiguration& Q) {
+    kin_.compute(Q);
+    for (int block = 0; block < blocks_; ++block) block_boxes(block);
+    std::fill(loaded_.begin(), loaded_.end(), 0);
+  }
+
+  // Capsule coordinate rows of a block (capsule c's coordinate k at (c * 6 + k) * W) and its
+  // box rows (capsule c's lo x, y, z then hi x, y, z at (c * kBoxRows + k) * W).
+  const double* block_capsules(int block) const { return cap_ + kin_.capsule_index(block * W, 0); }
+  double* block_box(int block) { return boxes_.data() + static_cast<size_t>(block) * caps_.per_arm * kBoxRows * W; }
+  const double* block_box(int block) const {
+    return boxes_.data() + static_cast<size_t>(block) * caps_.per_arm * kBoxRows * W;
+  }
+
+  // Boxes of every capsule of a block's arms (widened by kBoxSlack), and the arms' boxes.
+  void block_boxes(int block) {
     const int C = caps_.per_arm;
-    const size_t k0 = static_cast<size_t>(arm) * C, f0 = static_cast<size_t>(arm) * stride_;
-    const double *ax = caps_.ax.data() + k0, *ay = caps_.ay.data() + k0, *az = caps_.az.data() + k0;
-    const double *bx = caps_.bx.data() + k0, *by = caps_.by.data() + k0, *bz = caps_.bz.data() + k0;
-    float *fax = fax_.data() + f0, *fay = fay_.data() + f0, *faz = faz_.data() + f0;
-    float *fbx = fbx_.data() + f0, *fby = fby_.data() + f0, *fbz = fbz_.data() + f0;
-    float *lox = flox_.data() + f0, *loy = floy_.data() + f0, *loz = floz_.data() + f0;
-    float *hix = fhix_.data() + f0, *hiy = fhiy_.data() + f0, *hiz = fhiz_.data() + f0;
-    const float* fr = fr_.data() + f0;  // the fixed radii
-    // Boxes widened by the screening margin, so float rounding can only make them larger.
+    const double* X = block_capsules(block);
+    double* B = block_box(block);
+    alignas(64) double lo[3][W], hi[3][W];
+    for (int i = 0; i < 3; ++i) std::fill(lo[i], lo[i] + W, std::numeric_limits<double>::infinity());
+    for (int i = 0; i < 3; ++i) std::fill(hi[i], hi[i] + W, -std::numeric_limits<double>::infinity());
+    for (int c = 0; c < C; ++c) {
+      const double rad = radius_[c] + kBoxSlack;
+      for (int i = 0; i < 3; ++i) {
+        const double *a = X + (c * 6 + i) * W, *b = X + (c * 6 + 3 + i) * W;
+        double *l = B + (c * kBoxRows + i) * W, *h = B + (c * kBoxRows + 3 + i) * W;
 #pragma omp simd
-    for (int c = 0; c < C; ++c) {
-      fax[c] = static_cast<float>(ax[c]), fay[c] = static_cast<float>(ay[c]), faz[c] = static_cast<float>(az[c]);
-      fbx[c] = static_cast<float>(bx[c]), fby[c] = static_cast<float>(by[c]), fbz[c] = static_cast<float>(bz[c]);
-      const float rad = fr[c] + kScreenMargin;
-      lox[c] = std::min(fax[c], fbx[c]) - rad, loy[c] = std::min(fay[c], fby[c]) - rad;
-      loz[c] = std::min(faz[c], fbz[c]) - rad;
-      hix[c] = std::max(fax[c], fbx[c]) + rad, hiy[c] = std::max(fay[c], fby[c]) + rad;
-      hiz[c] = std::max(faz[c], fbz[c]) + rad;
+        for (int k = 0; k < W; ++k) {
+          l[k] = std::min(a[k], b[k]) - rad, h[k] = std::max(a[k], b[k]) + rad;
+          lo[i][k] = std::min(lo[i][k], l[k]), hi[i][k] = std::max(hi[i][k], h[k]);
+        }
+      }
     }
-    float lx = 1e30f, ly = 1e30f, lz = 1e30f, hx = -1e30f, hy = -1e30f, hz = -1e30f;
-#pragma omp simd reduction(min : lx, ly, lz) reduction(max : hx, hy, hz)
-    for (int c = 0; c < C; ++c) {
-      lx = std::min(lx, lox[c]), ly = std::min(ly, loy[c]), lz = std::min(lz, loz[c]);
-      hx = std::max(hx, hix[c]), hy = std::max(hy, hiy[c]), hz = std::max(hz, hiz[c]);
+    const int first = block * W, count = std::min(W, team_.size() - first);
+    for (int k = 0; k < count; ++k) {
+      arm_lo_[first + k] = Vec3(lo[0][k], lo[1][k], lo[2][k]);
+      arm_hi_[first + k] = Vec3(hi[0][k], hi[1][k], hi[2][k]);
     }
-    arm_lo_[arm] = Vec3(lx, ly, lz);
-    arm_hi_[arm] = Vec3(hx, hy, hz);
   }
 
-  double ground_gap(size_t k) const {
-    return std::min(caps_.az[k], caps_.bz[k]) - caps_.r[k] - caps_.ground_height;
+  // Bit k set where lane k's box a meets its box b (stage 1 box rows) and lane k holds an arm.
+  static unsigned lane_boxes_meet(const double* a, const double* b, unsigned valid) {
+#ifdef __AVX512F__
+    static_assert(W == 8, "one AVX-512 register of doubles per row");
+    // Compare masks chained and tested at once (an OR reduction over the lanes would need a
+    // horizontal shuffle sequence).
+    __mmask8 m = static_cast<__mmask8>(valid);
+    for (int i = 0; i < 3; ++i) {
+      m = _mm512_mask_cmp_pd_mask(m, _mm512_load_pd(a + i * W), _mm512_load_pd(b + (3 + i) * W), _CMP_LE_OQ);
+      m = _mm512_mask_cmp_pd_mask(m, _mm512_load_pd(b + i * W), _mm512_load_pd(a + (3 + i) * W), _CMP_LE_OQ);
+    }
+    return m;
+#else
+    unsigned m = 0;
+    for (int k = 0; k < W; ++k) {
+      const bool meet = a[k] <= b[3 * W + k] && b[k] <= a[3 * W + k] && a[W + k] <= b[4 * W + k] &&
+                        b[W + k] <= a[4 * W + k] && a[2 * W + k] <= b[5 * W + k] && b[2 * W + k] <= a[5 * W + k];
+      m |= static_cast<unsigned>(meet) << k;
+    }
+    return m & valid;
+#endif
   }
 
-  bool ground_hit(int arm) const {
+  // Squared distance of the capsules at offsets i and j (stride: doubles between coordinate
+  // rows) with capsule indices ci and cj: one formula for every query, so that in_collision and
+  // min_distance agree exactly.
+  double pair_distance_squared(const double* X, size_t i, size_t j, size_t stride, int ci, int cj) const {
+    const double *P = X + i, *R = X + j;
+    return segment_distance_squared_inv(P[0], P[stride], P[2 * stride], P[3 * stride], P[4 * stride], P[5 * stride],
+                                        inv_len2_[ci], R[0], R[stride], R[2 * stride], R[3 * stride], R[4 * stride],
+                                        R[5 * stride], inv_len2_[cj]);
+  }
+
+  // Union of box rows a and b into out (any of them may coincide).
+  static void box_union(const double* a, const double* b, double* out) {
+#pragma omp simd
+    for (int k = 0; k < 3 * W; ++k) {
+      out[k] = std::min(a[k], b[k]);
+      out[3 * W + k] = std::max(a[3 * W + k], b[3 * W + k]);
+    }
+  }
+
+  // Ground and self collisions of a block's arms, eight arms per vector op. With flags, sets
+  // flags[arm] for every colliding arm of the block; without, stops at the first collision.
+  // Returns whether any arm of the block collides.
+  bool block_self_or_ground_hit(int block, char* flags) const {
     const int C = caps_.per_arm;
+    const double* X = block_capsules(block);
+    const double* B = block_box(block);
+    auto box = [&](int c) { return B + static_cast<size_t>(c) * kBoxRows * W; };
+    const unsigned valid = lane_valid_[block];
+    unsigned hit = 0;
+    // The same expression as ground_gap, so that in_collision and min_distance agree exactly.
     for (int g : caps_.ground_capsules) {
-      if (ground_gap(static_cast<size_t>(arm) * C + g) < 0) return true;
+      const double *az = X + (g * 6 + 2) * W, *bz = X + (g * 6 + 5) * W;
+      alignas(64) double gap[W];
+#pragma omp simd
+      for (int k = 0; k < W; ++k) gap[k] = std::min(az[k], bz[k]) - radius_[g] - caps_.ground_height;
+      for (int k = 0; k < W; ++k) hit |= static_cast<unsigned>(gap[k] < 0) << k;
     }
-    return false;
+    hit &= valid;
+    if (hit && !flags) return true;
+    // Suffix boxes: suffix_boxes_[s] bounds capsules s .. C-1.
+    double* S = suffix_boxes_.data();
+    auto suffix = [&](int c) { return S + static_cast<size_t>(c) * kBoxRows * W; };
+    if (suffix_from_ < C) {
+      std::copy(box(C - 1), box(C - 1) + kBoxRows * W, suffix(C - 1));
+      for (int c = C - 2; c >= suffix_from_; --c) box_union(box(c), suffix(c + 1), suffix(c));
+    }
+    alignas(64) double partners[kBoxRows * W];
+    for (const SelfRow& row : self_rows_) {
+      const int a = row.capsule;
+      // The row's capsule against the box of all its partners, then against each partner.
+      const double* pb = partners;
+      if (row.suffix >= 0) {
+        pb = suffix(row.suffix);
+      } else {
+        const int b0 = caps_.self_pairs[row.first_pair].second;
+        std::copy(box(b0), box(b0) + kBoxRows * W, partners);
+        for (size_t u = 1; u < row.count; ++u) box_union(box(caps_.self_pairs[row.first_pair + u].second), partners, partners);
+      }
+      const unsigned near = lane_boxes_meet(box(a), pb, valid & ~hit);
+      if (!near) continue;
+      for (size_t pair = row.first_pair; pair < row.first_pair + row.count; ++pair) {
+        const int b = caps_.self_pairs[pair].second;
+        const unsigned meet = lane_boxes_meet(box(a), box(b), near & ~hit);
+        if (!meet) continue;
+        const double rr2 = self_rr2_[pair];
+        alignas(64) double d2[W];
+#pragma omp simd
+        for (int k = 0; k < W; ++k) d2[k] = pair_distance_squared(X, a * 6 * W + k, b * 6 * W + k, W, a, b);
+        for (int k = 0; k < W; ++k) hit |= (static_cast<unsigned>(d2[k] < rr2) << k) & meet;
+        if (hit && !flags) return true;
+      }
+    }
+    if (flags) {
+      for (int k = 0; k < W; ++k) {
+        if (hit >> k & 1u) flags[block * W + k] = 1;
+      }
+    }
+    return hit != 0;
   }
 
-  // Whether the box of capsule c of arm `arm` meets the box [lo, hi].
-  bool box_overlap(int arm, int c, const Vec3& lo, const Vec3& hi) const {
-    const size_t f = static_cast<size_t>(arm) * stride_ + c;
-    return flox_[f] <= hi.x() && fhix_[f] >= lo.x() && floy_[f] <= hi.y() && fhiy_[f] >= lo.y() &&
-           floz_[f] <= hi.z() && fhiz_[f] >= lo.z();
+  // Whether the boxes of arms p and q meet (else their capsules cannot touch).
+  bool arm_boxes_meet(int p, int q) const {
+    return !((arm_lo_[p].array() > arm_hi_[q].array()).any() || (arm_lo_[q].array() > arm_hi_[p].array()).any());
   }
 
-  // Whether the box of capsule c of arm p meets the box of any capsule of arm q: a cheap
-  // vector test (compares only) that spares most kernel calls between neighbouring arms.
-  bool box_meets_arm(int p, int c, int q, const int* mask) const {
-    const size_t f = static_cast<size_t>(p) * stride_ + c;
-    const float lx = flox_[f], ly = floy_[f], lz = floz_[f], hx = fhix_[f], hy = fhiy_[f], hz = fhiz_[f];
+  // Float copies of one arm's capsule boxes (stage 1's double boxes), once per configuration,
+  // in the arm-major layout of stage 3.
+  void load_arm(int arm) {
+    if (loaded_[arm]) return;
+    loaded_[arm] = 1;
+    const int C = caps_.per_arm;
+    const size_t f0 = static_cast<size_t>(arm) * stride_;
+    const double* B = block_box(arm / W) + arm % W;
+    float* rows[kBoxRows] = {flox_.data() + f0, floy_.data() + f0, floz_.data() + f0,
+                             fhix_.data() + f0, fhiy_.data() + f0, fhiz_.data() + f0};
+    // Widened by the screening margin, so float rounding can only make them larger.
+    for (int c = 0; c < C; ++c) {
+      for (int i = 0; i < 3; ++i) {
+        rows[i][c] = static_cast<float>(B[(c * kBoxRows + i) * W]) - kScreenMargin;
+        rows[3 + i][c] = static_cast<float>(B[(c * kBoxRows + 3 + i) * W]) + kScreenMargin;
+      }
+    }
+  }
+
+  double ground_gap(int arm, int c) const {
+    const size_t o = offset(arm, c);
+    return std::min(coordinate(o, 2), coordinate(o, 5)) - radius_[c] - caps_.ground_height;
+  }
+
+  // Bit c set where the float box of capsule c of arm `arm` meets the box [lo, hi]: one
+  // vector op per 16 capsules (compares only).
+  LaneMask capsules_meeting_box(int arm, const float* lo, const float* hi) const {
+    LaneMask mask = 0;
     for (int block = 0; block < stride_; block += kLanes) {
-      const size_t o = static_cast<size_t>(q) * stride_ + block;
+      const size_t o = static_cast<size_t>(arm) * stride_ + block;
       const float *qlx = flox_.data() + o, *qly = floy_.data() + o, *qlz = floz_.data() + o;
       const float *qhx = fhix_.data() + o, *qhy = fhiy_.data() + o, *qhz = fhiz_.data() + o;
 #ifdef __AVX512F__
-      // Compare masks combined and tested at once (an OR reduction over the lanes would need a
-      // horizontal shuffle sequence).
-      __mmask16 m = _mm512_cmpneq_epi32_mask(_mm512_loadu_si512(mask + block), _mm512_setzero_si512());
-      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(lx), _mm512_loadu_ps(qhx), _CMP_LE_OQ);
-      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hx), _mm512_loadu_ps(qlx), _CMP_GE_OQ);
-      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(ly), _mm512_loadu_ps(qhy), _CMP_LE_OQ);
-      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hy), _mm512_loadu_ps(qly), _CMP_GE_OQ);
-      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(lz), _mm512_loadu_ps(qhz), _CMP_LE_OQ);
-      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hz), _mm512_loadu_ps(qlz), _CMP_GE_OQ);
-      if (m) return true;
+      static_assert(kLanes == 16, "one AVX-512 register of floats per row");
+      __mmask16 m = _mm512_cmp_ps_mask(_mm512_set1_ps(lo[0]), _mm512_loadu_ps(qhx), _CMP_LE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hi[0]), _mm512_loadu_ps(qlx), _CMP_GE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(lo[1]), _mm512_loadu_ps(qhy), _CMP_LE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hi[1]), _mm512_loadu_ps(qly), _CMP_GE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(lo[2]), _mm512_loadu_ps(qhz), _CMP_LE_OQ);
+      m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hi[2]), _mm512_loadu_ps(qlz), _CMP_GE_OQ);
+      mask |= static_cast<LaneMask>(m) << block;
 #else
-      int any = 0;
-#pragma omp simd reduction(| : any)
       for (int k = 0; k < kLanes; ++k) {
-        any |= (lx <= qhx[k]) & (hx >= qlx[k]) & (ly <= qhy[k]) & (hy >= qly[k]) & (lz <= qhz[k]) &
-               (hz >= qlz[k]) & (mask[block + k] != 0);
+        const bool meet = lo[0] <= qhx[k] && hi[0] >= qlx[k] && lo[1] <= qhy[k] && hi[1] >= qly[k] &&
+                          lo[2] <= qhz[k] && hi[2] >= qlz[k];
+        mask |= static_cast<LaneMask>(meet) << (block + k);
       }
-      if (any) return true;
 #endif
     }
-    return false;
+    return mask;
   }
 
-  // Whether capsule rows[0] or rows[1] of arm p may touch a lane of arm q selected by its mask
-  // (float, with the screening margin). Two capsules per call give the CPU two independent
-  // dependency chains to overlap: one capsule alone is latency-bound.
-  bool capsules_near_arm(int p, const int* rows, const int* const* masks, int q) const {
-    const size_t f0 = static_cast<size_t>(p) * stride_ + rows[0], f1 = static_cast<size_t>(p) * stride_ + rows[1];
-    const float ax0 = fax_[f0], ay0 = fay_[f0], az0 = faz_[f0], bx0 = fbx_[f0], by0 = fby_[f0], bz0 = fbz_[f0];
-    const float ax1 = fax_[f1], ay1 = fay_[f1], az1 = faz_[f1], bx1 = fbx_[f1], by1 = fby_[f1], bz1 = fbz_[f1];
-    const float r0 = fr_[f0] + kScreenMargin, r1 = fr_[f1] + kScreenMargin, i0 = finv_[f0], i1 = finv_[f1];
-    int any = 0;
-    // Blocks of exactly kLanes lanes: a fixed trip count compiles to straight vector code.
-    for (int block = 0; block < stride_; block += kLanes) {
-      const size_t o = static_cast<size_t>(q) * stride_ + block;
-      const float *ax = fax_.data() + o, *ay = fay_.data() + o, *az = faz_.data() + o;
-      const float *bx = fbx_.data() + o, *by = fby_.data() + o, *bz = fbz_.data() + o;
-      const float *r = fr_.data() + o, *inv = finv_.data() + o;
-      const int *m0 = masks[0] + block, *m1 = masks[1] + block;
-#pragma omp simd reduction(| : any)
-      for (int k = 0; k < kLanes; ++k) {
-        const float d0 = segment_distance_squared_inv(ax0, ay0, az0, bx0, by0, bz0, i0, ax[k], ay[k], az[k], bx[k],
-                                                      by[k], bz[k], inv[k]);
-        const float d1 = segment_distance_squared_inv(ax1, ay1, az1, bx1, by1, bz1, i1, ax[k], ay[k], az[k], bx[k],
-                                                      by[k], bz[k], inv[k]);
-        const float rr0 = r0 + r[k], rr1 = r1 + r[k];
-        any |= ((d0 < rr0 * rr0) & (m0[k] != 0)) | ((d1 < rr1 * rr1) & (m1[k] != 0));
-      }
-    }
-    return any != 0;
-  }
-
-  // Exact test of capsule c of arm p against the lanes of arm q selected by `mask`.
-  bool capsule_hits_arm(int p, int c, int q, const int* mask) const {
-    const int C = caps_.per_arm;
-    for (int k = 0; k < C; ++k) {
-      if (mask[k] && exact_pair_collides(p * C + c, q * C + k)) return true;
-    }
-    return false;
-  }
-
-  // Tests capsule groups of kRows at a time: `rows` holds `count` capsules of arm p (the
-  // group is padded by repeating its last entry), each with its lane mask over arm q.
-  bool group_hits(int p, int q, int* rows, const int** masks, int count) const {
-    for (int u = count; u < kRows; ++u) {
-      rows[u] = rows[count - 1];
-      masks[u] = masks[count - 1];
-    }
-    if (!capsules_near_arm(p, rows, masks, q)) return false;
-    for (int u = 0; u < count; ++u) {
-      if (capsule_hits_arm(p, rows[u], q, masks[u])) return true;
-    }
-    return false;
-  }
-
-  // Whether any capsule of arm p collides with arm q. row_mask(c) gives capsule c's lane mask
-  // over q's capsules, or null to skip the row; the rows kept go to the kernel kRows at a time.
-  template <typename RowMask>
-  bool rows_hit(int p, int q, RowMask row_mask) const {
-    const int C = caps_.per_arm;
-    int rows[kRows];
-    const int* masks[kRows];
-    int count = 0;
-    for (int c = 0; c < C; ++c) {
-      if (const int* mask = row_mask(c)) {
-        rows[count] = c;
-        masks[count] = mask;
-        ++count;
-      }
-      if (count > 0 && (count == kRows || c == C - 1)) {
-        if (group_hits(p, q, rows, masks, count)) return true;
-        count = 0;
+  // Arms p and q, whose boxes meet. Candidate capsule pairs are narrowed by boxes: p's
+  // capsules whose boxes meet q's box, each against q's capsules whose boxes meet both p's box
+  // and its own; only those pairs get the exact test. In free configurations of neighbouring
+  // arms a handful of pairs remain of the C * C.
+  bool arms_hit(int p, int q) {
+    load_arm(p);
+    load_arm(q);
+    const float plo[3] = {static_cast<float>(arm_lo_[p].x()), static_cast<float>(arm_lo_[p].y()),
+                          static_cast<float>(arm_lo_[p].z())};
+    const float phi[3] = {static_cast<float>(arm_hi_[p].x()), static_cast<float>(arm_hi_[p].y()),
+                          static_cast<float>(arm_hi_[p].z())};
+    const LaneMask near_p = capsules_meeting_box(q, plo, phi);
+    if (!near_p) return false;
+    const float qlo[3] = {static_cast<float>(arm_lo_[q].x()), static_cast<float>(arm_lo_[q].y()),
+                          static_cast<float>(arm_lo_[q].z())};
+    const float qhi[3] = {static_cast<float>(arm_hi_[q].x()), static_cast<float>(arm_hi_[q].y()),
+                          static_cast<float>(arm_hi_[q].z())};
+    for (LaneMask rows = capsules_meeting_box(p, qlo, qhi); rows; rows &= rows - 1) {
+      const int c = lowest_bit(rows);
+      const size_t f = static_cast<size_t>(p) * stride_ + c;
+      const float lo[3] = {flox_[f], floy_[f], floz_[f]}, hi[3] = {fhix_[f], fhiy_[f], fhiz_[f]};
+      for (LaneMask lanes = capsules_meeting_box(q, lo, hi) & near_p; lanes; lanes &= lanes - 1) {
+        const int k = lowest_bit(lanes);
+        if (exact_pair_collides(offset(p, c), offset(q, k), c, k)) return true;
       }
     }
     return false;
   }
 
-  // Rows whose capsule box meets no checked capsule's box are skipped: in free configurations
-  // most non-adjacent links are apart, so few rows reach the kernel.
-  bool self_hit(int arm) const {
-    return rows_hit(arm, arm, [&](int c) -> const int* {
-      const int* mask = self_mask_.data() + static_cast<size_t>(c) * stride_;
-      return box_meets_arm(arm, c, arm, mask) ? mask : nullptr;
-    });
+  // Exact (double) contact test of capsules ci and cj at offsets i and j.
+  bool exact_pair_collides(size_t i, size_t j, int ci, int cj) const {
+    const double rr = radius_[ci] + radius_[cj];
+    return pair_distance_squared(cap_, i, j, TeamKinematics::kLanes, ci, cj) < rr * rr;
   }
 
-  // Arms p and q: disjoint arm boxes never touch; otherwise the capsules of p whose boxes meet
-  // q's box and one of its capsules' boxes are tested against all of q's capsules.
-  bool arms_hit(int p, int q) const {
-    const Vec3 &plo = arm_lo_[p], &phi = arm_hi_[p], &qlo = arm_lo_[q], &qhi = arm_hi_[q];
-    if ((plo.array() > qhi.array()).any() || (qlo.array() > phi.array()).any()) return false;
-    const int* all = all_lanes_.data();
-    return rows_hit(p, q, [&](int c) -> const int* {
-      return box_overlap(p, c, qlo, qhi) && box_meets_arm(p, c, q, all) ? all : nullptr;
-    });
-  }
+  // Capsule pairs as offsets into the kinematics' rows, with their capsule indices and radius
+  // sums.
+  struct PairList {
+    std::vector<size_t> i, j;
+    std::vector<int> ci, cj;
+    std::vector<double> rr;
+    void add(size_t a, size_t b, int ca, int cb, const std::vector<double>& radius) {
+      i.push_back(a), j.push_back(b), ci.push_back(ca), cj.push_back(cb), rr.push_back(radius[ca] + radius[cb]);
+    }
+    size_t size() const { return i.size(); }
+  };
 
-  // Exact (double) contact test of capsules i and j.
-  bool exact_pair_collides(int i, int j) const {
-    const double d2 = segment_distance_squared(caps_.ax[i], caps_.ay[i], caps_.az[i], caps_.bx[i], caps_.by[i],
-                                               caps_.bz[i], caps_.ax[j], caps_.ay[j], caps_.az[j], caps_.bx[j],
-                                               caps_.by[j], caps_.bz[j]);
-    const double rr = caps_.r[i] + caps_.r[j];
-    return d2 < rr * rr;
-  }
-
-  double pairs_min_distance(const int* I, const int* J, int m) const {
-    const double *ax = caps_.ax.data(), *ay = caps_.ay.data(), *az = caps_.az.data();
-    const double *bx = caps_.bx.data(), *by = caps_.by.data(), *bz = caps_.bz.data(), *r = caps_.r.data();
+  // The smallest signed separation of pairs [first, first + m) of a list.
+  double pairs_min_distance(const PairList& pairs, size_t first, size_t m) const {
+    const size_t *I = pairs.i.data() + first, *J = pairs.j.data() + first;
+    const int *CI = pairs.ci.data() + first, *CJ = pairs.cj.data() + first;
+    const double* rr = pairs.rr.data() + first;
     double best = std::numeric_limits<double>::infinity();
 #pragma omp simd reduction(min : best)
-    for (int k = 0; k < m; ++k) {
-      const int i = I[k], j = J[k];
-      const double d2 = segment_distance_squared(ax[i], ay[i], az[i], bx[i], by[i], bz[i], ax[j], ay[j], az[j],
-                                                 bx[j], by[j], bz[j]);
-      best = std::min(best, std::sqrt(d2) - r[i] - r[j]);
+    for (size_t k = 0; k < m; ++k) {
+      const double d2 = pair_distance_squared(cap_, I[k], J[k], TeamKinematics::kLanes, CI[k], CJ[k]);
+      best = std::min(best, std::sqrt(d2) - rr[k]);
     }
     return best;
   }
 
-  TeamCapsules caps_;
-  ArmData scratch_;
-  std::vector<float> fax_, fay_, faz_, fbx_, fby_, fbz_, fr_, finv_;
+  TeamCapsules caps_;  // the pair lists (its coordinate arrays are unused here)
+  TeamKinematics kin_;
+  const double* cap_ = kin_.capsule_data();
+  std::vector<double> radius_;              // radius of each capsule of the model
   std::vector<float> flox_, floy_, floz_, fhix_, fhiy_, fhiz_;
   std::vector<Vec3> arm_lo_, arm_hi_;
-  std::vector<std::vector<int>> earlier_arms_;  // earlier_arms_[q]: arms p < q that may touch q
-  std::vector<int> self_i_, self_j_, cross_i_, cross_j_;
-  std::vector<int> self_mask_, all_lanes_;
+  std::vector<double, Eigen::aligned_allocator<double>> boxes_;  // stage 1 capsule boxes, see block_box
+  std::vector<unsigned> lane_valid_;  // per block, bit k set where lane k holds an arm
+  std::vector<double> self_rr2_;    // squared radius sum of each self pair
+  std::vector<double> inv_len2_;    // 1 / squared axis length of each capsule of the model
+  // Self pairs (caps_.self_pairs, sorted by first capsule) grouped by first capsule.
+  struct SelfRow {
+    int capsule;        // the first capsule of the row's pairs
+    size_t first_pair;  // index of its first pair in caps_.self_pairs
+    size_t count;       // number of pairs
+    int suffix;         // s when the partners are exactly capsules s .. C-1, else -1
+  };
+  std::vector<SelfRow> self_rows_;
+  int suffix_from_ = 0;  // the smallest suffix start any row uses (C: none)
+  mutable std::vector<double, Eigen::aligned_allocator<double>> suffix_boxes_;  // scratch
+  std::vector<char> loaded_;        // whether an arm's float copies are current
+  int blocks_ = 0;
+  PairList self_pairs_, cross_pairs_;
   int stride_ = 0;
 };
 

@@ -1,0 +1,150 @@
+#include "collision/team_kinematics.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+
+#include "robot/fast_sincos.hpp"
+
+namespace armada::detail {
+
+namespace {
+
+constexpr int W = TeamKinematics::kLanes;
+
+// out = r0 * x + r1 * y + r2 * z + t over the lanes: a 3-vector through one row of a transform.
+inline void row_apply(const double* __restrict r0, const double* __restrict r1, const double* __restrict r2,
+                      const double* __restrict t, double x, double y, double z, double* __restrict out) {
+#pragma omp simd
+  for (int k = 0; k < W; ++k) out[k] = r0[k] * x + r1[k] * y + r2[k] * z + t[k];
+}
+
+}  // namespace
+
+TeamKinematics::TeamKinematics(const Team& team, int frame_count) : model_(&team.model()), arms_(team.size()) {
+  const ArmModel& m = *model_;
+  const int total = static_cast<int>(m.frames().size());
+  frame_count_ = frame_count > 0 ? std::min(frame_count, total) : total;
+  frame_count_ = std::max(frame_count_, m.collision_frame_count());
+  capsule_count_ = static_cast<int>(m.capsules().size());
+  blocks_ = (arms_ + W - 1) / W;
+  frames_.assign(static_cast<size_t>(blocks_) * frame_count_ * kRowsPerFrame * W, 0.0);
+  capsules_.assign(static_cast<size_t>(blocks_) * capsule_count_ * kCapsuleCoordinates * W, 0.0);
+  // Frame 0 is each arm's base, fixed for the team; padding lanes get the identity.
+  for (int block = 0; block < blocks_; ++block) {
+    double* base = block_frame(block, 0);
+    for (int k = 0; k < W; ++k) {
+      const int arm = block * W + k;
+      const Transform T = arm < arms_ ? team.base(arm) : Transform::identity();
+      for (int i = 0; i < 3; ++i) {
+        for (int j = 0; j < 3; ++j) base[(3 * i + j) * W + k] = T.R(i, j);
+        base[(9 + i) * W + k] = T.t[i];
+      }
+    }
+    // Capsules on the base frame do not move with the joints: their end points are computed
+    // once, here.
+    capsule_rows(block, true);
+  }
+}
+
+void TeamKinematics::compute(const TeamConfiguration& Q) {
+  if (Q.rows() != arms_) throw std::invalid_argument("TeamKinematics: configuration has the wrong arm count");
+  for (int block = 0; block < blocks_; ++block) compute_block(block, Q);
+}
+
+void TeamKinematics::compute_block(int block, const TeamConfiguration& Q) {
+  alignas(64) double angles[kDof * W] = {}, sines[kDof * W], cosines[kDof * W], PRbuf[9 * W];
+  const int first = block * W, count = std::min(W, arms_ - first);
+  for (int k = 0; k < count; ++k) {
+    for (int j = 0; j < kDof; ++j) angles[j * W + k] = Q(first + k, j);
+  }
+  sincos_array(angles, sines, cosines, kDof * W);
+
+  const auto& specs = model_->frames();
+  for (int f = 1; f < frame_count_; ++f) {
+    const FrameSpec& spec = specs[f];
+    const double* __restrict P = block_frame(block, spec.parent);
+    double* __restrict out = block_frame(block, f);
+    // Origin: t = R_parent * t_origin + t_parent.
+    const Vec3& to = spec.origin.t;
+    for (int i = 0; i < 3; ++i) {
+      row_apply(P + (3 * i) * W, P + (3 * i + 1) * W, P + (3 * i + 2) * W, P + (9 + i) * W, to.x(), to.y(), to.z(),
+                out + (9 + i) * W);
+    }
+    // PR = R_parent * R_origin (the parent's rows themselves when R_origin is the identity).
+    const double* PR = P;
+    if (!spec.origin_rotation_identity) {
+      const Mat3& Ro = spec.origin.R;
+      for (int i = 0; i < 3; ++i) {
+        const double *r0 = P + (3 * i) * W, *r1 = r0 + W, *r2 = r1 + W;
+        for (int j = 0; j < 3; ++j) {
+          const double o0 = Ro(0, j), o1 = Ro(1, j), o2 = Ro(2, j);
+          double* __restrict e = PRbuf + (3 * i + j) * W;
+#pragma omp simd
+          for (int k = 0; k < W; ++k) e[k] = r0[k] * o0 + r1[k] * o1 + r2[k] * o2;
+        }
+      }
+      PR = PRbuf;
+    }
+    if (spec.joint < 0) {
+      std::copy(PR, PR + 9 * W, out);
+      continue;
+    }
+    const double* __restrict s = sines + spec.joint * W;
+    const double* __restrict c = cosines + spec.joint * W;
+    if (spec.unit_axis >= 0) {
+      // Rotation about a unit axis: column ax is kept, columns u and v turn by the angle.
+      const int ax = spec.unit_axis, u = (ax + 1) % 3, v = (ax + 2) % 3;
+      for (int i = 0; i < 3; ++i) {
+        const double *pa = PR + (3 * i + ax) * W, *pu = PR + (3 * i + u) * W, *pv = PR + (3 * i + v) * W;
+        double *__restrict oa = out + (3 * i + ax) * W, *__restrict ou = out + (3 * i + u) * W,
+                           *__restrict ov = out + (3 * i + v) * W;
+#pragma omp simd
+        for (int k = 0; k < W; ++k) {
+          oa[k] = pa[k];
+          ou[k] = c[k] * pu[k] + s[k] * pv[k];
+          ov[k] = c[k] * pv[k] - s[k] * pu[k];
+        }
+      }
+    } else {
+      // General axis a: R = PR * (c I + s [a]x + (1 - c) a a^T) (Rodrigues).
+      const Vec3& a = spec.axis;
+      const double cross[3][3] = {{0, -a.z(), a.y()}, {a.z(), 0, -a.x()}, {-a.y(), a.x(), 0}};
+      for (int i = 0; i < 3; ++i) {
+        const double *p0 = PR + (3 * i) * W, *p1 = p0 + W, *p2 = p1 + W;
+        for (int j = 0; j < 3; ++j) {
+          double* __restrict e = out + (3 * i + j) * W;
+#pragma omp simd
+          for (int k = 0; k < W; ++k) {
+            const double one_c = 1.0 - c[k];
+            const double m0 = (j == 0 ? c[k] : 0.0) + s[k] * cross[0][j] + one_c * a[0] * a[j];
+            const double m1 = (j == 1 ? c[k] : 0.0) + s[k] * cross[1][j] + one_c * a[1] * a[j];
+            const double m2 = (j == 2 ? c[k] : 0.0) + s[k] * cross[2][j] + one_c * a[2] * a[j];
+            e[k] = p0[k] * m0 + p1[k] * m1 + p2[k] * m2;
+          }
+        }
+      }
+    }
+  }
+
+  capsule_rows(block, false);
+}
+
+void TeamKinematics::capsule_rows(int block, bool on_base) {
+  // Capsule end points: R_frame * p + t_frame for both ends.
+  const auto& caps = model_->capsules();
+  double* out = capsules_.data() + static_cast<size_t>(block) * capsule_count_ * kCapsuleCoordinates * W;
+  for (int ci = 0; ci < capsule_count_; ++ci) {
+    const CapsuleSpec& cap = caps[ci];
+    if ((cap.frame == 0) != on_base) continue;
+    const double* F = block_frame(block, cap.frame);
+    for (int end = 0; end < 2; ++end) {
+      const Vec3& p = end == 0 ? cap.a : cap.b;
+      for (int i = 0; i < 3; ++i) {
+        row_apply(F + (3 * i) * W, F + (3 * i + 1) * W, F + (3 * i + 2) * W, F + (9 + i) * W, p.x(), p.y(), p.z(),
+                  out + (ci * kCapsuleCoordinates + 3 * end + i) * W);
+      }
+    }
+  }
+}
+
+}  // namespace armada::detail
