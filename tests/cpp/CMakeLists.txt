@@ -7,6 +7,7 @@ set(ARMADA_TEST_SOURCES
   test_team.cpp
   test_collision_checker.cpp
   test_native_checker.cpp
+  test_team_kinematics.cpp
   test_backend_agreement.cpp
   test_task_sampler.cpp
   test_env_config.cpp

@@ -1,7 +1,9 @@
 // The three backends agree on random near-contact composite configurations.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <random>
 
@@ -88,4 +90,55 @@ TEST(BackendAgreement, VerdictsAgreeOnNearContactConfigurations) {
               tested, colliding, disagreements_in_tolerance, tolerance, max_distance_error);
   EXPECT_GT(colliding, tested / 10);
   EXPECT_GT(tested - colliding, tested / 10);
+}
+
+TEST(BackendAgreement, LargeTeamsAgreeAcrossArmBlocks) {
+  // The native backend works on blocks of eight arms: teams of 8-17 arms fill one block, spill
+  // into a second (mostly padding) and a third. Configurations near home in tight layouts
+  // give arm-arm contacts as well as free configurations.
+  const auto names = available_collision_backends();
+  ASSERT_NE(std::find(names.begin(), names.end(), "fcl"), names.end()) << "needs the fcl backend";
+  std::mt19937_64 rng(77);
+  TaskSamplerOptions tight;
+  tight.base_step = 0.6;
+  long colliding = 0, free = 0;
+  for (int n : {8, 9, 12, 17}) {
+    std::vector<Pose> poses;
+    while (!random_walk_layout(n, tight, rng, poses)) {
+    }
+    const Team team(poses);
+    auto native = make_collision_checker(team, "native");
+    auto fcl = make_collision_checker(team, "fcl");
+    std::uniform_real_distribution<double> u(-0.8, 0.8);
+    for (int k = 0; k < 120; ++k) {
+      // Arms near home; in every other configuration the colliding arms are resampled
+      // until the team is free (or 200 tries), so that free configurations near contact occur.
+      TeamConfiguration Q(n, kDof);
+      auto resample = [&](int i) {
+        for (int j = 0; j < kDof; ++j) Q(i, j) = team.model().home()[j] + u(rng);
+      };
+      for (int i = 0; i < n; ++i) resample(i);
+      std::vector<char> hit;
+      for (int repair = 0; k % 2 == 0 && repair < 200 && native->colliding_arms(Q, hit); ++repair) {
+        for (int i = 0; i < n; ++i) {
+          if (hit[i]) resample(i);
+        }
+      }
+      const double d = native->min_distance(Q);
+      const bool a = native->in_collision(Q);
+      ASSERT_EQ(a, d < 0) << "native verdict and distance disagree";
+      EXPECT_NEAR(fcl->min_distance(Q), d, 1e-6);
+      std::vector<char> fa, fb;
+      native->colliding_arms(Q, fa);
+      fcl->colliding_arms(Q, fb);
+      if (std::abs(d) > 1e-6) {
+        EXPECT_EQ(a, fcl->in_collision(Q));
+        EXPECT_EQ(fa, fb) << n << " arms";
+      }
+      (a ? colliding : free) += 1;
+    }
+  }
+  std::printf("[large teams] %ld colliding and %ld free configurations of 8-17 arms\n", colliding, free);
+  EXPECT_GT(colliding, 60);
+  EXPECT_GT(free, 60);
 }

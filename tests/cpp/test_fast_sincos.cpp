@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 using armada::detail::sincos_batch;
 
@@ -26,4 +27,19 @@ TEST(FastSincos, LargeAndNonFiniteAnglesFallBackToLibm) {
   sincos_batch<3>(x, s, c);
   EXPECT_DOUBLE_EQ(s[0], std::sin(1e7));
   EXPECT_TRUE(std::isnan(s[1]) && std::isnan(c[2]));
+}
+
+TEST(FastSincos, ArraysOfAnyLengthMatchLibmWithFallbacksInside) {
+  // Lengths that leave vector remainders, with out-of-range angles between in-range ones.
+  std::mt19937_64 rng(2);
+  std::uniform_real_distribution<double> u(-7.0, 7.0);
+  for (int n : {1, 5, 8, 13, 48, 67}) {
+    std::vector<double> x(n), s(n), c(n);
+    for (int i = 0; i < n; ++i) x[i] = i % 7 == 3 ? 3e5 + i : u(rng);
+    armada::detail::sincos_array(x.data(), s.data(), c.data(), n);
+    for (int i = 0; i < n; ++i) {
+      EXPECT_NEAR(s[i], std::sin(x[i]), 1e-15) << "n " << n << " i " << i;
+      EXPECT_NEAR(c[i], std::cos(x[i]), 1e-15) << "n " << n << " i " << i;
+    }
+  }
 }
