@@ -1,16 +1,18 @@
 // The native backend, in three stages:
 //  1. Forward kinematics of all arms at once, vectorized across arms (TeamKinematics: eight
-//     arms per AVX-512 instruction), then each capsule's box, the arms' boxes, the ground test
-//     and the self-collision test, all vectorized across arms in the same layout: a self pair
-//     is screened by its boxes for eight arms in one compare and computed exactly (double) only
-//     when some arm's boxes meet.
-//  2. Arm pairs: the static base distance, then the arms' boxes.
-//  3. Arm pairs whose boxes meet: structure-of-arrays float copies of both arms' capsules, each
-//     arm's capsules padded to a full vector (16 floats on AVX-512); a capsule's box against
-//     the other arm's box, then against each of its capsules' boxes in one vector op; a float
-//     kernel that tests two capsules against all of an arm's capsules per call (contiguous
-//     loads, no gathers) with a safety margin; and an exact double check of the few pairs the
-//     screen passes. Float copies are made only for arms that reach this stage.
+//     arms per AVX-512 instruction, double), then each capsule's box, the arms' boxes, the
+//     ground test and the self-collision test, all across arms in the same layout. A self row
+//     (a capsule and its partners) is screened against the box of all its partners for eight
+//     arms in one chain of compares, then each pair against its own box, and only pairs whose
+//     boxes meet for some arm get the exact double distance, eight arms at a time.
+//  2. Arm pairs: the static base distance (Team), then the arms' boxes.
+//  3. Arm pairs whose boxes meet: float copies of both arms' capsule boxes in an arm-major
+//     layout, padded to full vectors (16 floats on AVX-512); the capsules of each arm whose
+//     boxes meet the other arm's box (one vector op per arm), then for each such capsule the
+//     other arm's capsules whose boxes meet its own (one vector op); only those candidate
+//     pairs get the exact double test. Float copies are made only for arms that reach stage 3.
+// Every exact test, in every query, uses one distance formula on the same double coordinates,
+// so in_collision, colliding_arms and min_distance agree to the bit.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -205,6 +207,17 @@ class NativeChecker final : public CollisionChecker {
     }
   }
 
+  // Bit k set where v[k] < bound.
+  static unsigned lanes_below(const double* v, double bound) {
+#ifdef __AVX512F__
+    return _mm512_cmp_pd_mask(_mm512_load_pd(v), _mm512_set1_pd(bound), _CMP_LT_OQ);
+#else
+    unsigned m = 0;
+    for (int k = 0; k < W; ++k) m |= static_cast<unsigned>(v[k] < bound) << k;
+    return m;
+#endif
+  }
+
   // Bit k set where lane k's box a meets its box b (stage 1 box rows) and lane k holds an arm.
   static unsigned lane_boxes_meet(const double* a, const double* b, unsigned valid) {
 #ifdef __AVX512F__
@@ -263,7 +276,7 @@ class NativeChecker final : public CollisionChecker {
       alignas(64) double gap[W];
 #pragma omp simd
       for (int k = 0; k < W; ++k) gap[k] = std::min(az[k], bz[k]) - radius_[g] - caps_.ground_height;
-      for (int k = 0; k < W; ++k) hit |= static_cast<unsigned>(gap[k] < 0) << k;
+      hit |= lanes_below(gap, 0.0);
     }
     hit &= valid;
     if (hit && !flags) return true;
@@ -296,7 +309,7 @@ class NativeChecker final : public CollisionChecker {
         alignas(64) double d2[W];
 #pragma omp simd
         for (int k = 0; k < W; ++k) d2[k] = pair_distance_squared(X, a * 6 * W + k, b * 6 * W + k, W, a, b);
-        for (int k = 0; k < W; ++k) hit |= (static_cast<unsigned>(d2[k] < rr2) << k) & meet;
+        hit |= lanes_below(d2, rr2) & meet;
         if (hit && !flags) return true;
       }
     }
