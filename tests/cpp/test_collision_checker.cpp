@@ -109,6 +109,19 @@ TEST_P(EveryBackend, MotionCheckFindsACollisionInsideAnEdge) {
   EXPECT_FALSE(c->motion_in_collision(same(2, a), same(2, b), 1.6));
 }
 
+TEST_P(EveryBackend, AConfigurationForAnotherTeamSizeIsRejected) {
+  auto c = make_collision_checker(Team({at(0, 0), at(1.0, 0)}), GetParam());
+  const JointVector home = ArmModel::ur5().home();
+  std::vector<char> flags;
+  for (int n : {1, 3, 9}) {
+    EXPECT_THROW(c->in_collision(same(n, home)), std::invalid_argument) << n;
+    EXPECT_THROW(c->colliding_arms(same(n, home), flags), std::invalid_argument) << n;
+    EXPECT_THROW(c->min_distance(same(n, home)), std::invalid_argument) << n;
+    EXPECT_THROW(c->motion_in_collision(same(2, home), same(n, home)), std::invalid_argument) << n;
+  }
+  EXPECT_FALSE(c->in_collision(same(2, home)));
+}
+
 TEST_P(EveryBackend, MotionBetweenFreeNearbyConfigurationsIsFree) {
   auto c = make_collision_checker(Team({at(0, 0)}), GetParam());
   JointVector a = ArmModel::ur5().home(), b = a;

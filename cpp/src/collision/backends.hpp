@@ -7,6 +7,9 @@
 
 namespace armada::detail {
 
+/// Throws std::invalid_argument unless Q has one row per arm of the team.
+void check_team_configuration(const Team& team, const TeamConfiguration& Q);
+
 std::unique_ptr<CollisionChecker> make_native_checker(const Team& team);
 #ifdef ARMADA_WITH_FCL
 std::unique_ptr<CollisionChecker> make_fcl_checker(const Team& team);

@@ -4,10 +4,18 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 #include "collision/backends.hpp"
 
 namespace armada {
+
+void detail::check_team_configuration(const Team& team, const TeamConfiguration& Q) {
+  if (Q.rows() != team.size()) {
+    throw std::invalid_argument("expected a configuration of " + std::to_string(team.size()) + " arms (one row each), got " +
+                                std::to_string(Q.rows()));
+  }
+}
 
 TeamCapsules::TeamCapsules(const Team& team) {
   const ArmModel& m = team.model();
@@ -31,6 +39,7 @@ TeamCapsules::TeamCapsules(const Team& team) {
 }
 
 void TeamCapsules::update(const Team& team, const TeamConfiguration& Q, ArmData& scratch) {
+  detail::check_team_configuration(team, Q);
   for (int arm = 0; arm < team.size(); ++arm) update_arm(team, arm, Q.row(arm).transpose(), scratch);
 }
 
@@ -51,6 +60,8 @@ void TeamCapsules::update_arm(const Team& team, int arm, const JointVector& q, A
 bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
                                            double resolution, bool check_start) {
   if (!(resolution > 0)) throw std::invalid_argument("expected a positive resolution");
+  detail::check_team_configuration(team_, Qa);
+  detail::check_team_configuration(team_, Qb);
   const double span = (Qb - Qa).cwiseAbs().maxCoeff();
   const int steps = std::max(1, static_cast<int>(std::ceil(span / resolution)));
   // Ends first, then the samples in bisection order: collisions are found sooner on average

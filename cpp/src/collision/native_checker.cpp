@@ -113,8 +113,11 @@ class NativeChecker final : public CollisionChecker {
 
   bool in_collision(const TeamConfiguration& Q) override {
     ++checks_;
-    prepare(Q);
+    // Block by block, so that a collision within the first block skips the others' kinematics.
+    check_rows(Q);
+    std::fill(loaded_.begin(), loaded_.end(), 0);
     for (int block = 0; block < blocks_; ++block) {
+      prepare_block(block, Q);
       if (block_self_or_ground_hit(block, nullptr)) return true;
     }
     for (auto [p, q] : caps_.arm_pairs) {
@@ -167,9 +170,16 @@ class NativeChecker final : public CollisionChecker {
   // Stage 1 for configuration Q: kinematics, capsule boxes and arm boxes. Float copies are
   // made later, per arm, when an arm pair needs them.
   void prepare(const TeamConfiguration& Q) {
+    check_rows(Q);
     kin_.compute(Q);
     for (int block = 0; block < blocks_; ++block) block_boxes(block);
     std::fill(loaded_.begin(), loaded_.end(), 0);
+  }
+  void check_rows(const TeamConfiguration& Q) const { check_team_configuration(team_, Q); }
+  // Stage 1 for one block of arms (Q has the team's arm count).
+  void prepare_block(int block, const TeamConfiguration& Q) {
+    kin_.compute_block(block, Q);
+    block_boxes(block);
   }
 
   // Capsule coordinate rows of a block (capsule c's coordinate k at (c * 6 + k) * W) and its

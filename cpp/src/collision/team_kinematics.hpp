@@ -30,6 +30,11 @@ class TeamKinematics {
   /// Computes the frames of every arm for configuration Q (one row per arm), then the world end
   /// points of every capsule of the model.
   void compute(const TeamConfiguration& Q);
+  /// compute for the arms of one block only (arms kLanes * block onwards); Q must have the
+  /// team's arm count (not checked here).
+  void compute_block(int block, const TeamConfiguration& Q);
+  /// Number of blocks of kLanes arms.
+  int blocks() const { return blocks_; }
 
   /// Index of coordinate 0 (ax) of capsule c of arm `arm` in capsule_data(); coordinate k
   /// (ax, ay, az, bx, by, bz) lies k * kLanes doubles further.
@@ -53,7 +58,6 @@ class TeamKinematics {
   double* block_frame(int block, int f) {
     return frames_.data() + (static_cast<size_t>(block) * frame_count_ + f) * kRowsPerFrame * kLanes;
   }
-  void compute_block(int block, const TeamConfiguration& Q);
   // End points of a block's capsules on the base frame (on_base) or on the moving frames.
   void capsule_rows(int block, bool on_base);
 

@@ -35,7 +35,8 @@ struct TeamCapsules {
 };
 
 /// Checks composite configurations of a team for collisions. Not thread-safe (each instance
-/// owns scratch buffers); make one per thread. Create with make_collision_checker.
+/// owns scratch buffers); make one per thread. Create with make_collision_checker. Every query
+/// throws std::invalid_argument for a configuration whose row count is not the team's arm count.
 class CollisionChecker {
  public:
   virtual ~CollisionChecker() = default;
