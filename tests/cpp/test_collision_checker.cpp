@@ -4,6 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
 
 using namespace armada;
 
@@ -132,6 +135,61 @@ TEST_P(EveryBackend, MotionBetweenFreeNearbyConfigurationsIsFree) {
 
 INSTANTIATE_TEST_SUITE_P(Backends, EveryBackend, ::testing::ValuesIn(available_collision_backends()),
                          [](const auto& info) { return info.param; });
+
+TEST(CollisionChecker, NativeCheckersInOneThreadDoNotDisturbEachOther) {
+  // Native checkers share per-thread scratch buffers; interleaved queries of teams of
+  // different sizes (the 9-arm one grows the buffers between the others' queries) must give
+  // what each checker gives alone.
+  std::mt19937_64 rng(9);
+  std::vector<Team> teams;
+  for (int n : {1, 9, 3}) {
+    std::vector<Pose> poses;
+    for (int i = 0; i < n; ++i) poses.push_back(at(0.7 * (i % 3), 0.7 * (i / 3), 0.5 * i));
+    teams.emplace_back(poses);
+  }
+  std::uniform_real_distribution<double> u(-1.2, 1.2);
+  std::vector<std::vector<TeamConfiguration>> configs(teams.size());
+  for (size_t t = 0; t < teams.size(); ++t) {
+    for (int k = 0; k < 40; ++k) {
+      TeamConfiguration Q(teams[t].size(), kDof);
+      for (int i = 0; i < Q.rows(); ++i) {
+        for (int j = 0; j < kDof; ++j) Q(i, j) = ArmModel::ur5().home()[j] + u(rng);
+      }
+      configs[t].push_back(Q);
+    }
+  }
+  struct Answer {
+    bool hit;
+    std::vector<char> flags;
+    double distance;
+  };
+  auto ask = [](CollisionChecker& c, const TeamConfiguration& Q) {
+    Answer a;
+    a.hit = c.in_collision(Q);
+    c.colliding_arms(Q, a.flags);
+    a.distance = c.min_distance(Q);
+    return a;
+  };
+  std::vector<std::vector<Answer>> alone(teams.size());
+  for (size_t t = 0; t < teams.size(); ++t) {
+    auto c = make_collision_checker(teams[t], "native");
+    for (const auto& Q : configs[t]) alone[t].push_back(ask(*c, Q));
+  }
+  std::vector<std::unique_ptr<CollisionChecker>> checkers;
+  for (const Team& team : teams) checkers.push_back(make_collision_checker(team, "native"));
+  int colliding = 0;
+  for (int k = 0; k < 40; ++k) {
+    for (size_t t = 0; t < teams.size(); ++t) {
+      const Answer a = ask(*checkers[t], configs[t][k]);
+      EXPECT_EQ(a.hit, alone[t][k].hit);
+      EXPECT_EQ(a.flags, alone[t][k].flags);
+      EXPECT_EQ(a.distance, alone[t][k].distance);
+      colliding += a.hit;
+    }
+  }
+  EXPECT_GT(colliding, 10);
+  EXPECT_LT(colliding, 110);
+}
 
 TEST(CollisionChecker, UnknownBackendIsRejected) {
   EXPECT_THROW(make_collision_checker(Team({at(0, 0)}), "ode"), std::invalid_argument);

@@ -1,5 +1,6 @@
-// Forward kinematics vectorized across arms agrees with the per-arm forward_kinematics, for
-// teams that fill one block, part of one, and several (padding lanes included).
+// Forward kinematics vectorized across arms agrees with the per-arm forward_kinematics (every
+// capsule's world end points, so every frame that carries one), for teams that fill one
+// block, part of one, and several (padding lanes included).
 #include "collision/team_kinematics.hpp"
 
 #include <gtest/gtest.h>
@@ -22,12 +23,13 @@ std::vector<Pose> random_layout(int n, std::mt19937_64& rng) {
 
 class TeamKinematicsSizes : public ::testing::TestWithParam<int> {};
 
-TEST_P(TeamKinematicsSizes, FramesAndCapsulesMatchPerArmKinematics) {
+TEST_P(TeamKinematicsSizes, CapsulesMatchPerArmKinematics) {
   const int n = GetParam();
   std::mt19937_64 rng(100 + n);
   const Team team(random_layout(n, rng));
   const ArmModel& m = team.model();
   TeamKinematics kin(team);
+  std::vector<double, Eigen::aligned_allocator<double>> caps(kin.capsule_doubles());
   ArmData data(m);
   // Joint angles over the whole limit range, including a few beyond the fast sincos range.
   std::uniform_real_distribution<double> u(-6.3, 6.3);
@@ -37,19 +39,13 @@ TEST_P(TeamKinematicsSizes, FramesAndCapsulesMatchPerArmKinematics) {
       for (int j = 0; j < kDof; ++j) Q(i, j) = u(rng);
     }
     if (trial == 0) Q(n - 1, 2) = 2e5;
-    kin.compute(Q);
+    kin.compute(Q, caps.data());
     for (int arm = 0; arm < n; ++arm) {
       forward_kinematics(m, team.base(arm), Q.row(arm).transpose(), data);
-      for (int f = 0; f < static_cast<int>(m.frames().size()); ++f) {
-        for (int i = 0; i < 3; ++i) {
-          ASSERT_NEAR(kin.translation(arm, f, i), data.frames[f].t[i], 1e-12) << "arm " << arm << " frame " << f;
-          for (int j = 0; j < 3; ++j) ASSERT_NEAR(kin.rotation(arm, f, i, j), data.frames[f].R(i, j), 1e-12);
-        }
-      }
       for (int c = 0; c < static_cast<int>(m.capsules().size()); ++c) {
         const CapsuleSpec& cap = m.capsules()[c];
         const Vec3 a = data.frames[cap.frame].apply(cap.a), b = data.frames[cap.frame].apply(cap.b);
-        const double* x = kin.capsule_data() + kin.capsule_index(arm, c);
+        const double* x = caps.data() + kin.capsule_index(arm, c);
         for (int k = 0; k < 3; ++k) {
           ASSERT_NEAR(x[k * TeamKinematics::kLanes], a[k], 1e-12) << "arm " << arm << " capsule " << c;
           ASSERT_NEAR(x[(3 + k) * TeamKinematics::kLanes], b[k], 1e-12) << "arm " << arm << " capsule " << c;
@@ -65,5 +61,6 @@ TEST(TeamKinematics, RejectsAConfigurationOfTheWrongSize) {
   std::mt19937_64 rng(1);
   const Team team(random_layout(2, rng));
   TeamKinematics kin(team);
-  EXPECT_THROW(kin.compute(TeamConfiguration::Zero(3, kDof)), std::invalid_argument);
+  std::vector<double, Eigen::aligned_allocator<double>> caps(kin.capsule_doubles());
+  EXPECT_THROW(kin.compute(TeamConfiguration::Zero(3, kDof), caps.data()), std::invalid_argument);
 }

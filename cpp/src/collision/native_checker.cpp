@@ -52,7 +52,7 @@ constexpr double kBoxSlack = 1e-9;
 class NativeChecker final : public CollisionChecker {
  public:
   explicit NativeChecker(const Team& team)
-      : CollisionChecker(team), caps_(team), kin_(team, team.model().collision_frame_count()) {
+      : CollisionChecker(team), caps_(team), kin_(team) {
     const int n = team.size(), C = caps_.per_arm;
     if (C > kMaxCapsules) {
       throw std::invalid_argument("the native collision backend supports at most 64 capsules per arm, the model has " +
@@ -69,12 +69,9 @@ class NativeChecker final : public CollisionChecker {
     }
     // Stage 3 float capsule boxes, stride_ lanes per arm; the padding lanes are empty boxes.
     stride_ = (C + kLanes - 1) / kLanes * kLanes;
-    for (auto* v : {&flox_, &floy_, &floz_}) v->assign(static_cast<size_t>(n) * stride_, 1e30f);
-    for (auto* v : {&fhix_, &fhiy_, &fhiz_}) v->assign(static_cast<size_t>(n) * stride_, -1e30f);
     // Stage 1 buffers: capsule boxes of every block of arms, lanes that hold a real arm, and the
     // squared contact distance of each self pair.
     blocks_ = (n + W - 1) / W;
-    boxes_.assign(static_cast<size_t>(blocks_) * C * kBoxRows * W, 0.0);
     lane_valid_.assign(blocks_, 0u);
     for (int arm = 0; arm < n; ++arm) lane_valid_[arm / W] |= 1u << (arm % W);
     // Self pairs by their first capsule; a row whose partners are exactly the capsules from
@@ -95,7 +92,6 @@ class NativeChecker final : public CollisionChecker {
         suffix_from_ = std::min(suffix_from_, first);
       }
     }
-    suffix_boxes_.assign(static_cast<size_t>(C + 1) * kBoxRows * W, 0.0);
     loaded_.assign(n, 0);
     arm_lo_.assign(n, Vec3::Zero());
     arm_hi_.assign(n, Vec3::Zero());
@@ -115,6 +111,7 @@ class NativeChecker final : public CollisionChecker {
     ++checks_;
     // Block by block, so that a collision within the first block skips the others' kinematics.
     check_rows(Q);
+    bind_scratch();
     std::fill(loaded_.begin(), loaded_.end(), 0);
     for (int block = 0; block < blocks_; ++block) {
       prepare_block(block, Q);
@@ -171,23 +168,46 @@ class NativeChecker final : public CollisionChecker {
   // made later, per arm, when an arm pair needs them.
   void prepare(const TeamConfiguration& Q) {
     check_rows(Q);
-    kin_.compute(Q);
+    bind_scratch();
+    kin_.compute(Q, capsules_);
     for (int block = 0; block < blocks_; ++block) block_boxes(block);
     std::fill(loaded_.begin(), loaded_.end(), 0);
   }
   void check_rows(const TeamConfiguration& Q) const { check_team_configuration(team_, Q); }
   // Stage 1 for one block of arms (Q has the team's arm count).
   void prepare_block(int block, const TeamConfiguration& Q) {
-    kin_.compute_block(block, Q);
+    kin_.compute_block(block, Q, capsules_ + block * kin_.block_capsule_doubles());
     block_boxes(block);
   }
 
   // Capsule coordinate rows of a block (capsule c's coordinate k at (c * 6 + k) * W) and its
   // box rows (capsule c's lo x, y, z then hi x, y, z at (c * kBoxRows + k) * W).
   const double* block_capsules(int block) const { return cap_ + kin_.capsule_index(block * W, 0); }
-  double* block_box(int block) { return boxes_.data() + static_cast<size_t>(block) * caps_.per_arm * kBoxRows * W; }
-  const double* block_box(int block) const {
-    return boxes_.data() + static_cast<size_t>(block) * caps_.per_arm * kBoxRows * W;
+  double* block_box(int block) const { return boxes_ + static_cast<size_t>(block) * caps_.per_arm * kBoxRows * W; }
+
+  // Per-query buffers, per thread and shared by every native checker of that thread: a query
+  // writes each before reading it, so nothing carries over between queries, and many checkers
+  // (one per env) share one set that stays in the L1 cache instead of evicting each other's.
+  struct Scratch {
+    std::vector<double, Eigen::aligned_allocator<double>> capsules, boxes, suffix;
+    std::vector<float> boxes_f;
+  };
+  template <typename Vector>
+  static auto* at_least(Vector& v, size_t n) {
+    if (v.size() < n) v.resize(n);
+    return v.data();
+  }
+  // Points this checker's buffers into the thread's scratch, growing it as needed.
+  void bind_scratch() {
+    thread_local Scratch scratch;
+    const int C = caps_.per_arm;
+    capsules_ = at_least(scratch.capsules, kin_.capsule_doubles());
+    cap_ = capsules_;
+    boxes_ = at_least(scratch.boxes, static_cast<size_t>(blocks_) * C * kBoxRows * W);
+    suffix_boxes_ = at_least(scratch.suffix, static_cast<size_t>(C + 1) * kBoxRows * W);
+    const size_t rows = static_cast<size_t>(team_.size()) * stride_;
+    float* f = at_least(scratch.boxes_f, kBoxRows * rows);
+    flox_ = f, floy_ = f + rows, floz_ = f + 2 * rows, fhix_ = f + 3 * rows, fhiy_ = f + 4 * rows, fhiz_ = f + 5 * rows;
   }
 
   // Boxes of every capsule of a block's arms (widened by kBoxSlack), and the arms' boxes.
@@ -291,7 +311,7 @@ class NativeChecker final : public CollisionChecker {
     hit &= valid;
     if (hit && !flags) return true;
     // Suffix boxes: suffix_boxes_[s] bounds capsules s .. C-1.
-    double* S = suffix_boxes_.data();
+    double* S = suffix_boxes_;
     auto suffix = [&](int c) { return S + static_cast<size_t>(c) * kBoxRows * W; };
     if (suffix_from_ < C) {
       std::copy(box(C - 1), box(C - 1) + kBoxRows * W, suffix(C - 1));
@@ -344,14 +364,17 @@ class NativeChecker final : public CollisionChecker {
     const int C = caps_.per_arm;
     const size_t f0 = static_cast<size_t>(arm) * stride_;
     const double* B = block_box(arm / W) + arm % W;
-    float* rows[kBoxRows] = {flox_.data() + f0, floy_.data() + f0, floz_.data() + f0,
-                             fhix_.data() + f0, fhiy_.data() + f0, fhiz_.data() + f0};
+    float* rows[kBoxRows] = {flox_ + f0, floy_ + f0, floz_ + f0, fhix_ + f0, fhiy_ + f0, fhiz_ + f0};
     // Widened by the screening margin, so float rounding can only make them larger.
     for (int c = 0; c < C; ++c) {
       for (int i = 0; i < 3; ++i) {
         rows[i][c] = static_cast<float>(B[(c * kBoxRows + i) * W]) - kScreenMargin;
         rows[3 + i][c] = static_cast<float>(B[(c * kBoxRows + 3 + i) * W]) + kScreenMargin;
       }
+    }
+    // Padding lanes: empty boxes, which meet nothing.
+    for (int c = C; c < stride_; ++c) {
+      for (int i = 0; i < 3; ++i) rows[i][c] = 1e30f, rows[3 + i][c] = -1e30f;
     }
   }
 
@@ -366,8 +389,8 @@ class NativeChecker final : public CollisionChecker {
     LaneMask mask = 0;
     for (int block = 0; block < stride_; block += kLanes) {
       const size_t o = static_cast<size_t>(arm) * stride_ + block;
-      const float *qlx = flox_.data() + o, *qly = floy_.data() + o, *qlz = floz_.data() + o;
-      const float *qhx = fhix_.data() + o, *qhy = fhiy_.data() + o, *qhz = fhiz_.data() + o;
+      const float *qlx = flox_ + o, *qly = floy_ + o, *qlz = floz_ + o;
+      const float *qhx = fhix_ + o, *qhy = fhiy_ + o, *qhz = fhiz_ + o;
 #ifdef __AVX512F__
       static_assert(kLanes == 16, "one AVX-512 register of floats per row");
       __mmask16 m = _mm512_cmp_ps_mask(_mm512_set1_ps(lo[0]), _mm512_loadu_ps(qhx), _CMP_LE_OQ);
@@ -451,11 +474,15 @@ class NativeChecker final : public CollisionChecker {
 
   TeamCapsules caps_;  // the pair lists (its coordinate arrays are unused here)
   TeamKinematics kin_;
-  const double* cap_ = kin_.capsule_data();
+  // This query's buffers (bind_scratch): capsule coordinates (TeamKinematics layout), stage 1
+  // boxes (see block_box), suffix boxes, and stage 3 float boxes (see load_arm).
+  double* capsules_ = nullptr;
+  const double* cap_ = nullptr;
+  double* boxes_ = nullptr;
+  double* suffix_boxes_ = nullptr;
+  float *flox_ = nullptr, *floy_ = nullptr, *floz_ = nullptr, *fhix_ = nullptr, *fhiy_ = nullptr, *fhiz_ = nullptr;
   std::vector<double> radius_;              // radius of each capsule of the model
-  std::vector<float> flox_, floy_, floz_, fhix_, fhiy_, fhiz_;
   std::vector<Vec3> arm_lo_, arm_hi_;
-  std::vector<double, Eigen::aligned_allocator<double>> boxes_;  // stage 1 capsule boxes, see block_box
   std::vector<unsigned> lane_valid_;  // per block, bit k set where lane k holds an arm
   std::vector<double> self_rr2_;    // squared radius sum of each self pair
   std::vector<double> inv_len2_;    // 1 / squared axis length of each capsule of the model
@@ -468,7 +495,6 @@ class NativeChecker final : public CollisionChecker {
   };
   std::vector<SelfRow> self_rows_;
   int suffix_from_ = 0;  // the smallest suffix start any row uses (C: none)
-  mutable std::vector<double, Eigen::aligned_allocator<double>> suffix_boxes_;  // scratch
   std::vector<char> loaded_;        // whether an arm's float copies are current
   int blocks_ = 0;
   PairList self_pairs_, cross_pairs_;

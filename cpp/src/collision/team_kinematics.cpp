@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <stdexcept>
+#include <string>
 
 #include "robot/fast_sincos.hpp"
 
@@ -20,18 +21,15 @@ inline void row_apply(const double* __restrict r0, const double* __restrict r1, 
 
 }  // namespace
 
-TeamKinematics::TeamKinematics(const Team& team, int frame_count) : model_(&team.model()), arms_(team.size()) {
+TeamKinematics::TeamKinematics(const Team& team) : model_(&team.model()), arms_(team.size()) {
   const ArmModel& m = *model_;
-  const int total = static_cast<int>(m.frames().size());
-  frame_count_ = frame_count > 0 ? std::min(frame_count, total) : total;
-  frame_count_ = std::max(frame_count_, m.collision_frame_count());
+  frame_count_ = m.collision_frame_count();
   capsule_count_ = static_cast<int>(m.capsules().size());
   blocks_ = (arms_ + W - 1) / W;
-  frames_.assign(static_cast<size_t>(blocks_) * frame_count_ * kRowsPerFrame * W, 0.0);
-  capsules_.assign(static_cast<size_t>(blocks_) * capsule_count_ * kCapsuleCoordinates * W, 0.0);
+  bases_.assign(static_cast<size_t>(blocks_) * kRowsPerFrame * W, 0.0);
   // Frame 0 is each arm's base, fixed for the team; padding lanes get the identity.
   for (int block = 0; block < blocks_; ++block) {
-    double* base = block_frame(block, 0);
+    double* base = bases_.data() + static_cast<size_t>(block) * kRowsPerFrame * W;
     for (int k = 0; k < W; ++k) {
       const int arm = block * W + k;
       const Transform T = arm < arms_ ? team.base(arm) : Transform::identity();
@@ -40,18 +38,25 @@ TeamKinematics::TeamKinematics(const Team& team, int frame_count) : model_(&team
         base[(9 + i) * W + k] = T.t[i];
       }
     }
-    // Capsules on the base frame do not move with the joints: their end points are computed
-    // once, here.
-    capsule_rows(block, true);
   }
 }
 
-void TeamKinematics::compute(const TeamConfiguration& Q) {
-  if (Q.rows() != arms_) throw std::invalid_argument("TeamKinematics: configuration has the wrong arm count");
-  for (int block = 0; block < blocks_; ++block) compute_block(block, Q);
+void TeamKinematics::compute(const TeamConfiguration& Q, double* capsules) const {
+  if (Q.rows() != arms_) {
+    throw std::invalid_argument("expected a configuration of " + std::to_string(arms_) + " arms, got " +
+                                std::to_string(Q.rows()));
+  }
+  for (int block = 0; block < blocks_; ++block) compute_block(block, Q, capsules + block * block_capsule_doubles());
 }
 
-void TeamKinematics::compute_block(int block, const TeamConfiguration& Q) {
+void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double* block_out) const {
+  // The moving frames, per thread: every instance computes into the same memory.
+  thread_local std::vector<double, Eigen::aligned_allocator<double>> scratch;
+  const size_t frame_doubles = static_cast<size_t>(kRowsPerFrame) * W;
+  if (scratch.size() < frame_count_ * frame_doubles) scratch.resize(frame_count_ * frame_doubles);
+  const double* base = bases_.data() + block * frame_doubles;
+  auto frame = [&](int f) -> double* { return f == 0 ? const_cast<double*>(base) : scratch.data() + f * frame_doubles; };
+
   alignas(64) double angles[kDof * W] = {}, sines[kDof * W], cosines[kDof * W], PRbuf[9 * W];
   const int first = block * W, count = std::min(W, arms_ - first);
   for (int k = 0; k < count; ++k) {
@@ -62,8 +67,8 @@ void TeamKinematics::compute_block(int block, const TeamConfiguration& Q) {
   const auto& specs = model_->frames();
   for (int f = 1; f < frame_count_; ++f) {
     const FrameSpec& spec = specs[f];
-    const double* __restrict P = block_frame(block, spec.parent);
-    double* __restrict out = block_frame(block, f);
+    const double* __restrict P = frame(spec.parent);
+    double* __restrict out = frame(f);
     // Origin: t = R_parent * t_origin + t_parent.
     const Vec3& to = spec.origin.t;
     for (int i = 0; i < 3; ++i) {
@@ -126,22 +131,16 @@ void TeamKinematics::compute_block(int block, const TeamConfiguration& Q) {
     }
   }
 
-  capsule_rows(block, false);
-}
-
-void TeamKinematics::capsule_rows(int block, bool on_base) {
   // Capsule end points: R_frame * p + t_frame for both ends.
   const auto& caps = model_->capsules();
-  double* out = capsules_.data() + static_cast<size_t>(block) * capsule_count_ * kCapsuleCoordinates * W;
   for (int ci = 0; ci < capsule_count_; ++ci) {
     const CapsuleSpec& cap = caps[ci];
-    if ((cap.frame == 0) != on_base) continue;
-    const double* F = block_frame(block, cap.frame);
+    const double* F = frame(cap.frame);
     for (int end = 0; end < 2; ++end) {
       const Vec3& p = end == 0 ? cap.a : cap.b;
       for (int i = 0; i < 3; ++i) {
         row_apply(F + (3 * i) * W, F + (3 * i + 1) * W, F + (3 * i + 2) * W, F + (9 + i) * W, p.x(), p.y(), p.z(),
-                  out + (ci * kCapsuleCoordinates + 3 * end + i) * W);
+                  block_out + (ci * kCapsuleCoordinates + 3 * end + i) * W);
       }
     }
   }

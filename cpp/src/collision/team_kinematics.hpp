@@ -5,7 +5,8 @@
 // arm are padding: an identity base at zero joint angles). Each step of the frame chain is then a
 // loop of fixed length kLanes that compiles to single vector instructions, so one instruction
 // advances eight arms where forward_kinematics advances one (and its 3x3 products leave most of
-// a vector register empty). The arithmetic per arm is that of forward_kinematics.
+// a vector register empty). The arithmetic per arm is that of forward_kinematics. The frames
+// are intermediate: only the capsules' world end points are kept, in a buffer the caller owns.
 #pragma once
 
 #include <vector>
@@ -23,47 +24,39 @@ class TeamKinematics {
   /// Coordinates per capsule: [ax, ay, az, bx, by, bz].
   static constexpr int kCapsuleCoordinates = 6;
 
-  /// Kinematics of `team`'s arms through their first `frame_count` frames (0: all frames; never
-  /// fewer than the frames that carry capsules).
-  explicit TeamKinematics(const Team& team, int frame_count = 0);
+  /// Kinematics of `team`'s arms through the frames that carry capsules.
+  explicit TeamKinematics(const Team& team);
 
-  /// Computes the frames of every arm for configuration Q (one row per arm), then the world end
-  /// points of every capsule of the model.
-  void compute(const TeamConfiguration& Q);
-  /// compute for the arms of one block only (arms kLanes * block onwards); Q must have the
-  /// team's arm count (not checked here).
-  void compute_block(int block, const TeamConfiguration& Q);
   /// Number of blocks of kLanes arms.
   int blocks() const { return blocks_; }
-
-  /// Index of coordinate 0 (ax) of capsule c of arm `arm` in capsule_data(); coordinate k
-  /// (ax, ay, az, bx, by, bz) lies k * kLanes doubles further.
+  /// Doubles of capsule coordinates for the whole team (see capsule_index).
+  size_t capsule_doubles() const { return static_cast<size_t>(blocks_) * block_capsule_doubles(); }
+  /// Doubles of capsule coordinates per block.
+  size_t block_capsule_doubles() const { return static_cast<size_t>(capsule_count_) * kCapsuleCoordinates * kLanes; }
+  /// Index of coordinate 0 (ax) of capsule c of arm `arm` in the capsule coordinates; coordinate
+  /// k (ax, ay, az, bx, by, bz) lies k * kLanes doubles further.
   size_t capsule_index(int arm, int c) const {
     return ((static_cast<size_t>(arm / kLanes) * capsule_count_ + c) * kCapsuleCoordinates) * kLanes + arm % kLanes;
   }
-  /// The capsule coordinates of every arm (see capsule_index), valid after compute.
-  const double* capsule_data() const { return capsules_.data(); }
-  /// Entry (i, j) of the world rotation of frame f of arm `arm`.
-  double rotation(int arm, int f, int i, int j) const { return block_frame(arm / kLanes, f)[(3 * i + j) * kLanes + arm % kLanes]; }
-  /// Entry i of the world origin of frame f of arm `arm`.
-  double translation(int arm, int f, int i) const { return block_frame(arm / kLanes, f)[(9 + i) * kLanes + arm % kLanes]; }
+
+  /// The world end points of every capsule of every arm for configuration Q (one row per arm),
+  /// written to `capsules` (capsule_doubles() doubles, 64-byte aligned; see capsule_index).
+  /// Throws std::invalid_argument when Q's row count is not the team's arm count.
+  void compute(const TeamConfiguration& Q, double* capsules) const;
+  /// compute for the arms of one block only (arms kLanes * block onwards), written to `block_out`
+  /// (block_capsule_doubles() doubles, 64-byte aligned); Q must have the team's arm count (not
+  /// checked here).
+  void compute_block(int block, const TeamConfiguration& Q, double* block_out) const;
 
  private:
-  using Buffer = std::vector<double, Eigen::aligned_allocator<double>>;
   // Frame f of a block: 12 rows of kLanes (rotation row-major, then origin).
   static constexpr int kRowsPerFrame = 12;
-  const double* block_frame(int block, int f) const {
-    return frames_.data() + (static_cast<size_t>(block) * frame_count_ + f) * kRowsPerFrame * kLanes;
-  }
-  double* block_frame(int block, int f) {
-    return frames_.data() + (static_cast<size_t>(block) * frame_count_ + f) * kRowsPerFrame * kLanes;
-  }
-  // End points of a block's capsules on the base frame (on_base) or on the moving frames.
-  void capsule_rows(int block, bool on_base);
 
   const ArmModel* model_;
   int arms_ = 0, blocks_ = 0, frame_count_ = 0, capsule_count_ = 0;
-  Buffer frames_, capsules_;
+  // Frame 0 (each arm's base) of every block; the moving frames live in a per-thread scratch
+  // buffer shared by every instance, so that many teams (one per env) stay in the L1 cache.
+  std::vector<double, Eigen::aligned_allocator<double>> bases_;
 };
 
 }  // namespace armada::detail
