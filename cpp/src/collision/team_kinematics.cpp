@@ -27,6 +27,7 @@ TeamKinematics::TeamKinematics(const Team& team) : model_(&team.model()), arms_(
   capsule_count_ = static_cast<int>(m.capsules().size());
   blocks_ = (arms_ + W - 1) / W;
   bases_.assign(static_cast<size_t>(blocks_) * kRowsPerFrame * W, 0.0);
+  for (int arm = 0; arm < arms_; ++arm) base_transforms_.push_back(team.base(arm));
   // Frame 0 is each arm's base, fixed for the team; padding lanes get the identity.
   for (int block = 0; block < blocks_; ++block) {
     double* base = bases_.data() + static_cast<size_t>(block) * kRowsPerFrame * W;
@@ -50,6 +51,22 @@ void TeamKinematics::compute(const TeamConfiguration& Q, double* capsules) const
 }
 
 void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double* block_out) const {
+  const int first = block * W, count = std::min(W, arms_ - first);
+  if (count == 1) {
+    // A lone arm (a one-arm team, or the last of 9 or 17): forward_kinematics does one arm in
+    // less time than the vector code does a block. Padding lanes keep whatever they held.
+    thread_local ArmData data(*model_);
+    if (data.frames.size() < model_->frames().size()) data.frames.resize(model_->frames().size());
+    forward_kinematics(*model_, base_transforms_[first], Q.row(first).transpose(), data, frame_count_);
+    const auto& caps = model_->capsules();
+    for (int ci = 0; ci < capsule_count_; ++ci) {
+      const Transform& T = data.frames[caps[ci].frame];
+      const Vec3 a = T.apply(caps[ci].a), b = T.apply(caps[ci].b);
+      double* out = block_out + ci * kCapsuleCoordinates * W;
+      for (int i = 0; i < 3; ++i) out[i * W] = a[i], out[(3 + i) * W] = b[i];
+    }
+    return;
+  }
   // The moving frames, per thread: every instance computes into the same memory.
   thread_local std::vector<double, Eigen::aligned_allocator<double>> scratch;
   const size_t frame_doubles = static_cast<size_t>(kRowsPerFrame) * W;
@@ -58,7 +75,6 @@ void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double
   auto frame = [&](int f) -> double* { return f == 0 ? const_cast<double*>(base) : scratch.data() + f * frame_doubles; };
 
   alignas(64) double angles[kDof * W] = {}, sines[kDof * W], cosines[kDof * W], PRbuf[9 * W];
-  const int first = block * W, count = std::min(W, arms_ - first);
   for (int k = 0; k < count; ++k) {
     for (int j = 0; j < kDof; ++j) angles[j * W + k] = Q(first + k, j);
   }

@@ -57,6 +57,7 @@ class TeamKinematics {
   // Frame 0 (each arm's base) of every block; the moving frames live in a per-thread scratch
   // buffer shared by every instance, so that many teams (one per env) stay in the L1 cache.
   std::vector<double, Eigen::aligned_allocator<double>> bases_;
+  std::vector<Transform> base_transforms_;  // the same, per arm
 };
 
 }  // namespace armada::detail
