@@ -2,6 +2,7 @@
 // 1-10 arms in random tight layouts, native against FCL and Bullet on the same capsules.
 #include <benchmark/benchmark.h>
 
+#include "collision/team_kinematics.hpp"
 #include "layouts.hpp"
 
 namespace {
@@ -23,6 +24,25 @@ void BM_ForwardKinematics(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_ForwardKinematics);
+
+// Kinematics and capsule end points of a whole team at once, vectorized across arms (the
+// native checker's first step); range(0): arms. Eight arms fill one block.
+void BM_TeamKinematics(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  std::mt19937_64 rng(7 + n);
+  const Team team(bench::tight_layout(n, rng));
+  detail::TeamKinematics kin(team);
+  std::vector<double, Eigen::aligned_allocator<double>> capsules(kin.capsule_doubles());
+  const auto configs = bench::sample_configurations(team, 64, 3.0, false, rng);
+  size_t k = 0;
+  for (auto _ : state) {
+    kin.compute(configs[k++ % configs.size()], capsules.data());
+    benchmark::DoNotOptimize(capsules.data());
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+BENCHMARK(BM_TeamKinematics)->Arg(1)->Arg(8)->ArgName("arms");
 
 // range(0): arms; range(1): 0 native, 1 fcl, 2 bullet; range(2): 1 collision-free configs only.
 void BM_InCollision(benchmark::State& state) {

@@ -3,7 +3,8 @@
 
 For each arm count and backend it records the median time of one composite check (random
 configurations, mostly colliding, and collision-free ones, the worst case for early exit),
-plus FK per arm, and the ratio of each backend's median to the native one.
+plus FK per arm, the vectorized kinematics of a whole team (1 and 8 arms), and the ratio of
+each backend's median to the native one.
 
 Usage: python bench/run_benchmarks.py --binary build/cpp-tests/bench/bench_collision \
            --out bench/results/collision.json [--smoke]
@@ -37,7 +38,7 @@ def main(argv=None) -> int:
         raw_path = tmp.name
     cmd = [a.binary, f"--benchmark_out={raw_path}", "--benchmark_out_format=json"]
     if a.smoke:
-        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|arms:(1|2)/"]
+        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|TeamKinematics|arms:(1|2)/"]
     else:
         cmd += ["--benchmark_min_time=0.2", f"--benchmark_repetitions={a.repetitions}",
                 "--benchmark_report_aggregates_only=true"]
@@ -49,6 +50,7 @@ def main(argv=None) -> int:
 
     rows = {}
     fk_ns = None
+    team_fk_ns = {}
     for b in raw["benchmarks"]:
         if b.get("run_type") == "aggregate" and b.get("aggregate_name") != "median":
             continue
@@ -59,6 +61,10 @@ def main(argv=None) -> int:
         if name.startswith("BM_ForwardKinematics"):
             fk_ns = t_ns
             continue
+        m = re.match(r"BM_TeamKinematics/arms:(\d+)", name)
+        if m:
+            team_fk_ns[int(m[1])] = t_ns
+            continue
         m = re.match(r"BM_InCollision/arms:(\d+)/backend:(\d)/free:(\d)", name)
         if m:
             arms, backend, free = int(m[1]), ["native", "fcl", "bullet"][int(m[2])], int(m[3])
@@ -67,6 +73,8 @@ def main(argv=None) -> int:
         "machine": {"cpu": platform.processor() or platform.machine(), "threads": 1,
                     "context": raw.get("context", {})},
         "fk_ns_per_arm": fk_ns,
+        # Vectorized kinematics with capsule end points for a whole team (one block of 8 lanes).
+        "team_kinematics_ns": {str(k): v for k, v in sorted(team_fk_ns.items())},
         "composite_check": [],
     }
     for (arms, free), times in sorted(rows.items()):
