@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <random>
@@ -189,6 +190,43 @@ TEST(CollisionChecker, NativeCheckersInOneThreadDoNotDisturbEachOther) {
   }
   EXPECT_GT(colliding, 10);
   EXPECT_LT(colliding, 110);
+}
+
+TEST(CollisionChecker, NativeMotionCheckAgreesWithCheckingEverySample) {
+  // Teams of up to four arms check several samples per query; the verdict must be that of
+  // checking every sample of the edge one by one, ends included or not.
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int colliding = 0, free = 0;
+  for (int n : {1, 2, 3, 4, 5}) {
+    std::vector<Pose> poses;
+    for (int i = 0; i < n; ++i) poses.push_back(at(0.8 * i, 0.3 * (i % 2), 0.7 * i));
+    const Team team(poses);
+    auto batched = make_collision_checker(team, "native");
+    auto single = make_collision_checker(team, "native");
+    for (int k = 0; k < 60; ++k) {
+      TeamConfiguration Qa(n, kDof), Qb(n, kDof);
+      for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < kDof; ++j) {
+          Qa(i, j) = ArmModel::ur5().home()[j] + 0.6 * u(rng);
+          Qb(i, j) = Qa(i, j) + 0.8 * u(rng);
+        }
+      }
+      const bool check_start = k % 2 == 0;
+      const double resolution = 0.05;
+      const int steps = std::max(1, static_cast<int>(std::ceil((Qb - Qa).cwiseAbs().maxCoeff() / resolution)));
+      bool expected = single->in_collision(Qb) || (check_start && single->in_collision(Qa));
+      for (int i = 1; i < steps && !expected; ++i) {
+        expected = single->in_collision(Qa + (Qb - Qa) * (static_cast<double>(i) / steps));
+      }
+      const long long before = batched->checks();
+      EXPECT_EQ(batched->motion_in_collision(Qa, Qb, resolution, check_start), expected) << n << " arms, edge " << k;
+      EXPECT_GT(batched->checks(), before);
+      (expected ? colliding : free) += 1;
+    }
+  }
+  EXPECT_GT(colliding, 30);
+  EXPECT_GT(free, 30);
 }
 
 TEST(CollisionChecker, UnknownBackendIsRejected) {

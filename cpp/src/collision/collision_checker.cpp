@@ -57,8 +57,8 @@ void TeamCapsules::update_arm(const Team& team, int arm, const JointVector& q, A
   }
 }
 
-bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
-                                           double resolution, bool check_start) {
+int CollisionChecker::motion_samples(const TeamConfiguration& Qa, const TeamConfiguration& Qb, double resolution,
+                                     bool check_start, std::vector<int>& order) const {
   if (!(resolution > 0)) throw std::invalid_argument("expected a positive resolution");
   detail::check_team_configuration(team_, Qa);
   detail::check_team_configuration(team_, Qb);
@@ -66,13 +66,32 @@ bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const Te
   const int steps = std::max(1, static_cast<int>(std::ceil(span / resolution)));
   // Ends first, then the samples in bisection order: collisions are found sooner on average
   // than by walking the edge from one end (as OMPL's DiscreteMotionValidator does).
-  if (in_collision(Qb) || (check_start && in_collision(Qa))) return true;
-  motion_scratch_.resize(Qa.rows(), kDof);
+  order.clear();
+  order.push_back(steps);
+  if (check_start) order.push_back(0);
   for (int stride = 1 << static_cast<int>(std::ceil(std::log2(steps))); stride >= 1; stride >>= 1) {
-    for (int i = stride; i < steps; i += 2 * stride) {
-      motion_scratch_ = Qa + (Qb - Qa) * (static_cast<double>(i) / steps);
-      if (in_collision(motion_scratch_)) return true;
-    }
+    for (int i = stride; i < steps; i += 2 * stride) order.push_back(i);
+  }
+  return steps;
+}
+
+void CollisionChecker::motion_sample(const TeamConfiguration& Qa, const TeamConfiguration& Qb, int i, int steps,
+                                     TeamConfiguration& out) {
+  if (i == steps) {
+    out = Qb;
+  } else if (i == 0) {
+    out = Qa;
+  } else {
+    out = Qa + (Qb - Qa) * (static_cast<double>(i) / steps);
+  }
+}
+
+bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
+                                           double resolution, bool check_start) {
+  const int steps = motion_samples(Qa, Qb, resolution, check_start, motion_order_);
+  for (int i : motion_order_) {
+    motion_sample(Qa, Qb, i, steps, motion_scratch_);
+    if (in_collision(motion_scratch_)) return true;
   }
   return false;
 }

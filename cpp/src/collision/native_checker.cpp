@@ -17,6 +17,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -51,9 +52,16 @@ constexpr double kBoxSlack = 1e-9;
 
 class NativeChecker final : public CollisionChecker {
  public:
-  explicit NativeChecker(const Team& team)
+  // With group > 0, arms interact only within consecutive groups of `group` arms: a team of
+  // several copies of one team, one sample of an edge per copy (see motion_in_collision).
+  explicit NativeChecker(const Team& team, int group = 0)
       : CollisionChecker(team), caps_(team), kin_(team) {
     const int n = team.size(), C = caps_.per_arm;
+    if (group > 0) {
+      auto& pairs = caps_.arm_pairs;
+      pairs.erase(std::remove_if(pairs.begin(), pairs.end(), [&](const auto& pq) { return pq.first / group != pq.second / group; }),
+                  pairs.end());
+    }
     if (C > kMaxCapsules) {
       throw std::invalid_argument("the native collision backend supports at most 64 capsules per arm, the model has " +
                                   std::to_string(C));
@@ -106,6 +114,36 @@ class NativeChecker final : public CollisionChecker {
   }
 
   const char* backend() const override { return "native"; }
+
+  // The edge's samples, several at a time for a small team: up to eight arms fit one block, so
+  // a team of n <= 4 arms checks 8 / n samples per query of a checker over that many copies of
+  // the team (arm pairs only within a copy). The verdict is that of checking the samples one by
+  // one; a collision is found at the same sample or a few samples later in the order.
+  bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb, double resolution,
+                           bool check_start) override {
+    const int n = team_.size(), copies = W / n;
+    if (copies < 2) return CollisionChecker::motion_in_collision(Qa, Qb, resolution, check_start);
+    const int steps = motion_samples(Qa, Qb, resolution, check_start, order_);
+    if (!batch_) {
+      std::vector<Pose> poses;
+      for (int c = 0; c < copies; ++c) {
+        for (int arm = 0; arm < n; ++arm) poses.push_back(team_.base_pose(arm));
+      }
+      batch_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), n);
+      batch_q_.resize(static_cast<Eigen::Index>(copies) * n, kDof);
+    }
+    const int count = static_cast<int>(order_.size());
+    for (int first = 0; first < count; first += copies) {
+      // A last, partial batch repeats its last sample.
+      for (int c = 0; c < copies; ++c) {
+        motion_sample(Qa, Qb, order_[std::min(first + c, count - 1)], steps, sample_q_);
+        batch_q_.middleRows(static_cast<Eigen::Index>(c) * n, n) = sample_q_;
+      }
+      checks_ += std::min(copies, count - first);
+      if (batch_->in_collision(batch_q_)) return true;
+    }
+    return false;
+  }
 
   bool in_collision(const TeamConfiguration& Q) override {
     ++checks_;
@@ -498,6 +536,9 @@ class NativeChecker final : public CollisionChecker {
   std::vector<char> loaded_;        // whether an arm's float copies are current
   int blocks_ = 0;
   PairList self_pairs_, cross_pairs_;
+  std::unique_ptr<NativeChecker> batch_;  // copies of the team for motion_in_collision, made on first use
+  TeamConfiguration batch_q_, sample_q_;
+  std::vector<int> order_;
   int stride_ = 0;
 };
 

@@ -51,8 +51,10 @@ class CollisionChecker {
   /// True when the straight joint-space edge Qa -> Qb collides anywhere when sampled so that
   /// consecutive samples differ by at most `resolution` rad in every joint (both ends included).
   /// With check_start false, Qa is taken as known to be collision-free (a planner's tree node).
-  bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
-                           double resolution = 0.05, bool check_start = true);
+  /// Samples are checked ends first, then in bisection order (see motion_samples); the native
+  /// backend checks several samples of a small team at once.
+  virtual bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
+                                   double resolution = 0.05, bool check_start = true);
   /// Number of in_collision calls since creation (motion checks count every sample).
   long long checks() const { return checks_; }
   /// The team this checker was made for.
@@ -62,11 +64,21 @@ class CollisionChecker {
 
  protected:
   explicit CollisionChecker(const Team& team) : team_(team) {}
+  /// The samples of the edge Qa -> Qb that motion_in_collision checks, in its order: sample i
+  /// of `steps` is Qa + (Qb - Qa) * i / steps, with i = steps (exactly Qb) first, then i = 0
+  /// (exactly Qa) when check_start, then the interior in bisection order. Validates the
+  /// arguments and returns steps.
+  int motion_samples(const TeamConfiguration& Qa, const TeamConfiguration& Qb, double resolution, bool check_start,
+                     std::vector<int>& order) const;
+  /// Sample i of `steps` of the edge Qa -> Qb (see motion_samples), written to `out`.
+  static void motion_sample(const TeamConfiguration& Qa, const TeamConfiguration& Qb, int i, int steps,
+                            TeamConfiguration& out);
   Team team_;
   long long checks_ = 0;
 
  private:
   TeamConfiguration motion_scratch_;
+  std::vector<int> motion_order_;
 };
 
 /// Names of the backends compiled into this build ("native" always; "fcl", "bullet" when found).
