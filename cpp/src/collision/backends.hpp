@@ -7,8 +7,8 @@
 
 namespace armada::detail {
 
-/// Throws std::invalid_argument unless Q has one row per arm of the team.
-void check_team_configuration(const Team& team, const TeamConfiguration& Q);
+/// Throws std::invalid_argument unless Q has one row per arm of a team of `arms` arms.
+void check_team_configuration(int arms, const TeamConfiguration& Q);
 
 std::unique_ptr<CollisionChecker> make_native_checker(const Team& team);
 #ifdef ARMADA_WITH_FCL

@@ -10,9 +10,9 @@
 
 namespace armada {
 
-void detail::check_team_configuration(const Team& team, const TeamConfiguration& Q) {
-  if (Q.rows() != team.size()) {
-    throw std::invalid_argument("expected a configuration of " + std::to_string(team.size()) + " arms (one row each), got " +
+void detail::check_team_configuration(int arms, const TeamConfiguration& Q) {
+  if (Q.rows() != arms) {
+    throw std::invalid_argument("expected a configuration of " + std::to_string(arms) + " arms (one row each), got " +
                                 std::to_string(Q.rows()));
   }
 }
@@ -39,7 +39,7 @@ TeamCapsules::TeamCapsules(const Team& team) {
 }
 
 void TeamCapsules::update(const Team& team, const TeamConfiguration& Q, ArmData& scratch) {
-  detail::check_team_configuration(team, Q);
+  detail::check_team_configuration(team.size(), Q);
   for (int arm = 0; arm < team.size(); ++arm) update_arm(team, arm, Q.row(arm).transpose(), scratch);
 }
 
@@ -60,8 +60,8 @@ void TeamCapsules::update_arm(const Team& team, int arm, const JointVector& q, A
 int CollisionChecker::motion_samples(const TeamConfiguration& Qa, const TeamConfiguration& Qb, double resolution,
                                      bool check_start, std::vector<int>& order) const {
   if (!(resolution > 0)) throw std::invalid_argument("expected a positive resolution");
-  detail::check_team_configuration(team_, Qa);
-  detail::check_team_configuration(team_, Qb);
+  detail::check_team_configuration(team_.size(), Qa);
+  detail::check_team_configuration(team_.size(), Qb);
   const double span = (Qb - Qa).cwiseAbs().maxCoeff();
   const int steps = std::max(1, static_cast<int>(std::ceil(span / resolution)));
   // Ends first, then the samples in bisection order: collisions are found sooner on average

@@ -148,9 +148,7 @@ class NativeChecker final : public CollisionChecker {
   bool in_collision(const TeamConfiguration& Q) override {
     ++checks_;
     // Block by block, so that a collision within the first block skips the others' kinematics.
-    check_rows(Q);
-    bind_scratch();
-    std::fill(loaded_.begin(), loaded_.end(), 0);
+    begin_query(Q);
     for (int block = 0; block < blocks_; ++block) {
       prepare_block(block, Q);
       if (block_self_or_ground_hit(block, nullptr)) return true;
@@ -200,19 +198,21 @@ class NativeChecker final : public CollisionChecker {
   // Offset of capsule c of arm `arm` in the kinematics' capsule data, and its coordinate k (ax,
   // ay, az, bx, by, bz).
   size_t offset(int arm, int c) const { return kin_.capsule_index(arm, c); }
-  double coordinate(size_t off, int k) const { return cap_[off + static_cast<size_t>(k) * TeamKinematics::kLanes]; }
+  double coordinate(size_t off, int k) const { return capsules_[off + static_cast<size_t>(k) * TeamKinematics::kLanes]; }
 
   // Stage 1 for configuration Q: kinematics, capsule boxes and arm boxes. Float copies are
   // made later, per arm, when an arm pair needs them.
   void prepare(const TeamConfiguration& Q) {
-    check_rows(Q);
+    begin_query(Q);
+    for (int block = 0; block < blocks_; ++block) prepare_block(block, Q);
+  }
+  // Checks Q, binds this query's buffers and marks every arm's float copies stale.
+  void begin_query(const TeamConfiguration& Q) {
+    check_team_configuration(team_.size(), Q);
     bind_scratch();
-    kin_.compute(Q, capsules_);
-    for (int block = 0; block < blocks_; ++block) block_boxes(block);
     std::fill(loaded_.begin(), loaded_.end(), 0);
   }
-  void check_rows(const TeamConfiguration& Q) const { check_team_configuration(team_, Q); }
-  // Stage 1 for one block of arms (Q has the team's arm count).
+  // Stage 1 for one block of arms (after begin_query).
   void prepare_block(int block, const TeamConfiguration& Q) {
     kin_.compute_block(block, Q, capsules_ + block * kin_.block_capsule_doubles());
     block_boxes(block);
@@ -220,7 +220,7 @@ class NativeChecker final : public CollisionChecker {
 
   // Capsule coordinate rows of a block (capsule c's coordinate k at (c * 6 + k) * W) and its
   // box rows (capsule c's lo x, y, z then hi x, y, z at (c * kBoxRows + k) * W).
-  const double* block_capsules(int block) const { return cap_ + kin_.capsule_index(block * W, 0); }
+  const double* block_capsules(int block) const { return capsules_ + kin_.capsule_index(block * W, 0); }
   double* block_box(int block) const { return boxes_ + static_cast<size_t>(block) * caps_.per_arm * kBoxRows * W; }
 
   // Per-query buffers, per thread and shared by every native checker of that thread: a query
@@ -240,9 +240,8 @@ class NativeChecker final : public CollisionChecker {
     thread_local Scratch scratch;
     const int C = caps_.per_arm;
     capsules_ = at_least(scratch.capsules, kin_.capsule_doubles());
-    cap_ = capsules_;
     boxes_ = at_least(scratch.boxes, static_cast<size_t>(blocks_) * C * kBoxRows * W);
-    suffix_boxes_ = at_least(scratch.suffix, static_cast<size_t>(C + 1) * kBoxRows * W);
+    suffix_boxes_ = at_least(scratch.suffix, static_cast<size_t>(C) * kBoxRows * W);
     const size_t rows = static_cast<size_t>(team_.size()) * stride_;
     float* f = at_least(scratch.boxes_f, kBoxRows * rows);
     flox_ = f, floy_ = f + rows, floz_ = f + 2 * rows, fhix_ = f + 3 * rows, fhiy_ = f + 4 * rows, fhiz_ = f + 5 * rows;
@@ -456,17 +455,14 @@ class NativeChecker final : public CollisionChecker {
   bool arms_hit(int p, int q) {
     load_arm(p);
     load_arm(q);
-    const float plo[3] = {static_cast<float>(arm_lo_[p].x()), static_cast<float>(arm_lo_[p].y()),
-                          static_cast<float>(arm_lo_[p].z())};
-    const float phi[3] = {static_cast<float>(arm_hi_[p].x()), static_cast<float>(arm_hi_[p].y()),
-                          static_cast<float>(arm_hi_[p].z())};
-    const LaneMask near_p = capsules_meeting_box(q, plo, phi);
+    // An arm's box in float (its capsules' float boxes carry the screening margin).
+    auto meeting_arm_box = [&](int arm, int other) {
+      const Eigen::Vector3f lo = arm_lo_[other].cast<float>(), hi = arm_hi_[other].cast<float>();
+      return capsules_meeting_box(arm, lo.data(), hi.data());
+    };
+    const LaneMask near_p = meeting_arm_box(q, p);
     if (!near_p) return false;
-    const float qlo[3] = {static_cast<float>(arm_lo_[q].x()), static_cast<float>(arm_lo_[q].y()),
-                          static_cast<float>(arm_lo_[q].z())};
-    const float qhi[3] = {static_cast<float>(arm_hi_[q].x()), static_cast<float>(arm_hi_[q].y()),
-                          static_cast<float>(arm_hi_[q].z())};
-    for (LaneMask rows = capsules_meeting_box(p, qlo, qhi); rows; rows &= rows - 1) {
+    for (LaneMask rows = meeting_arm_box(p, q); rows; rows &= rows - 1) {
       const int c = lowest_bit(rows);
       const size_t f = static_cast<size_t>(p) * stride_ + c;
       const float lo[3] = {flox_[f], floy_[f], floz_[f]}, hi[3] = {fhix_[f], fhiy_[f], fhiz_[f]};
@@ -481,7 +477,7 @@ class NativeChecker final : public CollisionChecker {
   // Exact (double) contact test of capsules ci and cj at offsets i and j.
   bool exact_pair_collides(size_t i, size_t j, int ci, int cj) const {
     const double rr = radius_[ci] + radius_[cj];
-    return pair_distance_squared(cap_, i, j, TeamKinematics::kLanes, ci, cj) < rr * rr;
+    return pair_distance_squared(capsules_, i, j, TeamKinematics::kLanes, ci, cj) < rr * rr;
   }
 
   // Capsule pairs as offsets into the kinematics' rows, with their capsule indices and radius
@@ -504,7 +500,7 @@ class NativeChecker final : public CollisionChecker {
     double best = std::numeric_limits<double>::infinity();
 #pragma omp simd reduction(min : best)
     for (size_t k = 0; k < m; ++k) {
-      const double d2 = pair_distance_squared(cap_, I[k], J[k], TeamKinematics::kLanes, CI[k], CJ[k]);
+      const double d2 = pair_distance_squared(capsules_, I[k], J[k], TeamKinematics::kLanes, CI[k], CJ[k]);
       best = std::min(best, std::sqrt(d2) - rr[k]);
     }
     return best;
@@ -515,7 +511,6 @@ class NativeChecker final : public CollisionChecker {
   // This query's buffers (bind_scratch): capsule coordinates (TeamKinematics layout), stage 1
   // boxes (see block_box), suffix boxes, and stage 3 float boxes (see load_arm).
   double* capsules_ = nullptr;
-  const double* cap_ = nullptr;
   double* boxes_ = nullptr;
   double* suffix_boxes_ = nullptr;
   float *flox_ = nullptr, *floy_ = nullptr, *floz_ = nullptr, *fhix_ = nullptr, *fhiy_ = nullptr, *fhiz_ = nullptr;

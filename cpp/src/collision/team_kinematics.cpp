@@ -1,9 +1,8 @@
 #include "collision/team_kinematics.hpp"
 
 #include <algorithm>
-#include <stdexcept>
-#include <string>
 
+#include "collision/backends.hpp"
 #include "robot/fast_sincos.hpp"
 
 namespace armada::detail {
@@ -33,7 +32,7 @@ TeamKinematics::TeamKinematics(const Team& team) : model_(&team.model()), arms_(
     double* base = bases_.data() + static_cast<size_t>(block) * kRowsPerFrame * W;
     for (int k = 0; k < W; ++k) {
       const int arm = block * W + k;
-      const Transform T = arm < arms_ ? team.base(arm) : Transform::identity();
+      const Transform T = arm < arms_ ? base_transforms_[arm] : Transform::identity();
       for (int i = 0; i < 3; ++i) {
         for (int j = 0; j < 3; ++j) base[(3 * i + j) * W + k] = T.R(i, j);
         base[(9 + i) * W + k] = T.t[i];
@@ -43,10 +42,7 @@ TeamKinematics::TeamKinematics(const Team& team) : model_(&team.model()), arms_(
 }
 
 void TeamKinematics::compute(const TeamConfiguration& Q, double* capsules) const {
-  if (Q.rows() != arms_) {
-    throw std::invalid_argument("expected a configuration of " + std::to_string(arms_) + " arms, got " +
-                                std::to_string(Q.rows()));
-  }
+  check_team_configuration(arms_, Q);
   for (int block = 0; block < blocks_; ++block) compute_block(block, Q, capsules + block * block_capsule_doubles());
 }
 
