@@ -50,6 +50,7 @@ add_library(armada
   cpp/src/collision/team.cpp
   cpp/src/collision/collision_checker.cpp
   cpp/src/collision/native_checker.cpp
+  cpp/src/collision/convex_distance.cpp
   cpp/src/collision/team_kinematics.cpp
   cpp/src/task/task_sampler.cpp
   cpp/src/env/env_config.cpp
@@ -87,7 +88,7 @@ if(ARMADA_HAVE_FCL)
   target_link_libraries(armada PRIVATE fcl)
 endif()
 if(ARMADA_HAVE_BULLET)
-  target_sources(armada PRIVATE cpp/src/collision/bullet_checker.cpp)
+  target_sources(armada PRIVATE cpp/src/collision/bullet_checker.cpp cpp/src/collision/exact_checker.cpp)
   target_compile_definitions(armada PUBLIC ARMADA_WITH_BULLET)
   target_link_libraries(armada PRIVATE armada_bullet)
 endif()

@@ -64,18 +64,25 @@ void init_collision(py::module_& m) {
       .def("__repr__", [](const Team& t) { return "Team(" + std::to_string(t.size()) + " arms)"; });
 
   m.def("available_collision_backends", &available_collision_backends,
-        "Backends compiled into this build: 'native' and, when found at build time, 'fcl' and 'bullet'.");
+        "Backends compiled into this build: 'native' and 'capsules', and when found at build time 'exact' "
+        "and 'bullet' (Bullet) and 'fcl' (FCL).");
 
   py::class_<PyChecker>(m, "CollisionChecker",
                         "Checks a team's composite configurations Q (n, 6) for self, arm-arm and "
                         "ground collisions. One instance is not thread-safe; make one per thread.")
       .def(py::init<const Team&, const std::string&>(), py::arg("team"), py::arg("backend") = "native",
-           "A checker for `team` with backend 'native' (default, SIMD), 'fcl' or 'bullet'.")
+           "A checker for `team`. Backends: 'native' (default: SIMD capsules as the broad phase, every "
+           "capsule contact confirmed by GJK on the link's convex polytope, so verdicts are the exact "
+           "geometry's), 'capsules' (the capsule model alone, conservative), 'exact' (Bullet GJK/EPA on "
+           "the convex polytopes: the reference), 'fcl' and 'bullet' (the capsule model, for cross-checks).")
       .def_property_readonly("backend", [](PyChecker& c) { return c.checker().backend(); }, "Backend name.")
       .def_property_readonly("team", &PyChecker::team, py::return_value_policy::reference_internal,
                              "The team (a copy owned by the checker).")
       .def_property_readonly("checks", [](PyChecker& c) { return c.checker().checks(); },
                              "Configurations checked so far.")
+      .def_property_readonly("exact_queries", [](PyChecker& c) { return c.checker().exact_queries(); },
+                             "Queries so far that ran an exact convex-polytope test (the native backend "
+                             "runs one only where the capsules find a contact).")
       .def("in_collision", [](PyChecker& c, const py::object& Q) -> py::object {
         py::ssize_t B;
         DoubleArray q = c.configurations(Q, true, B);

@@ -12,7 +12,7 @@ team_reward: 1.0          # per substep, to every arm when all are within tolera
 position_tolerance: 0.02  # evaluation tolerances: 2 cm ...
 orientation_tolerance: 0.1  # ... and 0.1 rad, 2 acos|<qa, qb>|
 observation_radius: 1.7   # an arm observes arms whose bases are within 1.7 m
-collision_backend: native # native | fcl | bullet
+collision_backend: native # native (exact verdicts, the default) | capsules (capsule model only, conservative) | exact | fcl | bullet
 
 curriculum:               # training only: reach tolerances tightened level by level
   enabled: false

@@ -1,13 +1,17 @@
 """Fit a capsule collision model to a URDF's collision geometry and write a robot config.
 
-The tool reads a serial-chain URDF (revolute joints plus fixed frames), loads each link's
-collision geometry (binary or ASCII STL meshes, boxes, cylinders and spheres), and fits one or
-more capsules per link that contain every vertex of the geometry (conservative) while keeping
-the capsules' volume close to the convex hull's (tight). It then samples random configurations
-to find the non-adjacent link pairs that the fitted model puts in contact in (nearly) every
-configuration, as MoveIt's setup assistant does, and writes everything (kinematic chain,
-limits, home, reference points, capsules, excluded pairs) as one YAML file that
-``armada.ArmModel.from_yaml`` and the C++ ``armada::ArmModel::from_yaml`` read.
+The tool reads a serial-chain URDF (revolute joints plus fixed frames) and loads each link's
+collision geometry (binary or ASCII STL meshes, boxes, cylinders and spheres). It computes the
+geometry PyBullet collides for the link: the convex hull of a mesh, inflated by PyBullet's URDF
+collision margin (``--mesh-margin``, 1 mm), or the box itself. That convex polytope (vertices
+and triangles, in the link frame) is the exact collision model. It then fits one or more
+capsules per link that contain the whole polytope and its margin (conservative, exactly: each
+capsule contains the convex slab of the polytope between two cutting planes, which it does
+exactly when it contains the slab's vertices), while keeping the capsules' volume close to the
+hull's (tight). Self-collision pairs are the original's: every pair of links with geometry that
+are not parent and child. Everything (kinematic chain, limits, home, reference points, convex
+polytopes, capsules, excluded pairs) is written as one YAML file that ``armada.ArmModel.from_yaml``
+and the C++ ``armada::ArmModel::from_yaml`` read.
 
 Usage::
 
@@ -26,7 +30,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["load_stl", "load_stl_triangles", "surface_points", "fit_link", "fit_urdf", "main"]
+__all__ = ["load_stl", "load_stl_triangles", "surface_points", "convex_polytope", "slab_vertices", "fit_link",
+           "fit_urdf", "main"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -169,80 +174,132 @@ def _union_volume(caps, points_box, n=100_000, seed=0) -> float:
     return float(inside.mean() * np.prod(hi - lo))
 
 
-def _split_fit(points: np.ndarray, k: int) -> list:
-    """Fit k capsules by splitting the points along their principal axis into k runs."""
-    if k == 1:
-        return [_fit_one(points)]
-    c = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
-    best, best_vol = None, math.inf
-    for axis in vt[:2]:
-        proj = (points - c) @ axis
+def convex_polytope(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The convex hull of ``points`` as (vertices (k, 3), triangles (m, 3) indexing them).
+
+    Triangles are oriented with outward normals (counter-clockwise seen from outside).
+    """
+    from scipy.spatial import ConvexHull
+    hull = ConvexHull(points)
+    index = {v: i for i, v in enumerate(hull.vertices)}
+    verts = points[hull.vertices]
+    tris = np.array([[index[v] for v in simplex] for simplex in hull.simplices], dtype=np.int64)
+    centre = verts.mean(axis=0)
+    for t in tris:
+        a, b, c = verts[t]
+        if np.dot(np.cross(b - a, c - a), a - centre) < 0:
+            t[1], t[2] = t[2], t[1]
+    return verts, tris
+
+
+def polytope_edges(triangles: np.ndarray) -> np.ndarray:
+    """The unique edges (e, 2) of a triangulated polytope."""
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    return np.unique(np.sort(e, axis=1), axis=0)
+
+
+def slab_vertices(verts: np.ndarray, edges: np.ndarray, axis: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """Vertices of the convex polytope's slab {x : lo <= x . axis <= hi}.
+
+    The slab of a convex polytope is a convex polytope whose vertices are the polytope's
+    vertices inside the slab and the points where its edges cross the two planes, so a convex
+    body (a capsule) contains the slab exactly when it contains these points.
+    """
+    proj = verts @ axis
+    pts = [verts[(proj >= lo) & (proj <= hi)]]
+    for plane in (lo, hi):
+        if not (proj.min() < plane < proj.max()):
+            continue
+        a, b = proj[edges[:, 0]], proj[edges[:, 1]]
+        cross = (a - plane) * (b - plane) < 0
+        i, j = edges[cross, 0], edges[cross, 1]
+        t = (plane - proj[i]) / (proj[j] - proj[i])
+        pts.append(verts[i] + t[:, None] * (verts[j] - verts[i]))
+    return np.concatenate(pts)
+
+
+def _best_split(verts: np.ndarray):
+    """The best cut of a convex piece into two slabs: (gain in capsule volume, two (verts, capsule)).
+
+    Cuts across each of the piece's principal axes at 20-80% of its extent are tried, each slab
+    getting its smallest-volume capsule.
+    """
+    tris = convex_polytope(verts)[1]
+    hverts = convex_polytope(verts)[0]
+    edges = polytope_edges(tris)
+    whole = capsule_volume(*_fit_one(hverts, seeds=2))
+    c = hverts.mean(axis=0)
+    _, _, vt = np.linalg.svd(hverts - c, full_matrices=False)
+    best = (0.0, None)
+    for axis in vt:
+        proj = hverts @ axis
         lo, hi = proj.min(), proj.max()
-        for cuts in _cut_candidates(lo, hi, k):
-            edges = [-np.inf, *cuts, np.inf]
-            groups = [points[(proj >= edges[i]) & (proj <= edges[i + 1])] for i in range(k)]
-            if any(len(g) < 4 for g in groups):
+        for f in np.linspace(0.2, 0.8, 7):
+            cut = lo + f * (hi - lo)
+            parts = [slab_vertices(hverts, edges, axis, lo, cut), slab_vertices(hverts, edges, axis, cut, hi)]
+            if any(len(p) < 4 for p in parts):
                 continue
-            caps = [_fit_one(_hull_or_all(g), seeds=3) for g in groups]
-            vol = sum(capsule_volume(*cap) for cap in caps)
-            if vol < best_vol:
-                best, best_vol = caps, vol
+            caps = [_fit_one(p, seeds=2) for p in parts]
+            gain = whole - sum(capsule_volume(*cap) for cap in caps)
+            if gain > best[0]:
+                best = (gain, list(zip(parts, caps)))
     return best
 
 
-def _hull_or_all(points: np.ndarray) -> np.ndarray:
-    try:
-        return hull_points(points)[0]
-    except Exception:  # degenerate (flat) groups: fit every point
-        return points
-
-
-def _cut_candidates(lo, hi, k):
-    fr = np.linspace(0.2, 0.8, 7)
-    if k == 2:
-        return [[lo + f * (hi - lo)] for f in fr]
-    # k == 3: two cuts
-    return [[lo + f1 * (hi - lo), lo + f2 * (hi - lo)] for f1 in fr for f2 in fr if f2 > f1 + 0.1]
+def _bisect_fit(verts: np.ndarray, max_capsules: int, min_gain: float) -> list:
+    """Capsules by greedy bisection: while it pays, the piece whose cut saves the most capsule
+    volume is cut in two; each piece is a convex slab of the polytope with its own capsule."""
+    pieces = [(verts, _fit_one(verts), None)]  # (piece vertices, capsule, cached best split)
+    while len(pieces) < max_capsules:
+        total = sum(capsule_volume(*cap) for _, cap, _ in pieces)
+        for i, (pv, cap, split) in enumerate(pieces):
+            if split is None:
+                pieces[i] = (pv, cap, _best_split(pv))
+        i = max(range(len(pieces)), key=lambda k: pieces[k][2][0])
+        gain, parts = pieces[i][2]
+        if parts is None or gain < min_gain * total:
+            break
+        pieces[i:i + 1] = [(pv, cap, None) for pv, cap in parts]
+    # Refit each piece's capsule more thoroughly.
+    return [_fit_one(convex_polytope(pv)[0], seeds=6) for pv, _, _ in pieces]
 
 
 @dataclass
 class LinkFit:
-    """The capsules fitted to one link and how tight they are."""
+    """The convex polytope of one link, the capsules fitted to it and how tight they are."""
     link: str
-    capsules: list                   # [(a, b, r)] in the link frame
+    capsules: list                   # [(a, b, r)] in the link frame, the margin included
     hull_volume: float
     capsule_volume: float            # volume of the union of the capsules
-    max_excess: float                # max over vertices of (distance to capsules - radius); <= 0 inside
-    vertices: np.ndarray = field(repr=False, default=None)
+    max_excess: float                # max over the polytope's vertices of (distance to capsules - radius)
+    vertices: np.ndarray = field(repr=False, default=None)   # polytope vertices (link frame)
+    triangles: np.ndarray = field(repr=False, default=None)  # polytope triangles (vertex indices)
+    margin: float = 0.0              # the polytope is inflated by this much (PyBullet's margin)
 
     @property
     def ratio(self) -> float:
         return self.capsule_volume / self.hull_volume
 
 
-def fit_link(name: str, points: np.ndarray, max_capsules: int = 3, target_ratio: float = 2.0,
-             min_gain: float = 0.15) -> LinkFit:
-    """Fit 1..max_capsules capsules to a link's points.
+def fit_link(name: str, points: np.ndarray, max_capsules: int = 8, min_gain: float = 0.03,
+             margin: float = 0.0) -> LinkFit:
+    """Fit 1..max_capsules capsules that contain the convex hull of a link's points.
 
-    More capsules are used only while they cut the union volume by at least ``min_gain``
-    (fewer capsules make every collision check cheaper); the search stops once the ratio to the
-    convex hull is at most ``target_ratio`` and the next capsule would gain less than that.
+    The capsules contain the hull inflated by ``margin`` exactly (see slab_vertices). Pieces
+    are cut in two while a cut saves at least ``min_gain`` of the capsules' total volume
+    (fewer capsules make every collision check cheaper, tighter ones make the exact
+    confirmations rarer).
     """
-    hull, hull_vol = hull_points(points)
-    lo, hi = hull.min(axis=0) - 0.1, hull.max(axis=0) + 0.1
-    chosen, chosen_vol = None, math.inf
-    for k in range(1, max_capsules + 1):
-        caps = _split_fit(hull if k == 1 else points, k)
-        if caps is None:
-            break
-        vol = _union_volume(caps, (lo, hi))
-        if chosen is None or vol < chosen_vol * (1 - min_gain):
-            chosen, chosen_vol = caps, vol
-        elif chosen_vol / hull_vol <= target_ratio:
-            break
-    dist = np.min([segment_distance(points, a, b) - r for a, b, r in chosen], axis=0)
-    return LinkFit(name, chosen, hull_vol, chosen_vol, float(dist.max()), points)
+    verts, tris = convex_polytope(points)
+    from scipy.spatial import ConvexHull
+    hull_vol = float(ConvexHull(verts).volume)
+    lo, hi = verts.min(axis=0) - 0.1, verts.max(axis=0) + 0.1
+    # A numerical guard on top of the margin: the optimizer's radius is the largest vertex
+    # distance, and the C++ distance differs from numpy's in the last bits.
+    chosen = [(a, b, r + margin + 1e-7) for a, b, r in _bisect_fit(verts, max_capsules, min_gain)]
+    chosen_vol = _union_volume(chosen, (lo, hi))
+    dist = np.min([segment_distance(verts, a, b) - r for a, b, r in chosen], axis=0)
+    return LinkFit(name, chosen, hull_vol, chosen_vol, float(dist.max()) + margin, verts, tris, margin)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -258,8 +315,14 @@ def _floats(text, n=3, default=0.0):
     return vals
 
 
-def read_urdf(path: str) -> dict:
-    """Parse a serial-chain URDF into joints, fixed frames and per-link collision points."""
+def read_urdf(path: str, mesh_margin: float = 0.001) -> dict:
+    """Parse a serial-chain URDF into joints, fixed frames and per-link collision points.
+
+    ``geometry`` maps each link with collision geometry to its points in the link frame (mesh
+    vertices, box corners, ...), whose convex hull is what PyBullet collides, and ``margins``
+    to the margin PyBullet inflates it by: ``mesh_margin`` for a mesh (PyBullet's URDF collision
+    margin), 0 for a box, a cylinder or a sphere (their margin lies inside the shape).
+    """
     root = ET.parse(path).getroot()
     base_dir = os.path.dirname(os.path.abspath(path))
     links = {l.get("name"): l for l in root.findall("link")}
@@ -307,9 +370,9 @@ def read_urdf(path: str) -> dict:
                       "xyz": _floats(o.get("xyz") if o is not None else None),
                       "rpy": _floats(o.get("rpy") if o is not None else None)})
 
-    geometry, inertial = {}, {}
+    geometry, margins, inertial = {}, {}, {}
     for name, l in links.items():
-        pts = []
+        pts, margin = [], 0.0
         for col in l.findall("collision"):
             o = col.find("origin")
             xyz = _floats(o.get("xyz") if o is not None else None)
@@ -319,7 +382,8 @@ def read_urdf(path: str) -> dict:
                 m = g.find("mesh")
                 fn = m.get("filename")
                 fn = fn.split("://", 1)[-1] if "://" in fn else fn
-                v = surface_points(load_stl_triangles(os.path.join(base_dir, fn)))
+                v = load_stl(os.path.join(base_dir, fn))
+                margin = max(margin, mesh_margin)
                 v = v * np.asarray(_floats(m.get("scale"), default=1.0) if m.get("scale") else [1.0] * 3)
                 pts.append(v @ rpy_matrix(rpy).T + xyz)
             elif g.find("box") is not None:
@@ -332,11 +396,12 @@ def read_urdf(path: str) -> dict:
                 pts.append(box_corners([2 * r] * 3, xyz, rpy))  # conservative: the sphere's cube
         if pts:
             geometry[name] = np.concatenate(pts)
+            margins[name] = margin
         ine = l.find("inertial")
         if ine is not None and ine.find("origin") is not None:
             inertial[name] = _floats(ine.find("origin").get("xyz"))
     return {"name": root.get("name"), "root": root_link, "joints": out_joints, "fixed": fixed,
-            "geometry": geometry, "inertial": inertial}
+            "geometry": geometry, "margins": margins, "inertial": inertial}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -363,66 +428,58 @@ def _frame_transforms(robot, q):
     return T
 
 
-def _seg_seg_distance(p1, q1, p2, q2):
-    """Distance between two segments (closest-point iteration of Ericson, robust clamps)."""
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
-    c, b = d1 @ r, d1 @ d2
-    denom = a * e - b * b
-    s = np.clip((b * f - c * e) / denom, 0, 1) if denom > 1e-12 else 0.0
-    t = np.clip((b * s + f) / e, 0, 1) if e > 1e-12 else 0.0
-    s = np.clip((b * t - c) / a, 0, 1) if a > 1e-12 else 0.0
-    return float(np.linalg.norm(p1 + d1 * s - p2 - d2 * t))
+def self_collision_pairs(robot, links):
+    """The link pairs checked for self collision and those excluded, as PyBullet chooses them.
 
-
-def _pair_touches(T, fits, x, y) -> bool:
-    for a1, b1, r1 in fits[x].capsules:
-        A1, B1 = T[x][:3, :3] @ a1 + T[x][:3, 3], T[x][:3, :3] @ b1 + T[x][:3, 3]
-        for a2, b2, r2 in fits[y].capsules:
-            A2, B2 = T[y][:3, :3] @ a2 + T[y][:3, 3], T[y][:3, :3] @ b2 + T[y][:3, 3]
-            if _seg_seg_distance(A1, B1, A2, B2) < r1 + r2:
-                return True
-    return False
-
-
-def find_excluded_pairs(robot, fits, home=None, samples=2000, threshold=0.95, seed=0):
-    """Pairs never checked for self collision, as MoveIt's setup assistant chooses them.
-
-    Returns (adjacent, always, default, rates): adjacent links (fixed joints merge links),
-    pairs in contact in more than ``threshold`` of random samples, and pairs in contact at the
-    default (home) configuration; ``rates`` maps each other pair to its contact rate.
+    PyBullet (URDF_USE_SELF_COLLISION) checks every pair of links with collision geometry that
+    are not parent and child in the URDF's tree (a fixed joint makes a child like any other).
+    Returns (checked, excluded), each a list of [link, link] in the order of ``links``.
     """
-    bodies = list(fits)
     parent = {j["child"]: j["parent"] for j in robot["joints"]}
     parent.update({f["name"]: f["parent"] for f in robot["fixed"]})
-    # Links rigidly attached (fixed joints) are merged for adjacency purposes.
-    def rigid_root(l):
-        while l in parent and any(f["name"] == l for f in robot["fixed"]):
-            l = parent[l]
-        return l
+    checked, excluded = [], []
+    for i, x in enumerate(links):
+        for y in links[i + 1:]:
+            (excluded if parent.get(x) == y or parent.get(y) == x else checked).append([x, y])
+    return checked, excluded
 
-    def adjacent(x, y):
-        rx, ry = rigid_root(x), rigid_root(y)
-        return rx == ry or parent.get(rx) == ry or parent.get(ry) == rx
 
-    pairs = [(x, y) for i, x in enumerate(bodies) for y in bodies[i + 1:]]
-    excluded = [[x, y] for x, y in pairs if adjacent(x, y)]
-    candidates = [(x, y) for x, y in pairs if not adjacent(x, y)]
-    rng = np.random.default_rng(seed)
-    lower = np.array([j["lower"] for j in robot["joints"]])
-    upper = np.array([j["upper"] for j in robot["joints"]])
-    default = []
-    if home is not None:
-        T = _frame_transforms(robot, home)
-        default = [[x, y] for x, y in candidates if _pair_touches(T, fits, x, y)]
-        candidates = [(x, y) for x, y in candidates if [x, y] not in default]
-    hits = {p: 0 for p in candidates}
-    for _ in range(samples):
-        T = _frame_transforms(robot, rng.uniform(lower, upper))
-        for x, y in candidates:
-            hits[(x, y)] += _pair_touches(T, fits, x, y)
-    always = [[x, y] for (x, y), h in hits.items() if h > threshold * samples]
-    return excluded, always, default, {f"{x}/{y}": h / samples for (x, y), h in hits.items()}
+def never_in_contact(robot, fits, pairs):
+    """The pairs of ``pairs`` that cannot touch in any configuration, with the proof's gap (m).
+
+    Where every revolute joint between two links of the chain turns about one axis direction
+    u, each link's projection on u is the same in every configuration (a rotation about an axis
+    parallel to u leaves it unchanged), so links whose inflated polytopes have disjoint
+    projections on u never touch: for the UR5, wrist_2_link and ee_link, 3 cm apart along the
+    wrist_3 axis. Returns [[link, link, gap]].
+    """
+    parent = {j["child"]: j["parent"] for j in robot["joints"]}
+    parent.update({f["name"]: f["parent"] for f in robot["fixed"]})
+    joint_of = {j["child"]: j for j in robot["joints"]}
+    T = _frame_transforms(robot, [0.0] * len(robot["joints"]))
+    out = []
+    for x, y in pairs:
+        for lo_link, hi_link in ((x, y), (y, x)):
+            path, node = [], hi_link
+            while node in parent and node != lo_link:
+                if node in joint_of:
+                    path.append(node)
+                node = parent[node]
+            if node != lo_link or not path:
+                continue
+            frame = np.linalg.inv(T[lo_link])
+            axes = [frame[:3, :3] @ T[c][:3, :3] @ (np.asarray(joint_of[c]["axis"]) / np.linalg.norm(joint_of[c]["axis"]))
+                    for c in path]
+            u = axes[0]
+            if any(np.linalg.norm(np.cross(u, a)) > 1e-9 for a in axes[1:]):
+                continue
+            rel = frame @ T[hi_link]
+            pa = fits[lo_link].vertices @ u
+            pb = (fits[hi_link].vertices @ rel[:3, :3].T + rel[:3, 3]) @ u
+            gap = max(pb.min() - pa.max(), pa.min() - pb.max()) - fits[lo_link].margin - fits[hi_link].margin
+            if gap > 0:
+                out.append([x, y, round(float(gap), 6)])
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -430,19 +487,19 @@ def find_excluded_pairs(robot, fits, home=None, samples=2000, threshold=0.95, se
 # ----------------------------------------------------------------------------------------------
 
 def fit_urdf(urdf: str, home, end_effector: str, reference_frames, ground_excluded,
-             max_capsules: int = 3, samples: int = 2000, log=print):
-    """Fit capsules to every link of ``urdf`` and return (config dict, {link: LinkFit})."""
-    robot = read_urdf(urdf)
+             max_capsules: int = 8, mesh_margin: float = 0.001, log=print):
+    """Fit the convex polytopes and capsules of every link of ``urdf``; returns (config, {link: LinkFit})."""
+    robot = read_urdf(urdf, mesh_margin=mesh_margin)
     fits = {}
     for name, pts in robot["geometry"].items():
-        fits[name] = fit_link(name, pts, max_capsules=max_capsules)
+        fits[name] = fit_link(name, pts, max_capsules=max_capsules, margin=robot["margins"][name])
         f = fits[name]
-        log(f"  {name:16s} {len(f.capsules)} capsule(s)  hull {f.hull_volume * 1e6:9.1f} cm^3  "
-            f"capsules {f.capsule_volume * 1e6:9.1f} cm^3  ratio {f.ratio:5.2f}  "
-            f"max excess {f.max_excess * 1000:+.3f} mm")
-    adjacent, always, default, _ = find_excluded_pairs(robot, fits, home=home, samples=samples)
-    log(f"  excluded pairs: {len(adjacent)} adjacent, {len(always)} always in contact {always}, "
-        f"{len(default)} in contact at home {default}")
+        log(f"  {name:16s} hull {len(f.vertices):3d} vertices, margin {f.margin * 1000:.1f} mm;  "
+            f"{len(f.capsules)} capsule(s)  hull {f.hull_volume * 1e6:8.1f} cm^3  "
+            f"capsules {f.capsule_volume * 1e6:8.1f} cm^3  ratio {f.ratio:5.2f}")
+    checked, excluded = self_collision_pairs(robot, list(fits))
+    apart = never_in_contact(robot, fits, checked)
+    log(f"  self pairs: {len(checked)} checked, {len(excluded)} excluded (parent and child); never in contact: {apart}")
     frames = [robot["root"]] + [j["child"] for j in robot["joints"]] + [f["name"] for f in robot["fixed"]]
     refs = []
     for fr in reference_frames:
@@ -464,14 +521,18 @@ def fit_urdf(urdf: str, home, end_effector: str, reference_frames, ground_exclud
         "collision": {
             "capsules": [{"link": name, "a": vec(a), "b": vec(b), "radius": round(float(r), 9)}
                          for name, f in fits.items() for a, b, r in f.capsules],
-            "excluded_pairs": adjacent + always + default,
-            "excluded_reasons": {"adjacent": len(adjacent), "always": len(always), "default": len(default)},
+            "convex": [{"link": name, "margin": round(float(f.margin), 9),
+                        "vertices": [vec(v) for v in f.vertices],
+                        "triangles": [[int(i) for i in t] for t in f.triangles]} for name, f in fits.items()],
+            "excluded_pairs": excluded,
+            "never_in_contact": [[x, y] for x, y, _ in apart],
+            "never_in_contact_gap_m": [g for _, _, g in apart],
             "ground_height": -0.01,
             "ground_excluded": list(ground_excluded),
         },
         "fit_report": {name: {"capsules": len(f.capsules), "hull_volume": round(f.hull_volume, 9),
                               "capsule_volume": round(f.capsule_volume, 9), "ratio": round(f.ratio, 3),
-                              "max_excess_m": round(f.max_excess, 6)} for name, f in fits.items()},
+                              "hull_vertices": len(f.vertices), "max_excess_m": round(f.max_excess, 9)} for name, f in fits.items()},
     }
     return cfg, fits
 
@@ -497,7 +558,8 @@ def write_yaml(cfg: dict, path: str, source: str) -> None:
         return o
 
     header = (f"# Robot model generated by `python -m armada.fit_capsules` from {source}.\n"
-              "# Kinematics are copied from the URDF; capsules [a, b, radius] are in link frames.\n")
+              "# Kinematics are copied from the URDF; convex polytopes (the exact collision model) and\n"
+              "# capsules [a, b, radius] (its conservative broad phase) are in link frames.\n")
     with open(path + ".tmp", "w") as f:
         f.write(header)
         yaml.dump(mark(cfg), f, sort_keys=False, width=120)
@@ -515,15 +577,16 @@ def main(argv=None) -> int:
                    "wrist_1_link,wrist_2_link,wrist_3_link,ee_link,tool0,base",
                    help="frames whose inertial origins are the observation's link positions")
     p.add_argument("--ground-excluded", default="base_link,shoulder_link")
-    p.add_argument("--max-capsules", type=int, default=3)
-    p.add_argument("--samples", type=int, default=2000, help="random configurations for the pair search")
+    p.add_argument("--max-capsules", type=int, default=8)
+    p.add_argument("--mesh-margin", type=float, default=0.001,
+                   help="PyBullet's URDF collision margin around a mesh's convex hull (m)")
     a = p.parse_args(argv)
     if not os.path.exists(a.urdf):
         p.error(f"URDF not found: {a.urdf}")
     home = [float(v) for v in a.home.split(",")]
     print(f"fitting capsules to {a.urdf}")
     cfg, _ = fit_urdf(a.urdf, home, a.end_effector, a.reference_frames.split(","),
-                      a.ground_excluded.split(","), a.max_capsules, a.samples)
+                      a.ground_excluded.split(","), a.max_capsules, a.mesh_margin)
     write_yaml(cfg, a.out, os.path.basename(a.urdf))
     print(f"wrote {a.out}")
     return 0

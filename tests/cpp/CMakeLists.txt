@@ -8,6 +8,7 @@ set(ARMADA_TEST_SOURCES
   test_collision_checker.cpp
   test_native_checker.cpp
   test_team_kinematics.cpp
+  test_convex_distance.cpp
   test_backend_agreement.cpp
   test_task_sampler.cpp
   test_env_config.cpp

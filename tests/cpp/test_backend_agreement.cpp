@@ -1,4 +1,6 @@
-// The three backends agree on random near-contact composite configurations.
+// The capsule-model backends (native capsules, FCL, Bullet) agree on random near-contact composite
+// configurations, and the default native backend (capsules confirmed on the convex polytopes)
+// gives the exact backend's verdicts.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -31,7 +33,7 @@ long samples_from_env(long fallback) {
 
 TEST(BackendAgreement, VerdictsAgreeOnNearContactConfigurations) {
   const auto names = available_collision_backends();
-  ASSERT_EQ(names.size(), 3u) << "needs the fcl and bullet backends";
+  ASSERT_EQ(names.size(), 5u) << "needs the fcl and bullet backends";
   const long wanted = samples_from_env(100000);
   const double band = 0.02;       // near contact: |min distance| < 2 cm
   const double tolerance = 1e-6;  // verdicts may differ only this close to contact (GJK/MPR tolerance)
@@ -41,7 +43,7 @@ TEST(BackendAgreement, VerdictsAgreeOnNearContactConfigurations) {
   while (tested < wanted) {
     const int n = 2 + static_cast<int>(rng() % 3);
     const Team team(random_layout(n, rng));
-    auto native = make_collision_checker(team, "native");
+    auto native = make_collision_checker(team, "capsules");
     auto fcl = make_collision_checker(team, "fcl");
     auto bullet = make_collision_checker(team, "bullet");
     const ArmModel& m = team.model();
@@ -107,7 +109,7 @@ TEST(BackendAgreement, LargeTeamsAgreeAcrossArmBlocks) {
     while (!random_walk_layout(n, tight, rng, poses)) {
     }
     const Team team(poses);
-    auto native = make_collision_checker(team, "native");
+    auto native = make_collision_checker(team, "capsules");
     auto fcl = make_collision_checker(team, "fcl");
     std::uniform_real_distribution<double> u(-0.8, 0.8);
     for (int k = 0; k < 120; ++k) {
@@ -141,4 +143,86 @@ TEST(BackendAgreement, LargeTeamsAgreeAcrossArmBlocks) {
   std::printf("[large teams] %ld colliding and %ld free configurations of 8-17 arms\n", colliding, free);
   EXPECT_GT(colliding, 60);
   EXPECT_GT(free, 60);
+}
+
+namespace {
+
+// Native (capsules confirmed on the polytopes) against exact (Bullet GJK / EPA on them) on
+// `wanted` configurations of 1-8 arms: uniform ones when near is false, else those within 2 cm
+// of contact under the exact geometry. Returns the colliding count.
+long native_matches_exact(long wanted, bool near, unsigned seed) {
+  const double band = 0.02, tolerance = 1e-6;
+  std::mt19937_64 rng(seed);
+  long tested = 0, colliding = 0, confirmed = 0, queries = 0, within_tolerance = 0;
+  while (tested < wanted) {
+    const int n = 1 + static_cast<int>(rng() % 8);
+    const Team team(random_layout(n, rng));
+    auto native = make_collision_checker(team, "native");
+    auto exact = make_collision_checker(team, "exact");
+    const ArmModel& m = team.model();
+    std::uniform_real_distribution<double> u(0, 1);
+    for (int k = 0; k < 500 && tested < wanted; ++k) {
+      TeamConfiguration Q(n, kDof);
+      for (int i = 0; i < n; ++i) {
+        for (int j = 0; j < kDof; ++j) Q(i, j) = m.lower()[j] + u(rng) * (m.upper()[j] - m.lower()[j]);
+      }
+      double d = 0;
+      if (near) {
+        d = exact->min_distance(Q);
+        if (std::abs(d) > band) continue;
+      }
+      ++tested;
+      const long long before = native->exact_queries();
+      const bool a = native->in_collision(Q), b = exact->in_collision(Q);
+      ++queries;
+      confirmed += native->exact_queries() > before;
+      if (a != b) {
+        const double dist = near ? d : exact->min_distance(Q);
+        EXPECT_LT(std::abs(dist), tolerance) << n << " arms: native " << a << " exact " << b << " at distance " << dist;
+        ++within_tolerance;
+      }
+      colliding += b;
+      if (tested % 100 == 0) {
+        // Per-arm verdicts and distances: the native GJK distance is exact for separated
+        // polytopes; an interpenetration depth differs between EPA and the face-normal bound.
+        std::vector<char> fa, fb;
+        native->colliding_arms(Q, fa);
+        exact->colliding_arms(Q, fb);
+        const double dn = native->min_distance(Q), de = exact->min_distance(Q);
+        EXPECT_EQ(dn <= 0, a) << "native distance " << dn << " and verdict disagree";
+        if (std::abs(de) > tolerance) {
+          EXPECT_EQ(fa, fb) << n << " arms";
+          EXPECT_EQ(dn <= 0, de <= 0) << "native " << dn << " exact " << de;
+        }
+        if (de > 0) {
+          EXPECT_NEAR(dn, de, 1e-6);
+        }
+      }
+    }
+  }
+  std::printf("[native vs exact, %s] %ld configurations of 1-8 arms (%ld colliding), %ld needed an exact "
+              "confirmation (%.1f%%), %ld verdicts differing within %.0e m of contact\n",
+              near ? "near contact" : "uniform", tested, colliding, confirmed, 100.0 * confirmed / queries,
+              within_tolerance, tolerance);
+  return colliding;
+}
+
+}  // namespace
+
+TEST(BackendAgreement, NativeGivesExactVerdictsOnUniformConfigurations) {
+  const auto names = available_collision_backends();
+  ASSERT_NE(std::find(names.begin(), names.end(), "exact"), names.end()) << "needs the exact (Bullet) backend";
+  const long wanted = samples_from_env(100000);
+  const long colliding = native_matches_exact(wanted, false, 11);
+  EXPECT_GT(colliding, wanted / 10);
+  EXPECT_GT(wanted - colliding, wanted / 100);
+}
+
+TEST(BackendAgreement, NativeGivesExactVerdictsNearContact) {
+  const auto names = available_collision_backends();
+  ASSERT_NE(std::find(names.begin(), names.end(), "exact"), names.end()) << "needs the exact (Bullet) backend";
+  const long wanted = samples_from_env(100000);
+  const long colliding = native_matches_exact(wanted, true, 12);
+  EXPECT_GT(colliding, wanted / 10);
+  EXPECT_GT(wanted - colliding, wanted / 10);
 }

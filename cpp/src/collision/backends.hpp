@@ -10,12 +10,15 @@ namespace armada::detail {
 /// Throws std::invalid_argument unless Q has one row per arm of a team of `arms` arms.
 void check_team_configuration(int arms, const TeamConfiguration& Q);
 
-std::unique_ptr<CollisionChecker> make_native_checker(const Team& team);
+/// The native backend; with confirm, capsule contacts are confirmed on the convex polytopes.
+std::unique_ptr<CollisionChecker> make_native_checker(const Team& team, bool confirm);
 #ifdef ARMADA_WITH_FCL
 std::unique_ptr<CollisionChecker> make_fcl_checker(const Team& team);
 #endif
 #ifdef ARMADA_WITH_BULLET
 std::unique_ptr<CollisionChecker> make_bullet_checker(const Team& team);
+/// The exact backend: Bullet's GJK / EPA on the convex polytopes.
+std::unique_ptr<CollisionChecker> make_exact_checker(const Team& team);
 #endif
 
 }  // namespace armada::detail

@@ -25,7 +25,9 @@ TeamCapsules::TeamCapsules(const Team& team) {
   const auto& caps = m.capsules();
   for (int i = 0; i < per_arm; ++i) {
     for (int j = i + 1; j < per_arm; ++j) {
-      if (!m.is_excluded_pair(caps[i].frame, caps[j].frame)) self_pairs.emplace_back(i, j);
+      // Pairs the model proves apart are left out: their capsules may overlap, their links cannot.
+      const int fi = caps[i].frame, fj = caps[j].frame;
+      if (!m.is_excluded_pair(fi, fj) && !m.is_never_in_contact(fi, fj)) self_pairs.emplace_back(i, j);
     }
     const auto& ex = m.ground_excluded();
     if (std::find(ex.begin(), ex.end(), caps[i].frame) == ex.end()) ground_capsules.push_back(i);
@@ -97,7 +99,10 @@ bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const Te
 }
 
 std::vector<std::string> available_collision_backends() {
-  std::vector<std::string> names{"native"};
+  std::vector<std::string> names{"native", "capsules"};
+#ifdef ARMADA_WITH_BULLET
+  names.emplace_back("exact");
+#endif
 #ifdef ARMADA_WITH_FCL
   names.emplace_back("fcl");
 #endif
@@ -108,7 +113,11 @@ std::vector<std::string> available_collision_backends() {
 }
 
 std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team, const std::string& backend) {
-  if (backend == "native") return detail::make_native_checker(team);
+  if (backend == "native") return detail::make_native_checker(team, true);
+  if (backend == "capsules") return detail::make_native_checker(team, false);
+#ifdef ARMADA_WITH_BULLET
+  if (backend == "exact") return detail::make_exact_checker(team);
+#endif
 #ifdef ARMADA_WITH_FCL
   if (backend == "fcl") return detail::make_fcl_checker(team);
 #endif

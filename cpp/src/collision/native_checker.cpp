@@ -11,8 +11,13 @@
 //     boxes meet the other arm's box (one vector op per arm), then for each such capsule the
 //     other arm's capsules whose boxes meet its own (one vector op); only those candidate
 //     pairs get the exact double test. Float copies are made only for arms that reach stage 3.
-// Every exact test, in every query, uses one distance formula on the same double coordinates,
-// so in_collision, colliding_arms and min_distance agree to the bit.
+// Every exact capsule test, in every query, uses one distance formula on the same double
+// coordinates, so in_collision, colliding_arms and min_distance agree to the bit.
+// The capsules contain the model's convex polytopes, so they are a conservative broad phase:
+// with exact confirmation (the default) every contact they find is confirmed or rejected by
+// GJK on the polytopes of the two links (or the lowest vertex, for the ground), once per link
+// pair and query, and the verdicts are those of the exact geometry. Without it (the
+// "capsules" backend) the capsules are the collision model.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -26,6 +31,7 @@
 #endif
 
 #include "collision/backends.hpp"
+#include "collision/convex_distance.hpp"
 #include "collision/team_kinematics.hpp"
 
 namespace armada::detail {
@@ -54,9 +60,29 @@ class NativeChecker final : public CollisionChecker {
  public:
   // With group > 0, arms interact only within consecutive groups of `group` arms: a team of
   // several copies of one team, one sample of an edge per copy (see motion_in_collision).
-  explicit NativeChecker(const Team& team, int group = 0)
-      : CollisionChecker(team), caps_(team), kin_(team) {
+  // With confirm, capsule contacts are confirmed on the convex polytopes (the model must have
+  // them); without, the capsules decide.
+  NativeChecker(const Team& team, bool confirm, int group = 0)
+      : CollisionChecker(team), caps_(team), kin_(team), confirm_(confirm) {
     const int n = team.size(), C = caps_.per_arm;
+    if (confirm && team.model().convexes().empty()) {
+      throw std::invalid_argument("the native backend confirms capsule contacts on the model's convex polytopes, and model '" +
+                                  team.model().name() + "' has none: use the 'capsules' backend");
+    }
+    frame_count_ = static_cast<int>(team.model().frames().size());
+    for (const CapsuleSpec& cap : team.model().capsules()) cap_frame_.push_back(cap.frame);
+    arm_frames_.assign(n, ArmData(team.model()));
+    arm_stamp_.assign(n, 0);
+    const size_t F = static_cast<size_t>(frame_count_);
+    self_stamp_.assign(n * F * F, 0);
+    self_result_.assign(n * F * F, 0);
+    ground_stamp_.assign(n * F, 0);
+    ground_result_.assign(n * F, 0);
+    cross_stamp_.assign(F * F, 0);
+    cross_result_.assign(F * F, 0);
+    const Vec3 none = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+    self_axis_.assign(n * F * F, none);
+    cross_axis_.assign(caps_.arm_pairs.size() * F * F, none);
     if (group > 0) {
       auto& pairs = caps_.arm_pairs;
       pairs.erase(std::remove_if(pairs.begin(), pairs.end(), [&](const auto& pq) { return pq.first / group != pq.second / group; }),
@@ -113,7 +139,7 @@ class NativeChecker final : public CollisionChecker {
     }
   }
 
-  const char* backend() const override { return "native"; }
+  const char* backend() const override { return confirm_ ? "native" : "capsules"; }
 
   // The edge's samples, several at a time for a small team: up to eight arms fit one block, so
   // a team of n <= 4 arms checks 8 / n samples per query of a checker over that many copies of
@@ -129,7 +155,7 @@ class NativeChecker final : public CollisionChecker {
       for (int c = 0; c < copies; ++c) {
         for (int arm = 0; arm < n; ++arm) poses.push_back(team_.base_pose(arm));
       }
-      batch_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), n);
+      batch_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, n);
       batch_q_.resize(static_cast<Eigen::Index>(copies) * n, kDof);
     }
     const int count = static_cast<int>(order_.size());
@@ -140,7 +166,10 @@ class NativeChecker final : public CollisionChecker {
         batch_q_.middleRows(static_cast<Eigen::Index>(c) * n, n) = sample_q_;
       }
       checks_ += std::min(copies, count - first);
-      if (batch_->in_collision(batch_q_)) return true;
+      const long long exact_before = batch_->exact_queries();
+      const bool hit = batch_->in_collision(batch_q_);
+      exact_queries_ += batch_->exact_queries() - exact_before;
+      if (hit) return true;
     }
     return false;
   }
@@ -153,8 +182,9 @@ class NativeChecker final : public CollisionChecker {
       prepare_block(block, Q);
       if (block_self_or_ground_hit(block, nullptr)) return true;
     }
-    for (auto [p, q] : caps_.arm_pairs) {
-      if (arm_boxes_meet(p, q) && arms_hit(p, q)) return true;
+    for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
+      const auto [p, q] = caps_.arm_pairs[a];
+      if (arm_boxes_meet(p, q) && arms_hit(a)) return true;
     }
     return false;
   }
@@ -164,9 +194,10 @@ class NativeChecker final : public CollisionChecker {
     prepare(Q);
     colliding.assign(team_.size(), 0);
     for (int block = 0; block < blocks_; ++block) block_self_or_ground_hit(block, colliding.data());
-    for (auto [p, q] : caps_.arm_pairs) {
+    for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
+      const auto [p, q] = caps_.arm_pairs[a];
       if (colliding[p] && colliding[q]) continue;
-      if (arm_boxes_meet(p, q) && arms_hit(p, q)) colliding[p] = colliding[q] = 1;
+      if (arm_boxes_meet(p, q) && arms_hit(a)) colliding[p] = colliding[q] = 1;
     }
     return std::any_of(colliding.begin(), colliding.end(), [](char c) { return c != 0; });
   }
@@ -174,6 +205,7 @@ class NativeChecker final : public CollisionChecker {
   double min_distance(const TeamConfiguration& Q) override {
     ++checks_;
     prepare(Q);
+    if (confirm_) return exact_min_distance();
     double best = std::numeric_limits<double>::infinity();
     const int C = caps_.per_arm;
     for (int arm = 0; arm < team_.size(); ++arm) {
@@ -211,6 +243,148 @@ class NativeChecker final : public CollisionChecker {
     check_team_configuration(team_.size(), Q);
     bind_scratch();
     std::fill(loaded_.begin(), loaded_.end(), 0);
+    query_ = &Q;
+    query_exact_ = false;
+    if (++stamp_ == 0) {
+      // The stamps wrapped around: forget every cached result.
+      for (auto* v : {&arm_stamp_, &self_stamp_, &ground_stamp_}) std::fill(v->begin(), v->end(), 0u);
+      stamp_ = 1;
+    }
+  }
+
+  // Exact confirmation. Frames of an arm by forward_kinematics (as the exact backend computes
+  // them), once per query and only for arms that need a confirmation.
+  const ArmData& arm_frames(int arm) {
+    if (arm_stamp_[arm] != stamp_) {
+      forward_kinematics(team_.model(), team_.base(arm), query_->row(arm).transpose(), arm_frames_[arm],
+                         team_.model().collision_frame_count());
+      arm_stamp_[arm] = stamp_;
+    }
+    return arm_frames_[arm];
+  }
+  const ConvexSpec& convex(int frame) const { return team_.model().convexes()[team_.model().convex_of_frame(frame)]; }
+  void note_exact() {
+    if (!query_exact_) query_exact_ = true, ++exact_queries_;
+  }
+  // Whether the polytopes of the links of capsules a and b of one arm touch.
+  bool confirm_self(int arm, int a, int b) {
+    const int fa = cap_frame_[a], fb = cap_frame_[b];
+    const size_t key = (static_cast<size_t>(arm) * frame_count_ + fa) * frame_count_ + fb;
+    if (self_stamp_[key] != stamp_) {
+      note_exact();
+      const ArmData& d = arm_frames(arm);
+      self_result_[key] = touch(convex(fa), d.frames[fa], convex(fb), d.frames[fb], self_axis_[key]);
+      self_stamp_[key] = stamp_;
+    }
+    return self_result_[key] != 0;
+  }
+  // Whether the polytope of the link of capsule c of an arm touches the ground.
+  bool confirm_ground(int arm, int c) {
+    const int f = cap_frame_[c];
+    const size_t key = static_cast<size_t>(arm) * frame_count_ + f;
+    if (ground_stamp_[key] != stamp_) {
+      note_exact();
+      ground_result_[key] = convex_height_above(convex(f), arm_frames(arm).frames[f], caps_.ground_height) <= 0;
+      ground_stamp_[key] = stamp_;
+    }
+    return ground_result_[key] != 0;
+  }
+  // Whether the polytopes of the links of capsule a of arm p and capsule b of arm q touch
+  // (arm pair `pair` of caps_.arm_pairs). The cache holds one arm pair at a time
+  // (begin_arm_pair).
+  bool confirm_cross(size_t pair, int p, int a, int q, int b) {
+    const int fa = cap_frame_[a], fb = cap_frame_[b];
+    const size_t key = static_cast<size_t>(fa) * frame_count_ + fb;
+    if (cross_stamp_[key] != cross_now_) {
+      note_exact();
+      cross_result_[key] = touch(convex(fa), arm_frames(p).frames[fa], convex(fb), arm_frames(q).frames[fb],
+                                 cross_axis_[pair * frame_count_ * frame_count_ + key]);
+      cross_stamp_[key] = cross_now_;
+    }
+    return cross_result_[key] != 0;
+  }
+  // Whether the inflated polytopes touch (convex_touch), trying first the axis that last
+  // separated this pair, kept in A's frame (`axis`, NaN when none): consecutive queries of an
+  // env or a planner's edge move the links little, so it usually still separates them, for
+  // the price of two support scans instead of a GJK search.
+  static bool touch(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB, Vec3& axis) {
+    const double reach = A.margin + B.margin;
+    if (!std::isnan(axis.x()) && convex_gap_along(A, TA, B, TB, TA.R * axis) > reach) return false;
+    Vec3 direction;
+    const double d = convex_distance(A, TA, B, TB, reach, reach, &direction);
+    if (d > reach && direction.norm() > 0) axis = TA.R.transpose() * direction.normalized();
+    return d <= reach;
+  }
+  void begin_arm_pair() {
+    if (++cross_now_ == 0) {
+      std::fill(cross_stamp_.begin(), cross_stamp_.end(), 0u);
+      cross_now_ = 1;
+    }
+  }
+  // The lanes of `lanes` (bits of a block's arms) whose contact `confirmed(arm)` confirms.
+  template <typename Confirm>
+  static unsigned confirmed_lanes(unsigned lanes, int block, Confirm&& confirmed) {
+    unsigned out = 0;
+    for (unsigned m = lanes; m; m &= m - 1) {
+      const int k = __builtin_ctz(m);
+      if (confirmed(block * W + k)) out |= 1u << k;
+    }
+    return out;
+  }
+
+  // The exact signed distance (see CollisionChecker::min_distance) after prepare: every link
+  // pair that may collide gets its capsules' smallest signed distance, a lower bound of its
+  // polytopes' (the capsules contain them); pairs are then computed exactly in the order of
+  // their bounds until the next bound is no smaller than the best distance.
+  double exact_min_distance() {
+    std::vector<Candidate>& cand = candidates_;
+    cand.clear();
+    const int C = caps_.per_arm, F = frame_count_;
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    std::vector<double>& lb = frame_bounds_;
+    auto gather = [&](int p, int q, bool self) {
+      lb.assign(static_cast<size_t>(F) * F, inf);
+      auto add = [&](int a, int b) {
+        const double rr = radius_[a] + radius_[b];
+        const double d = std::sqrt(pair_distance_squared(capsules_, offset(p, a), offset(q, b), TeamKinematics::kLanes, a, b)) - rr;
+        double& slot = lb[static_cast<size_t>(cap_frame_[a]) * F + cap_frame_[b]];
+        slot = std::min(slot, d);
+      };
+      if (self) {
+        for (auto [a, b] : caps_.self_pairs) add(a, b);
+      } else {
+        for (int a = 0; a < C; ++a) {
+          for (int b = 0; b < C; ++b) add(a, b);
+        }
+      }
+      for (int fa = 0; fa < F; ++fa) {
+        for (int fb = 0; fb < F; ++fb) {
+          const double d = lb[static_cast<size_t>(fa) * F + fb];
+          if (d < inf) cand.push_back({d, p, fa, q, fb});
+        }
+      }
+    };
+    for (int arm = 0; arm < team_.size(); ++arm) {
+      std::vector<double>& ground = ground_bounds_;
+      ground.assign(F, inf);
+      for (int g : caps_.ground_capsules) ground[cap_frame_[g]] = std::min(ground[cap_frame_[g]], ground_gap(arm, g));
+      for (int f = 0; f < F; ++f) {
+        if (ground[f] < inf) cand.push_back({ground[f], arm, f, -1, -1});
+      }
+      gather(arm, arm, true);
+    }
+    for (auto [p, q] : caps_.arm_pairs) gather(p, q, false);
+    std::sort(cand.begin(), cand.end(), [](const Candidate& x, const Candidate& y) { return x.bound < y.bound; });
+    double best = inf;
+    for (const Candidate& c : cand) {
+      if (c.bound >= best) break;
+      note_exact();
+      const ArmData& dp = arm_frames(c.p);
+      const double d = c.q < 0 ? convex_height_above(convex(c.fa), dp.frames[c.fa], caps_.ground_height)
+                               : convex_signed_distance(convex(c.fa), dp.frames[c.fa], convex(c.fb), arm_frames(c.q).frames[c.fb]);
+      best = std::min(best, d);
+    }
+    return best;
   }
   // Stage 1 for one block of arms (after begin_query).
   void prepare_block(int block, const TeamConfiguration& Q) {
@@ -330,7 +504,7 @@ class NativeChecker final : public CollisionChecker {
   // Ground and self collisions of a block's arms, eight arms per vector op. With flags, sets
   // flags[arm] for every colliding arm of the block; without, stops at the first collision.
   // Returns whether any arm of the block collides.
-  bool block_self_or_ground_hit(int block, char* flags) const {
+  bool block_self_or_ground_hit(int block, char* flags) {
     const int C = caps_.per_arm;
     const double* X = block_capsules(block);
     const double* B = block_box(block);
@@ -343,9 +517,10 @@ class NativeChecker final : public CollisionChecker {
       alignas(64) double gap[W];
 #pragma omp simd
       for (int k = 0; k < W; ++k) gap[k] = std::min(az[k], bz[k]) - radius_[g] - caps_.ground_height;
-      hit |= lanes_below(gap, 0.0);
+      unsigned touch = lanes_below(gap, 0.0) & valid & ~hit;
+      if (confirm_ && touch) touch = confirmed_lanes(touch, block, [&](int arm) { return confirm_ground(arm, g); });
+      hit |= touch;
     }
-    hit &= valid;
     if (hit && !flags) return true;
     // Suffix boxes: suffix_boxes_[s] bounds capsules s .. C-1.
     double* S = suffix_boxes_;
@@ -376,7 +551,9 @@ class NativeChecker final : public CollisionChecker {
         alignas(64) double d2[W];
 #pragma omp simd
         for (int k = 0; k < W; ++k) d2[k] = pair_distance_squared(X, a * 6 * W + k, b * 6 * W + k, W, a, b);
-        hit |= lanes_below(d2, rr2) & meet;
+        unsigned touch = lanes_below(d2, rr2) & meet;
+        if (confirm_ && touch) touch = confirmed_lanes(touch, block, [&](int arm) { return confirm_self(arm, a, b); });
+        hit |= touch;
         if (hit && !flags) return true;
       }
     }
@@ -452,7 +629,8 @@ class NativeChecker final : public CollisionChecker {
   // capsules whose boxes meet q's box, each against q's capsules whose boxes meet both p's box
   // and its own; only those pairs get the exact test. In free configurations of neighbouring
   // arms a handful of pairs remain of the C * C.
-  bool arms_hit(int p, int q) {
+  bool arms_hit(size_t pair) {
+    const auto [p, q] = caps_.arm_pairs[pair];
     load_arm(p);
     load_arm(q);
     // An arm's box in float (its capsules' float boxes carry the screening margin).
@@ -462,13 +640,14 @@ class NativeChecker final : public CollisionChecker {
     };
     const LaneMask near_p = meeting_arm_box(q, p);
     if (!near_p) return false;
+    if (confirm_) begin_arm_pair();
     for (LaneMask rows = meeting_arm_box(p, q); rows; rows &= rows - 1) {
       const int c = lowest_bit(rows);
       const size_t f = static_cast<size_t>(p) * stride_ + c;
       const float lo[3] = {flox_[f], floy_[f], floz_[f]}, hi[3] = {fhix_[f], fhiy_[f], fhiz_[f]};
       for (LaneMask lanes = capsules_meeting_box(q, lo, hi) & near_p; lanes; lanes &= lanes - 1) {
         const int k = lowest_bit(lanes);
-        if (exact_pair_collides(offset(p, c), offset(q, k), c, k)) return true;
+        if (exact_pair_collides(offset(p, c), offset(q, k), c, k) && (!confirm_ || confirm_cross(pair, p, c, q, k))) return true;
       }
     }
     return false;
@@ -535,12 +714,34 @@ class NativeChecker final : public CollisionChecker {
   TeamConfiguration batch_q_, sample_q_;
   std::vector<int> order_;
   int stride_ = 0;
+  // Exact confirmation (see the confirm_* functions): per-query caches of link-pair results,
+  // valid where their stamp equals the query's.
+  bool confirm_ = true;
+  int frame_count_ = 0;
+  std::vector<int> cap_frame_;            // frame of each capsule
+  const TeamConfiguration* query_ = nullptr;
+  bool query_exact_ = false;              // whether this query has run an exact test
+  unsigned stamp_ = 0, cross_now_ = 0;
+  std::vector<ArmData> arm_frames_;
+  std::vector<unsigned> arm_stamp_, self_stamp_, ground_stamp_, cross_stamp_;
+  std::vector<char> self_result_, ground_result_, cross_result_;
+  // The axis that last separated each self link pair (indexed as self_stamp_) and each link
+  // pair of each arm pair (arm pair * F * F + fa * F + fb), in the first link's frame.
+  std::vector<Vec3> self_axis_, cross_axis_;
+  // exact_min_distance's link pairs with their capsule bounds (q < 0: frame fa of arm p
+  // against the ground), and its per-frame bound buffers.
+  struct Candidate {
+    double bound;
+    int p, fa, q, fb;
+  };
+  std::vector<Candidate> candidates_;
+  std::vector<double> frame_bounds_, ground_bounds_;
 };
 
 }  // namespace
 
-std::unique_ptr<CollisionChecker> make_native_checker(const Team& team) {
-  return std::make_unique<NativeChecker>(team);
+std::unique_ptr<CollisionChecker> make_native_checker(const Team& team, bool confirm) {
+  return std::make_unique<NativeChecker>(team, confirm);
 }
 
 }  // namespace armada::detail

@@ -1,5 +1,9 @@
 #include "armada/env/env_config.hpp"
 
+#include <algorithm>
+
+#include "armada/collision/collision_checker.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
@@ -135,8 +139,13 @@ void EnvConfig::validate() const {
   if (!positive(position_tolerance)) fail("expected position_tolerance > 0");
   if (!positive(orientation_tolerance)) fail("expected orientation_tolerance > 0");
   if (!positive(observation_radius)) fail("expected observation_radius > 0");
-  if (collision_backend != "native" && collision_backend != "fcl" && collision_backend != "bullet") {
-    fail("expected collision_backend native, fcl or bullet, got '" + collision_backend + "'");
+  {
+    const auto names = available_collision_backends();
+    if (std::find(names.begin(), names.end(), collision_backend) == names.end()) {
+      std::string list;
+      for (const auto& n : names) list += (list.empty() ? "" : ", ") + n;
+      fail("expected collision_backend one of " + list + ", got '" + collision_backend + "'");
+    }
   }
   if (curriculum.enabled && curriculum.levels.empty()) fail("expected curriculum levels when it is enabled");
   for (const auto& l : curriculum.levels) {

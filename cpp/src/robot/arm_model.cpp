@@ -109,10 +109,39 @@ ArmModel ArmModel::from_yaml_string(const std::string& text) {
       m.capsules_.push_back(cs);
     }
     if (m.capsules_.empty()) fail("expected at least one capsule");
+    for (const auto& c : col["convex"]) {
+      ConvexSpec cs;
+      const std::string link = c["link"].as<std::string>();
+      cs.frame = m.frame_index(link);
+      if (cs.frame < 0) fail("convex polytope on unknown link " + link);
+      for (const auto& v : c["vertices"]) cs.vertices.push_back(read_vec3(v, "convex vertex of " + link));
+      const int nv = static_cast<int>(cs.vertices.size());
+      if (nv < 4) fail("expected at least 4 vertices for the convex polytope of " + link);
+      for (const auto& t : c["triangles"]) {
+        if (!t.IsSequence() || t.size() != 3) fail("expected 3 vertex indices per triangle of " + link);
+        std::array<int, 3> tri{t[0].as<int>(), t[1].as<int>(), t[2].as<int>()};
+        for (int i : tri) {
+          if (i < 0 || i >= nv) fail("triangle of " + link + " indexes vertex " + std::to_string(i) + " of " + std::to_string(nv));
+        }
+        cs.triangles.push_back(tri);
+      }
+      if (cs.triangles.size() < 4) fail("expected at least 4 triangles for the convex polytope of " + link);
+      cs.margin = c["margin"].as<double>(0.0);
+      if (!(cs.margin >= 0) || !std::isfinite(cs.margin)) fail("convex margin of " + link + " must be >= 0");
+      for (const auto& v : cs.vertices) {
+        if (!v.allFinite()) fail("convex vertex of " + link + " is not finite");
+      }
+      m.convexes_.push_back(std::move(cs));
+    }
     for (const auto& p : col["excluded_pairs"]) {
       const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
       if (a < 0 || b < 0) fail("excluded pair names an unknown link");
       m.excluded_pairs_.emplace_back(a, b);
+    }
+    for (const auto& p : col["never_in_contact"]) {
+      const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
+      if (a < 0 || b < 0) fail("never_in_contact pair names an unknown link");
+      m.never_in_contact_.emplace_back(a, b);
     }
     for (const auto& g : col["ground_excluded"]) {
       const int a = m.frame_index(g.as<std::string>());
@@ -145,11 +174,43 @@ void ArmModel::finalize() {
   collision_frames_ = 0;
   for (const auto& c : capsules_) collision_frames_ = std::max(collision_frames_, c.frame + 1);
   const size_t n = frames_.size();
+  std::stable_sort(convexes_.begin(), convexes_.end(),
+                   [](const ConvexSpec& x, const ConvexSpec& y) { return x.frame < y.frame; });
+  convex_of_frame_.assign(n, -1);
+  for (size_t k = 0; k < convexes_.size(); ++k) {
+    ConvexSpec& c = convexes_[k];
+    if (convex_of_frame_[c.frame] >= 0) fail("two convex polytopes on frame " + frames_[c.frame].name);
+    convex_of_frame_[c.frame] = static_cast<int>(k);
+    c.normals.clear();
+    for (const auto& t : c.triangles) {
+      const Vec3 nrm = (c.vertices[t[1]] - c.vertices[t[0]]).cross(c.vertices[t[2]] - c.vertices[t[0]]);
+      c.normals.push_back(nrm.norm() > 0 ? Vec3(nrm.normalized()) : Vec3::Zero());
+    }
+    Vec3 lo = c.vertices[0], hi = c.vertices[0];
+    for (const auto& v : c.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+    c.centre = 0.5 * (lo + hi);
+    c.bound_radius = 0;
+    for (const auto& v : c.vertices) c.bound_radius = std::max(c.bound_radius, (v - c.centre).norm());
+    c.bound_radius += c.margin;
+  }
+  if (!convexes_.empty()) {
+    // The capsules are the polytopes' broad phase: every frame with one has the other.
+    for (const auto& cap : capsules_) {
+      if (convex_of_frame_[cap.frame] < 0) fail("frame " + frames_[cap.frame].name + " has capsules but no convex polytope");
+    }
+    for (const auto& c : convexes_) {
+      if (std::none_of(capsules_.begin(), capsules_.end(), [&](const CapsuleSpec& cap) { return cap.frame == c.frame; })) {
+        fail("frame " + frames_[c.frame].name + " has a convex polytope but no capsule");
+      }
+    }
+  }
   excluded_matrix_.assign(n * n, 0);
   for (auto [a, b] : excluded_pairs_) {
     excluded_matrix_[a * n + b] = excluded_matrix_[b * n + a] = 1;
   }
   for (size_t i = 0; i < n; ++i) excluded_matrix_[i * n + i] = 1;
+  apart_matrix_.assign(n * n, 0);
+  for (auto [a, b] : never_in_contact_) apart_matrix_[a * n + b] = apart_matrix_[b * n + a] = 1;
   // Reach bound: distance of each frame's origin from the base is at most the sum of the
   // translations along its chain; a capsule adds its farthest end plus its radius.
   std::vector<double> origin_bound(n, 0.0);
@@ -172,6 +233,10 @@ int ArmModel::frame_index(const std::string& name) const {
     if (frames_[i].name == name) return static_cast<int>(i);
   }
   return -1;
+}
+
+bool ArmModel::is_never_in_contact(int a, int b) const {
+  return apart_matrix_[static_cast<size_t>(a) * frames_.size() + b] != 0;
 }
 
 bool ArmModel::is_excluded_pair(int a, int b) const {

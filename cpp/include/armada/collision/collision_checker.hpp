@@ -17,7 +17,8 @@ struct TeamCapsules {
   int per_arm = 0;
   /// Segment ends and radius of capsule k = arm * per_arm + c.
   std::vector<double> ax, ay, az, bx, by, bz, r;
-  /// Local capsule index pairs (c1, c2) of one arm checked for self collision.
+  /// Local capsule index pairs (c1, c2) of one arm checked for self collision: those of links
+  /// that are neither excluded nor proved never in contact.
   std::vector<std::pair<int, int>> self_pairs;
   /// Local capsule indices checked against the ground plane.
   std::vector<int> ground_capsules;
@@ -34,7 +35,9 @@ struct TeamCapsules {
   void update_arm(const Team& team, int arm, const JointVector& q, ArmData& scratch);
 };
 
-/// Checks composite configurations of a team for collisions. Not thread-safe (each instance
+/// Checks composite configurations of a team for collisions. The collision model is the arm
+/// model's convex polytopes (backends "native", the default, and "exact") or its capsules
+/// ("capsules", "fcl", "bullet": conservative, for speed and cross-checks). Not thread-safe (each instance
 /// owns scratch buffers); make one per thread. Create with make_collision_checker. Every query
 /// throws std::invalid_argument for a configuration whose row count is not the team's arm count.
 class CollisionChecker {
@@ -57,9 +60,13 @@ class CollisionChecker {
                                    double resolution = 0.05, bool check_start = true);
   /// Number of in_collision calls since creation (motion checks count every sample).
   long long checks() const { return checks_; }
+  /// Number of queries since creation that ran an exact (convex polytope) test: every query of
+  /// the exact backend, the queries whose capsule contacts the native backend had to confirm,
+  /// none for the capsule-model backends.
+  long long exact_queries() const { return exact_queries_; }
   /// The team this checker was made for.
   const Team& team() const { return team_; }
-  /// Backend name: "native", "fcl" or "bullet".
+  /// Backend name: "native", "capsules", "exact", "fcl" or "bullet".
   virtual const char* backend() const = 0;
 
  protected:
@@ -75,17 +82,22 @@ class CollisionChecker {
                             TeamConfiguration& out);
   Team team_;
   long long checks_ = 0;
+  long long exact_queries_ = 0;
 
  private:
   TeamConfiguration motion_scratch_;
   std::vector<int> motion_order_;
 };
 
-/// Names of the backends compiled into this build ("native" always; "fcl", "bullet" when found).
+/// Names of the backends compiled into this build ("native" and "capsules" always; "exact" and
+/// "bullet" with Bullet, "fcl" with FCL).
 std::vector<std::string> available_collision_backends();
 
-/// Makes a checker with backend "native" (SIMD, the default), "fcl" or "bullet". Throws
-/// std::invalid_argument for an unknown backend or one not compiled in.
+/// Makes a checker. Backends: "native" (the default: SIMD capsules as the broad phase, every
+/// capsule contact confirmed by GJK on the convex polytopes, so its verdicts are the exact
+/// geometry's), "capsules" (the same capsules alone, conservative), "exact" (Bullet GJK / EPA
+/// on the polytopes, the reference), "fcl" and "bullet" (the capsule model in FCL and Bullet, for
+/// cross-checks). Throws std::invalid_argument for an unknown backend or one not compiled in.
 std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team,
                                                          const std::string& backend = "native");
 

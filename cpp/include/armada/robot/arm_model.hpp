@@ -62,6 +62,26 @@ struct CapsuleSpec {
   double radius = 0;
 };
 
+/// The exact collision geometry of one frame: a convex polytope (frame coordinates) inflated by
+/// `margin`, i.e. every point within `margin` of the polytope. For the UR5 these are the convex
+/// hulls of the URDF's meshes with PyBullet's 1 mm collision margin, and the ee_link box.
+struct ConvexSpec {
+  /// Index of the frame the polytope is attached to.
+  int frame = -1;
+  /// The polytope's vertices (its convex hull is the polytope).
+  std::vector<Vec3> vertices;
+  /// Its boundary as triangles of vertex indices, counter-clockwise seen from outside.
+  std::vector<std::array<int, 3>> triangles;
+  /// Unit outward normal of each triangle (computed by the model).
+  std::vector<Vec3> normals;
+  /// Inflation radius in metres (0 for a sharp polytope).
+  double margin = 0;
+  /// Centre of a sphere that contains the inflated polytope (computed by the model).
+  Vec3 centre = Vec3::Zero();
+  /// Radius of that sphere, the margin included.
+  double bound_radius = 0;
+};
+
 /// A point rigidly attached to a frame (the observation's link positions).
 struct ReferencePoint {
   /// Index of the frame the point is attached to.
@@ -70,8 +90,9 @@ struct ReferencePoint {
   Vec3 offset = Vec3::Zero();
 };
 
-/// Immutable description of one arm type: kinematics, limits, home, reference points and the
-/// capsule collision model. Built from the YAML that `python -m armada.fit_capsules` writes.
+/// Immutable description of one arm type: kinematics, limits, home, reference points, the exact
+/// collision model (one convex polytope per link) and its conservative capsules. Built from the
+/// YAML that `python -m armada.fit_capsules` writes.
 class ArmModel {
  public:
   /// The UR5 model shipped with armada (configs/robot/ur5.yaml, embedded at build time).
@@ -87,12 +108,23 @@ class ArmModel {
   const std::vector<FrameSpec>& frames() const { return frames_; }
   /// The revolute joints in chain order.
   const std::vector<JointSpec>& joints() const { return joints_; }
-  /// Collision capsules, grouped by frame in frame order.
+  /// Collision capsules, grouped by frame in frame order. They contain the convex polytopes.
   const std::vector<CapsuleSpec>& capsules() const { return capsules_; }
+  /// The exact collision geometry: one convex polytope per frame with geometry, in frame order
+  /// (empty for a model given as capsules only).
+  const std::vector<ConvexSpec>& convexes() const { return convexes_; }
+  /// Index into convexes() of a frame's polytope, or -1 when the frame has none.
+  int convex_of_frame(int frame) const { return convex_of_frame_[frame]; }
   /// Reference points (the 10 "link positions" of the observation for the UR5).
   const std::vector<ReferencePoint>& reference_points() const { return reference_points_; }
   /// Frame pairs never checked for self collision (adjacent, or always in contact).
   const std::vector<std::pair<int, int>>& excluded_pairs() const { return excluded_pairs_; }
+  /// Self pairs the model proves can never touch (see fit_capsules.never_in_contact): checked by
+  /// the exact backend like any other, skipped by the capsule broad phase, whose conservative
+  /// capsules might overlap where the links cannot.
+  const std::vector<std::pair<int, int>>& never_in_contact() const { return never_in_contact_; }
+  /// True when frames a and b can never touch (listed in never_in_contact).
+  bool is_never_in_contact(int a, int b) const;
   /// Frames never checked against the ground (they cannot move relative to it).
   const std::vector<int>& ground_excluded() const { return ground_excluded_; }
   /// Height of the ground plane in the base frame (the original used -0.01 m).
@@ -126,10 +158,14 @@ class ArmModel {
   std::vector<FrameSpec> frames_;
   std::vector<JointSpec> joints_;
   std::vector<CapsuleSpec> capsules_;
+  std::vector<ConvexSpec> convexes_;
+  std::vector<int> convex_of_frame_;
   std::vector<ReferencePoint> reference_points_;
   std::vector<std::pair<int, int>> excluded_pairs_;
   std::vector<int> ground_excluded_;
   std::vector<char> excluded_matrix_;
+  std::vector<std::pair<int, int>> never_in_contact_;
+  std::vector<char> apart_matrix_;
   double ground_height_ = -0.01;
   int end_effector_ = -1;
   int collision_frames_ = 0;

@@ -1,0 +1,224 @@
+#include "collision/convex_distance.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace armada::detail {
+namespace {
+
+// The vertex of A (posed by T) farthest along the world direction d.
+Vec3 support(const ConvexSpec& A, const Transform& T, const Vec3& d) {
+  const Vec3 local = T.R.transpose() * d;
+  const Vec3* v = A.vertices.data();
+  const size_t n = A.vertices.size();
+  size_t best = 0;
+  double best_dot = v[0].dot(local);
+  for (size_t i = 1; i < n; ++i) {
+    const double dot = v[i].dot(local);
+    if (dot > best_dot) best_dot = dot, best = i;
+  }
+  return T.apply(v[best]);
+}
+
+// Largest projection of A (posed by T) on the world direction d.
+double support_value(const ConvexSpec& A, const Transform& T, const Vec3& d) {
+  const Vec3 local = T.R.transpose() * d;
+  const double lx = local.x(), ly = local.y(), lz = local.z();
+  const double* v = A.vertices.data()->data();
+  const size_t n = A.vertices.size();
+  double best = -std::numeric_limits<double>::infinity();
+#pragma omp simd reduction(max : best)
+  for (size_t i = 0; i < n; ++i) best = std::max(best, v[3 * i] * lx + v[3 * i + 1] * ly + v[3 * i + 2] * lz);
+  return best + d.dot(T.t);
+}
+
+// A simplex of up to four points of the Minkowski difference A - B.
+struct Simplex {
+  Vec3 p[4];
+  int n = 0;
+};
+
+// Closest point to the origin of segment ab; reduces s to the points that span it. The points
+// are taken by value: they are usually s's own, which the reduction overwrites.
+Vec3 closest_on_segment(const Vec3 a, const Vec3 b, Simplex& s) {
+  const Vec3 ab = b - a;
+  const double len2 = ab.squaredNorm();
+  const double t = len2 > 0 ? -a.dot(ab) / len2 : 0.0;
+  if (t <= 0) {
+    s.p[0] = a, s.n = 1;
+    return a;
+  }
+  if (t >= 1) {
+    s.p[0] = b, s.n = 1;
+    return b;
+  }
+  s.p[0] = a, s.p[1] = b, s.n = 2;
+  return a + t * ab;
+}
+
+// Closest point to the origin of triangle abc (Ericson 5.1.5 with p at the origin); reduces s
+// to the vertices of the feature (vertex, edge or face) it lies on.
+Vec3 closest_on_triangle(const Vec3 a, const Vec3 b, const Vec3 c, Simplex& s) {
+  const Vec3 ab = b - a, ac = c - a, ap = -a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0 && d2 <= 0) {
+    s.p[0] = a, s.n = 1;
+    return a;
+  }
+  const Vec3 bp = -b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0 && d4 <= d3) {
+    s.p[0] = b, s.n = 1;
+    return b;
+  }
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+    const double v = d1 / (d1 - d3);
+    s.p[0] = a, s.p[1] = b, s.n = 2;
+    return a + v * ab;
+  }
+  const Vec3 cp = -c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0 && d5 <= d6) {
+    s.p[0] = c, s.n = 1;
+    return c;
+  }
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+    const double w = d2 / (d2 - d6);
+    s.p[0] = a, s.p[1] = c, s.n = 2;
+    return a + w * ac;
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    s.p[0] = b, s.p[1] = c, s.n = 2;
+    return b + w * (c - b);
+  }
+  const double sum = va + vb + vc;
+  if (!(sum > 0)) {
+    // A degenerate (flat) triangle: its closest point lies on one of its edges.
+    Simplex e1, e2, e3;
+    const Vec3 x1 = closest_on_segment(a, b, e1), x2 = closest_on_segment(b, c, e2), x3 = closest_on_segment(a, c, e3);
+    const double n1 = x1.squaredNorm(), n2 = x2.squaredNorm(), n3 = x3.squaredNorm();
+    if (n1 <= n2 && n1 <= n3) return s = e1, x1;
+    if (n2 <= n3) return s = e2, x2;
+    return s = e3, x3;
+  }
+  const double v = vb / sum, w = vc / sum;
+  s.p[0] = a, s.p[1] = b, s.p[2] = c, s.n = 3;
+  return a + ab * v + ac * w;
+}
+
+// Whether the origin and d lie on opposite sides of plane abc (or d on it: a flat tetrahedron).
+bool origin_outside_face(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  const Vec3 n = (b - a).cross(c - a);
+  const double so = -a.dot(n), sd = (d - a).dot(n);
+  return so * sd <= 0 || std::abs(sd) <= 1e-14 * n.norm() * (d - a).norm();
+}
+
+// Closest point to the origin of the tetrahedron s.p[0..3] (Ericson 5.1.6); reduces s. Sets
+// inside when the origin lies within it.
+Vec3 closest_on_tetrahedron(Simplex& s, bool& inside) {
+  const Vec3 a = s.p[0], b = s.p[1], c = s.p[2], d = s.p[3];
+  inside = true;
+  Vec3 best = Vec3::Zero();
+  double best2 = std::numeric_limits<double>::infinity();
+  Simplex best_s;
+  const Vec3 faces[4][4] = {{a, b, c, d}, {a, c, d, b}, {a, d, b, c}, {b, d, c, a}};
+  for (const auto& f : faces) {
+    if (!origin_outside_face(f[0], f[1], f[2], f[3])) continue;
+    inside = false;
+    Simplex t;
+    const Vec3 x = closest_on_triangle(f[0], f[1], f[2], t);
+    const double x2 = x.squaredNorm();
+    if (x2 < best2) best2 = x2, best = x, best_s = t;
+  }
+  if (!inside) s = best_s;
+  return best;
+}
+
+double convex_distance_search(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
+                              double stop_above, double stop_at_or_below, Vec3& v);
+
+}  // namespace
+
+double convex_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
+                       double stop_above, double stop_at_or_below, Vec3* direction) {
+  Vec3 last;
+  const double d = convex_distance_search(A, TA, B, TB, stop_above, stop_at_or_below, last);
+  if (direction) *direction = last;
+  return d;
+}
+
+double convex_gap_along(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
+                        const Vec3& d) {
+  return -support_value(A, TA, -d) - support_value(B, TB, d);
+}
+
+namespace {
+
+double convex_distance_search(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
+                              double stop_above, double stop_at_or_below, Vec3& v) {
+  // Start from one point of A - B; the simplex always holds the points v is closest on, so
+  // that every step can only bring v closer to the origin.
+  Simplex s;
+  v = TA.apply(A.vertices[0]) - TB.apply(B.vertices[0]);
+  s.p[0] = v, s.n = 1;
+  double dist2 = v.squaredNorm();
+  for (int iteration = 0; iteration < 128; ++iteration) {
+    if (dist2 <= 1e-24) return 0.0;
+    const Vec3 w = support(A, TA, -v) - support(B, TB, v);
+    const double vw = v.dot(w);
+    // |v| bounds the distance from above and v.w / |v| from below.
+    if (vw > 0 && vw * vw > stop_above * stop_above * dist2) return vw / std::sqrt(dist2);
+    const double dist = std::sqrt(dist2);
+    if (dist2 - vw <= 1e-9 * dist) return dist;
+    bool repeated = false;
+    for (int i = 0; i < s.n; ++i) repeated |= s.p[i] == w;
+    if (repeated) return dist;
+    s.p[s.n++] = w;
+    Vec3 next;
+    if (s.n == 2) {
+      next = closest_on_segment(s.p[0], s.p[1], s);
+    } else if (s.n == 3) {
+      next = closest_on_triangle(s.p[0], s.p[1], s.p[2], s);
+    } else {
+      bool inside = false;
+      next = closest_on_tetrahedron(s, inside);
+      if (inside) return 0.0;
+    }
+    const double next2 = next.squaredNorm();
+    // Rounding can stall the descent; the best point so far is then the answer.
+    if (next2 >= dist2) return dist;
+    v = next, dist2 = next2;
+    if (std::sqrt(dist2) <= stop_at_or_below) return std::sqrt(dist2);
+  }
+  return std::sqrt(dist2);
+}
+
+}  // namespace
+
+double convex_signed_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB) {
+  const double reach = A.margin + B.margin;
+  const double d = convex_distance(A, TA, B, TB, std::numeric_limits<double>::infinity(), -1.0);
+  if (d > 0) return d - reach;
+  // Interpenetrating polytopes: the smallest overlap along a face normal of either.
+  double depth = std::numeric_limits<double>::infinity();
+  for (const Vec3& n : A.normals) {
+    const Vec3 w = TA.R * n;
+    depth = std::min(depth, support_value(A, TA, w) + support_value(B, TB, -w));
+  }
+  for (const Vec3& n : B.normals) {
+    const Vec3 w = TB.R * n;
+    depth = std::min(depth, support_value(B, TB, w) + support_value(A, TA, -w));
+  }
+  return -std::max(depth, 0.0) - reach;
+}
+
+double convex_height_above(const ConvexSpec& A, const Transform& T, double height) {
+  return -support_value(A, T, Vec3(0, 0, -1)) - A.margin - height;
+}
+
+}  // namespace armada::detail
