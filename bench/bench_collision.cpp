@@ -44,21 +44,28 @@ void BM_TeamKinematics(benchmark::State& state) {
 }
 BENCHMARK(BM_TeamKinematics)->Arg(1)->Arg(8)->ArgName("arms");
 
-// range(0): arms; range(1): 0 native, 1 fcl, 2 bullet; range(2): 1 collision-free configs only.
+// Backends by range(1): native (capsules + exact confirmation, the default), the capsule model
+// alone, the exact reference, and the capsule model in FCL and Bullet.
+constexpr const char* kBackends[] = {"native", "capsules", "exact", "fcl", "bullet"};
+// Configurations by range(2): random (near home, mostly colliding), collision-free, and near
+// contact (exact signed distance within 1 cm, either side).
+constexpr const char* kConfigurations[] = {"random", "free", "near"};
+
+// range(0): arms; range(1): backend (kBackends); range(2): configurations (kConfigurations).
 void BM_InCollision(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
-  const char* names[] = {"native", "fcl", "bullet"};
   std::mt19937_64 rng(42 + n);
   const Team team(bench::tight_layout(n, rng));
-  const bool free_only = state.range(2) != 0;
-  const auto configs = bench::sample_configurations(team, 128, free_only ? 0.6 : 3.0, free_only, rng);
+  const int mode = static_cast<int>(state.range(2));
+  const auto configs = mode == 2 ? bench::sample_near_contact(team, 128, 1.2, 0.01, rng)
+                                 : bench::sample_configurations(team, 128, mode == 1 ? 0.6 : 3.0, mode == 1, rng);
   if (configs.empty()) {
     state.SkipWithError("no configurations sampled");
     return;
   }
   std::unique_ptr<CollisionChecker> checker;
   try {
-    checker = make_collision_checker(team, names[state.range(1)]);
+    checker = make_collision_checker(team, kBackends[state.range(1)]);
   } catch (const std::exception& e) {
     state.SkipWithError(e.what());
     return;
@@ -68,11 +75,13 @@ void BM_InCollision(benchmark::State& state) {
     hits += checker->in_collision(configs[k++ % configs.size()]);
   }
   state.counters["colliding_fraction"] = static_cast<double>(hits) / static_cast<double>(k);
-  state.SetLabel(std::string(names[state.range(1)]) + (free_only ? "/free" : "/random"));
+  // The share of queries that ran an exact polytope test (the native backend's confirmations).
+  state.counters["exact_fraction"] = static_cast<double>(checker->exact_queries()) / static_cast<double>(checker->checks());
+  state.SetLabel(std::string(kBackends[state.range(1)]) + "/" + kConfigurations[mode]);
 }
 BENCHMARK(BM_InCollision)
-    ->ArgsProduct({{1, 2, 4, 8, 10}, {0, 1, 2}, {0, 1}})
-    ->ArgNames({"arms", "backend", "free"});
+    ->ArgsProduct({{1, 2, 4, 8, 10}, {0, 1, 2, 3, 4}, {0, 1, 2}})
+    ->ArgNames({"arms", "backend", "configs"});
 
 }  // namespace
 

@@ -44,4 +44,30 @@ inline std::vector<TeamConfiguration> sample_configurations(const Team& team, in
   return out;
 }
 
+/// Configurations near home (each joint within +-spread rad) whose exact signed distance is
+/// within `band` of contact, on either side.
+inline std::vector<TeamConfiguration> sample_near_contact(const Team& team, int count, double spread, double band,
+                                                          std::mt19937_64& rng) {
+  auto checker = make_collision_checker(team, "native");
+  std::uniform_real_distribution<double> u(-spread, spread);
+  std::vector<TeamConfiguration> out;
+  std::vector<char> colliding;
+  for (int tries = 0; static_cast<int>(out.size()) < count && tries < 2000 * count; ++tries) {
+    TeamConfiguration Q(team.size(), kDof);
+    for (int i = 0; i < team.size(); ++i) {
+      for (int j = 0; j < kDof; ++j) Q(i, j) = team.model().home()[j] + u(rng);
+    }
+    // Arms that collide deeply are resampled a few times, so that larger teams get there too.
+    for (int repair = 0; repair < 50 && checker->min_distance(Q) < -band && checker->colliding_arms(Q, colliding); ++repair) {
+      for (int i = 0; i < team.size(); ++i) {
+        if (colliding[i]) {
+          for (int j = 0; j < kDof; ++j) Q(i, j) = team.model().home()[j] + u(rng);
+        }
+      }
+    }
+    if (std::abs(checker->min_distance(Q)) < band) out.push_back(Q);
+  }
+  return out;
+}
+
 }  // namespace armada::bench

@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
 """Runs the collision benchmarks and writes a JSON summary.
 
-For each arm count and backend it records the median time of one composite check (random
-configurations, mostly colliding, and collision-free ones, the worst case for early exit),
-plus FK per arm, the vectorized kinematics of a whole team (1 and 8 arms), and the ratio of
-each backend's median to the native one.
+For each arm count and backend (native: capsules confirmed on the convex polytopes, the
+default; capsules alone; exact: Bullet on the polytopes; the capsule model in FCL and Bullet)
+it records the median time of one composite check on random configurations (mostly colliding),
+collision-free ones (the worst case for early exit) and near-contact ones (exact signed distance
+within 1 cm), the share of queries that needed an exact confirmation, plus FK per arm, the
+vectorized kinematics of a whole team (1 and 8 arms), and the ratio of each backend's median to
+the native one.
 
 Usage: python bench/run_benchmarks.py --binary build/cpp-tests/bench/bench_collision \
            --out bench/results/collision.json [--smoke]
@@ -23,6 +26,8 @@ import tempfile
 
 from bench_results import write_json
 
+BACKENDS = ["native", "capsules", "exact", "fcl", "bullet"]
+CONFIGURATIONS = ["random", "collision-free", "near-contact"]
 
 
 def main(argv=None) -> int:
@@ -38,7 +43,7 @@ def main(argv=None) -> int:
         raw_path = tmp.name
     cmd = [a.binary, f"--benchmark_out={raw_path}", "--benchmark_out_format=json"]
     if a.smoke:
-        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|TeamKinematics|arms:(1|2)/"]
+        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|TeamKinematics|arms:(1|2)/backend:(0|1|2)/"]
     else:
         cmd += ["--benchmark_min_time=0.2", f"--benchmark_repetitions={a.repetitions}",
                 "--benchmark_report_aggregates_only=true"]
@@ -48,7 +53,7 @@ def main(argv=None) -> int:
         raw = json.load(f)
     os.unlink(raw_path)
 
-    rows = {}
+    rows, exact = {}, {}
     fk_ns = None
     team_fk_ns = {}
     for b in raw["benchmarks"]:
@@ -65,10 +70,12 @@ def main(argv=None) -> int:
         if m:
             team_fk_ns[int(m[1])] = t_ns
             continue
-        m = re.match(r"BM_InCollision/arms:(\d+)/backend:(\d)/free:(\d)", name)
+        m = re.match(r"BM_InCollision/arms:(\d+)/backend:(\d)/configs:(\d)", name)
         if m:
-            arms, backend, free = int(m[1]), ["native", "fcl", "bullet"][int(m[2])], int(m[3])
-            rows.setdefault((arms, free), {})[backend] = t_ns
+            arms, backend, mode = int(m[1]), BACKENDS[int(m[2])], int(m[3])
+            rows.setdefault((arms, mode), {})[backend] = t_ns
+            if "exact_fraction" in b:
+                exact.setdefault((arms, mode), {})[backend] = b["exact_fraction"]
     summary = {
         "machine": {"cpu": platform.processor() or platform.machine(), "threads": 1,
                     "context": raw.get("context", {})},
@@ -77,9 +84,9 @@ def main(argv=None) -> int:
         "team_kinematics_ns": {str(k): v for k, v in sorted(team_fk_ns.items())},
         "composite_check": [],
     }
-    for (arms, free), times in sorted(rows.items()):
-        entry = {"arms": arms, "configurations": "collision-free" if free else "random",
-                 "median_ns": times}
+    for (arms, mode), times in sorted(rows.items()):
+        entry = {"arms": arms, "configurations": CONFIGURATIONS[mode], "median_ns": times,
+                 "exact_fraction": exact.get((arms, mode), {})}
         if "native" in times:
             entry["speedup_vs_native"] = {k: v / times["native"] for k, v in times.items() if k != "native"}
         summary["composite_check"].append(entry)
@@ -89,6 +96,7 @@ def main(argv=None) -> int:
         t = e["median_ns"]
         print(f"  {e['arms']:2d} arms {e['configurations']:15s} " +
               "  ".join(f"{k} {v / 1000:8.2f} us" for k, v in t.items()) +
+              "  exact confirmations %.1f%%" % (100 * e["exact_fraction"].get("native", float("nan"))) +
               ("  fcl/native %.1fx" % e["speedup_vs_native"]["fcl"] if "fcl" in e.get("speedup_vs_native", {}) else ""))
     if a.smoke and not summary["composite_check"]:
         print("smoke run produced no results", file=sys.stderr)

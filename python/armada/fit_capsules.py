@@ -218,14 +218,39 @@ def slab_vertices(verts: np.ndarray, edges: np.ndarray, axis: np.ndarray, lo: fl
     return np.concatenate(pts)
 
 
+def _capsule_surface(a, b, r, n_axis: int = 7, n_around: int = 12) -> np.ndarray:
+    """Points on the surface of capsule (a, b, r): rings along the axis and the two end caps."""
+    d = b - a
+    length = float(np.linalg.norm(d))
+    u = d / length if length > 1e-12 else np.array([0.0, 0.0, 1.0])
+    e1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(u, e1)
+    ang = np.linspace(0, 2 * np.pi, n_around, endpoint=False)
+    ring = np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2
+    pts = [a + t * d + r * ring for t in np.linspace(0, 1, n_axis)]
+    for end, sign in ((a, -1.0), (b, 1.0)):
+        for el in (np.pi / 6, np.pi / 3, np.pi / 2):
+            pts.append(end + r * (np.cos(el) * ring + sign * np.sin(el) * u))
+    return np.concatenate([p.reshape(-1, 3) for p in pts])
+
+
+def _overshoot(cap, planes: np.ndarray) -> float:
+    """How far capsule ``cap`` reaches out of the polytope {x : planes[:, :3] x + planes[:, 3] <= 0}:
+    the largest plane violation over points of its surface (the distance to the polytope in its
+    face regions, a lower bound of it near edges and corners)."""
+    pts = _capsule_surface(*cap)
+    return float(np.max(pts @ planes[:, :3].T + planes[:, 3]))
+
+
 def _best_split(verts: np.ndarray):
-    """The best cut of a convex piece into two slabs: (gain in capsule volume, two (verts, capsule)).
+    """The best cut of a convex piece into two slabs: (capsule volume saved, [(slab vertices,
+    capsule), (slab vertices, capsule)]), or (0, None) when no cut saves any.
 
     Cuts across each of the piece's principal axes at 20-80% of its extent are tried, each slab
     getting its smallest-volume capsule.
     """
-    tris = convex_polytope(verts)[1]
-    hverts = convex_polytope(verts)[0]
+    hverts, tris = convex_polytope(verts)
     edges = polytope_edges(tris)
     whole = capsule_volume(*_fit_one(hverts, seeds=2))
     c = hverts.mean(axis=0)
@@ -248,8 +273,9 @@ def _best_split(verts: np.ndarray):
 
 def _bisect_fit(verts: np.ndarray, max_capsules: int, min_gain: float) -> list:
     """Capsules by greedy bisection: while it pays, the piece whose cut saves the most capsule
-    volume is cut in two; each piece is a convex slab of the polytope with its own capsule."""
-    pieces = [(verts, _fit_one(verts), None)]  # (piece vertices, capsule, cached best split)
+    volume is cut in two (a cut must save ``min_gain`` of the total); each piece is a convex
+    slab of the polytope with its own capsule."""
+    pieces = [(verts, _fit_one(verts), None)]  # (piece vertices, capsule, its best split once known)
     while len(pieces) < max_capsules:
         total = sum(capsule_volume(*cap) for _, cap, _ in pieces)
         for i, (pv, cap, split) in enumerate(pieces):
@@ -260,7 +286,7 @@ def _bisect_fit(verts: np.ndarray, max_capsules: int, min_gain: float) -> list:
         if parts is None or gain < min_gain * total:
             break
         pieces[i:i + 1] = [(pv, cap, None) for pv, cap in parts]
-    # Refit each piece's capsule more thoroughly.
+    # Each piece's capsule refitted more thoroughly.
     return [_fit_one(convex_polytope(pv)[0], seeds=6) for pv, _, _ in pieces]
 
 
@@ -275,6 +301,7 @@ class LinkFit:
     vertices: np.ndarray = field(repr=False, default=None)   # polytope vertices (link frame)
     triangles: np.ndarray = field(repr=False, default=None)  # polytope triangles (vertex indices)
     margin: float = 0.0              # the polytope is inflated by this much (PyBullet's margin)
+    reach_out: float = 0.0           # how far the capsules reach out of the inflated polytope (m)
 
     @property
     def ratio(self) -> float:
@@ -288,7 +315,7 @@ def fit_link(name: str, points: np.ndarray, max_capsules: int = 8, min_gain: flo
     The capsules contain the hull inflated by ``margin`` exactly (see slab_vertices). Pieces
     are cut in two while a cut saves at least ``min_gain`` of the capsules' total volume
     (fewer capsules make every collision check cheaper, tighter ones make the exact
-    confirmations rarer).
+    confirmations rarer). The fit reports how far the capsules reach out of the polytope.
     """
     verts, tris = convex_polytope(points)
     from scipy.spatial import ConvexHull
@@ -298,8 +325,11 @@ def fit_link(name: str, points: np.ndarray, max_capsules: int = 8, min_gain: flo
     # distance, and the C++ distance differs from numpy's in the last bits.
     chosen = [(a, b, r + margin + 1e-7) for a, b, r in _bisect_fit(verts, max_capsules, min_gain)]
     chosen_vol = _union_volume(chosen, (lo, hi))
+    planes = ConvexHull(verts).equations.copy()
+    planes[:, 3] -= margin
+    reach_out = max(_overshoot(cap, planes) for cap in chosen)
     dist = np.min([segment_distance(verts, a, b) - r for a, b, r in chosen], axis=0)
-    return LinkFit(name, chosen, hull_vol, chosen_vol, float(dist.max()) + margin, verts, tris, margin)
+    return LinkFit(name, chosen, hull_vol, chosen_vol, float(dist.max()) + margin, verts, tris, margin, reach_out)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -444,6 +474,37 @@ def self_collision_pairs(robot, links):
     return checked, excluded
 
 
+def capsule_home_contacts(robot, fits, pairs, home):
+    """The pairs of ``pairs`` whose capsules touch at ``home``: the capsule model alone (the
+    "capsules" backend) cannot check them, as MoveIt's setup assistant excludes pairs in
+    contact by default; the exact geometry checks them."""
+    T = _frame_transforms(robot, home)
+    out = []
+    for x, y in pairs:
+        touch = False
+        for a1, b1, r1 in fits[x].capsules:
+            A1, B1 = T[x][:3, :3] @ a1 + T[x][:3, 3], T[x][:3, :3] @ b1 + T[x][:3, 3]
+            for a2, b2, r2 in fits[y].capsules:
+                A2, B2 = T[y][:3, :3] @ a2 + T[y][:3, 3], T[y][:3, :3] @ b2 + T[y][:3, 3]
+                d = segment_distance(np.array([A2]), A1, B1)[0] if np.allclose(A2, B2) else _segment_segment(A1, B1, A2, B2)
+                touch |= d < r1 + r2
+        if touch:
+            out.append([x, y])
+    return out
+
+
+def _segment_segment(p1, q1, p2, q2) -> float:
+    """Distance between segments p1-q1 and p2-q2 (closest points of Ericson, 5.1.9)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    denom = a * e - b * b
+    s = float(np.clip((b * f - c * e) / denom, 0, 1)) if denom > 1e-12 else 0.0
+    t = float(np.clip((b * s + f) / e, 0, 1)) if e > 1e-12 else 0.0
+    s = float(np.clip((b * t - c) / a, 0, 1)) if a > 1e-12 else 0.0
+    return float(np.linalg.norm(p1 + d1 * s - p2 - d2 * t))
+
+
 def never_in_contact(robot, fits, pairs):
     """The pairs of ``pairs`` that cannot touch in any configuration, with the proof's gap (m).
 
@@ -496,10 +557,13 @@ def fit_urdf(urdf: str, home, end_effector: str, reference_frames, ground_exclud
         f = fits[name]
         log(f"  {name:16s} hull {len(f.vertices):3d} vertices, margin {f.margin * 1000:.1f} mm;  "
             f"{len(f.capsules)} capsule(s)  hull {f.hull_volume * 1e6:8.1f} cm^3  "
-            f"capsules {f.capsule_volume * 1e6:8.1f} cm^3  ratio {f.ratio:5.2f}")
+            f"capsules {f.capsule_volume * 1e6:8.1f} cm^3  ratio {f.ratio:5.2f}  reach out {f.reach_out * 1000:4.1f} mm")
     checked, excluded = self_collision_pairs(robot, list(fits))
     apart = never_in_contact(robot, fits, checked)
     log(f"  self pairs: {len(checked)} checked, {len(excluded)} excluded (parent and child); never in contact: {apart}")
+    apart_pairs = [[x, y] for x, y, _ in apart]
+    home_contacts = capsule_home_contacts(robot, fits, [p for p in checked if p not in apart_pairs], home)
+    log(f"  capsules in contact at home (skipped by the capsule model alone): {home_contacts}")
     frames = [robot["root"]] + [j["child"] for j in robot["joints"]] + [f["name"] for f in robot["fixed"]]
     refs = []
     for fr in reference_frames:
@@ -525,14 +589,16 @@ def fit_urdf(urdf: str, home, end_effector: str, reference_frames, ground_exclud
                         "vertices": [vec(v) for v in f.vertices],
                         "triangles": [[int(i) for i in t] for t in f.triangles]} for name, f in fits.items()],
             "excluded_pairs": excluded,
-            "never_in_contact": [[x, y] for x, y, _ in apart],
+            "never_in_contact": apart_pairs,
             "never_in_contact_gap_m": [g for _, _, g in apart],
+            "capsule_excluded_pairs": home_contacts,
             "ground_height": -0.01,
             "ground_excluded": list(ground_excluded),
         },
         "fit_report": {name: {"capsules": len(f.capsules), "hull_volume": round(f.hull_volume, 9),
                               "capsule_volume": round(f.capsule_volume, 9), "ratio": round(f.ratio, 3),
-                              "hull_vertices": len(f.vertices), "max_excess_m": round(f.max_excess, 9)} for name, f in fits.items()},
+                              "hull_vertices": len(f.vertices), "max_excess_m": round(f.max_excess, 9),
+                              "reach_out_m": round(f.reach_out, 6)} for name, f in fits.items()},
     }
     return cfg, fits
 

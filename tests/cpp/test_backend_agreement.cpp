@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <string>
 #include <random>
 
 #include "armada/collision/collision_checker.hpp"
@@ -90,16 +92,21 @@ TEST(BackendAgreement, VerdictsAgreeOnNearContactConfigurations) {
   std::printf("[agreement] %ld near-contact configurations (%ld colliding), %ld verdicts differing within "
               "%.0e m of contact, max min_distance difference %.2e m\n",
               tested, colliding, disagreements_in_tolerance, tolerance, max_distance_error);
+  // The capsule model is conservative: near its contact most configurations touch.
   EXPECT_GT(colliding, tested / 10);
-  EXPECT_GT(tested - colliding, tested / 10);
+  EXPECT_GT(tested - colliding, tested / 50);
 }
 
 TEST(BackendAgreement, LargeTeamsAgreeAcrossArmBlocks) {
   // The native backend works on blocks of eight arms: teams of 8-17 arms fill one block, spill
   // into a second (mostly padding) and a third. Configurations near home in tight layouts
-  // give arm-arm contacts as well as free configurations.
+  // give arm-arm contacts as well as free configurations. The capsule model alone against FCL,
+  // and the default native backend against the exact one.
   const auto names = available_collision_backends();
   ASSERT_NE(std::find(names.begin(), names.end(), "fcl"), names.end()) << "needs the fcl backend";
+  ASSERT_NE(std::find(names.begin(), names.end(), "exact"), names.end()) << "needs the exact backend";
+  for (const char* pair : {"capsules/fcl", "native/exact"}) {
+  const std::string first(pair, std::strchr(pair, '/')), second(std::strchr(pair, '/') + 1);
   std::mt19937_64 rng(77);
   TaskSamplerOptions tight;
   tight.base_step = 0.6;
@@ -128,8 +135,15 @@ TEST(BackendAgreement, LargeTeamsAgreeAcrossArmBlocks) {
       }
       const double d = native->min_distance(Q);
       const bool a = native->in_collision(Q);
-      ASSERT_EQ(a, d < 0) << "native verdict and distance disagree";
-      EXPECT_NEAR(fcl->min_distance(Q), d, 1e-6);
+      ASSERT_EQ(a, first == "native" ? d <= 0 : d < 0) << first << " verdict and distance disagree";
+      // Separated shapes' distances agree; penetration depths differ between EPA and the
+      // native face-normal bound, so only their sign is compared.
+      const double df = fcl->min_distance(Q);
+      if (d > 0 || first == "capsules") {
+        EXPECT_NEAR(df, d, 1e-6) << pair;
+      } else {
+        EXPECT_LE(df, 1e-6) << pair;
+      }
       std::vector<char> fa, fb;
       native->colliding_arms(Q, fa);
       fcl->colliding_arms(Q, fb);
@@ -140,9 +154,10 @@ TEST(BackendAgreement, LargeTeamsAgreeAcrossArmBlocks) {
       (a ? colliding : free) += 1;
     }
   }
-  std::printf("[large teams] %ld colliding and %ld free configurations of 8-17 arms\n", colliding, free);
+  std::printf("[large teams, %s] %ld colliding and %ld free configurations of 8-17 arms\n", pair, colliding, free);
   EXPECT_GT(colliding, 60);
   EXPECT_GT(free, 60);
+  }
 }
 
 namespace {
@@ -215,7 +230,8 @@ TEST(BackendAgreement, NativeGivesExactVerdictsOnUniformConfigurations) {
   const long wanted = samples_from_env(100000);
   const long colliding = native_matches_exact(wanted, false, 11);
   EXPECT_GT(colliding, wanted / 10);
-  EXPECT_GT(wanted - colliding, wanted / 100);
+  // Uniform configurations of several arms almost all collide; some are free.
+  EXPECT_GT(wanted - colliding, wanted / 400);
 }
 
 TEST(BackendAgreement, NativeGivesExactVerdictsNearContact) {

@@ -24,6 +24,11 @@ TeamConfiguration same(int n, const JointVector& q) {
 }
 
 class EveryBackend : public ::testing::TestWithParam<std::string> {};
+// The backend with the same collision model as `backend`: "native" for the exact geometry
+// ("native", "exact"), "capsules" for the capsule model ("capsules", "fcl", "bullet").
+std::string same_model(const std::string& backend) {
+  return backend == "native" || backend == "exact" ? "native" : "capsules";
+}
 }  // namespace
 
 TEST_P(EveryBackend, HomeIsFreeForOneArm) {
@@ -51,7 +56,7 @@ TEST_P(EveryBackend, TouchingIsDecidedAtTheContactDistance) {
   // check the backend's verdict just either side of it.
   const JointVector home = ArmModel::ur5().home();
   auto distance_at = [&](double x) {
-    auto c = make_collision_checker(Team({at(0, 0), at(x, 0)}), "native");
+    auto c = make_collision_checker(Team({at(0, 0), at(x, 0)}), same_model(GetParam()));
     return c->min_distance(same(2, home));
   };
   double lo = 0.3, hi = 1.5;  // colliding at lo, free at hi
@@ -86,10 +91,16 @@ TEST_P(EveryBackend, ArmReachingBelowTheTableHitsTheGround) {
   JointVector q;
   q << 0, 0, M_PI / 2, 0, 0, 0;
   EXPECT_TRUE(c->in_collision(same(1, q)));
-  // The same configuration on a base 1 m up is free: it was the ground.
+  // The same configuration on a base 1 m up is free under the exact geometry: it was the
+  // ground. (The conservative capsule model also finds the forearm and wrist_2 capsules in
+  // contact there, less deep than the ground contact.)
   auto raised = make_collision_checker(Team({at(0, 0, 0, 1.0)}), GetParam());
-  EXPECT_FALSE(raised->in_collision(same(1, q)));
-  EXPECT_GT(raised->min_distance(same(1, q)), 0.0);
+  if (same_model(GetParam()) == "native") {
+    EXPECT_FALSE(raised->in_collision(same(1, q)));
+    EXPECT_GT(raised->min_distance(same(1, q)), 0.0);
+  } else {
+    EXPECT_GT(raised->min_distance(same(1, q)), c->min_distance(same(1, q)));
+  }
 }
 
 TEST_P(EveryBackend, MotionCheckFindsACollisionInsideAnEdge) {

@@ -130,6 +130,7 @@ TEST(ConvexDistance, TwoBoxesAndTheGround) {
   ConvexSpec cube;
   for (int i = 0; i < 8; ++i) cube.vertices.emplace_back(i & 1 ? 0.5 : -0.5, i & 2 ? 0.5 : -0.5, i & 4 ? 0.5 : -0.5);
   cube.margin = 0.01;
+  cube.compute_derived();  // no triangles: the face normals are set below
   for (int k = 0; k < 3; ++k) cube.normals.push_back(Vec3::Unit(k)), cube.normals.push_back(-Vec3::Unit(k));
   Transform TA, TB;
   TB.t = Vec3(1.3, 0.2, -0.1);
@@ -145,4 +146,27 @@ TEST(ConvexDistance, TwoBoxesAndTheGround) {
   // The lowest vertex of the cube turned by 0.7 rad about x lies 0.5 (sin 0.7 + cos 0.7) below
   // its centre.
   EXPECT_NEAR(convex_height_above(cube, TB, -1.0), -0.1 - 0.5 * (std::sin(0.7) + std::cos(0.7)) - 0.01 + 1.0, 1e-9);
+}
+
+TEST(ConvexDistance, DisjointBoxesProveSeparation) {
+  // Whenever the boxes are reported apart, the polytopes are apart by more than the margins;
+  // and boxes far apart are always reported so.
+  const auto& convexes = ArmModel::ur5().convexes();
+  std::mt19937_64 rng(21);
+  int apart = 0;
+  for (int trial = 0; trial < 3000; ++trial) {
+    const ConvexSpec& A = convexes[rng() % convexes.size()];
+    const ConvexSpec& B = convexes[rng() % convexes.size()];
+    const Transform TA = random_pose(rng, 0.2), TB = random_pose(rng, 0.2);
+    if (armada::detail::convex_boxes_apart(A, TA, B, TB)) {
+      ++apart;
+      EXPECT_FALSE(convex_touch(A, TA, B, TB)) << "trial " << trial;
+    }
+    const double centres = (TA.apply(A.box_centre) - TB.apply(B.box_centre)).norm();
+    if (centres > A.box_half.norm() + B.box_half.norm()) {
+      EXPECT_TRUE(armada::detail::convex_boxes_apart(A, TA, B, TB));
+    }
+    EXPECT_LE(armada::detail::convex_box_bottom(A, TA), convex_height_above(A, TA, 0.0) + 1e-12);
+  }
+  EXPECT_GT(apart, 300);
 }

@@ -17,7 +17,7 @@ void detail::check_team_configuration(int arms, const TeamConfiguration& Q) {
   }
 }
 
-TeamCapsules::TeamCapsules(const Team& team) {
+TeamCapsules::TeamCapsules(const Team& team, bool exact_pairs) {
   const ArmModel& m = team.model();
   per_arm = static_cast<int>(m.capsules().size());
   const size_t total = static_cast<size_t>(per_arm) * team.size();
@@ -27,7 +27,9 @@ TeamCapsules::TeamCapsules(const Team& team) {
     for (int j = i + 1; j < per_arm; ++j) {
       // Pairs the model proves apart are left out: their capsules may overlap, their links cannot.
       const int fi = caps[i].frame, fj = caps[j].frame;
-      if (!m.is_excluded_pair(fi, fj) && !m.is_never_in_contact(fi, fj)) self_pairs.emplace_back(i, j);
+      if (m.is_excluded_pair(fi, fj) || m.is_never_in_contact(fi, fj)) continue;
+      if (!exact_pairs && m.is_capsule_excluded_pair(fi, fj)) continue;
+      self_pairs.emplace_back(i, j);
     }
     const auto& ex = m.ground_excluded();
     if (std::find(ex.begin(), ex.end(), caps[i].frame) == ex.end()) ground_capsules.push_back(i);

@@ -10,26 +10,42 @@ namespace {
 // The vertex of A (posed by T) farthest along the world direction d.
 Vec3 support(const ConvexSpec& A, const Transform& T, const Vec3& d) {
   const Vec3 local = T.R.transpose() * d;
-  const Vec3* v = A.vertices.data();
-  const size_t n = A.vertices.size();
-  size_t best = 0;
-  double best_dot = v[0].dot(local);
-  for (size_t i = 1; i < n; ++i) {
-    const double dot = v[i].dot(local);
-    if (dot > best_dot) best_dot = dot, best = i;
+  const double lx = local.x(), ly = local.y(), lz = local.z();
+  const int n = A.soa_stride;
+  const double *x = A.soa.data(), *y = x + n, *z = y + n;
+  // Dots eight at a time, then the first index of the largest.
+  double best_dot = -std::numeric_limits<double>::infinity();
+  int best = 0;
+  for (int block = 0; block < n; block += 8) {
+    double dots[8];
+    double block_best = -std::numeric_limits<double>::infinity();
+#pragma omp simd reduction(max : block_best)
+    for (int k = 0; k < 8; ++k) {
+      dots[k] = x[block + k] * lx + y[block + k] * ly + z[block + k] * lz;
+      block_best = std::max(block_best, dots[k]);
+    }
+    if (block_best > best_dot) {
+      best_dot = block_best;
+      for (int k = 0; k < 8; ++k) {
+        if (dots[k] == block_best) {
+          best = block + k;
+          break;
+        }
+      }
+    }
   }
-  return T.apply(v[best]);
+  return T.apply(Vec3(x[best], y[best], z[best]));
 }
 
 // Largest projection of A (posed by T) on the world direction d.
 double support_value(const ConvexSpec& A, const Transform& T, const Vec3& d) {
   const Vec3 local = T.R.transpose() * d;
   const double lx = local.x(), ly = local.y(), lz = local.z();
-  const double* v = A.vertices.data()->data();
-  const size_t n = A.vertices.size();
+  const int n = A.soa_stride;
+  const double *x = A.soa.data(), *y = x + n, *z = y + n;
   double best = -std::numeric_limits<double>::infinity();
 #pragma omp simd reduction(max : best)
-  for (size_t i = 0; i < n; ++i) best = std::max(best, v[3 * i] * lx + v[3 * i + 1] * ly + v[3 * i + 2] * lz);
+  for (int i = 0; i < n; ++i) best = std::max(best, x[i] * lx + y[i] * ly + z[i] * lz);
   return best + d.dot(T.t);
 }
 
@@ -215,6 +231,36 @@ double convex_signed_distance(const ConvexSpec& A, const Transform& TA, const Co
     depth = std::min(depth, support_value(B, TB, w) + support_value(A, TA, -w));
   }
   return -std::max(depth, 0.0) - reach;
+}
+
+bool convex_boxes_apart(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB) {
+  // B's box in A's box frame: rotation R = RA^T RB, centre offset t.
+  const Mat3 R = TA.R.transpose() * TB.R;
+  const Vec3 t = TA.R.transpose() * (TB.apply(B.box_centre) - TA.apply(A.box_centre));
+  // Slightly widened absolute rotation, so that near-parallel edges give no false separation.
+  const Mat3 AR = R.cwiseAbs().array() + 1e-12;
+  const Vec3 &a = A.box_half, &b = B.box_half;
+  for (int i = 0; i < 3; ++i) {
+    if (std::abs(t[i]) > a[i] + AR.row(i).dot(b)) return true;
+  }
+  for (int j = 0; j < 3; ++j) {
+    if (std::abs(t.dot(R.col(j))) > AR.col(j).dot(a) + b[j]) return true;
+  }
+  for (int i = 0; i < 3; ++i) {
+    const int i1 = (i + 1) % 3, i2 = (i + 2) % 3;
+    for (int j = 0; j < 3; ++j) {
+      const int j1 = (j + 1) % 3, j2 = (j + 2) % 3;
+      const double ra = a[i1] * AR(i2, j) + a[i2] * AR(i1, j);
+      const double rb = b[j1] * AR(i, j2) + b[j2] * AR(i, j1);
+      if (std::abs(t[i2] * R(i1, j) - t[i1] * R(i2, j)) > ra + rb) return true;
+    }
+  }
+  return false;
+}
+
+double convex_box_bottom(const ConvexSpec& A, const Transform& T) {
+  const Vec3 c = T.apply(A.box_centre);
+  return c.z() - T.R.row(2).cwiseAbs().dot(A.box_half);
 }
 
 double convex_height_above(const ConvexSpec& A, const Transform& T, double height) {

@@ -34,6 +34,15 @@ inline bool convex_touch(const ConvexSpec& A, const Transform& TA, const ConvexS
 /// polytopes' face normals (an upper bound of the true depth, equal to it for face contacts).
 double convex_signed_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB);
 
+/// True when the frame-aligned boxes that contain the inflated polytopes (ConvexSpec::box_half)
+/// are disjoint: a separating-axis test over the boxes' 15 axes (Gottschalk, Lin, Manocha,
+/// "OBBTree", SIGGRAPH 1996). Disjoint boxes prove the polytopes apart.
+bool convex_boxes_apart(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB);
+
+/// The lowest world z of the frame-aligned box that contains the inflated polytope (posed by T):
+/// a lower bound of its lowest point.
+double convex_box_bottom(const ConvexSpec& A, const Transform& T);
+
 /// Signed distance of the inflated polytope (posed by T) above the plane z = height.
 double convex_height_above(const ConvexSpec& A, const Transform& T, double height);
 

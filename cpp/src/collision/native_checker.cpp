@@ -63,7 +63,7 @@ class NativeChecker final : public CollisionChecker {
   // With confirm, capsule contacts are confirmed on the convex polytopes (the model must have
   // them); without, the capsules decide.
   NativeChecker(const Team& team, bool confirm, int group = 0)
-      : CollisionChecker(team), caps_(team), kin_(team), confirm_(confirm) {
+      : CollisionChecker(team), caps_(team, confirm), kin_(team), confirm_(confirm) {
     const int n = team.size(), C = caps_.per_arm;
     if (confirm && team.model().convexes().empty()) {
       throw std::invalid_argument("the native backend confirms capsule contacts on the model's convex polytopes, and model '" +
@@ -284,7 +284,9 @@ class NativeChecker final : public CollisionChecker {
     const size_t key = static_cast<size_t>(arm) * frame_count_ + f;
     if (ground_stamp_[key] != stamp_) {
       note_exact();
-      ground_result_[key] = convex_height_above(convex(f), arm_frames(arm).frames[f], caps_.ground_height) <= 0;
+      const Transform& T = arm_frames(arm).frames[f];
+      ground_result_[key] = convex_box_bottom(convex(f), T) <= caps_.ground_height &&
+                            convex_height_above(convex(f), T, caps_.ground_height) <= 0;
       ground_stamp_[key] = stamp_;
     }
     return ground_result_[key] != 0;
@@ -303,11 +305,13 @@ class NativeChecker final : public CollisionChecker {
     }
     return cross_result_[key] != 0;
   }
-  // Whether the inflated polytopes touch (convex_touch), trying first the axis that last
-  // separated this pair, kept in A's frame (`axis`, NaN when none): consecutive queries of an
-  // env or a planner's edge move the links little, so it usually still separates them, for
-  // the price of two support scans instead of a GJK search.
+  // Whether the inflated polytopes touch (convex_touch). Two cheap proofs of separation come
+  // first: the links' boxes (15 separating axes), then the axis that last separated this pair,
+  // kept in A's frame (`axis`, NaN when none): consecutive queries of an env or a planner's
+  // edge move the links little, so it usually still separates them, for the price of two
+  // support scans instead of a GJK search.
   static bool touch(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB, Vec3& axis) {
+    if (convex_boxes_apart(A, TA, B, TB)) return false;
     const double reach = A.margin + B.margin;
     if (!std::isnan(axis.x()) && convex_gap_along(A, TA, B, TB, TA.R * axis) > reach) return false;
     Vec3 direction;

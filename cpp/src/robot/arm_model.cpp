@@ -143,6 +143,11 @@ ArmModel ArmModel::from_yaml_string(const std::string& text) {
       if (a < 0 || b < 0) fail("never_in_contact pair names an unknown link");
       m.never_in_contact_.emplace_back(a, b);
     }
+    for (const auto& p : col["capsule_excluded_pairs"]) {
+      const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
+      if (a < 0 || b < 0) fail("capsule_excluded_pairs names an unknown link");
+      m.capsule_excluded_.emplace_back(a, b);
+    }
     for (const auto& g : col["ground_excluded"]) {
       const int a = m.frame_index(g.as<std::string>());
       if (a < 0) fail("ground_excluded names an unknown link");
@@ -181,17 +186,7 @@ void ArmModel::finalize() {
     ConvexSpec& c = convexes_[k];
     if (convex_of_frame_[c.frame] >= 0) fail("two convex polytopes on frame " + frames_[c.frame].name);
     convex_of_frame_[c.frame] = static_cast<int>(k);
-    c.normals.clear();
-    for (const auto& t : c.triangles) {
-      const Vec3 nrm = (c.vertices[t[1]] - c.vertices[t[0]]).cross(c.vertices[t[2]] - c.vertices[t[0]]);
-      c.normals.push_back(nrm.norm() > 0 ? Vec3(nrm.normalized()) : Vec3::Zero());
-    }
-    Vec3 lo = c.vertices[0], hi = c.vertices[0];
-    for (const auto& v : c.vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
-    c.centre = 0.5 * (lo + hi);
-    c.bound_radius = 0;
-    for (const auto& v : c.vertices) c.bound_radius = std::max(c.bound_radius, (v - c.centre).norm());
-    c.bound_radius += c.margin;
+    c.compute_derived();
   }
   if (!convexes_.empty()) {
     // The capsules are the polytopes' broad phase: every frame with one has the other.
@@ -211,6 +206,8 @@ void ArmModel::finalize() {
   for (size_t i = 0; i < n; ++i) excluded_matrix_[i * n + i] = 1;
   apart_matrix_.assign(n * n, 0);
   for (auto [a, b] : never_in_contact_) apart_matrix_[a * n + b] = apart_matrix_[b * n + a] = 1;
+  capsule_excluded_matrix_.assign(n * n, 0);
+  for (auto [a, b] : capsule_excluded_) capsule_excluded_matrix_[a * n + b] = capsule_excluded_matrix_[b * n + a] = 1;
   // Reach bound: distance of each frame's origin from the base is at most the sum of the
   // translations along its chain; a capsule adds its farthest end plus its radius.
   std::vector<double> origin_bound(n, 0.0);
@@ -220,6 +217,27 @@ void ArmModel::finalize() {
   reach_ = 0;
   for (const auto& c : capsules_) {
     reach_ = std::max(reach_, origin_bound[c.frame] + std::max(c.a.norm(), c.b.norm()) + c.radius);
+  }
+}
+
+void ConvexSpec::compute_derived() {
+  normals.clear();
+  for (const auto& t : triangles) {
+    const Vec3 nrm = (vertices[t[1]] - vertices[t[0]]).cross(vertices[t[2]] - vertices[t[0]]);
+    normals.push_back(nrm.norm() > 0 ? Vec3(nrm.normalized()) : Vec3::Zero());
+  }
+  Vec3 lo = vertices[0], hi = vertices[0];
+  for (const auto& v : vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+  centre = box_centre = 0.5 * (lo + hi);
+  box_half = 0.5 * (hi - lo) + Vec3::Constant(margin);
+  bound_radius = 0;
+  for (const auto& v : vertices) bound_radius = std::max(bound_radius, (v - centre).norm());
+  bound_radius += margin;
+  soa_stride = static_cast<int>((vertices.size() + 7) / 8 * 8);
+  soa.assign(3 * static_cast<size_t>(soa_stride), 0.0);
+  for (int i = 0; i < soa_stride; ++i) {
+    const Vec3& v = vertices[static_cast<size_t>(i) < vertices.size() ? i : 0];
+    for (int k = 0; k < 3; ++k) soa[static_cast<size_t>(k) * soa_stride + i] = v[k];
   }
 }
 
@@ -233,6 +251,10 @@ int ArmModel::frame_index(const std::string& name) const {
     if (frames_[i].name == name) return static_cast<int>(i);
   }
   return -1;
+}
+
+bool ArmModel::is_capsule_excluded_pair(int a, int b) const {
+  return capsule_excluded_matrix_[static_cast<size_t>(a) * frames_.size() + b] != 0;
 }
 
 bool ArmModel::is_never_in_contact(int a, int b) const {

@@ -18,7 +18,8 @@ struct TeamCapsules {
   /// Segment ends and radius of capsule k = arm * per_arm + c.
   std::vector<double> ax, ay, az, bx, by, bz, r;
   /// Local capsule index pairs (c1, c2) of one arm checked for self collision: those of links
-  /// that are neither excluded nor proved never in contact.
+  /// that are neither excluded nor proved never in contact, and for the capsule model alone
+  /// not capsule-excluded either (ArmModel::capsule_excluded_pairs).
   std::vector<std::pair<int, int>> self_pairs;
   /// Local capsule indices checked against the ground plane.
   std::vector<int> ground_capsules;
@@ -27,8 +28,9 @@ struct TeamCapsules {
   /// Ground plane height (world z).
   double ground_height = -0.01;
 
-  /// Sizes the buffers and builds the pair lists of a team.
-  explicit TeamCapsules(const Team& team);
+  /// Sizes the buffers and builds the pair lists of a team: for the capsule model alone, or
+  /// with exact_pairs for a broad phase of the exact geometry (every pair it checks).
+  explicit TeamCapsules(const Team& team, bool exact_pairs = false);
   /// Computes the world capsules of every arm for configuration Q (n x 6), without allocating.
   void update(const Team& team, const TeamConfiguration& Q, ArmData& scratch);
   /// Computes the world capsules of one arm for its joint vector q.

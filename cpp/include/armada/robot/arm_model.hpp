@@ -80,6 +80,18 @@ struct ConvexSpec {
   Vec3 centre = Vec3::Zero();
   /// Radius of that sphere, the margin included.
   double bound_radius = 0;
+  /// Centre of the frame-aligned box that contains the inflated polytope (computed by the model).
+  Vec3 box_centre = Vec3::Zero();
+  /// Half extents of that box, the margin included.
+  Vec3 box_half = Vec3::Zero();
+  /// The vertices as three rows (x, y, z) of `soa_stride` doubles each, padded with copies of
+  /// vertex 0 to a multiple of 8 (computed by the model): support scans run eight at a time.
+  std::vector<double> soa;
+  /// Doubles per row of soa.
+  int soa_stride = 0;
+  /// Computes normals, centre, bound_radius, the box and soa from vertices, triangles and
+  /// margin (the model does this for every polytope it loads).
+  void compute_derived();
 };
 
 /// A point rigidly attached to a frame (the observation's link positions).
@@ -125,6 +137,12 @@ class ArmModel {
   const std::vector<std::pair<int, int>>& never_in_contact() const { return never_in_contact_; }
   /// True when frames a and b can never touch (listed in never_in_contact).
   bool is_never_in_contact(int a, int b) const;
+  /// Self pairs the capsule model alone (the "capsules", "fcl" and "bullet" backends) skips:
+  /// their capsules touch at home, as MoveIt's setup assistant excludes such pairs. The exact
+  /// geometry (the "native" and "exact" backends) checks them.
+  const std::vector<std::pair<int, int>>& capsule_excluded_pairs() const { return capsule_excluded_; }
+  /// True when frames a and b are listed in capsule_excluded_pairs.
+  bool is_capsule_excluded_pair(int a, int b) const;
   /// Frames never checked against the ground (they cannot move relative to it).
   const std::vector<int>& ground_excluded() const { return ground_excluded_; }
   /// Height of the ground plane in the base frame (the original used -0.01 m).
@@ -166,6 +184,8 @@ class ArmModel {
   std::vector<char> excluded_matrix_;
   std::vector<std::pair<int, int>> never_in_contact_;
   std::vector<char> apart_matrix_;
+  std::vector<std::pair<int, int>> capsule_excluded_;
+  std::vector<char> capsule_excluded_matrix_;
   double ground_height_ = -0.01;
   int end_effector_ = -1;
   int collision_frames_ = 0;
