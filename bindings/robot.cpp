@@ -68,6 +68,37 @@ void init_robot(py::module_& m) {
       .def_property_readonly("velocity_limits", &ArmModel::velocity_limits, "Joint velocity limits (rad/s).")
       .def_property_readonly("reach", &ArmModel::reach,
                              "Upper bound on the distance of any collision capsule from the base (m).")
+      .def_property_readonly("self_collision_pairs", [](const ArmModel& a) {
+        std::vector<std::pair<std::string, std::string>> out;
+        const auto& cs = a.convexes();
+        for (size_t i = 0; i < cs.size(); ++i) {
+          for (size_t j = i + 1; j < cs.size(); ++j) {
+            if (!a.is_excluded_pair(cs[i].frame, cs[j].frame)) out.emplace_back(a.frames()[cs[i].frame].name, a.frames()[cs[j].frame].name);
+          }
+        }
+        return out;
+      }, "Link pairs the exact geometry checks for self collision (for the UR5 the original's 21).")
+      .def("convex_polytopes", [](const ArmModel& a) {
+        py::list out;
+        for (const auto& c : a.convexes()) {
+          py::array_t<double> v({static_cast<py::ssize_t>(c.vertices.size()), py::ssize_t{3}});
+          for (size_t i = 0; i < c.vertices.size(); ++i) {
+            for (int k = 0; k < 3; ++k) v.mutable_at(i, k) = c.vertices[i][k];
+          }
+          py::array_t<int> t({static_cast<py::ssize_t>(c.triangles.size()), py::ssize_t{3}});
+          for (size_t i = 0; i < c.triangles.size(); ++i) {
+            for (int k = 0; k < 3; ++k) t.mutable_at(i, k) = c.triangles[i][k];
+          }
+          py::dict d;
+          d["link"] = a.frames()[c.frame].name;
+          d["vertices"] = v;
+          d["triangles"] = t;
+          d["margin"] = c.margin;
+          out.append(d);
+        }
+        return out;
+      }, "The exact collision geometry: per link a dict with 'link', 'vertices' (k, 3) and "
+         "'triangles' (m, 3) in the link frame, and 'margin' (m) it is inflated by.")
       .def_property_readonly("num_capsules", [](const ArmModel& a) { return a.capsules().size(); },
                              "Number of collision capsules.")
       .def_property_readonly("frame_names", [](const ArmModel& a) {

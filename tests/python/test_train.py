@@ -20,7 +20,7 @@ from armada.train import TrainConfig, Trainer, load_log, plot_learning_curves, t
 TINY = dict(arms=[1, 1], num_envs=8, hidden=16, actor_widths=[16, 12], critic_widths=[16], batch=32, replay=5000,
             warmup=200, demo_buffer=5000, prefill_demonstrations=40, bc_updates=60, critic_warmup_updates=3,
             total_updates=40, log_every=5, checkpoint_every=10, eval_every=20, eval_tasks=8, torch_threads=1,
-            expert_from="both", bc_lr=1e-3)
+            expert_from="both", bc_lr=1e-3, expert_batch=4)
 
 
 def test_presets_load_and_bad_options_raise():
@@ -94,7 +94,7 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
     summary = train(TrainConfig.from_dict(TINY), out=run, progress=False)
     assert summary["updates"] == 40 and summary["bc_steps"] == 60 and summary["critic_warmup_done"] == 3
     # Every failed episode's task was planned and its demonstration stored.
-    assert summary["expert_tasks"] >= 40 + 16 and summary["expert_stored"] > 40
+    assert summary["expert_tasks"] >= 40 + 4 and summary["expert_stored"] > 40
     assert summary["episodes"] > 0 and summary["transitions"] > 200
     policy = armada.Policy.load(str(run / "policy.armadapl"))
     assert policy.hidden == 16
