@@ -31,6 +31,7 @@ import json
 import os
 import pathlib
 import struct
+import sys
 import zlib
 from dataclasses import dataclass
 
@@ -76,6 +77,23 @@ class Task:
     def num_arms(self) -> int:
         return len(self.base_poses)
 
+
+
+def _unposable(model, bases: np.ndarray, configurations: dict, backend: str):
+    """Why a task with these bases cannot be posed (a configuration outside the joint limits or
+    colliding under ``backend``), or None."""
+    team = _core.Team(bases)
+    checker = _core.CollisionChecker(team, backend)
+    for name, Q in configurations.items():
+        outside = [i for i, q in enumerate(Q) if not (np.all(np.isfinite(q)) and np.all(q >= model.lower)
+                                                      and np.all(q <= model.upper))]
+        if outside:
+            return f"{name} configuration outside the joint limits (arm {', '.join(map(str, outside))})"
+        if checker.in_collision(Q):
+            arms = np.flatnonzero(checker.colliding_arms(Q)).tolist()
+            return (f"{name} configuration collides under the {backend} geometry (arm {', '.join(map(str, arms))}, "
+                    f"signed distance {checker.min_distance(Q) * 1000:.1f} mm)")
+    return None
 
 class TaskSet:
     """A sequence of tasks backed by flat arrays; supports len, indexing, slicing, iteration."""
@@ -228,9 +246,16 @@ class TaskSet:
                        dynamic=bool(flags & 1))
 
     @staticmethod
-    def from_original(path: str) -> "TaskSet":
+    def from_original(path: str, check: bool = True, backend: str = "native", log=None) -> "TaskSet":
         """Imports the original implementation's JSON task files (a file or a directory searched
         recursively for ``*.json``, skipping names with "config", in sorted order).
+
+        With ``check`` (the default) every task's start and goal configurations (and the moving
+        targets' end, for dynamic tasks) must be within the joint limits and collision-free
+        under ``backend`` ("native": the exact geometry, the original's); tasks that are not are
+        skipped with a reason. The result's ``import_report`` holds ``{"files", "imported",
+        "skipped": [(file, reason), ...]}``, and a summary line goes to ``log`` (default: print
+        to stderr; pass ``False`` for none). Raises ValueError when no task remains.
 
         Keys: ``base_poses`` and ``target_eff_poses`` as [[x, y, z], [qx, qy, qz, qw]] per arm,
         ``start_config`` and ``goal_config`` (6 joints per arm), optional ``start_goal_config``
@@ -248,6 +273,7 @@ class TaskSet:
         model = _core.ArmModel.ur5()
         rows = {name: [] for name, _ in _ARM_FIELDS}
         counts, speeds, difficulties, modes = [], [], [], set()
+        skipped = []
         for fn in files:
             try:
                 with open(fn) as f:
@@ -274,6 +300,12 @@ class TaskSet:
                 targets = np.array([model.ee_pose(q, b) for q, b in zip(goal, bases)])
             else:
                 goal_end = goal
+            if check:
+                reason = _unposable(model, bases, {"start": start, "goal": goal, "goal_end": goal_end} if dynamic
+                                    else {"start": start, "goal": goal}, backend)
+                if reason:
+                    skipped.append((fn, reason))
+                    continue
             for name, arr in (("base_poses", bases), ("start", start), ("goal", goal), ("goal_end", goal_end),
                               ("target_poses", targets)):
                 rows[name].append(arr)
@@ -283,8 +315,20 @@ class TaskSet:
             difficulties.append(float(diff) if diff is not None else _core.layout_difficulty(bases))
         if len(modes) > 1:
             raise ValueError(f"{path}: mixes static and dynamic tasks; import them separately")
-        return TaskSet(counts, speeds, difficulties, *(np.concatenate(rows[name]) for name, _ in _ARM_FIELDS),
-                       dynamic=modes.pop())
+        message = f"[from_original] {path}: imported {len(counts)} of {len(files)} tasks"
+        if skipped:
+            message += f", skipped {len(skipped)}: " + "; ".join(f"{os.path.basename(f)}: {r}" for f, r in skipped[:5])
+            message += " ..." if len(skipped) > 5 else ""
+        if log is None:
+            print(message, file=sys.stderr)
+        elif log:
+            log(message)
+        if not counts:
+            raise ValueError(f"{path}: no task could be posed ({len(skipped)} skipped; first: {skipped[0][1]})")
+        tasks = TaskSet(counts, speeds, difficulties, *(np.concatenate(rows[name]) for name, _ in _ARM_FIELDS),
+                        dynamic=modes.pop())
+        tasks.import_report = {"files": len(files), "imported": len(counts), "skipped": skipped}
+        return tasks
 
     def to_jsonl(self, path: str) -> None:
         """Writes one JSON object per task (keys as Task's fields)."""

@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import os
 import struct
@@ -150,3 +151,32 @@ def test_import_original_json_tasks(small, tmp_path):
     (tmp_path / "bad" / "x.json").write_text(json.dumps({"start_config": [[0] * 6]}))
     with pytest.raises(ValueError, match="original format"):
         armada.TaskSet.from_original(str(tmp_path / "bad"))
+
+
+def test_import_original_skips_tasks_that_cannot_be_posed_with_a_reason(small, tmp_path):
+    for i in range(4):
+        _write_original(small[i], tmp_path / f"{i:03d}.json")
+    folded = small[4]
+    start = folded.start.copy()
+    start[0] = [0, 0, np.pi / 2, 0, 0, 0]  # upper arm level, forearm pointing into the floor
+    _write_original(dataclasses.replace(folded, start=start), tmp_path / "004.json")
+    beyond = small[5]
+    goal = beyond.goal.copy()
+    goal[0, 2] = 3.5  # past the elbow's +-pi limit
+    _write_original(dataclasses.replace(beyond, goal=goal), tmp_path / "005.json")
+    lines = []
+    imported = armada.TaskSet.from_original(str(tmp_path), log=lines.append)
+    assert len(imported) == 4
+    report = imported.import_report
+    assert report["files"] == 6 and report["imported"] == 4
+    reasons = dict((os.path.basename(f), r) for f, r in report["skipped"])
+    assert "start configuration collides under the native geometry" in reasons["004.json"]
+    assert "goal configuration outside the joint limits (arm 0)" == reasons["005.json"]
+    assert "imported 4 of 6 tasks, skipped 2" in lines[0]
+    # Without the check every file is imported as it is.
+    assert len(armada.TaskSet.from_original(str(tmp_path), check=False, log=False)) == 6
+    only_bad = tmp_path / "only_bad"
+    only_bad.mkdir()
+    _write_original(dataclasses.replace(folded, start=start), only_bad / "x.json")
+    with pytest.raises(ValueError, match="no task could be posed"):
+        armada.TaskSet.from_original(str(only_bad), log=False)

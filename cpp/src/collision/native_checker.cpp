@@ -252,8 +252,8 @@ class NativeChecker final : public CollisionChecker {
     }
   }
 
-  // Exact confirmation. Frames of an arm by forward_kinematics (as the exact backend computes
-  // them), once per query and only for arms that need a confirmation.
+  // Exact confirmation. Frames of an arm: those prepare_block kept (every arm of a prepared
+  // block), else by forward_kinematics.
   const ArmData& arm_frames(int arm) {
     if (arm_stamp_[arm] != stamp_) {
       forward_kinematics(team_.model(), team_.base(arm), query_->row(arm).transpose(), arm_frames_[arm],
@@ -392,7 +392,13 @@ class NativeChecker final : public CollisionChecker {
   }
   // Stage 1 for one block of arms (after begin_query).
   void prepare_block(int block, const TeamConfiguration& Q) {
-    kin_.compute_block(block, Q, capsules_ + block * kin_.block_capsule_doubles());
+    // With confirmation, the block's frames are kept for the exact tests (copied from the
+    // vectorized kinematics instead of recomputed per arm).
+    ArmData* frames = confirm_ ? arm_frames_.data() + block * W : nullptr;
+    kin_.compute_block(block, Q, capsules_ + block * kin_.block_capsule_doubles(), frames);
+    if (frames) {
+      for (int arm = block * W; arm < std::min(team_.size(), (block + 1) * W); ++arm) arm_stamp_[arm] = stamp_;
+    }
     block_boxes(block);
   }
 

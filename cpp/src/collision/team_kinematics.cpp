@@ -46,7 +46,7 @@ void TeamKinematics::compute(const TeamConfiguration& Q, double* capsules) const
   for (int block = 0; block < blocks_; ++block) compute_block(block, Q, capsules + block * block_capsule_doubles());
 }
 
-void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double* block_out) const {
+void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double* block_out, ArmData* frames) const {
   const int first = block * W, count = std::min(W, arms_ - first);
   if (count == 1) {
     // A lone arm (a one-arm team, or the last of 9 or 17): forward_kinematics does one arm in
@@ -61,6 +61,7 @@ void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double
       double* out = block_out + ci * kCapsuleCoordinates * W;
       for (int i = 0; i < 3; ++i) out[i * W] = a[i], out[(3 + i) * W] = b[i];
     }
+    if (frames) std::copy(data.frames.begin(), data.frames.begin() + frame_count_, frames[0].frames.begin());
     return;
   }
   // The moving frames, per thread: every instance computes into the same memory.
@@ -143,6 +144,18 @@ void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double
     }
   }
 
+  if (frames) {
+    for (int f = 0; f < frame_count_; ++f) {
+      const double* F = frame(f);
+      for (int k = 0; k < count; ++k) {
+        Transform& T = frames[k].frames[f];
+        for (int i = 0; i < 3; ++i) {
+          for (int j = 0; j < 3; ++j) T.R(i, j) = F[(3 * i + j) * W + k];
+          T.t[i] = F[(9 + i) * W + k];
+        }
+      }
+    }
+  }
   // Capsule end points: R_frame * p + t_frame for both ends.
   const auto& caps = model_->capsules();
   for (int ci = 0; ci < capsule_count_; ++ci) {

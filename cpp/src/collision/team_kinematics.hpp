@@ -46,7 +46,9 @@ class TeamKinematics {
   /// compute for the arms of one block only (arms kLanes * block onwards), written to `block_out`
   /// (block_capsule_doubles() doubles, 64-byte aligned); Q must have the team's arm count (not
   /// checked here).
-  void compute_block(int block, const TeamConfiguration& Q, double* block_out) const;
+  /// With `frames`, the world transform of every frame through the last that carries a capsule
+  /// is also written to frames[k].frames for each arm 8 * block + k of the block.
+  void compute_block(int block, const TeamConfiguration& Q, double* block_out, ArmData* frames = nullptr) const;
 
  private:
   // Frame f of a block: 12 rows of kLanes (rotation row-major, then origin).
