@@ -308,7 +308,7 @@ class LinkFit:
         return self.capsule_volume / self.hull_volume
 
 
-def fit_link(name: str, points: np.ndarray, max_capsules: int = 8, min_gain: float = 0.03,
+def fit_link(name: str, points: np.ndarray, max_capsules: int = 3, min_gain: float = 0.03,
              margin: float = 0.0) -> LinkFit:
     """Fit 1..max_capsules capsules that contain the convex hull of a link's points.
 
@@ -548,7 +548,7 @@ def never_in_contact(robot, fits, pairs):
 # ----------------------------------------------------------------------------------------------
 
 def fit_urdf(urdf: str, home, end_effector: str, reference_frames, ground_excluded,
-             max_capsules: int = 8, mesh_margin: float = 0.001, log=print):
+             max_capsules: int = 3, mesh_margin: float = 0.001, log=print):
     """Fit the convex polytopes and capsules of every link of ``urdf``; returns (config, {link: LinkFit})."""
     robot = read_urdf(urdf, mesh_margin=mesh_margin)
     fits = {}
@@ -643,7 +643,7 @@ def main(argv=None) -> int:
                    "wrist_1_link,wrist_2_link,wrist_3_link,ee_link,tool0,base",
                    help="frames whose inertial origins are the observation's link positions")
     p.add_argument("--ground-excluded", default="base_link,shoulder_link")
-    p.add_argument("--max-capsules", type=int, default=8)
+    p.add_argument("--max-capsules", type=int, default=3)
     p.add_argument("--mesh-margin", type=float, default=0.001,
                    help="PyBullet's URDF collision margin around a mesh's convex hull (m)")
     a = p.parse_args(argv)

@@ -156,14 +156,14 @@ Vec3 closest_on_tetrahedron(Simplex& s, bool& inside) {
 }
 
 double convex_distance_search(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
-                              double stop_above, double stop_at_or_below, Vec3& v);
+                              double stop_above, double stop_at_or_below, Vec3& v, const Vec3* warm);
 
 }  // namespace
 
 double convex_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
-                       double stop_above, double stop_at_or_below, Vec3* direction) {
+                       double stop_above, double stop_at_or_below, Vec3* direction, const Vec3* warm) {
   Vec3 last;
-  const double d = convex_distance_search(A, TA, B, TB, stop_above, stop_at_or_below, last);
+  const double d = convex_distance_search(A, TA, B, TB, stop_above, stop_at_or_below, last, warm);
   if (direction) *direction = last;
   return d;
 }
@@ -176,11 +176,11 @@ double convex_gap_along(const ConvexSpec& A, const Transform& TA, const ConvexSp
 namespace {
 
 double convex_distance_search(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
-                              double stop_above, double stop_at_or_below, Vec3& v) {
+                              double stop_above, double stop_at_or_below, Vec3& v, const Vec3* warm) {
   // Start from one point of A - B; the simplex always holds the points v is closest on, so
   // that every step can only bring v closer to the origin.
   Simplex s;
-  v = TA.apply(A.vertices[0]) - TB.apply(B.vertices[0]);
+  v = warm ? Vec3(support(A, TA, -*warm) - support(B, TB, *warm)) : Vec3(TA.apply(A.vertices[0]) - TB.apply(B.vertices[0]));
   s.p[0] = v, s.n = 1;
   double dist2 = v.squaredNorm();
   for (int iteration = 0; iteration < 128; ++iteration) {

@@ -14,8 +14,12 @@ namespace armada::detail {
 /// (returning an upper bound no greater than it); otherwise it converges to 1e-9 m. With
 /// `direction`, the last search direction is written there (world frame, from B towards A):
 /// when the distance exceeds stop_above, the polytopes are apart by more than that along it.
+/// With `warm` (a world direction from B towards A, such as a previous `direction`), the search
+/// starts from the point of A - B farthest against it, which is close to the answer when the
+/// direction is close to the separating one.
 double convex_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
-                       double stop_above, double stop_at_or_below, Vec3* direction = nullptr);
+                       double stop_above, double stop_at_or_below, Vec3* direction = nullptr,
+                       const Vec3* warm = nullptr);
 
 /// The gap between A and B along the unit world direction d (from B towards A): the smallest
 /// d.(a - b), margins excluded. Positive values prove the polytopes that far apart.

@@ -309,13 +309,15 @@ class NativeChecker final : public CollisionChecker {
   // first: the links' boxes (15 separating axes), then the axis that last separated this pair,
   // kept in A's frame (`axis`, NaN when none): consecutive queries of an env or a planner's
   // edge move the links little, so it usually still separates them, for the price of two
-  // support scans instead of a GJK search.
+  // support scans instead of a GJK search, which otherwise starts from it.
   static bool touch(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB, Vec3& axis) {
     if (convex_boxes_apart(A, TA, B, TB)) return false;
     const double reach = A.margin + B.margin;
-    if (!std::isnan(axis.x()) && convex_gap_along(A, TA, B, TB, TA.R * axis) > reach) return false;
+    const bool cached = !std::isnan(axis.x());
+    const Vec3 world = cached ? Vec3(TA.R * axis) : Vec3::Zero();
+    if (cached && convex_gap_along(A, TA, B, TB, world) > reach) return false;
     Vec3 direction;
-    const double d = convex_distance(A, TA, B, TB, reach, reach, &direction);
+    const double d = convex_distance(A, TA, B, TB, reach, reach, &direction, cached ? &world : nullptr);
     if (d > reach && direction.norm() > 0) axis = TA.R.transpose() * direction.normalized();
     return d <= reach;
   }
