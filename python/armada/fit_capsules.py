@@ -108,13 +108,6 @@ def capsule_volume(a, b, r) -> float:
     return math.pi * r * r * float(np.linalg.norm(np.asarray(b) - np.asarray(a))) + 4.0 / 3.0 * math.pi * r ** 3
 
 
-def hull_points(points: np.ndarray) -> tuple[np.ndarray, float]:
-    """Vertices of the convex hull and its volume."""
-    from scipy.spatial import ConvexHull
-    hull = ConvexHull(points)
-    return points[hull.vertices], float(hull.volume)
-
-
 def box_corners(size, xyz, rpy) -> np.ndarray:
     s = np.asarray(size, dtype=np.float64) / 2.0
     corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * s
@@ -486,8 +479,7 @@ def capsule_home_contacts(robot, fits, pairs, home):
             A1, B1 = T[x][:3, :3] @ a1 + T[x][:3, 3], T[x][:3, :3] @ b1 + T[x][:3, 3]
             for a2, b2, r2 in fits[y].capsules:
                 A2, B2 = T[y][:3, :3] @ a2 + T[y][:3, 3], T[y][:3, :3] @ b2 + T[y][:3, 3]
-                d = segment_distance(np.array([A2]), A1, B1)[0] if np.allclose(A2, B2) else _segment_segment(A1, B1, A2, B2)
-                touch |= d < r1 + r2
+                touch |= _segment_segment(A1, B1, A2, B2) < r1 + r2
         if touch:
             out.append([x, y])
     return out
