@@ -27,14 +27,12 @@ def test_the_policy_for_a_team_size_is_the_nearest_trained_one():
     assert policy_for_arms(2) == "ur5-2arm" and policy_for_arms(6) == "ur5-2arm"
 
 
-def test_the_one_arm_policy_reaches_most_one_arm_tasks():
+def test_the_one_arm_policy_beats_the_baseline_on_one_arm_tasks():
     tasks = armada.generate_tasks(60, arms=1, seed=4242)
     policy = armada.run_episodes(armada.pretrained_policy("ur5-1arm"), tasks)
     baseline = armada.run_episodes(armada.JacobianBaseline(), tasks)
-    # The shipped policy was trained on the capsule model; on tasks sampled under the exact
-    # geometry (a wider set of start and goal configurations) it matches the baseline until it
-    # is retrained (measured: 0.72 and 0.72 on these 60 tasks).
-    assert policy["success_rate"] >= 0.65 and policy["success_rate"] >= baseline["success_rate"] - 0.05
+    # Trained on the exact geometry (measured: 0.93 against the baseline's 0.72 on these tasks).
+    assert policy["success_rate"] >= 0.85 and policy["success_rate"] > baseline["success_rate"]
     assert policy["collided"].mean() <= 0.1
     assert np.all(policy["steps"][policy["success"]] < 500)
 
