@@ -58,14 +58,16 @@ inline std::vector<TeamConfiguration> sample_near_contact(const Team& team, int 
       for (int j = 0; j < kDof; ++j) Q(i, j) = team.model().home()[j] + u(rng);
     }
     // Arms that collide deeply are resampled a few times, so that larger teams get there too.
-    for (int repair = 0; repair < 50 && checker->min_distance(Q) < -band && checker->colliding_arms(Q, colliding); ++repair) {
+    double d = checker->min_distance(Q);
+    for (int repair = 0; repair < 50 && d < -band && checker->colliding_arms(Q, colliding); ++repair) {
       for (int i = 0; i < team.size(); ++i) {
         if (colliding[i]) {
           for (int j = 0; j < kDof; ++j) Q(i, j) = team.model().home()[j] + u(rng);
         }
       }
+      d = checker->min_distance(Q);
     }
-    if (std::abs(checker->min_distance(Q)) < band) out.push_back(Q);
+    if (std::abs(d) < band) out.push_back(Q);
   }
   return out;
 }

@@ -70,12 +70,7 @@ void init_robot(py::module_& m) {
                              "Upper bound on the distance of any collision capsule from the base (m).")
       .def_property_readonly("self_collision_pairs", [](const ArmModel& a) {
         std::vector<std::pair<std::string, std::string>> out;
-        const auto& cs = a.convexes();
-        for (size_t i = 0; i < cs.size(); ++i) {
-          for (size_t j = i + 1; j < cs.size(); ++j) {
-            if (!a.is_excluded_pair(cs[i].frame, cs[j].frame)) out.emplace_back(a.frames()[cs[i].frame].name, a.frames()[cs[j].frame].name);
-          }
-        }
+        for (auto [fa, fb] : a.self_collision_pairs()) out.emplace_back(a.frames()[fa].name, a.frames()[fb].name);
         return out;
       }, "Link pairs the exact geometry checks for self collision (for the UR5 the original's 21).")
       .def("convex_polytopes", [](const ArmModel& a) {

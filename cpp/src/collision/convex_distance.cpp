@@ -155,26 +155,7 @@ Vec3 closest_on_tetrahedron(Simplex& s, bool& inside) {
   return best;
 }
 
-double convex_distance_search(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
-                              double stop_above, double stop_at_or_below, Vec3& v, const Vec3* warm);
-
-}  // namespace
-
-double convex_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
-                       double stop_above, double stop_at_or_below, Vec3* direction, const Vec3* warm) {
-  Vec3 last;
-  const double d = convex_distance_search(A, TA, B, TB, stop_above, stop_at_or_below, last, warm);
-  if (direction) *direction = last;
-  return d;
-}
-
-double convex_gap_along(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
-                        const Vec3& d) {
-  return -support_value(A, TA, -d) - support_value(B, TB, d);
-}
-
-namespace {
-
+// GJK on A - B; v ends as the last search direction (see convex_distance).
 double convex_distance_search(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
                               double stop_above, double stop_at_or_below, Vec3& v, const Vec3* warm) {
   // Start from one point of A - B; the simplex always holds the points v is closest on, so
@@ -215,6 +196,19 @@ double convex_distance_search(const ConvexSpec& A, const Transform& TA, const Co
 }
 
 }  // namespace
+
+double convex_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
+                       double stop_above, double stop_at_or_below, Vec3* direction, const Vec3* warm) {
+  Vec3 last;
+  const double d = convex_distance_search(A, TA, B, TB, stop_above, stop_at_or_below, last, warm);
+  if (direction) *direction = last;
+  return d;
+}
+
+double convex_gap_along(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB,
+                        const Vec3& d) {
+  return -support_value(A, TA, -d) - support_value(B, TB, d);
+}
 
 double convex_signed_distance(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB) {
   const double reach = A.margin + B.margin;

@@ -45,15 +45,11 @@ class ExactChecker final : public CollisionChecker {
       shape->setMargin(c.margin);
       shapes_.push_back(std::move(shape));
     }
-    const int K = static_cast<int>(m.convexes().size());
-    for (int a = 0; a < K; ++a) {
-      const int fa = m.convexes()[a].frame;
-      const auto& ex = m.ground_excluded();
-      if (std::find(ex.begin(), ex.end(), fa) == ex.end()) ground_.push_back(a);
-      for (int b = a + 1; b < K; ++b) {
-        if (!m.is_excluded_pair(fa, m.convexes()[b].frame)) self_pairs_.emplace_back(a, b);
-      }
+    const auto& ex = m.ground_excluded();
+    for (size_t a = 0; a < m.convexes().size(); ++a) {
+      if (std::find(ex.begin(), ex.end(), m.convexes()[a].frame) == ex.end()) ground_.push_back(static_cast<int>(a));
     }
+    for (auto [fa, fb] : m.self_collision_pairs()) self_pairs_.emplace_back(m.convex_of_frame(fa), m.convex_of_frame(fb));
     frames_.assign(team.size(), ArmData(m));
   }
 
@@ -129,7 +125,7 @@ class ExactChecker final : public CollisionChecker {
 
   // Distance between the bounding spheres of polytope a of arm p and b of arm q.
   double sphere_gap(int p, int a, int q, int b) const {
-    const Vec3 ca = pose(p, a).apply(spec(a).centre), cb = pose(q, b).apply(spec(b).centre);
+    const Vec3 ca = pose(p, a).apply(spec(a).box_centre), cb = pose(q, b).apply(spec(b).box_centre);
     return (ca - cb).norm() - spec(a).bound_radius - spec(b).bound_radius;
   }
 

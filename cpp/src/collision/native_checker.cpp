@@ -81,13 +81,13 @@ class NativeChecker final : public CollisionChecker {
     cross_stamp_.assign(F * F, 0);
     cross_result_.assign(F * F, 0);
     const Vec3 none = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
-    self_axis_.assign(n * F * F, none);
-    cross_axis_.assign(caps_.arm_pairs.size() * F * F, none);
     if (group > 0) {
       auto& pairs = caps_.arm_pairs;
       pairs.erase(std::remove_if(pairs.begin(), pairs.end(), [&](const auto& pq) { return pq.first / group != pq.second / group; }),
                   pairs.end());
     }
+    self_axis_.assign(n * F * F, none);
+    cross_axis_.assign(caps_.arm_pairs.size() * F * F, none);
     if (C > kMaxCapsules) {
       throw std::invalid_argument("the native collision backend supports at most 64 capsules per arm, the model has " +
                                   std::to_string(C));

@@ -23,6 +23,24 @@ namespace {
   throw std::invalid_argument("robot model: " + what);
 }
 
+// The [link, link] pairs of a YAML list as frame index pairs.
+std::vector<std::pair<int, int>> read_link_pairs(const ArmModel& m, const YAML::Node& list, const std::string& what) {
+  std::vector<std::pair<int, int>> out;
+  for (const auto& p : list) {
+    const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
+    if (a < 0 || b < 0) fail(what + " names an unknown link");
+    out.emplace_back(a, b);
+  }
+  return out;
+}
+
+// A symmetric n x n flag matrix with the given pairs set.
+std::vector<char> pair_matrix(const std::vector<std::pair<int, int>>& pairs, size_t n) {
+  std::vector<char> out(n * n, 0);
+  for (auto [a, b] : pairs) out[a * n + b] = out[b * n + a] = 1;
+  return out;
+}
+
 Vec3 read_vec3(const YAML::Node& node, const std::string& what) {
   if (!node || !node.IsSequence() || node.size() != 3) fail("expected 3 numbers for " + what);
   return {node[0].as<double>(), node[1].as<double>(), node[2].as<double>()};
@@ -133,21 +151,9 @@ ArmModel ArmModel::from_yaml_string(const std::string& text) {
       }
       m.convexes_.push_back(std::move(cs));
     }
-    for (const auto& p : col["excluded_pairs"]) {
-      const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
-      if (a < 0 || b < 0) fail("excluded pair names an unknown link");
-      m.excluded_pairs_.emplace_back(a, b);
-    }
-    for (const auto& p : col["never_in_contact"]) {
-      const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
-      if (a < 0 || b < 0) fail("never_in_contact pair names an unknown link");
-      m.never_in_contact_.emplace_back(a, b);
-    }
-    for (const auto& p : col["capsule_excluded_pairs"]) {
-      const int a = m.frame_index(p[0].as<std::string>()), b = m.frame_index(p[1].as<std::string>());
-      if (a < 0 || b < 0) fail("capsule_excluded_pairs names an unknown link");
-      m.capsule_excluded_.emplace_back(a, b);
-    }
+    m.excluded_pairs_ = read_link_pairs(m, col["excluded_pairs"], "excluded pair");
+    m.never_in_contact_ = read_link_pairs(m, col["never_in_contact"], "never_in_contact pair");
+    m.capsule_excluded_ = read_link_pairs(m, col["capsule_excluded_pairs"], "capsule_excluded_pairs");
     for (const auto& g : col["ground_excluded"]) {
       const int a = m.frame_index(g.as<std::string>());
       if (a < 0) fail("ground_excluded names an unknown link");
@@ -199,15 +205,17 @@ void ArmModel::finalize() {
       }
     }
   }
-  excluded_matrix_.assign(n * n, 0);
-  for (auto [a, b] : excluded_pairs_) {
-    excluded_matrix_[a * n + b] = excluded_matrix_[b * n + a] = 1;
-  }
+  excluded_matrix_ = pair_matrix(excluded_pairs_, n);
   for (size_t i = 0; i < n; ++i) excluded_matrix_[i * n + i] = 1;
-  apart_matrix_.assign(n * n, 0);
-  for (auto [a, b] : never_in_contact_) apart_matrix_[a * n + b] = apart_matrix_[b * n + a] = 1;
-  capsule_excluded_matrix_.assign(n * n, 0);
-  for (auto [a, b] : capsule_excluded_) capsule_excluded_matrix_[a * n + b] = capsule_excluded_matrix_[b * n + a] = 1;
+  apart_matrix_ = pair_matrix(never_in_contact_, n);
+  capsule_excluded_matrix_ = pair_matrix(capsule_excluded_, n);
+  self_collision_pairs_.clear();
+  for (size_t i = 0; i < convexes_.size(); ++i) {
+    for (size_t j = i + 1; j < convexes_.size(); ++j) {
+      const int a = convexes_[i].frame, b = convexes_[j].frame;
+      if (!excluded_matrix_[a * n + b]) self_collision_pairs_.emplace_back(a, b);
+    }
+  }
   // Reach bound: distance of each frame's origin from the base is at most the sum of the
   // translations along its chain; a capsule adds its farthest end plus its radius.
   std::vector<double> origin_bound(n, 0.0);
@@ -228,10 +236,10 @@ void ConvexSpec::compute_derived() {
   }
   Vec3 lo = vertices[0], hi = vertices[0];
   for (const auto& v : vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
-  centre = box_centre = 0.5 * (lo + hi);
+  box_centre = 0.5 * (lo + hi);
   box_half = 0.5 * (hi - lo) + Vec3::Constant(margin);
   bound_radius = 0;
-  for (const auto& v : vertices) bound_radius = std::max(bound_radius, (v - centre).norm());
+  for (const auto& v : vertices) bound_radius = std::max(bound_radius, (v - box_centre).norm());
   bound_radius += margin;
   soa_stride = static_cast<int>((vertices.size() + 7) / 8 * 8);
   soa.assign(3 * static_cast<size_t>(soa_stride), 0.0);

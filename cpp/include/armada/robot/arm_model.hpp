@@ -76,12 +76,11 @@ struct ConvexSpec {
   std::vector<Vec3> normals;
   /// Inflation radius in metres (0 for a sharp polytope).
   double margin = 0;
-  /// Centre of a sphere that contains the inflated polytope (computed by the model).
-  Vec3 centre = Vec3::Zero();
+  /// Centre of the frame-aligned box that contains the inflated polytope, and of a sphere that
+  /// contains it (computed by the model).
+  Vec3 box_centre = Vec3::Zero();
   /// Radius of that sphere, the margin included.
   double bound_radius = 0;
-  /// Centre of the frame-aligned box that contains the inflated polytope (computed by the model).
-  Vec3 box_centre = Vec3::Zero();
   /// Half extents of that box, the margin included.
   Vec3 box_half = Vec3::Zero();
   /// The vertices as three rows (x, y, z) of `soa_stride` doubles each, padded with copies of
@@ -89,7 +88,7 @@ struct ConvexSpec {
   std::vector<double> soa;
   /// Doubles per row of soa.
   int soa_stride = 0;
-  /// Computes normals, centre, bound_radius, the box and soa from vertices, triangles and
+  /// Computes normals, the box, bound_radius and soa from vertices, triangles and
   /// margin (the model does this for every polytope it loads).
   void compute_derived();
 };
@@ -166,6 +165,9 @@ class ArmModel {
   double reach() const { return reach_; }
   /// True when frames a and b are never checked against each other for self collision.
   bool is_excluded_pair(int a, int b) const;
+  /// The frame pairs (a < b) the exact geometry checks for self collision: every pair of frames
+  /// with a convex polytope that is not excluded (for the UR5 the original's 21).
+  const std::vector<std::pair<int, int>>& self_collision_pairs() const { return self_collision_pairs_; }
   /// True when every entry of q is finite and within the joint limits.
   bool within_limits(const JointVector& q) const;
 
@@ -185,6 +187,7 @@ class ArmModel {
   std::vector<std::pair<int, int>> never_in_contact_;
   std::vector<char> apart_matrix_;
   std::vector<std::pair<int, int>> capsule_excluded_;
+  std::vector<std::pair<int, int>> self_collision_pairs_;
   std::vector<char> capsule_excluded_matrix_;
   double ground_height_ = -0.01;
   int end_effector_ = -1;
