@@ -65,6 +65,7 @@ add_library(armada
   cpp/src/planning/expert_actions.cpp
   cpp/src/planning/expert.cpp
   cpp/src/learn/binary_file.cpp
+  cpp/src/learn/features.cpp
   cpp/src/learn/policy.cpp
   cpp/src/learn/replay_buffer.cpp
   cpp/src/learn/demonstrations.cpp
@@ -117,7 +118,7 @@ if(ARMADA_BUILD_PYTHON)
       add_library(armada_learn STATIC cpp/src/learn/networks.cpp cpp/src/learn/sac.cpp)
       target_include_directories(armada_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
       target_include_directories(armada_learn SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
-      target_link_libraries(armada_learn PUBLIC ${TORCH_LIBRARIES} PRIVATE armada_options)
+      target_link_libraries(armada_learn PUBLIC armada ${TORCH_LIBRARIES} PRIVATE armada_options)
       pybind11_add_module(_learn MODULE bindings/learn_torch.cpp)
       target_link_libraries(_learn PRIVATE armada_learn armada_options)
       install(TARGETS _learn LIBRARY DESTINATION armada)

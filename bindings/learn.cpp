@@ -6,6 +6,7 @@
 
 #include "armada/env/task_source.hpp"
 #include "armada/learn/demonstrations.hpp"
+#include "armada/learn/features.hpp"
 #include "armada/learn/policy.hpp"
 #include "armada/learn/replay_buffer.hpp"
 #include "common.hpp"
@@ -78,6 +79,7 @@ struct PyReplayBuffer {
 };
 
 void init_learn(py::module_& m) {
+  m.attr("INPUT_FEATURES") = features::names(features::kAll);
   py::class_<PyReplayBuffer>(m, "ReplayBuffer",
                              "Transitions of variable-length neighbour sequences kept in C++ without padding; "
                              "the oldest are evicted when full.")
@@ -190,11 +192,14 @@ void init_learn(py::module_& m) {
                      "The decentralized policy's forward pass in Eigen (no libtorch), batched over every arm "
                      "of every env: LSTM over each arm's neighbour sequence, then an MLP with tanh layers.")
       .def_static("load", &Policy::load, py::arg("path"), "Loads a policy file (ARMADAPL format).")
-      .def_static("random", [](int hidden, const std::vector<int>& mlp, std::uint64_t seed) {
+      .def_static("random", [](int hidden, const std::vector<int>& mlp, std::uint64_t seed,
+                               const std::vector<std::string>& feature_names) {
         if (hidden < 1) throw py::value_error("expected hidden >= 1");
-        return Policy(PolicyWeights::random(hidden, mlp, seed));
+        return Policy(PolicyWeights::random(hidden, mlp, seed, features::parse(feature_names)));
       }, py::arg("hidden") = 256, py::arg("mlp") = std::vector<int>{128, 64}, py::arg("seed") = 0,
-         "A policy with random weights (PyTorch's uniform initialisation), for tests and benchmarks.")
+         py::arg("features") = std::vector<std::string>{},
+         "A policy with random weights (PyTorch's uniform initialisation), for tests and benchmarks; "
+         "``features`` names its input features (see armada.INPUT_FEATURES).")
       .def_static("from_arrays", [](const py::dict& arrays) {
         FloatArray ih = FloatArray::ensure(arrays.contains("lstm.weight_ih_l0") ? arrays["lstm.weight_ih_l0"]
                                                                                 : py::object(py::none()));
@@ -202,6 +207,11 @@ void init_learn(py::module_& m) {
         PolicyWeights w;
         w.hidden = static_cast<int>(ih.shape(0) / 4);
         w.input_size = static_cast<int>(ih.shape(1));
+        if (arrays.contains("features")) {
+          py::array_t<std::int64_t, py::array::forcecast> f = py::array_t<std::int64_t, py::array::forcecast>::ensure(arrays["features"]);
+          if (!f || f.size() != 1 || f.data()[0] < 0) throw py::value_error("expected 'features' to hold one feature-bit integer");
+          w.features = static_cast<std::uint32_t>(f.data()[0]);
+        }
         const long H = w.hidden;
         w.weight_ih = matrix_of(arrays, "lstm.weight_ih_l0", 4 * H, w.input_size);
         w.weight_hh = matrix_of(arrays, "lstm.weight_hh_l0", 4 * H, H);
@@ -220,7 +230,7 @@ void init_learn(py::module_& m) {
         return Policy(std::move(w));
       }, py::arg("arrays"),
          "A policy from PyTorch-named arrays: lstm.{weight_ih,weight_hh,bias_ih,bias_hh}_l0 and "
-         "mlp.{k}.{weight,bias} for k = 0, 1, ...")
+         "mlp.{k}.{weight,bias} for k = 0, 1, ..., and optionally 'features' (the input feature bits).")
       .def("arrays", [](const Policy& p) {
         const PolicyWeights& w = p.weights();
         py::dict d;
@@ -228,6 +238,7 @@ void init_learn(py::module_& m) {
         d["lstm.weight_hh_l0"] = array_of(w.weight_hh, false);
         d["lstm.bias_ih_l0"] = array_of(w.bias_ih, true);
         d["lstm.bias_hh_l0"] = array_of(w.bias_hh, true);
+        d["features"] = py::array_t<std::int64_t>(1, std::vector<std::int64_t>{static_cast<std::int64_t>(w.features)}.data());
         for (size_t k = 0; k < w.mlp_weights.size(); ++k) {
           d[("mlp." + std::to_string(k) + ".weight").c_str()] = array_of(w.mlp_weights[k], false);
           d[("mlp." + std::to_string(k) + ".bias").c_str()] = array_of(w.mlp_biases[k], true);
@@ -237,11 +248,14 @@ void init_learn(py::module_& m) {
       .def("save", [](const Policy& p, const std::string& path) { save_policy_weights(p.weights(), path); },
            py::arg("path"), "Writes the policy file (atomically).")
       .def_property_readonly("hidden", [](const Policy& p) { return p.weights().hidden; }, "LSTM hidden units.")
-      .def_property_readonly("input_size", [](const Policy& p) { return p.weights().input_size; })
+      .def_property_readonly("input_size", [](const Policy& p) { return p.weights().input_size; },
+                             "LSTM input floats: the 107-float element plus its features'.")
+      .def_property_readonly("features", [](const Policy& p) { return features::names(p.weights().features); },
+                             "Names of the input features the network derives from each element.")
       .def_property_readonly("output_size", &Policy::output_size)
       .def("forward", [](Policy& p, const py::object& obs, const py::object& lengths) {
-        auto [o, l] = observation_arrays(obs, lengths, p.weights().input_size);
-        const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.weights().input_size) : 0;
+        auto [o, l] = observation_arrays(obs, lengths, p.element_size());
+        const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.element_size()) : 0;
         std::vector<py::ssize_t> shape(o.shape(), o.shape() + o.ndim() - 2);
         shape.push_back(p.output_size());
         py::array_t<float> out(shape);
@@ -252,8 +266,8 @@ void init_learn(py::module_& m) {
          "Network outputs (..., output_size) for observations (..., S, 107) with lengths (...), or an "
          "observation dict.")
       .def("act", [](Policy& p, const py::object& obs, const py::object& lengths) {
-        auto [o, l] = observation_arrays(obs, lengths, p.weights().input_size);
-        const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.weights().input_size) : 0;
+        auto [o, l] = observation_arrays(obs, lengths, p.element_size());
+        const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.element_size()) : 0;
         std::vector<py::ssize_t> shape(o.shape(), o.shape() + o.ndim() - 2);
         shape.push_back(6);
         py::array_t<double> out(shape);

@@ -7,6 +7,7 @@
 
 #include <cstring>
 
+#include "armada/learn/features.hpp"
 #include "armada/learn/networks.hpp"
 #include "armada/learn/sac.hpp"
 
@@ -34,7 +35,15 @@ class TorchActor {
     for (int k = 0; arrays.contains("mlp." + std::to_string(k) + ".weight"); ++k) {
       widths.push_back(static_cast<int>(tensor_of(arrays[("mlp." + std::to_string(k) + ".weight").c_str()]).size(0)));
     }
-    actor_ = armada::Actor(input, hidden, widths);
+    std::uint32_t features = 0;
+    if (arrays.contains("features")) {
+      py::array_t<std::int64_t, py::array::forcecast> f = py::array_t<std::int64_t, py::array::forcecast>::ensure(arrays["features"]);
+      if (!f || f.size() != 1 || f.data()[0] < 0) throw py::value_error("expected 'features' to hold one feature-bit integer");
+      features = static_cast<std::uint32_t>(f.data()[0]);
+    }
+    const int element = input - armada::features::extra_size(features);
+    if (element < 107) throw py::value_error("'lstm.weight_ih_l0' is too narrow for 107 floats plus the features");
+    actor_ = armada::Actor(element, hidden, widths, features);
     torch::NoGradGuard no_grad;
     for (auto& p : actor_->named_parameters()) {
       const std::string key = p.key();
@@ -86,8 +95,10 @@ torch::Tensor int_tensor(const py::dict& d, const char* key) {
   return torch::from_blob(const_cast<std::int32_t*>(a.data()), {a.shape(0)}, torch::kInt32).clone();
 }
 
-py::dict named_arrays(torch::nn::Module& module) {
+// The actor's parameters by name, and its input feature bits under "features".
+py::dict named_arrays(armada::ActorImpl& module) {
   py::dict d;
+  d["features"] = py::array_t<std::int64_t>(1, std::vector<std::int64_t>{static_cast<std::int64_t>(module.encoder->features)}.data());
   for (const auto& p : module.named_parameters()) {
     torch::Tensor v = p.value().detach().contiguous();
     std::vector<py::ssize_t> shape(v.sizes().begin(), v.sizes().end());
@@ -102,9 +113,10 @@ py::dict named_arrays(torch::nn::Module& module) {
 // optional warm start): mean-squared error to the expert's (clipped) actions, Adam.
 class BehaviourCloning {
  public:
-  BehaviourCloning(int hidden, const std::vector<int>& widths, double lr, std::uint64_t seed) {
+  BehaviourCloning(int hidden, const std::vector<int>& widths, double lr, std::uint64_t seed,
+                   const std::vector<std::string>& feature_names) {
     torch::manual_seed(seed);
-    actor_ = armada::Actor(107, hidden, widths);
+    actor_ = armada::Actor(107, hidden, widths, armada::features::parse(feature_names));
     optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(), torch::optim::AdamOptions(lr));
   }
 
@@ -145,8 +157,10 @@ PYBIND11_MODULE(_learn, m) {
            "Outputs (N, 12) for sequences (N, S, 107) with lengths (N,) >= 1 (packed LSTM).");
   py::class_<BehaviourCloning>(m, "BehaviourCloning",
                                "Behaviour cloning of the actor's action mean: MSE to expert actions, Adam.")
-      .def(py::init<int, const std::vector<int>&, double, std::uint64_t>(), py::arg("hidden") = 256,
-           py::arg("widths") = std::vector<int>{128, 64, 12}, py::arg("lr") = 1e-3, py::arg("seed") = 0)
+      .def(py::init<int, const std::vector<int>&, double, std::uint64_t, const std::vector<std::string>&>(),
+           py::arg("hidden") = 256, py::arg("widths") = std::vector<int>{128, 64, 12}, py::arg("lr") = 1e-3,
+           py::arg("seed") = 0, py::arg("features") = std::vector<std::string>{},
+           "``features`` names the input features the network derives from each element (armada.INPUT_FEATURES).")
       .def("update", &BehaviourCloning::update, py::arg("sequences"), py::arg("lengths"), py::arg("actions"),
            "One gradient step on a batch; returns the loss.")
       .def("arrays", &BehaviourCloning::arrays, "The actor's weights (armada.Policy.from_arrays names).");
@@ -164,6 +178,10 @@ PYBIND11_MODULE(_learn, m) {
       .def_readwrite("min_variance", &armada::SacOptions::min_variance)
       .def_readwrite("max_variance", &armada::SacOptions::max_variance)
       .def_readwrite("bc_weight", &armada::SacOptions::bc_weight)
+      .def_property("features",
+                    [](const armada::SacOptions& o) { return armada::features::names(o.features); },
+                    [](armada::SacOptions& o, const std::vector<std::string>& names) { o.features = armada::features::parse(names); },
+                    "Names of the input features of the actor and the critics (armada.INPUT_FEATURES).")
       .def_readwrite("seed", &armada::SacOptions::seed);
   py::class_<armada::Sac>(m, "Sac", "The SAC learner: actor, twin critics with Polyak targets, Adam.")
       .def(py::init<const armada::SacOptions&>(), py::arg("options") = armada::SacOptions{})

@@ -17,6 +17,8 @@ public classes:
   :class:`ReplanningBiRRT` -- the paper's replanning BiRRT baseline for dynamic targets.
 - :class:`Policy` -- the decentralized policy's Eigen forward pass (no libtorch), batched over
   every arm of every env; ``Policy.load(path)``, ``policy.act(observations)``.
+  :data:`INPUT_FEATURES` names the features a network may derive from each observation element
+  (``"relative_target"``: the target relative to the end effector; ``"joint_sincos"``).
 - :class:`JacobianBaseline` -- the no-learning planner; :mod:`armada.render` draws teams and
   writes episodes as GIF / MP4.
 - :func:`pretrained_policy` -- the shipped, trained policy; :mod:`armada.train` trains new ones
@@ -30,7 +32,7 @@ from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
 from ._core import TaskSamplerOptions, layout_difficulty  # noqa: F401
 from .layout import random_layout, sample_free_configuration  # noqa: F401
 from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
-from ._core import BatchedEnv, CurriculumLevel, EnvConfig, Policy  # noqa: F401
+from ._core import INPUT_FEATURES, BatchedEnv, CurriculumLevel, EnvConfig, Policy  # noqa: F401
 from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
 from .baselines import JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
@@ -44,6 +46,6 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline",
-           "run_episodes", "Policy", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
+           "run_episodes", "Policy", "INPUT_FEATURES", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
            "EvaluationResult", "evaluate", "report"]

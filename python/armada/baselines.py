@@ -53,7 +53,7 @@ class JacobianBaseline:
 
 
 def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 1, max_episodes: int | None = None,
-                 progress: bool = False) -> dict:
+                 progress: bool = False, visited: int = 0, seed: int = 0) -> dict:
     """Runs ``policy`` on every task of a TaskSet once, in order, through :class:`armada.VecEnv`.
     ``policy.act(obs)`` maps observations to (E, A, 6) actions; a planner that needs the env's
     state instead (``uses_env = True``, as :class:`ReplanningBiRRT`) gets ``act(env)`` and reports
@@ -62,7 +62,12 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     Returns per-task arrays: success, collided (any arm), truncated, steps, num_arms and
     compute_time (seconds: for an observation policy, the time of each batched ``act`` call
     shared among the envs in proportion to their arm counts, summed over the episode's steps),
-    and the summary success rate by arm count."""
+    and the summary success rate by arm count.
+
+    With ``visited`` > 0 it also returns ``visited``: per task, an array (k, num_arms, 6) of up
+    to ``visited`` joint configurations the episode passed through, drawn without replacement
+    (``seed``) from its steps before the end (a colliding episode's last state is left out), for
+    labelling the states a policy visits with the expert (DAgger)."""
     from .envs import VecEnv
 
     total = len(tasks) if max_episodes is None else min(len(tasks), int(max_episodes))
@@ -78,6 +83,19 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     recorded = np.zeros(total, bool)
     episode_time = np.zeros(num_envs)
     fresh = np.zeros(num_envs, bool)  # reset on this step (its action is ignored)
+    visited = int(visited)
+    if visited < 0:
+        raise ValueError(f"expected visited >= 0, got {visited}")
+    if visited:
+        rng = np.random.default_rng(seed)
+        history = np.zeros((env.config.max_steps + 1, num_envs, env.max_arms, 6))
+        states = [None] * total
+
+        def record():
+            steps_now = np.minimum(np.asarray(env.core.episode_steps), history.shape[0] - 1)
+            history[steps_now, np.arange(num_envs)] = env.core.joint_positions
+
+        record()
     bar = None
     if progress:
         from tqdm import tqdm
@@ -90,6 +108,8 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
             weight = np.where(fresh, 0, np.maximum(env.core.num_arms, 1)).astype(float)
             episode_time += dt * weight / max(weight.sum(), 1.0)
         obs, _, term, trunc, info = env.step(actions)
+        if visited:
+            record()
         done = (term | trunc) & ~fresh
         # A finished env still reports its episode's task index; sequential order wraps around,
         # so tasks past `total` or already recorded are skipped.
@@ -102,6 +122,10 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
                 truncated[k] = trunc[e]
                 steps[k] = info["episode_steps"][e]
                 compute_time[k] = policy.compute_time[e] if uses_env else episode_time[e]
+                if visited:
+                    end = int(info["episode_steps"][e]) + (0 if collided[k] else 1)  # steps 0..end-1
+                    pick = np.sort(rng.choice(end, size=min(visited, end), replace=False))
+                    states[k] = history[pick, e, :int(info["num_arms"][e])].copy()
                 if bar is not None:
                     bar.update(1)
             episode_time[e] = 0.0
@@ -110,8 +134,11 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
         bar.close()
     counts = tasks.arm_counts[:total].astype(int)
     by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
-    return {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
-            "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms}
+    out = {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
+           "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms}
+    if visited:
+        out["visited"] = states
+    return out
 
 
 class ReplanningBiRRT:

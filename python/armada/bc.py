@@ -38,6 +38,20 @@ class BCOptions:
     """Seed of the network initialisation and of the batch sampling."""
     threads: int = 2
     """Threads for planning the demonstrations (libtorch keeps its own setting)."""
+    dagger_rounds: int = 0
+    """Rounds of expert labels for visited states (DAgger, Ross, Gordon, Bagnell, AISTATS 2011)
+    after the first ``updates``: each rolls the clone out on ``dagger_tasks`` training tasks,
+    plans the expert from ``dagger_states`` states of every failed episode, stores those
+    demonstrations, and trains ``dagger_updates`` more steps."""
+    dagger_tasks: int = 1000
+    """Training tasks rolled out per DAgger round (cycling through the task set)."""
+    dagger_states: int = 4
+    """Visited states labelled per failed episode."""
+    dagger_updates: int = 2000
+    """Gradient steps after each DAgger round."""
+    features: tuple = ()
+    """Input features the network derives from each element (names from
+    ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
 
 
 def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
@@ -77,10 +91,38 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
     return {"tasks": len(tasks), "planned": planned, "reached": reached, "transitions": len(buffer)}
 
 
+def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", states: int = 4, threads: int = 2,
+                         config=None, seed: int = 0) -> dict:
+    """One DAgger round: runs ``policy`` on ``tasks`` and, for every failed episode, plans the
+    expert from ``states`` configurations it visited (to the task's goal) and stores the
+    executed demonstrations in ``buffer``. Returns counts: episodes, success (of the rollout),
+    states, planned, stored."""
+    from .baselines import run_episodes
+    from .envs import load_env_config
+    cfg = load_env_config(config)
+    r = run_episodes(policy, tasks, config=cfg, threads=threads, visited=states, seed=seed)
+    rows, starts = [], []
+    for k in np.flatnonzero(~r["success"]):
+        for q in r["visited"][k]:
+            rows.append(k)
+            starts.append(q)
+    out = {"episodes": len(tasks), "success": float(r["success"].mean()), "states": len(rows), "planned": 0,
+           "stored": 0}
+    if not rows:
+        return out
+    sub = tasks.select(np.asarray(rows))
+    sub.start = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for q in starts])
+    planned, stored = store_demonstrations(sub.to_source(), np.arange(len(sub)), buffer, cfg, threads)
+    out.update(planned=planned, stored=stored)
+    return out
+
+
 def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, progress: bool = True,
              log_every: int = 100) -> tuple["_core.Policy", dict]:
-    """Behaviour cloning on the demonstrations of ``tasks``. Returns the policy and a report:
-    ``loss`` [(update, loss, seconds)] and ``demonstrations`` (see collect_demonstrations)."""
+    """Behaviour cloning on the demonstrations of ``tasks``, optionally with DAgger rounds (see
+    :class:`BCOptions`). Returns the policy and a report: ``loss`` [(update, loss, seconds)],
+    ``demonstrations`` (see collect_demonstrations) and ``dagger`` (one dict per round, see
+    label_visited_states)."""
     try:
         from . import _learn
     except ImportError as e:
@@ -90,22 +132,42 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
     stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress)
     if len(buffer) == 0:
         raise RuntimeError("no demonstrations: no task was solved")
-    trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed)
-    log = []
+    trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed, list(o.features))
+    log, rounds = [], []
     t0 = time.perf_counter()
+    total = o.updates + o.dagger_rounds * o.dagger_updates
     bar = None
     if progress:
         from tqdm import tqdm
-        bar = tqdm(total=o.updates, unit="update", desc="bc")
-    for u in range(1, o.updates + 1):
-        b = buffer.sample(o.batch)
-        loss = trainer.update(b["obs"], b["length"], b["actions"])
-        if u % log_every == 0 or u == o.updates:
-            log.append((u, loss, time.perf_counter() - t0))
+        bar = tqdm(total=total, unit="update", desc="bc")
+    u = 0
+
+    def fit(n):
+        nonlocal u
+        for _ in range(n):
+            u += 1
+            b = buffer.sample(o.batch)
+            loss = trainer.update(b["obs"], b["length"], b["actions"])
+            if u % log_every == 0 or u == total:
+                log.append((u, loss, time.perf_counter() - t0))
+                if bar is not None:
+                    bar.set_postfix(loss=f"{loss:.4f}")
             if bar is not None:
-                bar.set_postfix(loss=f"{loss:.4f}")
+                bar.update(1)
+
+    fit(o.updates)
+    for r in range(o.dagger_rounds):
+        first = (r * o.dagger_tasks) % len(tasks)
+        idx = (first + np.arange(min(o.dagger_tasks, len(tasks)))) % len(tasks)
+        policy = _core.Policy.from_arrays(trainer.arrays())
+        info = label_visited_states(policy, tasks.select(idx), buffer, o.dagger_states, o.threads, config,
+                                    seed=o.seed + r)
+        info.update(round=r + 1, update=u, transitions=len(buffer), seconds=time.perf_counter() - t0)
+        rounds.append(info)
         if bar is not None:
-            bar.update(1)
+            bar.write(f"dagger round {r + 1}: rollout success {info['success']:.3f}, {info['stored']} of "
+                      f"{info['states']} visited states labelled, buffer {len(buffer)}")
+        fit(o.dagger_updates)
     if bar is not None:
         bar.close()
-    return _core.Policy.from_arrays(trainer.arrays()), {"loss": log, "demonstrations": stats}
+    return _core.Policy.from_arrays(trainer.arrays()), {"loss": log, "demonstrations": stats, "dagger": rounds}

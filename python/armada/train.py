@@ -47,7 +47,7 @@ from .envs import VecEnv, load_env_config
 from .envs._common import config_dir
 
 _SAC_FIELDS = ("hidden", "actor_widths", "critic_widths", "critic_layer_norm", "actor_lr", "critic_lr", "gamma",
-               "tau", "alpha", "min_variance", "max_variance", "bc_weight")
+               "tau", "alpha", "min_variance", "max_variance", "bc_weight", "features")
 
 
 @dataclass
@@ -95,6 +95,9 @@ class TrainConfig:
     """Largest policy variance."""
     bc_weight: float = 0.0
     """Weight of a behaviour-cloning term on demonstration transitions in the actor's loss."""
+    features: list = field(default_factory=list)
+    """Input features the actor and the critics derive from each observation element (names from
+    ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
     # -- data --------------------------------------------------------------------------------
     batch: int = 4096
     """Transitions per update."""
@@ -214,6 +217,10 @@ class TrainConfig:
         for name in ("actor_lr", "critic_lr", "tau", "gamma"):
             if not 0 < float(getattr(self, name)) <= 1:
                 raise ValueError(f"expected {name} in (0, 1], got {getattr(self, name)}")
+        from ._core import INPUT_FEATURES
+        unknown = [f for f in self.features if f not in INPUT_FEATURES]
+        if unknown:
+            raise ValueError(f"unknown input features {unknown}; expected some of {INPUT_FEATURES}")
         if self.alpha < 0 or self.bc_weight < 0 or self.time_limit < 0:
             raise ValueError("expected alpha, bc_weight and time_limit >= 0")
 

@@ -22,6 +22,7 @@ set(ARMADA_TEST_SOURCES
   test_expert_actions.cpp
   test_expert.cpp
   test_policy.cpp
+  test_features.cpp
   test_replay_buffer.cpp
   test_binary_file.cpp)
 add_executable(armada_tests ${ARMADA_TEST_SOURCES})

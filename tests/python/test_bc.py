@@ -99,3 +99,28 @@ def test_sac_update_learns_on_a_fixed_batch_and_exports_the_actor():
     policy = armada.Policy.from_arrays(sac.actor_arrays())
     actions = policy.act(batch["obs"], batch["length"])
     assert actions.shape == (128, 6) and np.abs(actions).max() <= 1.0
+
+
+def test_behaviour_cloning_with_features_and_dagger_labels_visited_states():
+    learn.set_num_threads(1)
+    from armada.bc import BCOptions, label_visited_states, train_bc
+    tasks = armada.generate_tasks(12, arms=2, seed=7)
+    opts = BCOptions(hidden=16, widths=(16, 12), updates=20, batch=32, threads=1, features=("relative_target",),
+                     dagger_rounds=2, dagger_tasks=6, dagger_states=3, dagger_updates=10)
+    policy, report = train_bc(tasks, opts, progress=False)
+    assert policy.features == ["relative_target"]
+    assert report["loss"][-1][0] == 40 and len(report["dagger"]) == 2
+    first = report["dagger"][0]
+    # An untrained clone fails its tasks, so each of the 6 episodes gives 3 visited states, and the
+    # expert plans from (nearly) all of them; every stored execution adds transitions.
+    assert first["states"] == 18 and first["planned"] >= 15 and first["stored"] >= 1
+    assert report["dagger"][1]["transitions"] > report["demonstrations"]["transitions"]
+    # The visited states are configurations the episodes passed through: the first is the start.
+    r = armada.run_episodes(policy, tasks.select(range(4)), visited=600, threads=1)
+    for k in range(4):
+        states = r["visited"][k]
+        assert states.shape[1:] == (2, 6) and 1 <= len(states) <= r["steps"][k] + 1
+        np.testing.assert_allclose(states[0], tasks[k].start)
+    buf = _core.ReplayBuffer(10000)
+    info = label_visited_states(policy, tasks.select(range(4)), buf, states=2, threads=1)
+    assert info["episodes"] == 4 and info["states"] <= 8 and len(buf) > 0

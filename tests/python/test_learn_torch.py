@@ -19,9 +19,10 @@ def test_importing_armada_does_not_load_libtorch():
     assert out == "False"
 
 
-@pytest.mark.parametrize("hidden", [64, 256])
-def test_eigen_forward_agrees_with_libtorch_to_1e5(hidden):
-    policy = armada.Policy.random(hidden=hidden, seed=hidden)
+@pytest.mark.parametrize("hidden,features", [(64, []), (256, []), (64, ["relative_target", "joint_sincos"])])
+def test_eigen_forward_agrees_with_libtorch_to_1e5(hidden, features):
+    policy = armada.Policy.random(hidden=hidden, seed=hidden, features=features)
+    assert policy.features == features and policy.input_size == 107 + 6 * len(features) + 6 * ("joint_sincos" in features)
     actor = learn.TorchActor(policy.arrays())
     env = armada.VecEnv(num_envs=4, tasks=armada.generate_tasks(8, arms=(1, 4), seed=1))
     obs, _ = env.reset(seed=0)
@@ -41,3 +42,19 @@ def test_torch_actor_rejects_bad_input():
     bad["mlp.0.weight"] = bad["mlp.0.weight"][:, :5]
     with pytest.raises(ValueError):
         learn.TorchActor(bad)
+
+
+def test_input_features_survive_files_and_arrays(tmp_path):
+    policy = armada.Policy.random(hidden=16, seed=2, features=["relative_target"])
+    policy.save(str(tmp_path / "p.armadapl"))
+    back = armada.Policy.load(str(tmp_path / "p.armadapl"))
+    assert back.features == ["relative_target"] and back.input_size == 113
+    obs = np.random.default_rng(0).normal(size=(3, 2, 107)).astype(np.float32)
+    length = np.array([2, 1, 2], np.int32)
+    np.testing.assert_array_equal(back.forward(obs, length), policy.forward(obs, length))
+    np.testing.assert_allclose(learn.TorchActor(back.arrays()).forward(obs, length), policy.forward(obs, length),
+                               atol=1e-5)
+    with pytest.raises(ValueError, match="relative_target"):
+        armada.Policy.random(hidden=16, features=["relative_goal"])
+    with pytest.raises(ValueError, match="107"):
+        policy.forward(np.zeros((3, 2, 113), np.float32), length)  # elements are 107 floats, features or not

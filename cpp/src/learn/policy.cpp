@@ -1,6 +1,8 @@
 #include "armada/learn/policy.hpp"
 
 #include "armada/learn/binary_file.hpp"
+#include "armada/learn/features.hpp"
+#include "armada/env/observation.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -15,7 +17,7 @@ namespace armada {
 namespace {
 
 constexpr char kMagic[8] = {'A', 'R', 'M', 'A', 'D', 'A', 'P', 'L'};
-constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kVersion = 2;
 
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("policy: " + what); }
 
@@ -34,9 +36,12 @@ void for_each_array(W& w, F&& f) {
 
 }  // namespace
 
-PolicyWeights PolicyWeights::random(int hidden, const std::vector<int>& mlp, std::uint64_t seed) {
+PolicyWeights PolicyWeights::random(int hidden, const std::vector<int>& mlp, std::uint64_t seed,
+                                    std::uint32_t features) {
   PolicyWeights w;
   w.hidden = hidden;
+  w.features = features;
+  w.input_size = obs::kElementSize + features::extra_size(features);
   std::mt19937_64 rng(seed);
   auto fill = [&](float* p, long n, int fan_in) {
     std::uniform_real_distribution<float> u(-1.0f / std::sqrt(static_cast<float>(fan_in)),
@@ -67,6 +72,11 @@ PolicyWeights PolicyWeights::random(int hidden, const std::vector<int>& mlp, std
 void PolicyWeights::validate() const {
   const long H = hidden;
   if (input_size < 1 || hidden < 1) fail("expected positive input and hidden sizes");
+  if (features & ~features::kAll) fail("undefined input feature bits " + std::to_string(features & ~features::kAll));
+  if (element_size() < obs::kElementSize) {
+    fail("expected an input of at least 107 floats plus the features' " +
+         std::to_string(features::extra_size(features)) + ", got " + std::to_string(input_size));
+  }
   if (weight_ih.rows() != 4 * H || weight_ih.cols() != input_size) fail("expected weight_ih of 4H x input_size");
   if (weight_hh.rows() != 4 * H || weight_hh.cols() != H) fail("expected weight_hh of 4H x H");
   if (bias_ih.size() != 4 * H || bias_hh.size() != 4 * H) fail("expected LSTM biases of 4H");
@@ -79,6 +89,10 @@ void PolicyWeights::validate() const {
     in = mlp_weights[k].rows();
   }
   if (in < 6) fail("expected at least 6 outputs (the action mean)");
+}
+
+int PolicyWeights::element_size() const {
+  return input_size - ((features & ~features::kAll) ? 0 : features::extra_size(features));
 }
 
 PolicyWeights load_policy_weights(const std::string& path) {
@@ -99,15 +113,18 @@ PolicyWeights load_policy_weights(const std::string& path) {
   if (std::memcmp(magic, kMagic, 8) != 0) fail(path + " is not an armada policy file");
   std::uint32_t version, input, hidden, layers;
   take(&version, 4);
-  if (version != kVersion) fail("unsupported policy file version " + std::to_string(version));
+  if (version != 1 && version != kVersion) fail("unsupported policy file version " + std::to_string(version));
   take(&input, 4);
   take(&hidden, 4);
   take(&layers, 4);
+  std::uint32_t feature_bits = 0;
+  if (version >= 2) take(&feature_bits, 4);
   if (input == 0 || hidden == 0 || layers == 0 || layers > 64 || hidden > 65536 || input > 65536) {
     fail(path + " has implausible sizes");
   }
   PolicyWeights w;
   w.input_size = static_cast<int>(input);
+  w.features = feature_bits;
   w.hidden = static_cast<int>(hidden);
   w.weight_ih.resize(4 * hidden, input);
   w.weight_hh.resize(4 * hidden, hidden);
@@ -146,9 +163,9 @@ void save_policy_weights(const PolicyWeights& w, const std::string& path) {
     bytes.insert(bytes.end(), c, c + n);
   };
   put(kMagic, 8);
-  const std::uint32_t header[4] = {kVersion, static_cast<std::uint32_t>(w.input_size),
+  const std::uint32_t header[5] = {kVersion, static_cast<std::uint32_t>(w.input_size),
                                    static_cast<std::uint32_t>(w.hidden),
-                                   static_cast<std::uint32_t>(w.mlp_weights.size())};
+                                   static_cast<std::uint32_t>(w.mlp_weights.size()), w.features};
   put(header, sizeof(header));
   for (const auto& m : w.mlp_weights) {
     const std::uint32_t shape[2] = {static_cast<std::uint32_t>(m.rows()), static_cast<std::uint32_t>(m.cols())};
@@ -170,6 +187,7 @@ void save_policy_weights(const PolicyWeights& w, const std::string& path) {
 
 Policy::Policy(PolicyWeights weights) : w_(std::move(weights)) {
   w_.validate();
+  element_size_ = w_.element_size();
   bias_ = w_.bias_ih + w_.bias_hh;
   ih_t_ = w_.weight_ih.transpose();
   hh_t_ = w_.weight_hh.transpose();
@@ -225,7 +243,7 @@ void add_product(const float* X, int rows, int K, const float* WT, int N, float*
 
 void Policy::forward(const float* observations, const std::int32_t* lengths, int count, int seq_capacity,
                      float* outputs) {
-  const int I = w_.input_size, H = w_.hidden, O = output_size();
+  const int I = w_.input_size, E = element_size_, H = w_.hidden, O = output_size();
   std::fill(outputs, outputs + static_cast<size_t>(count) * O, 0.0f);
   // Arms with a sequence, longest first: at step t the arms still running are a prefix, so
   // every recurrent step is one matrix product over a contiguous block.
@@ -243,8 +261,10 @@ void Policy::forward(const float* observations, const std::int32_t* lengths, int
   for (int b = 0; b < B; ++b) {
     const int a = order_[b];
     for (int t = 0; t < lengths[a]; ++t) {
-      std::memcpy(x_.row(static_cast<long>(t) * B + b).data(),
-                  observations + (static_cast<size_t>(a) * seq_capacity + t) * I, sizeof(float) * I);
+      const float* element = observations + (static_cast<size_t>(a) * seq_capacity + t) * E;
+      float* row = x_.row(static_cast<long>(t) * B + b).data();
+      std::memcpy(row, element, sizeof(float) * E);
+      if (w_.features) features::compute(element, w_.features, row + E);
     }
   }
   // Input projections of every element at once, then the recurrence.

@@ -6,8 +6,9 @@
 
 namespace armada {
 
-CriticImpl::CriticImpl(int input, int hidden, const std::vector<int>& widths, bool layer_norm) {
-  encoder = SequenceEncoder(input, hidden);
+CriticImpl::CriticImpl(int element, int hidden, const std::vector<int>& widths, bool layer_norm,
+                       std::uint32_t features) {
+  encoder = SequenceEncoder(element, hidden, features);
   register_module("lstm", encoder->lstm);
   layers = register_module("layers", torch::nn::ModuleList());
   norms = register_module("norms", torch::nn::ModuleList());
@@ -37,11 +38,11 @@ torch::Tensor CriticImpl::forward(const torch::Tensor& sequences, const torch::T
 
 Sac::Sac(const SacOptions& o) : options_(o) {
   torch::manual_seed(static_cast<std::uint64_t>(o.seed));
-  actor_ = Actor(107, o.hidden, o.actor_widths);
-  q1_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm);
-  q2_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm);
-  q1_target_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm);
-  q2_target_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm);
+  actor_ = Actor(107, o.hidden, o.actor_widths, o.features);
+  q1_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm, o.features);
+  q2_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm, o.features);
+  q1_target_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm, o.features);
+  q2_target_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm, o.features);
   torch::NoGradGuard no_grad;
   for (auto [from, to] : {std::pair{q1_, q1_target_}, std::pair{q2_, q2_target_}}) {
     auto src = from->parameters(), dst = to->parameters();

@@ -4,20 +4,28 @@
 
 #include <torch/torch.h>
 
+#include <cstdint>
 #include <vector>
 
 namespace armada {
+
+/// Sequences (N, S, E) extended by the input features `flags` of each element
+/// (learn/features.hpp): (N, S, E + features::extra_size(flags)); the input itself when flags is 0.
+torch::Tensor with_features(const torch::Tensor& sequences, std::uint32_t flags);
 
 /// Encodes variable-length neighbour sequences with a one-layer LSTM (zero initial state) and
 /// returns each sequence's final hidden state: the output at step length - 1 of the end-padded
 /// batch, which padding never reaches (a mask by gathering; packing is slower in libtorch 1.13).
 struct SequenceEncoderImpl : torch::nn::Module {
-  /// An encoder of `input` floats per element into `hidden` units.
-  SequenceEncoderImpl(int input, int hidden);
-  /// Final hidden states (N, hidden) of sequences (N, S, input) with lengths (N,) >= 1.
+  /// An encoder of `element` floats per element, extended by the input features `features`
+  /// before the LSTM, into `hidden` units.
+  SequenceEncoderImpl(int element, int hidden, std::uint32_t features = 0);
+  /// Final hidden states (N, hidden) of sequences (N, S, element) with lengths (N,) >= 1.
   torch::Tensor forward(const torch::Tensor& sequences, const torch::Tensor& lengths);
   /// The LSTM.
   torch::nn::LSTM lstm{nullptr};
+  /// Input feature bits.
+  std::uint32_t features = 0;
 };
 TORCH_MODULE(SequenceEncoder);
 
@@ -25,8 +33,9 @@ TORCH_MODULE(SequenceEncoder);
 /// 12, the first 6 outputs the action mean). Parameter names match armada.Policy.from_arrays:
 /// lstm.{weight_ih,weight_hh,bias_ih,bias_hh}_l0 and mlp.{k}.{weight,bias}.
 struct ActorImpl : torch::nn::Module {
-  /// An actor with `hidden` LSTM units and the given MLP widths (the last is the output size).
-  ActorImpl(int input, int hidden, const std::vector<int>& widths);
+  /// An actor of `element`-float elements with input features `features`, `hidden` LSTM units
+  /// and the given MLP widths (the last is the output size).
+  ActorImpl(int element, int hidden, const std::vector<int>& widths, std::uint32_t features = 0);
   /// Network outputs (N, widths.back()).
   torch::Tensor forward(const torch::Tensor& sequences, const torch::Tensor& lengths);
   /// The encoder.

@@ -16,9 +16,13 @@ namespace armada {
 /// parametrise the Gaussian's spread during training. Matrices are row-major float32, with
 /// PyTorch's conventions: LSTM gate order (input, forget, cell, output), weight_ih (4H x 107),
 /// weight_hh (4H x H), both biases (4H); layer k of the MLP maps x to tanh(W_k x + b_k).
+/// With input features (learn/features.hpp), each element is extended by its features before
+/// the LSTM, whose input is then 107 + features::extra_size(features) floats.
 struct PolicyWeights {
-  /// Floats per sequence element.
+  /// LSTM input floats: the element's, plus its features'.
   int input_size = 107;
+  /// Input feature bits (learn/features.hpp; 0: the paper's raw element).
+  std::uint32_t features = 0;
   /// LSTM hidden units (the paper: 256).
   int hidden = 256;
   /// LSTM input-to-hidden weights (4H x input_size).
@@ -33,14 +37,19 @@ struct PolicyWeights {
   std::vector<Eigen::VectorXf> mlp_biases;
 
   /// Random weights (uniform in +-1/sqrt(fan_in), as PyTorch initialises), for tests and
-  /// benchmarks. `mlp` lists the hidden MLP widths; the output has 12 units.
-  static PolicyWeights random(int hidden, const std::vector<int>& mlp, std::uint64_t seed);
+  /// benchmarks. `mlp` lists the hidden MLP widths; the output has 12 units; `features` are
+  /// the input feature bits.
+  static PolicyWeights random(int hidden, const std::vector<int>& mlp, std::uint64_t seed,
+                              std::uint32_t features = 0);
   /// Throws std::invalid_argument when the shapes do not chain.
   void validate() const;
+  /// Floats per observation element (input_size less the features').
+  int element_size() const;
 };
 
 /// Reads and writes policy files. Format (little endian): the 8 bytes "ARMADAPL", uint32
-/// version (1), uint32 input_size, uint32 hidden, uint32 number of MLP layers, then per layer
+/// version (2), uint32 input_size, uint32 hidden, uint32 number of MLP layers, uint32 feature
+/// bits (absent in version 1 files, which have none; both versions load), then per layer
 /// uint32 (rows, cols); then float32 arrays in this order: weight_ih, weight_hh, bias_ih,
 /// bias_hh, and each MLP layer's weight then bias (row-major); then a uint32 CRC-32 of every
 /// byte before it.
@@ -58,7 +67,7 @@ class Policy {
   static Policy load(const std::string& path) { return Policy(load_policy_weights(path)); }
 
   /// Network outputs for `count` arms: arm a's sequence is observations[(a * seq_capacity + k) *
-  /// input_size] for k < lengths[a] (the env's layout, see env/observation.hpp); writes
+  /// element_size()] for k < lengths[a] (the env's layout, see env/observation.hpp); writes
   /// outputs[a * output_size() + j]. Arms with length 0 get zero outputs.
   void forward(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, float* outputs);
   /// Deterministic actions (count x 6, rad): the first 6 outputs of forward.
@@ -68,9 +77,12 @@ class Policy {
   int output_size() const { return static_cast<int>(w_.mlp_biases.back().size()); }
   /// The weights.
   const PolicyWeights& weights() const { return w_; }
+  /// Floats per observation element (107).
+  int element_size() const { return element_size_; }
 
  private:
   PolicyWeights w_;
+  int element_size_ = 107;
   using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   // Transposed weights, row-major (inputs x outputs), so a product streams each weight row once.
   RowMatrix ih_t_, hh_t_;

@@ -18,8 +18,9 @@ namespace armada {
 /// A Q network: the sequence encoder, the action concatenated to its final state, an MLP with
 /// tanh hidden layers and a linear output (optionally LayerNorm after each hidden layer, as RLPD).
 struct CriticImpl : torch::nn::Module {
-  /// A critic with `hidden` LSTM units and hidden MLP widths `widths` (output 1).
-  CriticImpl(int input, int hidden, const std::vector<int>& widths, bool layer_norm);
+  /// A critic of `element`-float elements with input features `features`, `hidden` LSTM units
+  /// and hidden MLP widths `widths` (output 1).
+  CriticImpl(int element, int hidden, const std::vector<int>& widths, bool layer_norm, std::uint32_t features = 0);
   /// Q values (N,) of sequences (N, S, input) with lengths (N,) and actions (N, 6).
   torch::Tensor forward(const torch::Tensor& sequences, const torch::Tensor& lengths, const torch::Tensor& actions);
   /// Q values from encodings already computed (N, hidden).
@@ -60,6 +61,9 @@ struct SacOptions {
   /// Weight of a behaviour-cloning term in the actor's loss: the mean-squared distance between the
   /// action mean and the batch's action on the transitions marked as demonstrations (0: off).
   double bc_weight = 0;
+  /// Input feature bits of the actor and the critics (learn/features.hpp; 0: the paper's raw
+  /// element).
+  std::uint32_t features = 0;
   /// Seed of the initialisation and of the policy noise.
   std::uint64_t seed = 0;
 };

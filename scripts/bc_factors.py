@@ -1,0 +1,113 @@
+"""The imitation-stage factor study of the learning issue: behaviour cloning on k-arm expert
+demonstrations, one factor changed at a time, every run on the same training tasks, held-out
+tasks and update budget. Each run appends one JSON line to ``--out``; ``--table`` prints them as
+markdown.
+
+    python scripts/bc_factors.py --arms 2 --runs raw relative       # two runs
+    python scripts/bc_factors.py --table docs/results/training/bc-factors.jsonl
+    python scripts/bc_factors.py --smoke                             # a seconds-long check
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+REL = ("relative_target",)
+# name -> (description, BCOptions changes, extra: train tasks multiplier / action conversion)
+RUNS = {
+    "raw": ("the paper's 107 floats", {}),
+    "relative": ("+ target relative to the end effector", {"features": REL}),
+    "sincos": ("+ joint sin/cos", {"features": ("joint_sincos",)}),
+    "relative+sincos": ("+ both", {"features": REL + ("joint_sincos",)}),
+    "relative-h256": ("relative, LSTM 256", {"features": REL, "hidden": 256}),
+    "relative-2x-updates": ("relative, twice the updates", {"features": REL, "_updates": 2.0}),
+    "relative-3x-tasks": ("relative, 3x the demonstrations", {"features": REL, "_tasks": 3.0}),
+    "relative-dagger": ("relative + DAgger (expert labels for visited states)",
+                        {"features": REL, "dagger_rounds": 4, "_dagger": True}),
+    "raw-dagger": ("raw + DAgger", {"dagger_rounds": 4, "_dagger": True}),
+}
+
+
+def run(name: str, arms: int, train_tasks: int, test_tasks: int, updates: int, hidden: int, seed: int,
+        threads: int, out: Path | None) -> dict:
+    import armada
+    from armada import _learn
+    from armada.bc import BCOptions, train_bc
+    desc, changes = RUNS[name]
+    changes = dict(changes)
+    n_train = int(train_tasks * changes.pop("_tasks", 1.0))
+    n_updates = int(updates * changes.pop("_updates", 1.0))
+    dagger = changes.pop("_dagger", False)
+    opts = BCOptions(hidden=hidden, updates=n_updates, threads=threads, seed=seed, **changes)
+    if dagger:
+        # The same total budget: a quarter of the updates first, then rounds share the rest.
+        opts.updates = n_updates // 2
+        opts.dagger_updates = (n_updates - opts.updates) // opts.dagger_rounds
+        opts.dagger_tasks = max(100, n_train // opts.dagger_rounds)
+    _learn.set_num_threads(threads)
+    train = armada.generate_tasks(n_train, arms=(arms, arms), seed=1000 + seed)
+    test = armada.generate_tasks(test_tasks, arms=(arms, arms), seed=2000 + seed)
+    t0 = time.perf_counter()
+    policy, report = train_bc(train, opts, progress=True)
+    train_s = time.perf_counter() - t0
+    r = armada.evaluate("policy", test, policy=policy, threads=threads, progress=False)
+    rec = r.records
+    row = {"run": name, "what": desc, "arms": arms, "train_tasks": n_train, "updates": opts.updates + opts.dagger_rounds *
+           opts.dagger_updates, "hidden": opts.hidden, "features": list(opts.features),
+           "dagger_rounds": opts.dagger_rounds, "transitions": report["demonstrations"]["transitions"],
+           "dagger_demos": sum(d["stored"] for d in report["dagger"]),
+           "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,
+           "test_tasks": len(test), "success": r.success_rate(), "collided": float(rec["collided"].mean()),
+           "truncated": float(rec["truncated"].mean()), "seed": seed}
+    print(json.dumps(row))
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with out.open("a") as f:
+            f.write(json.dumps(row) + "\n")
+    return row
+
+
+def table(path: Path) -> str:
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    lines = ["| arms | run | what | demo tasks | updates | held-out success | collided | timed out | train s |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['arms']} | {r['run']} | {r['what']} | {r['train_tasks']} | {r['updates']} | "
+                     f"**{r['success']:.3f}** | {r['collided']:.3f} | {r['truncated']:.3f} | {r['train_seconds']:.0f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--runs", nargs="*", default=[], choices=sorted(RUNS), help="runs to make, in order")
+    p.add_argument("--arms", type=int, default=2)
+    p.add_argument("--train-tasks", type=int, default=3000)
+    p.add_argument("--test-tasks", type=int, default=300)
+    p.add_argument("--updates", type=int, default=8000)
+    p.add_argument("--hidden", type=int, default=128)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", type=Path, default=None, help="JSON-lines file to append each run's row to")
+    p.add_argument("--table", type=Path, default=None, help="print the rows of this file as markdown and exit")
+    p.add_argument("--smoke", action="store_true", help="a tiny run of every code path (seconds)")
+    a = p.parse_args(argv)
+    if a.table is not None:
+        print(table(a.table))
+        return
+    if a.smoke:
+        for name in ("relative", "relative-dagger"):
+            run(name, 2, 40, 10, 40, 16, a.seed, a.threads, a.out)
+        return
+    if not a.runs:
+        p.error("name --runs (or --smoke / --table)")
+    for name in a.runs:
+        run(name, a.arms, a.train_tasks, a.test_tasks, a.updates, a.hidden, a.seed, a.threads, a.out)
+
+
+if __name__ == "__main__":
+    main()
