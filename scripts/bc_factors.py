@@ -30,10 +30,21 @@ RUNS = {
     "relative-dagger": ("relative + DAgger (expert labels for visited states)",
                         {"features": REL, "dagger_rounds": 4, "_dagger": True}),
     "raw-dagger": ("raw + DAgger", {"dagger_rounds": 4, "_dagger": True}),
+    "relative+sincos-dagger": ("relative + sin/cos + DAgger", {"features": REL + ("joint_sincos",), "dagger_rounds": 4,
+                                                                "_dagger": True}),
+    "relative-dagger-8": ("relative + DAgger, 8 rounds", {"features": REL, "dagger_rounds": 8, "_dagger": True}),
+    "relative-dagger-h256": ("relative + DAgger, LSTM 256", {"features": REL, "hidden": 256, "dagger_rounds": 4,
+                                                              "_dagger": True}),
 }
 
 
-def run(name: str, arms: int, train_tasks: int, test_tasks: int, updates: int, hidden: int, seed: int,
+def arm_range(text: str) -> tuple[int, int]:
+    """"2" -> (2, 2); "1-4" -> (1, 4)."""
+    lo, _, hi = str(text).partition("-")
+    return int(lo), int(hi or lo)
+
+
+def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, hidden: int, seed: int,
         threads: int, out: Path | None) -> dict:
     import armada
     from armada import _learn
@@ -43,15 +54,16 @@ def run(name: str, arms: int, train_tasks: int, test_tasks: int, updates: int, h
     n_train = int(train_tasks * changes.pop("_tasks", 1.0))
     n_updates = int(updates * changes.pop("_updates", 1.0))
     dagger = changes.pop("_dagger", False)
-    opts = BCOptions(hidden=hidden, updates=n_updates, threads=threads, seed=seed, **changes)
+    opts = BCOptions(**{"hidden": hidden, "updates": n_updates, "threads": threads, "seed": seed, **changes})
     if dagger:
         # The same total budget: a quarter of the updates first, then rounds share the rest.
         opts.updates = n_updates // 2
         opts.dagger_updates = (n_updates - opts.updates) // opts.dagger_rounds
         opts.dagger_tasks = max(100, n_train // opts.dagger_rounds)
     _learn.set_num_threads(threads)
-    train = armada.generate_tasks(n_train, arms=(arms, arms), seed=1000 + seed)
-    test = armada.generate_tasks(test_tasks, arms=(arms, arms), seed=2000 + seed)
+    lo, hi = arm_range(arms)
+    train = armada.generate_tasks(n_train, arms=(lo, hi), seed=1000 + seed)
+    test = armada.generate_tasks(test_tasks, arms=(lo, hi), seed=2000 + seed)
     t0 = time.perf_counter()
     policy, report = train_bc(train, opts, progress=True)
     train_s = time.perf_counter() - t0
@@ -63,7 +75,8 @@ def run(name: str, arms: int, train_tasks: int, test_tasks: int, updates: int, h
            "dagger_demos": sum(d["stored"] for d in report["dagger"]),
            "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,
            "test_tasks": len(test), "success": r.success_rate(), "collided": float(rec["collided"].mean()),
-           "truncated": float(rec["truncated"].mean()), "seed": seed}
+           "truncated": float(rec["truncated"].mean()), "seed": seed,
+           "success_by_arms": {str(n): v["success"] for n, v in r.by_arms().items()} if lo < hi else {}}
     print(json.dumps(row))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -77,7 +90,9 @@ def table(path: Path) -> str:
     lines = ["| arms | run | what | demo tasks | updates | held-out success | collided | timed out | train s |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['arms']} | {r['run']} | {r['what']} | {r['train_tasks']} | {r['updates']} | "
+        by = r.get("success_by_arms") or {}
+        what = r["what"] + (" (" + ", ".join(f"{n} arms {v:.2f}" for n, v in by.items()) + ")" if by else "")
+        lines.append(f"| {r['arms']} | {r['run']} | {what} | {r['train_tasks']} | {r['updates']} | "
                      f"**{r['success']:.3f}** | {r['collided']:.3f} | {r['truncated']:.3f} | {r['train_seconds']:.0f} |")
     return "\n".join(lines)
 
@@ -85,7 +100,7 @@ def table(path: Path) -> str:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", nargs="*", default=[], choices=sorted(RUNS), help="runs to make, in order")
-    p.add_argument("--arms", type=int, default=2)
+    p.add_argument("--arms", default="2", help='arm count ("2") or mix ("1-4") of the training and held-out tasks')
     p.add_argument("--train-tasks", type=int, default=3000)
     p.add_argument("--test-tasks", type=int, default=300)
     p.add_argument("--updates", type=int, default=8000)
@@ -101,7 +116,7 @@ def main(argv=None) -> None:
         return
     if a.smoke:
         for name in ("relative", "relative-dagger"):
-            run(name, 2, 40, 10, 40, 16, a.seed, a.threads, a.out)
+            run(name, "1-2", 40, 10, 40, 16, a.seed, a.threads, a.out)
         return
     if not a.runs:
         p.error("name --runs (or --smoke / --table)")

@@ -129,6 +129,17 @@ class TrainConfig:
     """Behaviour-cloning steps of the actor on the demonstration buffer before SAC."""
     bc_lr: float = 0.0
     """Learning rate of the behaviour-cloning steps (0: actor_lr)."""
+    bc_dagger_rounds: int = 0
+    """DAgger rounds of the warm start (Ross et al., AISTATS 2011) after its first bc_updates
+    steps: each rolls the cloned actor out on bc_dagger_tasks fresh training tasks, plans the
+    expert from bc_dagger_states states of every failed episode into the demonstration buffer,
+    and clones bc_dagger_updates more steps."""
+    bc_dagger_tasks: int = 1000
+    """Training tasks rolled out per DAgger round."""
+    bc_dagger_states: int = 4
+    """Visited states labelled per failed episode of a DAgger round."""
+    bc_dagger_updates: int = 2000
+    """Behaviour-cloning steps after each DAgger round."""
     critic_warmup_updates: int = 0
     """SAC updates of the critics alone after the warm start."""
     # -- budget and bookkeeping ----------------------------------------------------------------
@@ -191,7 +202,8 @@ class TrainConfig:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"expected {name} >= 1, got {getattr(self, name)}")
         for name in ("warmup", "updates_per_round", "demo_buffer", "prefill_demonstrations", "bc_updates",
-                     "critic_warmup_updates", "total_updates", "eval_every", "eval_tasks"):
+                     "bc_dagger_rounds", "bc_dagger_updates", "critic_warmup_updates", "total_updates", "eval_every",
+                     "eval_tasks"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"expected {name} >= 0, got {getattr(self, name)}")
         if self.expert_from not in ("start", "visited", "both"):
@@ -210,6 +222,10 @@ class TrainConfig:
             raise ValueError("prefill_demonstrations and bc_updates need a demo_buffer > 0")
         if self.bc_updates and not self.prefill_demonstrations:
             raise ValueError("bc_updates needs prefill_demonstrations > 0")
+        if self.bc_dagger_rounds and not self.bc_updates:
+            raise ValueError("bc_dagger_rounds needs bc_updates > 0 (DAgger refines a cloned actor)")
+        if self.bc_dagger_rounds and (self.bc_dagger_tasks < 1 or self.bc_dagger_states < 1):
+            raise ValueError("expected bc_dagger_tasks and bc_dagger_states >= 1")
         if not 0 < self.min_variance < self.max_variance:
             raise ValueError(f"expected 0 < min_variance < max_variance, got {self.min_variance}, {self.max_variance}")
         if self.actor_widths[-1] != 12:
@@ -237,6 +253,8 @@ class TrainConfig:
 # Keys of the TaskSamplerSource reserved for the warm-start demonstrations (the envs draw theirs
 # from seeded 64-bit streams; these keys sit apart from the evaluation's generate_tasks seed).
 _PREFILL_KEY_BASE = 1 << 62
+# Keys of the DAgger rounds' training tasks (after the prefill's, far from them).
+_DAGGER_KEY_BASE = (1 << 62) + (1 << 40)
 _EVAL_SEED = 987_654_321
 
 #: Options a resumed run may change: its budget and the threads it runs on, never what it learns.
@@ -246,7 +264,8 @@ RESUMABLE_CHANGES = ("torch_threads", "env_threads", "time_limit", "total_update
 _LOG_FIELDS = ["phase", "updates", "env_steps", "transitions", "episodes", "wall_time", "train_success",
                "train_collision", "curriculum_level", "position_tolerance", "eval_success", "eval_collision",
                "critic_loss", "actor_loss", "bc_loss", "q_mean", "log_prob", "replay", "demonstrations",
-               "expert_planned", "expert_stored"]
+               "expert_planned", "expert_stored", "eval_success_1", "eval_success_2", "eval_success_3",
+               "eval_success_4"]
 
 
 class _Log:
@@ -339,7 +358,7 @@ class Trainer:
                           max_arms=int(c.arms[1]), threads=c.env_threads)
         self.expert_config = load_env_config(c.env)
         self.eval_tasks = None
-        self.state = {"updates": 0, "bc_steps": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
+        self.state = {"updates": 0, "bc_steps": 0, "dagger_rounds": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
                       "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
                       "expert_planned": 0, "expert_stored": 0, "expert_tasks": 0, "best_eval": -1.0,
                       "log_rows": 0, "outcomes": [], "pending_failures": [], "pending_visited": [], "resumes": 0, "rng": None,
@@ -426,14 +445,36 @@ class Trainer:
         self.state["expert_stored"] += stored
         return planned, stored
 
+    def _task_set(self, keys, starts=None):
+        """The env's training tasks ``keys`` as a TaskSet, optionally with other start rows."""
+        from .tasks import TaskSet
+        tasks = self.env.tasks.tasks(np.asarray(keys, dtype=np.uint64))
+        if starts is not None:
+            tasks["start"] = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for q in starts])
+        return TaskSet(tasks["arm_counts"], tasks["speed"], tasks["difficulty"], tasks["base_poses"], tasks["start"],
+                       tasks["goal"], tasks["goal_end"], tasks["target_poses"], dynamic=self.config.mode == "dynamic")
+
     def _store_visited_demonstrations(self, pending: list, buffer) -> None:
         """Plans failed tasks from visited states: ``pending`` holds [task key, start rows]."""
-        from .tasks import TaskSet
-        tasks = self.env.tasks.tasks(np.array([k for k, _ in pending], dtype=np.uint64))
-        tasks["start"] = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for _, q in pending])
-        ts = TaskSet(tasks["arm_counts"], tasks["speed"], tasks["difficulty"], tasks["base_poses"], tasks["start"],
-                     tasks["goal"], tasks["goal_end"], tasks["target_poses"], dynamic=self.config.mode == "dynamic")
+        ts = self._task_set([k for k, _ in pending], [q for _, q in pending])
         self._store_demonstrations(np.arange(len(ts)), buffer, source=ts.to_source())
+
+    def _dagger_round(self) -> dict:
+        """One DAgger round of the warm start (see bc_dagger_rounds): the current actor's failures
+        on fresh training tasks, labelled by the expert from the states they visited, into the
+        demonstration buffer at the evaluation's tolerances."""
+        from .bc import label_visited_states
+        c, s = self.config, self.state
+        keys = _DAGGER_KEY_BASE + s["dagger_rounds"] * c.bc_dagger_tasks + np.arange(c.bc_dagger_tasks, dtype=np.uint64)
+        self._sync_policy()
+        final = load_env_config(c.eval_config)
+        info = label_visited_states(self.policy, self._task_set(keys), self.demos, c.bc_dagger_states,
+                                    c.env_threads, config=final, seed=c.seed + s["dagger_rounds"])
+        s["expert_tasks"] += info["states"]
+        s["expert_planned"] += info["planned"]
+        s["expert_stored"] += info["stored"]
+        s["dagger_rounds"] += 1
+        return info
 
     def _prefill(self) -> None:
         """Plans the warm-start demonstrations into the demonstration buffer at the evaluation's
@@ -542,7 +583,11 @@ class Trainer:
             self.eval_tasks = generate_tasks(c.eval_tasks, arms=tuple(c.arms), mode=c.mode, seed=_EVAL_SEED)
         result = run_episodes(self.policy, self.eval_tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
                               threads=c.env_threads)
-        return {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
+        out = {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
+        for n, rate in result["success_by_arms"].items():
+            if 1 <= n <= 4:  # by team size, for runs on a mix (columns eval_success_N)
+                out[f"eval_success_{n}"] = rate
+        return out
 
     def _rates(self) -> tuple:
         """Success and collision rates over the last 100 training episodes ("" before any)."""
@@ -584,25 +629,36 @@ class Trainer:
         if self.demos is not None and c.prefill_demonstrations and not s["prefilled"]:
             self._prefill()
             t0 = self._checkpoint(t0)
-        # Behaviour-cloning warm start.
-        if s["bc_steps"] < c.bc_updates:
+        # Behaviour-cloning warm start, with DAgger rounds.
+        warm = c.bc_updates + c.bc_dagger_rounds * c.bc_dagger_updates
+        if s["bc_steps"] < warm:
             self.sac.set_actor_learning_rate(c.bc_lr or c.actor_lr)
-            bar = self._bar(c.bc_updates, "bc warm start", "step")
+            bar = self._bar(warm, "bc warm start", "step")
             if bar is not None:
                 bar.update(s["bc_steps"])
-            while s["bc_steps"] < c.bc_updates and not self._out_of_time(t0):
+            loss = float("nan")
+            while s["bc_steps"] < warm and not self._out_of_time(t0):
+                if s["dagger_rounds"] < c.bc_dagger_rounds and \
+                        s["bc_steps"] >= c.bc_updates + s["dagger_rounds"] * c.bc_dagger_updates:
+                    info = self._dagger_round()
+                    if bar is not None:
+                        bar.write(f"dagger round {s['dagger_rounds']}: rollout success {info['success']:.3f}, "
+                                  f"{info['stored']} of {info['states']} visited states labelled")
+                    self.log.write(self._row("dagger", {"bc_loss": loss, "train_success": info["success"]}, t0))
+                    t0 = self._checkpoint(t0)
+                    continue
                 loss = self.sac.bc_update(self.demos.sample(c.batch))
                 s["bc_steps"] += 1
                 if bar is not None:
                     bar.update(1)
                 if s["bc_steps"] % c.log_every == 0:
                     self.log.write(self._row("bc", {"bc_loss": loss}, t0))
-                if s["bc_steps"] % c.checkpoint_every == 0 and s["bc_steps"] < c.bc_updates:
+                if s["bc_steps"] % c.checkpoint_every == 0 and s["bc_steps"] < warm:
                     t0 = self._checkpoint(t0)
             if bar is not None:
                 bar.close()
             self._sync_policy()
-            if s["bc_steps"] == c.bc_updates:
+            if s["bc_steps"] == warm:
                 self.policy.save(str(self.run_dir / "bc.armadapl"))  # the "No RL (BC)" policy of this run
                 if c.eval_tasks:  # the warm start's own result: where the SAC curve starts from
                     self.log.write(self._row("bc", {"bc_loss": loss, **self.evaluate()}, t0))

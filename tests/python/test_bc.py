@@ -124,3 +124,20 @@ def test_behaviour_cloning_with_features_and_dagger_labels_visited_states():
     buf = _core.ReplayBuffer(10000)
     info = label_visited_states(policy, tasks.select(range(4)), buf, states=2, threads=1)
     assert info["episodes"] == 4 and info["states"] <= 8 and len(buf) > 0
+
+
+def test_factor_study_script_smoke(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).resolve().parents[2] / "scripts" / "bc_factors.py"
+    out = tmp_path / "rows.jsonl"
+    subprocess.run([sys.executable, str(script), "--smoke", "--out", str(out)], check=True, capture_output=True)
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["run"] for r in rows] == ["relative", "relative-dagger"]
+    assert rows[1]["dagger_rounds"] == 4 and rows[1]["dagger_demos"] > 0 and rows[0]["dagger_demos"] == 0
+    assert all(0.0 <= r["success"] <= 1.0 and r["test_tasks"] == 10 for r in rows)
+    table = subprocess.run([sys.executable, str(script), "--table", str(out)], check=True, capture_output=True,
+                           text=True).stdout
+    assert len(table.strip().splitlines()) == 4 and "relative-dagger" in table

@@ -120,6 +120,28 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 1000 and len(fig.axes) == 2
 
 
+def test_warm_start_with_features_and_dagger_rounds(tmp_path):
+    run = tmp_path / "run"
+    config = TrainConfig.from_dict({**TINY, "arms": [1, 2], "features": ["relative_target"], "bc_dagger_rounds": 2,
+                                    "bc_dagger_tasks": 6, "bc_dagger_states": 2, "bc_dagger_updates": 10,
+                                    "total_updates": 10, "eval_every": 0})
+    summary = train(config, out=run, progress=False)
+    assert summary["bc_steps"] == 60 + 2 * 10 and summary["dagger_rounds"] == 2
+    assert armada.Policy.load(str(run / "bc.armadapl")).features == ["relative_target"]
+    assert armada.Policy.load(str(run / "policy.armadapl")).features == ["relative_target"]
+    log = load_log(run)
+    dagger = np.flatnonzero(log["phase"] == "dagger")
+    assert len(dagger) == 2
+    # Each round adds the expert's demonstrations from the visited states of failed episodes.
+    assert log["demonstrations"][dagger[1]] > log["demonstrations"][dagger[0] - 1]
+    evaluated = np.flatnonzero(np.isfinite(log["eval_success"]))
+    assert np.isfinite(log["eval_success_1"][evaluated[-1]]) and np.isfinite(log["eval_success_2"][evaluated[-1]])
+    with pytest.raises(ValueError, match="input features"):
+        config.replace(features=["relative_goal"])
+    with pytest.raises(ValueError, match="bc_dagger_rounds"):
+        TrainConfig.from_dict({**TINY, "bc_updates": 0, "bc_dagger_rounds": 1})
+
+
 def test_kill_9_then_resume_loses_at_most_one_interval(tmp_path):
     run = tmp_path / "run"
     sets = [f"{k}={v}" for k, v in {**TINY, "total_updates": 400, "eval_every": 0, "eval_tasks": 0,
