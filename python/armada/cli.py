@@ -237,8 +237,18 @@ def _parse_override(text: str):
 
 
 def _train(args) -> int:
-    from armada.train import TrainConfig, train
+    from armada.train import TrainConfig, export_state, train
     overrides = dict(args.set or [])
+    if args.export_state:
+        try:
+            files = export_state(args.out, args.export_state)
+        except FileNotFoundError as e:
+            print(f"armada train: {e}", file=sys.stderr)
+            return 2
+        print(f"armada train: the small state of {args.out} ({sum(f.stat().st_size for f in files) / 1e6:.1f} MB, "
+              f"{len(files)} files) is in {args.export_state}; continue it anywhere with "
+              f"armada train --out {args.export_state} --resume")
+        return 0
     if args.resume:
         if args.config:
             print("armada train: --resume continues the run with its saved config; drop --config", file=sys.stderr)
@@ -332,6 +342,10 @@ def main(argv=None) -> int:
                     help="override one option of the config (repeatable), e.g. --set arms=[1,1]")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint "
                                                          "(--set may then change only the budget and threads)")
+    tr.add_argument("--export-state", default=None, metavar="DIR",
+                    help="copy the small state of the run in --out (learner, counters, random streams, log; "
+                         "no buffers) to DIR and exit; --resume on DIR continues it on any machine, rebuilding "
+                         "the buffers")
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
     ev = sub.add_parser("evaluate", help="run a planner on a test set (resumable; results.csv, summary.json)")
     ev.add_argument("--planner", choices=["policy", "birrt", "baseline"], default="policy")

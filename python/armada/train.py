@@ -25,6 +25,9 @@ best evaluated one), ``bc.armadapl`` (the actor at the end of the warm start) an
 ``checkpoints/`` (learner, buffers and loop state every ``checkpoint_every`` updates, written to
 a fresh directory that a ``latest`` file then points to, so a kill -9 loses at most one
 interval).
+
+A run survives the machine too: :func:`export_state` copies its small state (a few MB, to
+commit), and resuming from it rebuilds the buffers.
 """
 
 from __future__ import annotations
@@ -418,11 +421,25 @@ class Trainer:
         ckpt = self._checkpoints() / latest.read_text().strip()
         self.state.update(json.loads((ckpt / "state.json").read_text()))
         self.sac.load(str(ckpt / "sac.pt"))
-        self.replay.load(str(ckpt / "replay.bin"))
-        self.replay.rng_state = self.state["replay_rng"]
+        # The buffers are bulk data: a checkpoint carried to a fresh machine without them (see
+        # export_state) rebuilds them. The warm-start demonstrations are replanned from their
+        # keys; the replay buffer refills from new rollouts (warmup transitions before the next
+        # update); on-failure and DAgger demonstrations come anew from the policy's failures.
+        rebuilt = False
+        if (ckpt / "replay.bin").exists():
+            self.replay.load(str(ckpt / "replay.bin"))
+            self.replay.rng_state = self.state["replay_rng"]
+        else:
+            rebuilt = True
         if self.demos is not None:
-            self.demos.load(str(ckpt / "demos.bin"))
-            self.demos.rng_state = self.state["demo_rng"]
+            if (ckpt / "demos.bin").exists():
+                self.demos.load(str(ckpt / "demos.bin"))
+                self.demos.rng_state = self.state["demo_rng"]
+            else:
+                rebuilt = True
+                self.state["prefilled"] = False
+        if rebuilt:
+            self.state["rebuilt_buffers"] = self.state.get("rebuilt_buffers", 0) + 1
         if self.env.curriculum_level is not None:
             self.env.core.set_curriculum_level(int(self.state["curriculum_level"]))
         self.state["resumes"] += 1
@@ -725,6 +742,35 @@ class Trainer:
         self.log.close()
         return {**{k: v for k, v in s.items() if k not in ("outcomes", "rng", "replay_rng", "demo_rng",
                                                              "pending_failures", "last")}, **final_eval}
+
+
+#: The files of a run that a fresh machine needs to continue it (the rest is rebuilt): paths
+#: relative to the run directory, the latest checkpoint's name standing for <latest>.
+SMALL_STATE = ("config.yaml", "log.csv", "checkpoints/latest", "checkpoints/<latest>/sac.pt",
+               "checkpoints/<latest>/state.json")
+
+
+def export_state(run, dest) -> list:
+    """Copies the small state of the run in ``run`` (networks, optimisers, targets, counters,
+    curriculum level, random streams, the log: :data:`SMALL_STATE`, a few MB) to ``dest``, to
+    commit at the end of a working step. ``train(None, out=dest, resume=True)`` continues it on
+    any machine: the buffers are rebuilt (warm-start demonstrations replanned, the replay buffer
+    refilled by new rollouts). Returns the files written."""
+    run, dest = Path(run), Path(dest)
+    latest = run / "checkpoints" / "latest"
+    if not latest.exists():
+        raise FileNotFoundError(f"{run} holds no checkpoint to export")
+    name = latest.read_text().strip()
+    written = []
+    for rel in SMALL_STATE:
+        rel = rel.replace("<latest>", name)
+        target = dest / rel
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp = target.with_name(target.name + ".tmp")
+        shutil.copyfile(run / rel, tmp)
+        os.replace(tmp, target)
+        written.append(target)
+    return written
 
 
 def train(config="fast", out="runs/default", resume: bool = False, progress: bool = True, **overrides) -> dict:

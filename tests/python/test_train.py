@@ -142,6 +142,24 @@ def test_warm_start_with_features_and_dagger_rounds(tmp_path):
         TrainConfig.from_dict({**TINY, "bc_updates": 0, "bc_dagger_rounds": 1})
 
 
+def test_a_run_continues_from_its_small_state_on_a_fresh_machine(tmp_path):
+    from armada.train import export_state
+    run, moved = tmp_path / "run", tmp_path / "committed"
+    first = train(TrainConfig.from_dict({**TINY, "eval_every": 0}), out=run, progress=False)
+    files = export_state(run, moved)
+    assert len(files) == 5 and not list(moved.rglob("*.bin"))  # no buffers travel
+    assert sum(f.stat().st_size for f in files) < 5e6
+    more = train(None, out=moved, resume=True, progress=False, total_updates=60)
+    assert more["updates"] == 60 and more["bc_steps"] == 60 and more["rebuilt_buffers"] == 1
+    # The warm-start demonstrations were replanned (40 more tasks), the learner went on from its
+    # saved update count, and the log kept the first part's rows.
+    assert more["expert_tasks"] >= first["expert_tasks"] + 40
+    log = load_log(moved)
+    assert log["updates"][log["phase"] == "sac"].max() == 60 and (log["phase"] == "bc").sum() >= 12
+    with pytest.raises(FileNotFoundError):
+        export_state(tmp_path / "nothing", tmp_path / "x")
+
+
 def test_kill_9_then_resume_loses_at_most_one_interval(tmp_path):
     run = tmp_path / "run"
     sets = [f"{k}={v}" for k, v in {**TINY, "total_updates": 400, "eval_every": 0, "eval_tasks": 0,
