@@ -22,6 +22,7 @@ A run directory holds ``config.yaml`` (the resolved options), ``log.csv`` (one r
 ``log_every`` updates; TensorBoard events as well when ``tensorboardX`` is installed),
 ``policy.armadapl`` (the latest actor, for :meth:`armada.Policy.load`), ``best.armadapl`` (the
 best evaluated one), ``bc.armadapl`` (the actor at the end of the warm start) and
+``profile.json`` (where the wall time went, see :data:`PROFILE_PARTS`) and
 ``checkpoints/`` (learner, buffers and loop state every ``checkpoint_every`` updates, written to
 a fresh directory that a ``latest`` file then points to, so a kill -9 loses at most one
 interval).
@@ -40,6 +41,7 @@ import os
 import shutil
 import time
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -365,6 +367,7 @@ class Trainer:
                       "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
                       "expert_planned": 0, "expert_stored": 0, "expert_tasks": 0, "best_eval": -1.0,
                       "log_rows": 0, "outcomes": [], "pending_failures": [], "pending_visited": [], "resumes": 0, "rng": None,
+                      "profile": {k: 0.0 for k in PROFILE_PARTS},
                       "replay_rng": None, "demo_rng": None, "last": {}}
         if resume:
             self._load_checkpoint()
@@ -375,6 +378,23 @@ class Trainer:
         self.log = _Log(self.run_dir, self.state["log_rows"] if resume else None)
         self.policy = _core.Policy.from_arrays(self.sac.actor_arrays())
         self._obs = None
+
+    @contextmanager
+    def _timed(self, part: str):
+        """Adds the block's wall time to state["profile"][part]."""
+        t = time.perf_counter()
+        try:
+            yield
+        finally:
+            prof = self.state.setdefault("profile", {})
+            prof[part] = prof.get(part, 0.0) + time.perf_counter() - t
+
+    def profile(self) -> dict:
+        """The wall time by part (PROFILE_PARTS, seconds and share) and the Python loop's rest."""
+        prof = dict(self.state.get("profile", {}))
+        wall = float(self.state["wall_time"])
+        prof["python"] = max(0.0, wall - sum(prof.values()))
+        return {k: {"seconds": round(v, 4), "share": round(v / wall, 4) if wall else 0.0} for k, v in prof.items()}
 
     # -- checkpoints ----------------------------------------------------------------------------
     def _checkpoints(self) -> Path:
@@ -549,13 +569,16 @@ class Trainer:
         """One vector env step: transitions into the replay buffer, failures queued."""
         env = self.env
         obs = self._obs
-        actions = self._act(obs)
-        next_obs, _, term, trunc, info = env.step(actions)
+        with self._timed("act"):
+            actions = self._act(obs)
+        with self._timed("env"):
+            next_obs, _, term, trunc, info = env.step(actions)
         # NEXT_STEP autoreset: an env that finished last step has just been reset, so its
         # "transition" joins two episodes and is skipped (length 0 slots are not stored).
         stored = {"sequence": obs["sequence"], "length": np.where(self._fresh[:, None], 0, obs["length"])}
         terminal = np.repeat(term[:, None], env.max_arms, axis=1).astype(np.uint8)
-        added = self.replay.add_batch(stored, actions, info["arm_rewards"], next_obs, terminal)
+        with self._timed("buffer"):
+            added = self.replay.add_batch(stored, actions, info["arm_rewards"], next_obs, terminal)
         self.state["transitions"] += int(added)
         self.state["env_steps"] += int((~self._fresh).sum())
         done = (term | trunc) & ~self._fresh
@@ -578,10 +601,12 @@ class Trainer:
         self._record_history()
         buffer = self.demos if self.demos is not None else self.replay
         if len(self.state["pending_failures"]) >= c.expert_batch:
-            self._store_demonstrations(self.state["pending_failures"], buffer)
+            with self._timed("expert"):
+                self._store_demonstrations(self.state["pending_failures"], buffer)
             self.state["pending_failures"] = []
         if len(self.state["pending_visited"]) >= c.expert_batch:
-            self._store_visited_demonstrations(self.state["pending_visited"], buffer)
+            with self._timed("expert"):
+                self._store_visited_demonstrations(self.state["pending_visited"], buffer)
             self.state["pending_visited"] = []
 
     def _record_history(self) -> None:
@@ -593,6 +618,10 @@ class Trainer:
     def evaluate(self) -> dict:
         """Success and collision rates of the current actor's mean on the held-out tasks at the
         final tolerances."""
+        with self._timed("eval"):
+            return self._evaluate()
+
+    def _evaluate(self) -> dict:
         from .baselines import run_episodes
         from .tasks import generate_tasks
         c = self.config
@@ -625,7 +654,8 @@ class Trainer:
                 "expert_planned": s["expert_planned"], "expert_stored": s["expert_stored"], **stats}
 
     def _sync_policy(self) -> None:
-        self.policy = _core.Policy.from_arrays(self.sac.actor_arrays())
+        with self._timed("sync"):
+            self.policy = _core.Policy.from_arrays(self.sac.actor_arrays())
 
     def _out_of_time(self, t0: float) -> bool:
         limit = self.config.time_limit
@@ -635,7 +665,8 @@ class Trainer:
         """Checkpoints with the wall time up to now; returns the new interval start."""
         now = time.perf_counter()
         self.state["wall_time"] += now - t0
-        self.save_checkpoint()
+        with self._timed("checkpoint"):
+            self.save_checkpoint()
         return now
 
     def run(self) -> dict:
@@ -644,7 +675,8 @@ class Trainer:
         c, s = self.config, self.state
         t0 = time.perf_counter()
         if self.demos is not None and c.prefill_demonstrations and not s["prefilled"]:
-            self._prefill()
+            with self._timed("expert"):
+                self._prefill()
             t0 = self._checkpoint(t0)
         # Behaviour-cloning warm start, with DAgger rounds.
         warm = c.bc_updates + c.bc_dagger_rounds * c.bc_dagger_updates
@@ -657,14 +689,18 @@ class Trainer:
             while s["bc_steps"] < warm and not self._out_of_time(t0):
                 if s["dagger_rounds"] < c.bc_dagger_rounds and \
                         s["bc_steps"] >= c.bc_updates + s["dagger_rounds"] * c.bc_dagger_updates:
-                    info = self._dagger_round()
+                    with self._timed("dagger"):
+                        info = self._dagger_round()
                     if bar is not None:
                         bar.write(f"dagger round {s['dagger_rounds']}: rollout success {info['success']:.3f}, "
                                   f"{info['stored']} of {info['states']} visited states labelled")
                     self.log.write(self._row("dagger", {"bc_loss": loss, "train_success": info["success"]}, t0))
                     t0 = self._checkpoint(t0)
                     continue
-                loss = self.sac.bc_update(self.demos.sample(c.batch))
+                with self._timed("sampling"):
+                    batch = self.demos.sample(c.batch)
+                with self._timed("updates"):
+                    loss = self.sac.bc_update(batch)
                 s["bc_steps"] += 1
                 if bar is not None:
                     bar.update(1)
@@ -700,7 +736,10 @@ class Trainer:
                 continue
             for _ in range(c.updates_per_round):
                 critic_only = s["critic_warmup_done"] < c.critic_warmup_updates
-                stats = self.sac.update(self._batch(), update_actor=not critic_only)
+                with self._timed("sampling"):
+                    batch = self._batch()
+                with self._timed("updates"):
+                    stats = self.sac.update(batch, update_actor=not critic_only)
                 if critic_only:
                     s["critic_warmup_done"] += 1
                     if s["critic_warmup_done"] % c.checkpoint_every == 0:
@@ -740,9 +779,18 @@ class Trainer:
         self.policy.save(str(self.run_dir / "policy.armadapl"))
         self._checkpoint(t0)
         self.log.close()
+        profile = self.profile()
+        (self.run_dir / "profile.json").write_text(json.dumps(profile, indent=1))
         return {**{k: v for k, v in s.items() if k not in ("outcomes", "rng", "replay_rng", "demo_rng",
-                                                             "pending_failures", "last")}, **final_eval}
+                                                             "pending_failures", "pending_visited", "last")},
+                **final_eval, "profile": profile}
 
+
+#: Where a run's wall time goes (state["profile"], seconds summed over resumes): gradient updates,
+#: batch sampling, the policy's exploratory actions, env steps, replay insertion, expert planning
+#: and execution (on failure and the prefill), DAgger rounds, held-out evaluations, checkpoints
+#: and policy synchronisation; the rest of the wall time is the Python loop itself.
+PROFILE_PARTS = ("updates", "sampling", "act", "env", "buffer", "expert", "dagger", "eval", "checkpoint", "sync")
 
 #: The files of a run that a fresh machine needs to continue it (the rest is rebuilt): paths
 #: relative to the run directory, the latest checkpoint's name standing for <latest>.

@@ -1,6 +1,7 @@
 """armada.train: presets, the training loop with expert demonstrations on failure, atomic
 checkpoints and resuming after kill -9, the `armada train` command."""
 
+import json
 import os
 import signal
 import subprocess
@@ -14,7 +15,7 @@ import pytest
 import armada
 
 learn = pytest.importorskip("armada._learn", reason="armada._learn not built (libtorch-dev not installed)")
-from armada.train import TrainConfig, Trainer, load_log, plot_learning_curves, train  # noqa: E402
+from armada.train import PROFILE_PARTS, TrainConfig, Trainer, load_log, plot_learning_curves, train  # noqa: E402
 
 # A run that exercises every phase in seconds.
 TINY = dict(arms=[1, 1], num_envs=8, hidden=16, actor_widths=[16, 12], critic_widths=[16], batch=32, replay=5000,
@@ -96,6 +97,12 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
     # Every failed episode's task was planned and its demonstration stored.
     assert summary["expert_tasks"] >= 40 + 4 and summary["expert_stored"] > 40
     assert summary["episodes"] > 0 and summary["transitions"] > 200
+    # The profile accounts for the wall time: every part measured, the shares summing to 1.
+    prof = summary["profile"]
+    assert set(prof) == set(PROFILE_PARTS) | {"python"}
+    assert all(prof[k]["seconds"] > 0 for k in ("updates", "act", "env", "expert", "eval", "checkpoint"))
+    assert abs(sum(v["share"] for v in prof.values()) - 1.0) < 0.02
+    assert json.loads((run / "profile.json").read_text()) == prof
     policy = armada.Policy.load(str(run / "policy.armadapl"))
     assert policy.hidden == 16
     assert (run / "best.armadapl").exists() and (run / "bc.armadapl").exists()
