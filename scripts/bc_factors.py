@@ -32,6 +32,8 @@ RUNS = {
     "raw-dagger": ("raw + DAgger", {"dagger_rounds": 4, "_dagger": True}),
     "relative+sincos-dagger": ("relative + sin/cos + DAgger", {"features": REL + ("joint_sincos",), "dagger_rounds": 4,
                                                                 "_dagger": True}),
+    "relative-dagger-recent": ("relative + DAgger, half the states from the last 20 steps",
+                               {"features": REL, "dagger_rounds": 4, "dagger_window": 20, "_dagger": True}),
     "relative-dagger-8": ("relative + DAgger, 8 rounds", {"features": REL, "dagger_rounds": 8, "_dagger": True}),
     "relative-dagger-h256": ("relative + DAgger, LSTM 256", {"features": REL, "hidden": 256, "dagger_rounds": 4,
                                                               "_dagger": True}),
@@ -45,7 +47,7 @@ def arm_range(text: str) -> tuple[int, int]:
 
 
 def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, hidden: int, seed: int,
-        threads: int, out: Path | None) -> dict:
+        threads: int, out: Path | None, buffer: int = 500_000, save: Path | None = None) -> dict:
     import armada
     from armada import _learn
     from armada.bc import BCOptions, train_bc
@@ -54,7 +56,8 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
     n_train = int(train_tasks * changes.pop("_tasks", 1.0))
     n_updates = int(updates * changes.pop("_updates", 1.0))
     dagger = changes.pop("_dagger", False)
-    opts = BCOptions(**{"hidden": hidden, "updates": n_updates, "threads": threads, "seed": seed, **changes})
+    opts = BCOptions(**{"hidden": hidden, "updates": n_updates, "threads": threads, "seed": seed, "buffer": buffer,
+                        **changes})
     if dagger:
         # The same total budget: a quarter of the updates first, then rounds share the rest.
         opts.updates = n_updates // 2
@@ -67,6 +70,9 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
     t0 = time.perf_counter()
     policy, report = train_bc(train, opts, progress=True)
     train_s = time.perf_counter() - t0
+    if save is not None:
+        save.mkdir(parents=True, exist_ok=True)
+        policy.save(str(save / f"{name}-{arms}arms.armadapl"))
     r = armada.evaluate("policy", test, policy=policy, threads=threads, progress=False)
     rec = r.records
     row = {"run": name, "what": desc, "arms": arms, "train_tasks": n_train, "updates": opts.updates + opts.dagger_rounds *
@@ -107,6 +113,8 @@ def main(argv=None) -> None:
     p.add_argument("--hidden", type=int, default=128)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--buffer", type=int, default=500_000, help="replay buffer capacity (transitions)")
+    p.add_argument("--save", type=Path, default=None, help="directory to save each run's policy in")
     p.add_argument("--out", type=Path, default=None, help="JSON-lines file to append each run's row to")
     p.add_argument("--table", type=Path, default=None, help="print the rows of this file as markdown and exit")
     p.add_argument("--smoke", action="store_true", help="a tiny run of every code path (seconds)")
@@ -121,7 +129,7 @@ def main(argv=None) -> None:
     if not a.runs:
         p.error("name --runs (or --smoke / --table)")
     for name in a.runs:
-        run(name, a.arms, a.train_tasks, a.test_tasks, a.updates, a.hidden, a.seed, a.threads, a.out)
+        run(name, a.arms, a.train_tasks, a.test_tasks, a.updates, a.hidden, a.seed, a.threads, a.out, a.buffer, a.save)
 
 
 if __name__ == "__main__":

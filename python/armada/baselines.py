@@ -53,7 +53,8 @@ class JacobianBaseline:
 
 
 def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 1, max_episodes: int | None = None,
-                 progress: bool = False, visited: int = 0, seed: int = 0) -> dict:
+                 progress: bool = False, visited: int = 0, seed: int = 0, recent: int = 0,
+                 recent_window: int = 20) -> dict:
     """Runs ``policy`` on every task of a TaskSet once, in order, through :class:`armada.VecEnv`.
     ``policy.act(obs)`` maps observations to (E, A, 6) actions; a planner that needs the env's
     state instead (``uses_env = True``, as :class:`ReplanningBiRRT`) gets ``act(env)`` and reports
@@ -66,8 +67,9 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
 
     With ``visited`` > 0 it also returns ``visited``: per task, an array (k, num_arms, 6) of up
     to ``visited`` joint configurations the episode passed through, drawn without replacement
-    (``seed``) from its steps before the end (a colliding episode's last state is left out), for
-    labelling the states a policy visits with the expert (DAgger)."""
+    (``seed``) from its steps before the end (a colliding episode's last state is left out), and
+    ``recent`` more from its last ``recent_window`` of those steps (where it collided or stalled),
+    for labelling the states a policy visits with the expert (DAgger)."""
     from .envs import VecEnv
 
     total = len(tasks) if max_episodes is None else min(len(tasks), int(max_episodes))
@@ -83,10 +85,11 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     recorded = np.zeros(total, bool)
     episode_time = np.zeros(num_envs)
     fresh = np.zeros(num_envs, bool)  # reset on this step (its action is ignored)
-    visited = int(visited)
-    if visited < 0:
-        raise ValueError(f"expected visited >= 0, got {visited}")
-    if visited:
+    visited, recent = int(visited), int(recent)
+    if visited < 0 or recent < 0 or recent_window < 1:
+        raise ValueError(f"expected visited, recent >= 0 and recent_window >= 1, got {visited}, {recent}, {recent_window}")
+    record_states = visited + recent > 0
+    if record_states:
         rng = np.random.default_rng(seed)
         history = np.zeros((env.config.max_steps + 1, num_envs, env.max_arms, 6))
         states = [None] * total
@@ -108,7 +111,7 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
             weight = np.where(fresh, 0, np.maximum(env.core.num_arms, 1)).astype(float)
             episode_time += dt * weight / max(weight.sum(), 1.0)
         obs, _, term, trunc, info = env.step(actions)
-        if visited:
+        if record_states:
             record()
         done = (term | trunc) & ~fresh
         # A finished env still reports its episode's task index; sequential order wraps around,
@@ -122,10 +125,12 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
                 truncated[k] = trunc[e]
                 steps[k] = info["episode_steps"][e]
                 compute_time[k] = policy.compute_time[e] if uses_env else episode_time[e]
-                if visited:
+                if record_states:
                     end = int(info["episode_steps"][e]) + (0 if collided[k] else 1)  # steps 0..end-1
-                    pick = np.sort(rng.choice(end, size=min(visited, end), replace=False))
-                    states[k] = history[pick, e, :int(info["num_arms"][e])].copy()
+                    first = max(0, end - recent_window)
+                    pick = np.union1d(rng.choice(end, size=min(visited, end), replace=False),
+                                      first + rng.choice(end - first, size=min(recent, end - first), replace=False))
+                    states[k] = history[pick.astype(np.int64), e, :int(info["num_arms"][e])].copy()
                 if bar is not None:
                     bar.update(1)
             episode_time[e] = 0.0
@@ -136,7 +141,7 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
     out = {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
            "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms}
-    if visited:
+    if record_states:
         out["visited"] = states
     return out
 

@@ -49,6 +49,9 @@ class BCOptions:
     """Visited states labelled per failed episode."""
     dagger_updates: int = 2000
     """Gradient steps after each DAgger round."""
+    dagger_window: int = 0
+    """With > 0, half of each failed episode's labelled states come from its last
+    ``dagger_window`` steps (where it collided or stalled), the rest from the whole episode."""
     features: tuple = ()
     """Input features the network derives from each element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
@@ -92,15 +95,18 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
 
 
 def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", states: int = 4, threads: int = 2,
-                         config=None, seed: int = 0) -> dict:
+                         config=None, seed: int = 0, window: int = 0) -> dict:
     """One DAgger round: runs ``policy`` on ``tasks`` and, for every failed episode, plans the
     expert from ``states`` configurations it visited (to the task's goal) and stores the
-    executed demonstrations in ``buffer``. Returns counts: episodes, success (of the rollout),
-    states, planned, stored."""
+    executed demonstrations in ``buffer``; with ``window`` > 0, half of the states come from the
+    episode's last ``window`` steps. Returns counts: episodes, success (of the rollout), states,
+    planned, stored."""
     from .baselines import run_episodes
     from .envs import load_env_config
     cfg = load_env_config(config)
-    r = run_episodes(policy, tasks, config=cfg, threads=threads, visited=states, seed=seed)
+    near = states // 2 if window > 0 else 0
+    r = run_episodes(policy, tasks, config=cfg, threads=threads, visited=states - near, recent=near,
+                     recent_window=max(1, window), seed=seed)
     rows, starts = [], []
     for k in np.flatnonzero(~r["success"]):
         for q in r["visited"][k]:
@@ -161,7 +167,7 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
         idx = (first + np.arange(min(o.dagger_tasks, len(tasks)))) % len(tasks)
         policy = _core.Policy.from_arrays(trainer.arrays())
         info = label_visited_states(policy, tasks.select(idx), buffer, o.dagger_states, o.threads, config,
-                                    seed=o.seed + r)
+                                    seed=o.seed + r, window=o.dagger_window)
         info.update(round=r + 1, update=u, transitions=len(buffer), seconds=time.perf_counter() - t0)
         rounds.append(info)
         if bar is not None:

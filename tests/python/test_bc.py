@@ -141,3 +141,17 @@ def test_factor_study_script_smoke(tmp_path):
     table = subprocess.run([sys.executable, str(script), "--table", str(out)], check=True, capture_output=True,
                            text=True).stdout
     assert len(table.strip().splitlines()) == 4 and "relative-dagger" in table
+
+
+def test_recent_visited_states_come_from_the_end_of_the_episode():
+    policy = armada.Policy.random(hidden=16, seed=1, features=["relative_target"])
+    tasks = armada.generate_tasks(3, arms=1, seed=8)
+    full = armada.run_episodes(policy, tasks, visited=600, threads=1)  # every state (deterministic rollouts)
+    r = armada.run_episodes(policy, tasks, recent=3, recent_window=5, threads=1)
+    for k in range(3):
+        states, last = r["visited"][k], full["visited"][k][-5:]
+        assert len(states) == min(3, len(full["visited"][k]))
+        for q in states:  # each is one of the episode's last 5 states
+            assert np.abs(last - q).reshape(len(last), -1).max(axis=1).min() == 0.0
+    with pytest.raises(ValueError, match="recent_window"):
+        armada.run_episodes(policy, tasks, recent=1, recent_window=0)
