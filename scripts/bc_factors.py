@@ -34,6 +34,8 @@ RUNS = {
                                                                 "_dagger": True}),
     "relative-dagger-recent": ("relative + DAgger, half the states from the last 20 steps",
                                {"features": REL, "dagger_rounds": 4, "dagger_window": 20, "_dagger": True}),
+    "relative-dagger-shortcut": ("relative + DAgger, shortcut expert paths",
+                                 {"features": REL, "dagger_rounds": 4, "shortcut": True, "_dagger": True}),
     "relative-dagger-8": ("relative + DAgger, 8 rounds", {"features": REL, "dagger_rounds": 8, "_dagger": True}),
     "relative-dagger-h256": ("relative + DAgger, LSTM 256", {"features": REL, "hidden": 256, "dagger_rounds": 4,
                                                               "_dagger": True}),

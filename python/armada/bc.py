@@ -52,26 +52,31 @@ class BCOptions:
     dagger_window: int = 0
     """With > 0, half of each failed episode's labelled states come from its last
     ``dagger_window`` steps (where it collided or stalled), the rest from the whole episode."""
+    shortcut: bool = False
+    """Shortcut the expert's paths before converting them to actions (shorter, more canonical
+    demonstrations)."""
     features: tuple = ()
     """Input features the network derives from each element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
 
 
 def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
-                         threads: int = 2) -> tuple[int, int]:
-    """Plans tasks ``keys`` of a C++ task source with BiRRT and executes the solved ones through
-    the env (``config``: its tolerances end the execution) into ``buffer``. Planning executes them
-    too, so a demonstration that collides in the env is replanned at 0.01 rad before it is
-    stored. Returns (planned, stored)."""
+                         threads: int = 2, shortcut: bool = False) -> tuple[int, int]:
+    """Plans tasks ``keys`` of a C++ task source with BiRRT (``shortcut``: shortened by random
+    shortcutting) and executes the solved ones through the env (``config``: its tolerances end
+    the execution) into ``buffer``. Planning executes them too, so a demonstration that collides
+    in the env is replanned at 0.01 rad before it is stored. Returns (planned, stored)."""
     keys = np.asarray(keys, dtype=np.uint64)
-    raw = _core.plan_experts(source, keys, config, "native", _core.BiRRTOptions(), _core.ExpertActionOptions(),
+    opts = _core.BiRRTOptions()
+    opts.shortcut = bool(shortcut)
+    raw = _core.plan_experts(source, keys, config, "native", opts, _core.ExpertActionOptions(),
                              True, int(threads), True, 0.01)
     stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], config)
     return int(raw["success"].sum()), int(stored)
 
 
 def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads: int = 2, config=None,
-                           progress: bool = False, batch: int = 500) -> dict:
+                           progress: bool = False, batch: int = 500, shortcut: bool = False) -> dict:
     """Plans every task with BiRRT and executes the solved ones through the env into ``buffer``.
     Returns counts: tasks, planned, reached (executions that reached the targets), transitions."""
     from .envs import load_env_config
@@ -84,7 +89,7 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
         bar = tqdm(total=len(tasks), unit="task", desc="demonstrations")
     for start in range(0, len(tasks), batch):
         keys = np.arange(start, min(len(tasks), start + batch), dtype=np.uint64)
-        p, r = store_demonstrations(source, keys, buffer, cfg, threads)
+        p, r = store_demonstrations(source, keys, buffer, cfg, threads, shortcut)
         planned += p
         reached += r
         if bar is not None:
@@ -95,7 +100,7 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
 
 
 def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", states: int = 4, threads: int = 2,
-                         config=None, seed: int = 0, window: int = 0) -> dict:
+                         config=None, seed: int = 0, window: int = 0, shortcut: bool = False) -> dict:
     """One DAgger round: runs ``policy`` on ``tasks`` and, for every failed episode, plans the
     expert from ``states`` configurations it visited (to the task's goal) and stores the
     executed demonstrations in ``buffer``; with ``window`` > 0, half of the states come from the
@@ -118,7 +123,7 @@ def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", s
         return out
     sub = tasks.select(np.asarray(rows))
     sub.start = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for q in starts])
-    planned, stored = store_demonstrations(sub.to_source(), np.arange(len(sub)), buffer, cfg, threads)
+    planned, stored = store_demonstrations(sub.to_source(), np.arange(len(sub)), buffer, cfg, threads, shortcut)
     out.update(planned=planned, stored=stored)
     return out
 
@@ -135,7 +140,8 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
         raise ImportError("behaviour cloning needs armada._learn (build with libtorch-dev installed)") from e
     o = options or BCOptions()
     buffer = _core.ReplayBuffer(o.buffer, seed=o.seed)
-    stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress)
+    stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress,
+                                   shortcut=o.shortcut)
     if len(buffer) == 0:
         raise RuntimeError("no demonstrations: no task was solved")
     trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed, list(o.features))
@@ -167,7 +173,7 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
         idx = (first + np.arange(min(o.dagger_tasks, len(tasks)))) % len(tasks)
         policy = _core.Policy.from_arrays(trainer.arrays())
         info = label_visited_states(policy, tasks.select(idx), buffer, o.dagger_states, o.threads, config,
-                                    seed=o.seed + r, window=o.dagger_window)
+                                    seed=o.seed + r, window=o.dagger_window, shortcut=o.shortcut)
         info.update(round=r + 1, update=u, transitions=len(buffer), seconds=time.perf_counter() - t0)
         rounds.append(info)
         if bar is not None:

@@ -856,7 +856,8 @@ def load_log(run) -> dict:
 def plot_learning_curves(runs: dict, path=None):
     """Success against env steps and against wall time for runs {label: run directory}: the
     training success (at the curriculum's tolerance, last 100 episodes) and the held-out success
-    at 2 cm / 0.1 rad (from the end of the warm start, marked by a dotted line, on). Returns the
+    at 2 cm / 0.1 rad (from the end of the warm start, marked by a dotted line, on), and for a
+    run on a team-size mix, the held-out success of each team size (dashed). Returns the
     matplotlib figure (saved to ``path`` when given)."""
     import matplotlib
     if path is not None:
@@ -865,12 +866,17 @@ def plot_learning_curves(runs: dict, path=None):
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for label, run in runs.items():
         log = load_log(run)
-        sac = log["phase"] != "bc"
+        sac = ~np.isin(log["phase"], ("bc", "dagger"))
         ev = ~np.isnan(log["eval_success"])  # the warm start's evaluation (a "bc" row) included
         for ax, x in zip(axes, ("env_steps", "wall_time")):
             xs = log[x] if x == "env_steps" else log[x] / 3600.0
             line, = ax.plot(xs[sac], log["train_success"][sac], alpha=0.5, label=f"{label}: training (curriculum)")
             ax.plot(xs[ev], log["eval_success"][ev], "o-", color=line.get_color(), label=f"{label}: held-out 2 cm")
+            sizes = [n for n in range(1, 5) if np.isfinite(log[f"eval_success_{n}"][ev]).any()]
+            for k, n in enumerate(sizes if len(sizes) > 1 else []):
+                ax.plot(xs[ev], log[f"eval_success_{n}"][ev], ls="--", marker="x", ms=3, lw=0.8,
+                        color=line.get_color(), alpha=0.35 + 0.65 * (k + 1) / len(sizes),
+                        label=f"{label}: held-out, {n} arm{'s' if n > 1 else ''}")
             if (~sac).any():  # where the warm start (demonstrations, cloning) ended
                 ax.axvline(xs[~sac][-1], color=line.get_color(), ls=":", lw=1)
     axes[0].set_xlabel("env steps")
