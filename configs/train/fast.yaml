@@ -6,8 +6,14 @@
 # that keeps it near the demonstrations while the critics are still poor (without them the
 # first SAC updates undid the warm start: 1-arm held-out success fell to 1%). A failed task's
 # demonstration is planned from its start and from a state the failed episode visited, so the
-# demonstrations cover the states the policy drifts into. Smaller networks and batches than the
-# paper buy more updates per hour.
+# demonstrations cover the states the policy drifts into. Smaller batches than the paper buy
+# more updates per hour.
+#
+# The imitation stage is what makes teams work (docs/results/training/imitation.md): the network
+# gets the target relative to its end effector (an input feature), the expert's paths are
+# shortcut (canonical demonstrations), and DAgger rounds label the states the cloned policy
+# visits with the expert. Cloning on the raw observation reached 0% at two arms; with these,
+# 73% (3k demonstrations, 8k steps).
 
 env: curriculum
 arms: [1, 4]
@@ -17,7 +23,7 @@ env_threads: 1
 torch_threads: 2
 seed: 0
 
-hidden: 128
+hidden: 256
 actor_widths: [128, 64, 12]
 critic_widths: [128, 64]
 critic_layer_norm: true
@@ -29,6 +35,7 @@ alpha: 0.001
 min_variance: 1.0e-8
 max_variance: 0.1
 bc_weight: 30.0
+features: [relative_target]
 
 batch: 256
 replay: 200000
@@ -38,12 +45,17 @@ updates_per_round: 1
 expert_on_failure: true
 expert_batch: 16
 expert_from: both
+expert_shortcut: true
 expert_rewind: 40
-demo_buffer: 1000000
+demo_buffer: 2000000
 demo_fraction: 0.5
-prefill_demonstrations: 10000
+prefill_demonstrations: 12000
 bc_updates: 12000
 bc_lr: 1.0e-3
+bc_dagger_rounds: 4
+bc_dagger_tasks: 2000
+bc_dagger_states: 4
+bc_dagger_updates: 3000
 critic_warmup_updates: 2000
 
 total_updates: 20000
@@ -51,6 +63,6 @@ time_limit: 0
 log_every: 20
 checkpoint_every: 1000
 eval_every: 500
-eval_tasks: 100
+eval_tasks: 200
 eval_config: default
 keep_checkpoints: 2

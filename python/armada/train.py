@@ -122,6 +122,9 @@ class TrainConfig:
     """Where a failed task's demonstration starts: "start" (the task's start, the paper),
     "visited" (a state the failed episode visited, up to expert_rewind steps before it ended, so
     the demonstration covers the states the policy actually reaches), or "both"."""
+    expert_shortcut: bool = False
+    """Shortcut the expert's paths before they become demonstrations (every demonstration: the
+    prefill, on failure, DAgger); shorter, more canonical paths are easier to imitate."""
     expert_rewind: int = 40
     """Steps before a failed episode's end among which the "visited" start is drawn."""
     demo_buffer: int = 0
@@ -476,7 +479,8 @@ class Trainer:
         if tolerances is None:
             tolerances = (self.env.core.position_tolerance, self.env.core.orientation_tolerance)
         cfg.position_tolerance, cfg.orientation_tolerance = float(tolerances[0]), float(tolerances[1])
-        planned, stored = store_demonstrations(source, keys, buffer, cfg, self.config.env_threads)
+        planned, stored = store_demonstrations(source, keys, buffer, cfg, self.config.env_threads,
+                                               self.config.expert_shortcut)
         self.state["expert_tasks"] += len(keys)
         self.state["expert_planned"] += planned
         self.state["expert_stored"] += stored
@@ -506,7 +510,8 @@ class Trainer:
         self._sync_policy()
         final = load_env_config(c.eval_config)
         info = label_visited_states(self.policy, self._task_set(keys), self.demos, c.bc_dagger_states,
-                                    c.env_threads, config=final, seed=c.seed + s["dagger_rounds"])
+                                    c.env_threads, config=final, seed=c.seed + s["dagger_rounds"],
+                                    shortcut=c.expert_shortcut)
         s["expert_tasks"] += info["states"]
         s["expert_planned"] += info["planned"]
         s["expert_stored"] += info["stored"]
