@@ -79,7 +79,8 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
     rec = r.records
     row = {"run": name, "what": desc, "arms": arms, "train_tasks": n_train, "updates": opts.updates + opts.dagger_rounds *
            opts.dagger_updates, "hidden": opts.hidden, "features": list(opts.features),
-           "dagger_rounds": opts.dagger_rounds, "transitions": report["demonstrations"]["transitions"],
+           "dagger_rounds": opts.dagger_rounds, "buffer": opts.buffer,
+           "transitions": report["demonstrations"]["transitions"],
            "dagger_demos": sum(d["stored"] for d in report["dagger"]),
            "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,
            "test_tasks": len(test), "success": r.success_rate(), "collided": float(rec["collided"].mean()),
@@ -95,12 +96,14 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
 
 def table(path: Path) -> str:
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    lines = ["| arms | run | what | demo tasks | updates | held-out success | collided | timed out | train s |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| arms | run | seed | what | demo tasks | first demos (transitions) | buffer | updates | held-out success "
+             "| collided | timed out | train s |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         by = r.get("success_by_arms") or {}
         what = r["what"] + (" (" + ", ".join(f"{n} arms {v:.2f}" for n, v in by.items()) + ")" if by else "")
-        lines.append(f"| {r['arms']} | {r['run']} | {what} | {r['train_tasks']} | {r['updates']} | "
+        lines.append(f"| {r['arms']} | {r['run']} | {r['seed']} | {what} | {r['train_tasks']} | {r['transitions']} | "
+                     f"{r.get('buffer', '')} | {r['updates']} | "
                      f"**{r['success']:.3f}** | {r['collided']:.3f} | {r['truncated']:.3f} | {r['train_seconds']:.0f} |")
     return "\n".join(lines)
 

@@ -61,8 +61,8 @@ critic_warmup_updates: 2000
 total_updates: 20000
 time_limit: 0
 log_every: 20
-checkpoint_every: 1000
-eval_every: 500
+checkpoint_every: 2000
+eval_every: 1000
 eval_tasks: 200
 eval_config: default
 keep_checkpoints: 2
