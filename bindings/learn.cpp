@@ -250,6 +250,8 @@ void init_learn(py::module_& m) {
       .def_property_readonly("hidden", [](const Policy& p) { return p.weights().hidden; }, "LSTM hidden units.")
       .def_property_readonly("input_size", [](const Policy& p) { return p.weights().input_size; },
                              "LSTM input floats: the 107-float element plus its features'.")
+      .def_property_readonly("element_size", &Policy::element_size,
+                             "Floats per observation element it reads (107, the env's).")
       .def_property_readonly("features", [](const Policy& p) { return features::names(p.weights().features); },
                              "Names of the input features the network derives from each element.")
       .def_property_readonly("output_size", &Policy::output_size)
