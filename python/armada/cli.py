@@ -308,7 +308,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="plan a random multi-arm task through the env and animate it")
-    demo.add_argument("--arms", type=int, default=2, help="number of arms (default 2)")
+    demo.add_argument("--arms", type=int, default=4, help="number of arms (default 4)")
     demo.add_argument("--seed", type=int, default=0)
     demo.add_argument("--out", default="armada_demo.gif", help="animation to write, .gif or .mp4 ('' for none)")
     demo.add_argument("--episodes", type=int, default=50,

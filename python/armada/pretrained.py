@@ -12,7 +12,7 @@ from pathlib import Path
 from . import _core
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
-DEFAULT = "ur5-2arm"
+DEFAULT = "ur5"
 
 
 def available_policies() -> list[str]:
@@ -30,15 +30,16 @@ def pretrained_path(name: str = DEFAULT) -> Path:
 
 def policy_for_arms(num_arms: int) -> str:
     """The name of the shipped policy trained on the team size nearest ``num_arms`` (by the
-    "arms" range of its training record; ties go to the larger teams), or DEFAULT when no record
-    says."""
+    "arms" range of its training record; among ranges that hold it, the narrowest, a specialist
+    before the general policy; remaining ties go to the larger teams), or DEFAULT when no
+    record says."""
     best, best_key = None, None
     for name in available_policies():
         arms = pretrained_info(name).get("arms")
         if not arms:
             continue
         gap = 0 if arms[0] <= num_arms <= arms[1] else min(abs(num_arms - arms[0]), abs(num_arms - arms[1]))
-        key = (gap, -arms[1])
+        key = (gap, arms[1] - arms[0], -arms[1])
         if best_key is None or key < best_key:
             best, best_key = name, key
     return best or DEFAULT

@@ -22,7 +22,8 @@ def run_notebook(name: str, parameters: str, cwd: Path):
 
 def test_train_notebook_trains_evaluates_and_records(tmp_path):
     params = ('RUN_DIR = "run"\nARMS = [1, 1]\n'
-              'BUDGET = dict(prefill_demonstrations=30, bc_updates=20, critic_warmup_updates=2, total_updates=10, '
+              'BUDGET = dict(prefill_demonstrations=30, bc_updates=20, bc_dagger_rounds=1, bc_dagger_tasks=4, '
+              'bc_dagger_updates=5, critic_warmup_updates=2, total_updates=10, '
               'eval_every=5, eval_tasks=4, checkpoint_every=5, hidden=16, actor_widths=[16, 12], critic_widths=[16], '
               'batch=32, warmup=100, num_envs=4, replay=2000, demo_buffer=2000)\nEVAL_TASKS = 3')
     nb = run_notebook("train.ipynb", params, tmp_path)
