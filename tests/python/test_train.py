@@ -21,7 +21,7 @@ from armada.train import PROFILE_PARTS, TrainConfig, Trainer, load_log, plot_lea
 TINY = dict(arms=[1, 1], num_envs=8, hidden=16, actor_widths=[16, 12], critic_widths=[16], batch=32, replay=5000,
             warmup=200, demo_buffer=5000, prefill_demonstrations=40, bc_updates=60, critic_warmup_updates=3,
             total_updates=40, log_every=5, checkpoint_every=10, eval_every=20, eval_tasks=8, torch_threads=1,
-            expert_from="both", bc_lr=1e-3, expert_batch=4)
+            expert_from="both", bc_lr=1e-3, expert_batch=4, bc_dagger_rounds=0)
 
 
 def test_presets_load_and_bad_options_raise():
@@ -194,7 +194,7 @@ def test_kill_9_then_resume_loses_at_most_one_interval(tmp_path):
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stdout + out.stderr
     log = load_log(run)
-    sac = log["phase"] != "bc"
+    sac = ~np.isin(log["phase"], ("bc", "dagger"))
     updates = log["updates"][sac]
     # One row per log interval, none repeated or missing across the kill.
     assert np.all(np.diff(updates[:-1]) == 5) and updates[-1] == 400
