@@ -239,38 +239,26 @@ def _parse_override(text: str):
 def _train(args) -> int:
     from armada.train import TrainConfig, export_state, train
     overrides = dict(args.set or [])
-    if args.export_state:
-        try:
+    if args.resume and args.config:
+        print("armada train: --resume continues the run with its saved config; drop --config", file=sys.stderr)
+        return 2
+    try:  # bad options, a missing run or an occupied directory: a message, not a traceback
+        if args.export_state:
             files = export_state(args.out, args.export_state)
-        except FileNotFoundError as e:
-            print(f"armada train: {e}", file=sys.stderr)
-            return 2
-        print(f"armada train: the small state of {args.out} ({sum(f.stat().st_size for f in files) / 1e6:.1f} MB, "
-              f"{len(files)} files) is in {args.export_state}; continue it anywhere with "
-              f"armada train --out {args.export_state} --resume")
-        return 0
-    if args.resume:
-        if args.config:
-            print("armada train: --resume continues the run with its saved config; drop --config", file=sys.stderr)
-            return 2
-        try:
+            print(f"armada train: the small state of {args.out} ({sum(f.stat().st_size for f in files) / 1e6:.1f} MB, "
+                  f"{len(files)} files) is in {args.export_state}; continue it anywhere with "
+                  f"armada train --out {args.export_state} --resume")
+            return 0
+        if args.resume:
             summary = train(None, out=args.out, resume=True, progress=not args.quiet, **overrides)
-        except (FileNotFoundError, ValueError) as e:
-            print(f"armada train: {e}", file=sys.stderr)
-            return 2
-    else:
-        try:
+        else:
             cfg = TrainConfig.from_yaml(args.config or "fast")
             if overrides:
                 cfg = cfg.replace(**overrides)
-        except (ValueError, FileNotFoundError, TypeError) as e:
-            print(f"armada train: {e}", file=sys.stderr)
-            return 2
-        try:
             summary = train(cfg, out=args.out, progress=not args.quiet)
-        except FileExistsError as e:
-            print(f"armada train: {e}", file=sys.stderr)
-            return 2
+    except (FileNotFoundError, FileExistsError, ValueError, TypeError) as e:
+        print(f"armada train: {e}", file=sys.stderr)
+        return 2
     print(f"armada train: {summary['updates']} updates, {summary['env_steps']} env steps, "
           f"{summary['wall_time'] / 60:.1f} min; held-out success {summary.get('eval_success', float('nan')):.1%}; "
           f"policy in {args.out}/policy.armadapl")

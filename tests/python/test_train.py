@@ -156,6 +156,9 @@ def test_a_run_continues_from_its_small_state_on_a_fresh_machine(tmp_path):
     files = export_state(run, moved)
     assert len(files) == 5 and not list(moved.rglob("*.bin"))  # no buffers travel
     assert sum(f.stat().st_size for f in files) < 5e6
+    from armada.cli import main
+    assert main(["train", "--out", str(run), "--export-state", str(tmp_path / "via-cli")]) == 0
+    assert (tmp_path / "via-cli" / "checkpoints" / "latest").read_text() == (run / "checkpoints" / "latest").read_text()
     more = train(None, out=moved, resume=True, progress=False, total_updates=60)
     assert more["updates"] == 60 and more["bc_steps"] == 60 and more["rebuilt_buffers"] == 1
     # The warm-start demonstrations were replanned (40 more tasks), the learner went on from its
@@ -208,3 +211,4 @@ def test_cli_train_reports_bad_options(tmp_path):
     assert main(["train", "--out", str(tmp_path / "x"), "--resume", "--set", "batch=3"]) == 2
     assert main(["train", "--out", str(tmp_path / "x"), "--resume", "--config", "fast"]) == 2
     assert main(["train", "--out", str(tmp_path / "empty"), "--resume", "--quiet"]) == 2
+    assert main(["train", "--out", str(tmp_path / "empty"), "--export-state", str(tmp_path / "to")]) == 2
