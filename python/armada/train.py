@@ -879,9 +879,10 @@ def plot_learning_curves(runs: dict, path=None):
             ax.plot(xs[ev], log["eval_success"][ev], "o-", color=line.get_color(), label=f"{label}: held-out 2 cm")
             sizes = [n for n in range(1, 5) if np.isfinite(log[f"eval_success_{n}"][ev]).any()]
             for k, n in enumerate(sizes if len(sizes) > 1 else []):
-                ax.plot(xs[ev], log[f"eval_success_{n}"][ev], ls="--", marker="x", ms=3, lw=0.8,
-                        color=line.get_color(), alpha=0.35 + 0.65 * (k + 1) / len(sizes),
-                        label=f"{label}: held-out, {n} arm{'s' if n > 1 else ''}")
+                # One run: a colour per team size; several: the run's colour, a marker per size.
+                color = plt.cm.viridis(k / max(1, len(sizes) - 1) * 0.85) if len(runs) == 1 else line.get_color()
+                ax.plot(xs[ev], log[f"eval_success_{n}"][ev], ls="--", marker="vs^D"[(n - 1) % 4], ms=3, lw=0.8,
+                        color=color, label=f"{label}: held-out, {n} arm{'s' if n > 1 else ''}")
             if (~sac).any():  # where the warm start (demonstrations, cloning) ended
                 ax.axvline(xs[~sac][-1], color=line.get_color(), ls=":", lw=1)
     axes[0].set_xlabel("env steps")
