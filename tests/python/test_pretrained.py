@@ -36,12 +36,12 @@ def test_the_policy_for_a_team_size_is_the_nearest_trained_one(monkeypatch):
                                                                       "big"]
 
 
-@pytest.mark.parametrize("arms,least", [(1, 0.78), (2, 0.6)])
+@pytest.mark.parametrize("arms,least", [(1, 0.9), (2, 0.8)])
 def test_the_shipped_policy_beats_the_baseline(arms, least):
     tasks = armada.generate_tasks(60, arms=arms, seed=4242)
     policy = armada.run_episodes(armada.pretrained_policy(), tasks)
     baseline = armada.run_episodes(armada.JacobianBaseline(), tasks)
-    # Measured on these tasks: 0.85 against the baseline's 0.72 at 1 arm, 0.70 against 0.48 at 2 arms.
+    # Measured on these tasks: 0.97 against the baseline's 0.72 at 1 arm, 0.90 against 0.48 at 2 arms.
     assert policy["success_rate"] >= least and policy["success_rate"] > baseline["success_rate"]
     assert np.all(policy["steps"][policy["success"]] < 500)
 

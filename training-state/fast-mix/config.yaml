@@ -1,0 +1,56 @@
+env: curriculum
+arms:
+- 1
+- 4
+mode: static
+num_envs: 16
+env_threads: 1
+torch_threads: 1
+seed: 0
+hidden: 256
+actor_widths:
+- 128
+- 64
+- 12
+critic_widths:
+- 128
+- 64
+critic_layer_norm: true
+actor_lr: 0.0001
+critic_lr: 0.001
+gamma: 0.99
+tau: 0.005
+alpha: 0.001
+min_variance: 1.0e-08
+max_variance: 0.1
+bc_weight: 30.0
+features:
+- relative_target
+batch: 256
+replay: 200000
+warmup: 2000
+env_steps_per_round: 4
+updates_per_round: 1
+expert_on_failure: true
+expert_batch: 16
+expert_from: both
+expert_shortcut: true
+expert_rewind: 40
+demo_buffer: 2000000
+demo_fraction: 0.5
+prefill_demonstrations: 12000
+bc_updates: 12000
+bc_lr: 0.001
+bc_dagger_rounds: 4
+bc_dagger_tasks: 2000
+bc_dagger_states: 4
+bc_dagger_updates: 3000
+critic_warmup_updates: 2000
+total_updates: 100000
+time_limit: 4200
+log_every: 20
+checkpoint_every: 2000
+eval_every: 1000
+eval_tasks: 200
+eval_config: default
+keep_checkpoints: 2
