@@ -167,6 +167,11 @@ class TrainConfig:
     """Env config of the evaluation."""
     keep_checkpoints: int = 2
     """Checkpoints kept on disk."""
+    checkpoint_demonstrations: bool = True
+    """Write the demonstration buffer into every checkpoint. It can be gigabytes (the fast
+    preset's is 5 GB), and writing it took 15% of a run's wall time. Without it, a resume
+    rebuilds the buffer as on a fresh machine: the warm-start demonstrations are replanned, and
+    on-failure and DAgger demonstrations come anew."""
 
     @classmethod
     def from_yaml(cls, path) -> "TrainConfig":
@@ -267,7 +272,7 @@ _EVAL_SEED = 987_654_321
 
 #: Options a resumed run may change: its budget and the threads it runs on, never what it learns.
 RESUMABLE_CHANGES = ("torch_threads", "env_threads", "time_limit", "total_updates", "checkpoint_every",
-                     "keep_checkpoints")
+                     "keep_checkpoints", "checkpoint_demonstrations")
 
 _LOG_FIELDS = ["phase", "updates", "env_steps", "transitions", "episodes", "wall_time", "train_success",
                "train_collision", "curriculum_level", "position_tolerance", "eval_success", "eval_collision",
@@ -415,7 +420,7 @@ class Trainer:
         tmp.mkdir()
         self.sac.save(str(tmp / "sac.pt"))
         self.replay.save(str(tmp / "replay.bin"))
-        if self.demos is not None:
+        if self.demos is not None and self.config.checkpoint_demonstrations:
             self.demos.save(str(tmp / "demos.bin"))
         self.state["outcomes"] = list(self.outcomes)
         self.state["rng"] = self.rng.bit_generator.state

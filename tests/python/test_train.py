@@ -168,6 +168,13 @@ def test_a_run_continues_from_its_small_state_on_a_fresh_machine(tmp_path):
     assert log["updates"][log["phase"] == "sac"].max() == 60 and (log["phase"] == "bc").sum() >= 12
     with pytest.raises(FileNotFoundError):
         export_state(tmp_path / "nothing", tmp_path / "x")
+    # Checkpoints without the demonstration buffer resume the same way, in place.
+    lean = tmp_path / "lean"
+    train(TrainConfig.from_dict({**TINY, "eval_every": 0, "checkpoint_demonstrations": False}), out=lean,
+          progress=False)
+    assert not list((lean / "checkpoints").rglob("demos.bin")) and list((lean / "checkpoints").rglob("replay.bin"))
+    again = train(None, out=lean, resume=True, progress=False, total_updates=50)
+    assert again["updates"] == 50 and again["rebuilt_buffers"] == 1
 
 
 def test_kill_9_then_resume_loses_at_most_one_interval(tmp_path):
