@@ -155,3 +155,18 @@ def test_recent_visited_states_come_from_the_end_of_the_episode():
             assert np.abs(last - q).reshape(len(last), -1).max(axis=1).min() == 0.0
     with pytest.raises(ValueError, match="recent_window"):
         armada.run_episodes(policy, tasks, recent=1, recent_window=0)
+
+
+def test_failure_modes_script_accounts_for_every_episode():
+    import importlib.util
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "scripts" / "failure_modes.py"
+    spec = importlib.util.spec_from_file_location("failure_modes", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    tasks = armada.generate_tasks(12, arms=2, seed=9)
+    r = mod.failure_modes(armada.Policy.random(hidden=16, seed=3), tasks)  # a random policy collides
+    assert r["tasks"] == 12 and abs(r["success"] + r["truncated"] + r["collided"] - 1.0) < 1e-9
+    assert sum(r["collisions"].values()) == round(r["collided"] * 12) > 0
+    with pytest.raises(ValueError, match="one team size"):
+        mod.failure_modes(armada.Policy.random(hidden=16), armada.generate_tasks(4, arms=(1, 2), seed=1))
