@@ -10,6 +10,7 @@
 #include "armada/learn/policy.hpp"
 #include "armada/learn/replay_buffer.hpp"
 #include "common.hpp"
+#include "feature_arrays.hpp"
 
 namespace armada::bindings {
 
@@ -207,11 +208,7 @@ void init_learn(py::module_& m) {
         PolicyWeights w;
         w.hidden = static_cast<int>(ih.shape(0) / 4);
         w.input_size = static_cast<int>(ih.shape(1));
-        if (arrays.contains("features")) {
-          py::array_t<std::int64_t, py::array::forcecast> f = py::array_t<std::int64_t, py::array::forcecast>::ensure(arrays["features"]);
-          if (!f || f.size() != 1 || f.data()[0] < 0) throw py::value_error("expected 'features' to hold one feature-bit integer");
-          w.features = static_cast<std::uint32_t>(f.data()[0]);
-        }
+        w.features = feature_bits_of(arrays);
         const long H = w.hidden;
         w.weight_ih = matrix_of(arrays, "lstm.weight_ih_l0", 4 * H, w.input_size);
         w.weight_hh = matrix_of(arrays, "lstm.weight_hh_l0", 4 * H, H);
@@ -238,7 +235,7 @@ void init_learn(py::module_& m) {
         d["lstm.weight_hh_l0"] = array_of(w.weight_hh, false);
         d["lstm.bias_ih_l0"] = array_of(w.bias_ih, true);
         d["lstm.bias_hh_l0"] = array_of(w.bias_hh, true);
-        d["features"] = py::array_t<std::int64_t>(1, std::vector<std::int64_t>{static_cast<std::int64_t>(w.features)}.data());
+        d["features"] = feature_bits_array(w.features);
         for (size_t k = 0; k < w.mlp_weights.size(); ++k) {
           d[("mlp." + std::to_string(k) + ".weight").c_str()] = array_of(w.mlp_weights[k], false);
           d[("mlp." + std::to_string(k) + ".bias").c_str()] = array_of(w.mlp_biases[k], true);

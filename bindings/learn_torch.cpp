@@ -10,6 +10,7 @@
 #include "armada/learn/features.hpp"
 #include "armada/learn/networks.hpp"
 #include "armada/learn/sac.hpp"
+#include "feature_arrays.hpp"
 
 namespace py = pybind11;
 
@@ -35,12 +36,7 @@ class TorchActor {
     for (int k = 0; arrays.contains("mlp." + std::to_string(k) + ".weight"); ++k) {
       widths.push_back(static_cast<int>(tensor_of(arrays[("mlp." + std::to_string(k) + ".weight").c_str()]).size(0)));
     }
-    std::uint32_t features = 0;
-    if (arrays.contains("features")) {
-      py::array_t<std::int64_t, py::array::forcecast> f = py::array_t<std::int64_t, py::array::forcecast>::ensure(arrays["features"]);
-      if (!f || f.size() != 1 || f.data()[0] < 0) throw py::value_error("expected 'features' to hold one feature-bit integer");
-      features = static_cast<std::uint32_t>(f.data()[0]);
-    }
+    const std::uint32_t features = armada::bindings::feature_bits_of(arrays);
     const int element = input - armada::features::extra_size(features);
     if (element < 107) throw py::value_error("'lstm.weight_ih_l0' is too narrow for 107 floats plus the features");
     actor_ = armada::Actor(element, hidden, widths, features);
@@ -98,7 +94,7 @@ torch::Tensor int_tensor(const py::dict& d, const char* key) {
 // The actor's parameters by name, and its input feature bits under "features".
 py::dict named_arrays(armada::ActorImpl& module) {
   py::dict d;
-  d["features"] = py::array_t<std::int64_t>(1, std::vector<std::int64_t>{static_cast<std::int64_t>(module.encoder->features)}.data());
+  d["features"] = armada::bindings::feature_bits_array(module.encoder->features);
   for (const auto& p : module.named_parameters()) {
     torch::Tensor v = p.value().detach().contiguous();
     std::vector<py::ssize_t> shape(v.sizes().begin(), v.sizes().end());

@@ -30,9 +30,9 @@ def pretrained_path(name: str = DEFAULT) -> Path:
 
 def policy_for_arms(num_arms: int) -> str:
     """The name of the shipped policy trained on the team size nearest ``num_arms`` (by the
-    "arms" range of its training record; among ranges that hold it, the narrowest, a specialist
-    before the general policy; remaining ties go to the larger teams), or DEFAULT when no
-    record says."""
+    "arms" range of its training record; among equally near ranges the narrowest, so a
+    specialist comes before a general policy that also holds the size; then the larger teams),
+    or DEFAULT when no record says."""
     best, best_key = None, None
     for name in available_policies():
         arms = pretrained_info(name).get("arms")

@@ -371,6 +371,7 @@ class Trainer:
                           max_arms=int(c.arms[1]), threads=c.env_threads)
         self.expert_config = load_env_config(c.env)
         self.eval_tasks = None
+        self._timing = False  # inside a _timed block
         self.state = {"updates": 0, "bc_steps": 0, "dagger_rounds": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
                       "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
                       "expert_planned": 0, "expert_stored": 0, "expert_tasks": 0, "best_eval": -1.0,
@@ -389,11 +390,18 @@ class Trainer:
 
     @contextmanager
     def _timed(self, part: str):
-        """Adds the block's wall time to state["profile"][part]."""
+        """Adds the block's wall time to state["profile"][part]. A timed block inside another
+        (the policy synchronisation of a DAgger round) counts for the outer one only, so the
+        parts never overlap."""
+        if self._timing:
+            yield
+            return
+        self._timing = True
         t = time.perf_counter()
         try:
             yield
         finally:
+            self._timing = False
             prof = self.state.setdefault("profile", {})
             prof[part] = prof.get(part, 0.0) + time.perf_counter() - t
 
