@@ -12,8 +12,8 @@ namespace {
 // A Python-facing checker: owns the backend, checks shapes, releases the GIL for C++ work.
 class PyChecker {
  public:
-  PyChecker(const Team& team, const std::string& backend)
-      : checker_(make_collision_checker(team, backend)) {}
+  PyChecker(const Team& team, const std::string& backend, double clearance)
+      : checker_(make_clearance_checker(team, clearance, backend)) {}
 
   const Team& team() const { return checker_->team(); }
   CollisionChecker& checker() { return *checker_; }
@@ -70,11 +70,15 @@ void init_collision(py::module_& m) {
   py::class_<PyChecker>(m, "CollisionChecker",
                         "Checks a team's composite configurations Q (n, 6) for self, arm-arm and "
                         "ground collisions. One instance is not thread-safe; make one per thread.")
-      .def(py::init<const Team&, const std::string&>(), py::arg("team"), py::arg("backend") = "native",
+      .def(py::init<const Team&, const std::string&, double>(), py::arg("team"), py::arg("backend") = "native",
+           py::arg("clearance") = 0.0,
            "A checker for `team`. Backends: 'native' (default: SIMD capsules as the broad phase, every "
            "capsule contact confirmed by GJK on the link's convex polytope, so verdicts are the exact "
            "geometry's), 'capsules' (the capsule model alone, conservative), 'exact' (Bullet GJK/EPA on "
-           "the convex polytopes: the reference), 'fcl' and 'bullet' (the capsule model, for cross-checks).")
+           "the convex polytopes: the reference), 'fcl' and 'bullet' (the capsule model, for cross-checks). "
+           "With clearance > 0 (m), two arms closer than it also count as colliding (backend "
+           "'clearance'; self pairs and the ground keep the backend's geometry), as planners with a "
+           "clearance see it.")
       .def_property_readonly("backend", [](PyChecker& c) { return c.checker().backend(); }, "Backend name.")
       .def_property_readonly("team", &PyChecker::team, py::return_value_policy::reference_internal,
                              "The team (a copy owned by the checker).")

@@ -69,6 +69,8 @@ void init_planning(py::module_& m) {
       .def_readwrite("try_direct", &BiRRTOptions::try_direct, "Try the straight edge first.")
       .def_readwrite("shortcut", &BiRRTOptions::shortcut, "Shorten found paths by random shortcutting.")
       .def_readwrite("shortcut_iterations", &BiRRTOptions::shortcut_iterations, "Shortcut attempts.")
+      .def_readwrite("clearance", &BiRRTOptions::clearance,
+                     "Gap (m) kept between arms along the path (self pairs and ground: exact); 0: none.")
       .def_readwrite("seed", &BiRRTOptions::seed, "Seed of the planner's random stream.");
 
   py::class_<PyPlanResult>(m, "PlanResult", "Outcome of one planning query.")
@@ -100,8 +102,10 @@ void init_planning(py::module_& m) {
                       "Centralized BiRRT (RRT-Connect) in the composite joint space of a team: backend "
                       "'native' or 'ompl' (ompl::geometric::RRTConnect with the project's checker).")
       .def(py::init([](const Team& team, const std::string& backend, int max_iterations, double resolution,
-                       std::uint64_t seed, double range, bool shortcut, int shortcut_iterations, bool try_direct) {
+                       std::uint64_t seed, double range, bool shortcut, int shortcut_iterations, bool try_direct,
+                       double clearance) {
              BiRRTOptions o;
+             o.clearance = clearance;
              o.max_iterations = max_iterations;
              o.resolution = resolution;
              o.seed = seed;
@@ -113,7 +117,8 @@ void init_planning(py::module_& m) {
            }),
            py::arg("team"), py::kw_only(), py::arg("backend") = "native", py::arg("max_iterations") = 4000,
            py::arg("resolution") = 0.05, py::arg("seed") = 0, py::arg("range") = 1.0, py::arg("shortcut") = false,
-           py::arg("shortcut_iterations") = 200, py::arg("try_direct") = true)
+           py::arg("shortcut_iterations") = 200, py::arg("try_direct") = true,
+           py::arg("clearance") = 0.0)
       .def("plan", &PyBiRRT::plan, py::arg("start"), py::arg("goal"), py::arg("time_limit") = py::none(),
            "Plans from start to goal (n, 6) each; returns a PlanResult.")
       .def_property_readonly("backend", [](const PyBiRRT& p) { return std::string(p.planner().backend()); })
@@ -149,7 +154,7 @@ void init_planning(py::module_& m) {
   m.def("plan_experts", [](const TaskSource& tasks, const py::object& keys, const EnvConfig& config,
                            const std::string& backend, const BiRRTOptions& birrt,
                            const ExpertActionOptions& actions, bool execute, int threads, bool return_actions,
-                           double retry_resolution) {
+                           double retry_resolution, double clearance) {
     py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast> k =
         py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(keys);
     if (!k || k.ndim() != 1) throw py::value_error("expected keys as a 1-d array of task indices");
@@ -168,6 +173,7 @@ void init_planning(py::module_& m) {
     o.actions = actions;
     o.execute = execute;
     o.retry_resolution = retry_resolution;
+    o.birrt.clearance = clearance;
     std::vector<ExpertDemo> demos;
     {
       py::gil_scoped_release release;
@@ -182,7 +188,7 @@ void init_planning(py::module_& m) {
     py::array_t<std::uint64_t> task_index(K);
     py::array_t<std::int32_t> num_arms(K), iterations(K), waypoint_counts(K), steps(K), action_counts(K);
     py::array_t<std::int64_t> checks(K);
-    py::array_t<bool> success(K), executed(K), reached(K), collided(K), retried(K);
+    py::array_t<bool> success(K), executed(K), reached(K), collided(K), retried(K), cleared(K);
     py::array_t<double> seconds(K), length(K), raw_length(K);
     py::list status;
     py::array_t<double> waypoints({way_rows, py::ssize_t{kDof}});
@@ -202,6 +208,7 @@ void init_planning(py::module_& m) {
       reached.mutable_data()[i] = d.reached;
       collided.mutable_data()[i] = d.collided;
       retried.mutable_data()[i] = d.retried;
+      cleared.mutable_data()[i] = d.cleared;
       steps.mutable_data()[i] = d.steps;
       status.append(d.plan.status);
       const int dof = std::max(1, d.num_arms * kDof);
@@ -228,6 +235,7 @@ void init_planning(py::module_& m) {
     out["reached"] = reached;
     out["collided"] = collided;
     out["retried"] = retried;
+    out["cleared"] = cleared;
     out["steps"] = steps;
     out["waypoint_counts"] = waypoint_counts;
     out["waypoints"] = waypoints;
@@ -237,9 +245,12 @@ void init_planning(py::module_& m) {
   }, py::arg("tasks"), py::arg("keys"), py::arg("config") = EnvConfig{}, py::arg("backend") = "native",
      py::arg("birrt") = BiRRTOptions{}, py::arg("actions") = ExpertActionOptions{}, py::arg("execute") = true,
      py::arg("threads") = 0, py::arg("return_actions") = false, py::arg("retry_resolution") = 0.01,
+     py::arg("clearance") = 0.0,
      "Plans (and executes through the env) tasks `keys` of a source on a thread pool; returns flat "
      "arrays: per task fields, waypoints rows (sum of waypoint_counts * num_arms, 6) and, with "
-     "return_actions, action rows (sum of action_counts * num_arms, 6).");
+     "return_actions, action rows (sum of action_counts * num_arms, 6). With clearance > 0 (m) every "
+     "body is grown by it for planning (a task whose grown plan fails is planned without it; "
+     "'cleared' says which kept it).");
 
   m.def("decimate_path", [](const py::object& path, double angle_tolerance) {
     int n = 0;

@@ -55,28 +55,33 @@ class BCOptions:
     shortcut: bool = False
     """Shortcut the expert's paths before converting them to actions (shorter, more canonical
     demonstrations)."""
+    clearance: float = 0.0
+    """The expert's paths keep this gap (m) between arms where they can (``armada.plan_experts``),
+    room for the clone's small errors; 0: only the exact geometry's."""
     features: tuple = ()
     """Input features the network derives from each element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
 
 
 def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
-                         threads: int = 2, shortcut: bool = False) -> tuple[int, int]:
+                         threads: int = 2, shortcut: bool = False, clearance: float = 0.0) -> tuple[int, int]:
     """Plans tasks ``keys`` of a C++ task source with BiRRT (``shortcut``: shortened by random
     shortcutting) and executes the solved ones through the env (``config``: its tolerances end
     the execution) into ``buffer``. Planning executes them too, so a demonstration that collides
-    in the env is replanned at 0.01 rad before it is stored. Returns (planned, stored)."""
+    in the env is replanned at 0.01 rad before it is stored. ``clearance`` (m): paths keep that gap
+    between arms where they can. Returns (planned, stored)."""
     keys = np.asarray(keys, dtype=np.uint64)
     opts = _core.BiRRTOptions()
     opts.shortcut = bool(shortcut)
     raw = _core.plan_experts(source, keys, config, "native", opts, _core.ExpertActionOptions(),
-                             True, int(threads), True, 0.01)
+                             True, int(threads), True, 0.01, float(clearance))
     stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], config)
     return int(raw["success"].sum()), int(stored)
 
 
 def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads: int = 2, config=None,
-                           progress: bool = False, batch: int = 500, shortcut: bool = False) -> dict:
+                           progress: bool = False, batch: int = 500, shortcut: bool = False,
+                           clearance: float = 0.0) -> dict:
     """Plans every task with BiRRT and executes the solved ones through the env into ``buffer``.
     Returns counts: tasks, planned, reached (executions that reached the targets), transitions."""
     from .envs import load_env_config
@@ -89,7 +94,7 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
         bar = tqdm(total=len(tasks), unit="task", desc="demonstrations")
     for start in range(0, len(tasks), batch):
         keys = np.arange(start, min(len(tasks), start + batch), dtype=np.uint64)
-        p, r = store_demonstrations(source, keys, buffer, cfg, threads, shortcut)
+        p, r = store_demonstrations(source, keys, buffer, cfg, threads, shortcut, clearance)
         planned += p
         reached += r
         if bar is not None:
@@ -100,7 +105,8 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
 
 
 def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", states: int = 4, threads: int = 2,
-                         config=None, seed: int = 0, window: int = 0, shortcut: bool = False) -> dict:
+                         config=None, seed: int = 0, window: int = 0, shortcut: bool = False,
+                         clearance: float = 0.0) -> dict:
     """One DAgger round: runs ``policy`` on ``tasks`` and, for every failed episode, plans the
     expert from ``states`` configurations it visited (to the task's goal) and stores the
     executed demonstrations in ``buffer``; with ``window`` > 0, half of the states come from the
@@ -123,7 +129,8 @@ def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", s
         return out
     sub = tasks.select(np.asarray(rows))
     sub.start = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for q in starts])
-    planned, stored = store_demonstrations(sub.to_source(), np.arange(len(sub)), buffer, cfg, threads, shortcut)
+    planned, stored = store_demonstrations(sub.to_source(), np.arange(len(sub)), buffer, cfg, threads, shortcut,
+                                          clearance)
     out.update(planned=planned, stored=stored)
     return out
 
@@ -141,7 +148,7 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
     o = options or BCOptions()
     buffer = _core.ReplayBuffer(o.buffer, seed=o.seed)
     stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress,
-                                   shortcut=o.shortcut)
+                                   shortcut=o.shortcut, clearance=o.clearance)
     if len(buffer) == 0:
         raise RuntimeError("no demonstrations: no task was solved")
     trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed, list(o.features))
@@ -173,7 +180,8 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
         idx = (first + np.arange(min(o.dagger_tasks, len(tasks)))) % len(tasks)
         policy = _core.Policy.from_arrays(trainer.arrays())
         info = label_visited_states(policy, tasks.select(idx), buffer, o.dagger_states, o.threads, config,
-                                    seed=o.seed + r, window=o.dagger_window, shortcut=o.shortcut)
+                                    seed=o.seed + r, window=o.dagger_window, shortcut=o.shortcut,
+                                    clearance=o.clearance)
         info.update(round=r + 1, update=u, transitions=len(buffer), seconds=time.perf_counter() - t0)
         rounds.append(info)
         if bar is not None:

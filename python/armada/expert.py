@@ -128,11 +128,16 @@ class ExpertSet:
 def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backend: str = "native",
                  max_iterations: int = 4000, resolution: float = 0.05, range: float = 1.0, seed: int = 0,
                  shortcut: bool = False, angle_tolerance: float = 0.01, max_step: float = 0.5, execute: bool = True,
-                 retry_resolution: float = 0.01, config=None, progress: bool = False, batch: int = 500) -> ExpertSet:
+                 retry_resolution: float = 0.01, config=None, progress: bool = False, batch: int = 500,
+                 clearance: float = 0.0) -> ExpertSet:
     """Plans the tasks ``indices`` (default: all) of a TaskSet with BiRRT, converts every path to
     env actions and (``execute``) runs them through the env, in C++ on ``threads`` threads.
     Task i is planned with the seed (seed, i), so results do not depend on threads or batches.
-    A demonstration whose execution collides is planned once more at ``retry_resolution``."""
+    A demonstration whose execution collides is planned once more at ``retry_resolution``.
+    With ``clearance`` > 0 (m), paths keep that gap between arms (self pairs and the ground keep
+    the exact geometry); a task whose plan with the clearance fails is planned without it."""
+    if not (np.isfinite(clearance) and clearance >= 0):
+        raise ValueError(f"expected a finite clearance >= 0 m, got {clearance!r}")
     from .envs import load_env_config
     if backend not in available_planner_backends():
         raise ValueError(f"unknown planner backend {backend!r}: expected one of {available_planner_backends()}")
@@ -152,7 +157,7 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
     for start in builtins.range(0, len(indices), batch):  # (`range` is the planner option here)
         keys = indices[start:start + batch]
         raw = _core.plan_experts(source, keys, cfg, backend, opts, act, execute, 0 if threads is None else int(threads),
-                                 False, float(retry_resolution))
+                                 False, float(retry_resolution), float(clearance))
         raw["status"] = np.array([STATUSES.index(s) for s in raw["status"]], dtype=np.uint8)
         parts.append(ExpertSet({k: raw[k] for k in _FIELDS}, raw["waypoints"]))
         if bar is not None:
@@ -161,7 +166,8 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
         bar.close()
     meta = {"backend": backend, "max_iterations": int(max_iterations), "resolution": float(resolution),
             "range": float(range), "seed": int(seed), "shortcut": bool(shortcut), "angle_tolerance": float(angle_tolerance),
-            "max_step": float(max_step), "retry_resolution": float(retry_resolution)}
+            "max_step": float(max_step), "retry_resolution": float(retry_resolution),
+            "clearance": float(clearance)}
     if not parts:
         empty = {k: np.zeros(0, np.int64) for k in _FIELDS}
         return ExpertSet(empty, np.zeros((0, 6)), meta)

@@ -64,7 +64,9 @@ class ShippedPolicies:
     the nearest team size (:func:`policy_for_arms`). ``act`` takes VecEnv observations (E, A, S,
     107) or a MultiArmEnv observation (A, S, 107) like :meth:`armada.Policy.act`."""
 
-    label = "policy (shipped, by team size)"
+    label = "policy (shipped)"
+    """The evaluation label. Each team size gets the policy :func:`policy_for_arms` names (today
+    ``ur5`` for every size)."""
 
     def __init__(self):
         self._by_name: dict[str, "_core.Policy"] = {}

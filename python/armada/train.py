@@ -125,6 +125,10 @@ class TrainConfig:
     expert_shortcut: bool = False
     """Shortcut the expert's paths before they become demonstrations (every demonstration: the
     prefill, on failure, DAgger); shorter, more canonical paths are easier to imitate."""
+    expert_clearance: float = 0.0
+    """Every demonstration's path keeps this gap (m) between arms, room for the policy's small
+    errors; a task whose plan with it fails (arms closer than it at the start or goal) is planned
+    without it. 0: only the exact geometry's."""
     expert_rewind: int = 40
     """Steps before a failed episode's end among which the "visited" start is drawn."""
     demo_buffer: int = 0
@@ -223,6 +227,8 @@ class TrainConfig:
             raise ValueError(f"expected expert_from 'start', 'visited' or 'both', got {self.expert_from!r}")
         if self.expert_rewind < 1:
             raise ValueError(f"expected expert_rewind >= 1, got {self.expert_rewind}")
+        if not (math.isfinite(self.expert_clearance) and self.expert_clearance >= 0):
+            raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
         if self.bc_lr < 0:
             raise ValueError(f"expected bc_lr >= 0, got {self.bc_lr}")
         if self.mode not in ("static", "dynamic"):
@@ -493,7 +499,7 @@ class Trainer:
             tolerances = (self.env.core.position_tolerance, self.env.core.orientation_tolerance)
         cfg.position_tolerance, cfg.orientation_tolerance = float(tolerances[0]), float(tolerances[1])
         planned, stored = store_demonstrations(source, keys, buffer, cfg, self.config.env_threads,
-                                               self.config.expert_shortcut)
+                                               self.config.expert_shortcut, self.config.expert_clearance)
         self.state["expert_tasks"] += len(keys)
         self.state["expert_planned"] += planned
         self.state["expert_stored"] += stored
@@ -524,7 +530,7 @@ class Trainer:
         final = load_env_config(c.eval_config)
         info = label_visited_states(self.policy, self._task_set(keys), self.demos, c.bc_dagger_states,
                                     c.env_threads, config=final, seed=c.seed + s["dagger_rounds"],
-                                    shortcut=c.expert_shortcut)
+                                    shortcut=c.expert_shortcut, clearance=c.expert_clearance)
         s["expert_tasks"] += info["states"]
         s["expert_planned"] += info["planned"]
         s["expert_stored"] += info["stored"]

@@ -21,6 +21,7 @@ set(ARMADA_TEST_SOURCES
   test_birrt.cpp
   test_expert_actions.cpp
   test_expert.cpp
+  test_clearance.cpp
   test_policy.cpp
   test_features.cpp
   test_replay_buffer.cpp

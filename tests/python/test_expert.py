@@ -102,6 +102,33 @@ def test_plan_experts_reaches_the_targets_and_round_trips(tmp_path):
         armada.ExpertSet.load(str(tmp_path / "junk.experts"))
 
 
+def test_clearance_keeps_a_gap_between_arms_and_falls_back_where_it_cannot(blocked):
+    """A planner with a clearance calls ends with arms closer than it invalid and keeps the gap
+    along its paths; the expert plans such tasks without it, so nothing it solved is lost."""
+    statuses = []
+    for t in blocked:
+        team = armada.Team(t.base_poses)
+        r = armada.BiRRT(team, clearance=0.2, seed=1).plan(t.start, t.goal)
+        statuses.append(r.status)
+        if r.success:
+            gap = armada.CollisionChecker(team, clearance=0.2)
+            assert gap.backend == "clearance"
+            assert not any(gap.motion_in_collision(a, b) for a, b in zip(r.path[:-1], r.path[1:]))
+    assert {"invalid start", "invalid goal"} & set(statuses)
+    ts = armada.generate_tasks(30, arms=(2, 4), seed=12)
+    plain = armada.plan_experts(ts, threads=2, shortcut=True)
+    clear = armada.plan_experts(ts, threads=2, shortcut=True, clearance=0.05)
+    assert clear.meta["clearance"] == 0.05 and plain.meta["clearance"] == 0.0
+    np.testing.assert_array_equal(clear.success, plain.success)
+    assert clear.reached[clear.success].all()
+    raw = armada._core.plan_experts(ts.to_source(), np.arange(len(ts), dtype=np.uint64), clearance=0.05, threads=2)
+    assert 0 < raw["cleared"].sum() < raw["success"].sum()
+    with pytest.raises(ValueError, match="clearance"):
+        armada.plan_experts(ts, clearance=-0.01)
+    with pytest.raises(ValueError, match="clearance"):
+        armada.BiRRT(armada.Team(ts[0].base_poses), clearance=-1.0).plan(ts[0].start, ts[0].goal)
+
+
 def test_plan_experts_cli_resumes_bit_identically(tmp_path, capsys):
     tasks_dir, out = tmp_path / "tasks", tmp_path / "experts"
     assert cli.main(["generate-tasks", "--out", str(tasks_dir), "--num", "30", "--arms", "1-3", "--chunk", "30"]) == 0

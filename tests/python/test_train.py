@@ -37,6 +37,8 @@ def test_presets_load_and_bad_options_raise():
         fast.replace(batch=0)
     with pytest.raises(ValueError, match="demo_fraction"):
         fast.replace(demo_fraction=1.5)
+    with pytest.raises(ValueError, match="expert_clearance"):
+        fast.replace(expert_clearance=-0.01)
     with pytest.raises(ValueError, match="demo_buffer"):
         paper.replace(bc_updates=10)
     with pytest.raises(FileNotFoundError):
@@ -130,6 +132,7 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
 def test_warm_start_with_features_and_dagger_rounds(tmp_path):
     run = tmp_path / "run"
     config = TrainConfig.from_dict({**TINY, "arms": [1, 2], "features": ["relative_target"], "bc_dagger_rounds": 2,
+                                    "expert_clearance": 0.02,
                                     "bc_dagger_tasks": 6, "bc_dagger_states": 2, "bc_dagger_updates": 10,
                                     "total_updates": 10, "eval_every": 0})
     summary = train(config, out=run, progress=False)

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 
@@ -98,6 +99,80 @@ bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const Te
     if (in_collision(motion_scratch_)) return true;
   }
   return false;
+}
+
+namespace {
+
+// The exact verdict of a checker of the team, or'ed with that of a native checker on a team of
+// the model grown by half the clearance and checked between arms only.
+class ClearanceChecker final : public CollisionChecker {
+ public:
+  ClearanceChecker(const Team& team, double clearance, const std::string& backend)
+      : CollisionChecker(team),
+        base_(make_collision_checker(team, backend)),
+        grown_model_(std::make_unique<ArmModel>(team.model().inflated(0.5 * clearance, true))),
+        grown_team_(std::make_unique<Team>(*grown_model_, base_poses(team))),
+        grown_(make_collision_checker(*grown_team_, "native")) {}
+
+  bool in_collision(const TeamConfiguration& Q) override {
+    const bool hit = base_->in_collision(Q) || grown_->in_collision(Q);
+    sync();
+    return hit;
+  }
+  bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) override {
+    bool hit = base_->colliding_arms(Q, colliding);
+    std::vector<char>& near = scratch_;
+    if (grown_->colliding_arms(Q, near)) {
+      hit = true;
+      for (size_t i = 0; i < colliding.size(); ++i) colliding[i] = static_cast<char>(colliding[i] || near[i]);
+    }
+    sync();
+    return hit;
+  }
+  double min_distance(const TeamConfiguration& Q) override {
+    // The grown team's separations are the arms' less the clearance.
+    const double d = std::min(base_->min_distance(Q), grown_->min_distance(Q));
+    sync();
+    return d;
+  }
+  bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb, double resolution,
+                           bool check_start) override {
+    const bool hit = base_->motion_in_collision(Qa, Qb, resolution, check_start) ||
+                     grown_->motion_in_collision(Qa, Qb, resolution, check_start);
+    sync();
+    return hit;
+  }
+  const char* backend() const override { return "clearance"; }
+
+ private:
+  static std::vector<Pose> base_poses(const Team& team) {
+    std::vector<Pose> poses;
+    for (int i = 0; i < team.size(); ++i) poses.push_back(team.base_pose(i));
+    return poses;
+  }
+  // The base checker's counters are this one's (the grown checker's are its overhead).
+  void sync() {
+    checks_ = base_->checks();
+    exact_queries_ = base_->exact_queries();
+  }
+
+  std::unique_ptr<CollisionChecker> base_;
+  std::unique_ptr<ArmModel> grown_model_;
+  std::unique_ptr<Team> grown_team_;
+  std::unique_ptr<CollisionChecker> grown_;
+  std::vector<char> scratch_;
+};
+
+}  // namespace
+
+std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance,
+                                                         const std::string& backend) {
+  if (!std::isfinite(clearance) || clearance < 0) {
+    throw std::invalid_argument("make_clearance_checker: expected a finite clearance >= 0 m, got " +
+                                std::to_string(clearance));
+  }
+  if (clearance == 0) return make_collision_checker(team, backend);
+  return std::make_unique<ClearanceChecker>(team, clearance, backend);
 }
 
 std::vector<std::string> available_collision_backends() {

@@ -43,6 +43,7 @@ std::unique_ptr<BiRRT> make_birrt(const Team& team, const BiRRTOptions& options,
   if (o.max_iterations < 1) throw std::invalid_argument("birrt: expected max_iterations >= 1");
   if (!(o.resolution > 0)) throw std::invalid_argument("birrt: expected a positive resolution");
   if (!(o.range >= 0) || !std::isfinite(o.range)) throw std::invalid_argument("birrt: expected range >= 0");
+  if (!(o.clearance >= 0) || !std::isfinite(o.clearance)) throw std::invalid_argument("birrt: expected clearance >= 0 m");
   if (o.shortcut_iterations < 0) throw std::invalid_argument("birrt: expected shortcut_iterations >= 0");
   if (o.range == 0) {
     // OMPL's default: a fifth of the joint-limit box's diagonal.

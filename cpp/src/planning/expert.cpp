@@ -26,6 +26,7 @@ void execute(const EnvModel& model, const Task& task, ExpertDemo& demo) {
 std::vector<ExpertDemo> plan_experts(const TaskSource& tasks, const std::vector<std::uint64_t>& keys,
                                      const EnvConfig& env_config, const ExpertOptions& options, int threads) {
   const EnvModel model(env_config);
+  const bool clear = options.birrt.clearance > 0;
   std::vector<ExpertDemo> demos(keys.size());
   ThreadPool pool(threads);
   std::atomic<size_t> next{0};
@@ -44,6 +45,16 @@ std::vector<ExpertDemo> plan_experts(const TaskSource& tasks, const std::vector<
       birrt.seed = task_seed(options.birrt.seed, keys[i]);
       auto attempt = [&](const BiRRTOptions& o) {
         demo.plan = make_birrt(team, o, options.backend)->plan(task.start, task.goal);
+        demo.cleared = clear && demo.plan.success;
+        if (clear && !demo.plan.success) {
+          const long long checks = demo.plan.collision_checks;
+          const double seconds = demo.plan.seconds;
+          BiRRTOptions exact = o;
+          exact.clearance = 0;
+          demo.plan = make_birrt(team, exact, options.backend)->plan(task.start, task.goal);
+          demo.plan.collision_checks += checks;
+          demo.plan.seconds += seconds;
+        }
         demo.waypoints.clear();
         demo.actions.clear();
         if (!demo.plan.success) return;

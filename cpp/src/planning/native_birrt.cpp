@@ -62,7 +62,7 @@ enum class Grow { kTrapped, kAdvanced, kReached };
 class NativeBiRRT final : public BiRRT {
  public:
   NativeBiRRT(const Team& team, const BiRRTOptions& options)
-      : BiRRT(options), team_(team), checker_(make_collision_checker(team_, "native")), dof_(team.dof()),
+      : BiRRT(options), team_(team), checker_(make_clearance_checker(team_, options.clearance)), dof_(team.dof()),
         rng_(options.seed) {
     const ArmModel& m = team_.model();
     lower_.resize(dof_);

@@ -76,7 +76,7 @@ class OmplBiRRT final : public BiRRT {
   OmplBiRRT(const Team& team, const BiRRTOptions& options) : BiRRT(options), team_(team) {
     static std::once_flag quiet;
     std::call_once(quiet, [] { ompl::msg::setLogLevel(ompl::msg::LOG_WARN); });
-    state_.checker = make_collision_checker(team_, "native");
+    state_.checker = make_clearance_checker(team_, options.clearance);
     state_.qa.resize(team_.size(), kDof);
     state_.qb.resize(team_.size(), kDof);
     state_.resolution = options_.resolution;

@@ -249,6 +249,28 @@ void ConvexSpec::compute_derived() {
   }
 }
 
+ArmModel ArmModel::inflated(double margin, bool between_arms_only) const {
+  if (!std::isfinite(margin) || margin < 0) {
+    throw std::invalid_argument("ArmModel::inflated: expected a finite margin >= 0 m, got " + std::to_string(margin));
+  }
+  ArmModel out = *this;
+  for (auto& c : out.capsules_) c.radius += margin;
+  for (auto& c : out.convexes_) c.margin += margin;
+  if (between_arms_only) {
+    const int n = static_cast<int>(frames_.size());
+    out.excluded_pairs_.clear();
+    out.ground_excluded_.clear();
+    for (int i = 0; i < n; ++i) {
+      out.ground_excluded_.push_back(i);
+      for (int j = i + 1; j < n; ++j) out.excluded_pairs_.emplace_back(i, j);
+    }
+    out.never_in_contact_.clear();
+    out.capsule_excluded_.clear();
+  }
+  out.finalize();
+  return out;
+}
+
 const ArmModel& ArmModel::ur5() {
   static const ArmModel model = from_yaml_string(detail::kUr5ModelYaml);
   return model;

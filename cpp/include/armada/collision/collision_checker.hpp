@@ -103,6 +103,16 @@ std::vector<std::string> available_collision_backends();
 std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team,
                                                          const std::string& backend = "native");
 
+/// A checker whose verdict is `backend`'s exact one or'ed with "two arms come within `clearance`
+/// metres of each other" (a native checker on the model grown by half the clearance, between
+/// arms only; self pairs and the ground keep the exact geometry). Planners use it for paths
+/// that keep a margin between arms (BiRRTOptions::clearance); its min_distance is the smaller
+/// of the exact separation and the arms' separation less the clearance. Its backend() is
+/// "clearance" and its counters are the exact checker's. With clearance 0 it is `backend`'s
+/// checker. Throws std::invalid_argument for a negative or non-finite clearance.
+std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance,
+                                                         const std::string& backend = "native");
+
 /// Squared distance between segments p1-q1 and p2-q2, given the reciprocal squared lengths
 /// inv_a = 1/|q1-p1|^2 and inv_e = 1/|q2-p2|^2 (0, or any finite value, for a point): a
 /// capsule's length is fixed, so callers precompute them and only one division is left.

@@ -30,6 +30,10 @@ struct BiRRTOptions {
   bool shortcut = false;
   /// Shortcut attempts when shortcutting is on.
   int shortcut_iterations = 200;
+  /// Keep at least this gap (m) between arms along the path (make_clearance_checker); self pairs
+  /// and the ground keep the exact geometry. A start or goal with arms closer than this is
+  /// "invalid". 0: the exact geometry only.
+  double clearance = 0;
   /// Seed of the planner's random stream (each plan() call continues it).
   std::uint64_t seed = 0;
 };

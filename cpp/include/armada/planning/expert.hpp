@@ -16,7 +16,9 @@ namespace armada {
 struct ExpertOptions {
   /// Planner backend: "native" or "ompl".
   std::string backend = "native";
-  /// Planner options; task i is planned with seed task_seed(birrt.seed, i).
+  /// Planner options; task i is planned with seed task_seed(birrt.seed, i). With
+  /// birrt.clearance > 0, a task whose plan with the clearance fails (a start or goal with arms
+  /// closer than it, or the iteration cap) is planned again without it.
   BiRRTOptions birrt;
   /// Path -> action conversion.
   ExpertActionOptions actions;
@@ -50,6 +52,8 @@ struct ExpertDemo {
   int steps = 0;
   /// The demonstration was replanned at the retry resolution after a colliding execution.
   bool retried = false;
+  /// The path keeps birrt.clearance between arms (false: planned without it, or clearance 0).
+  bool cleared = false;
 };
 
 /// Plans (and, with options.execute, executes) the tasks `keys` of a source on `threads`

@@ -170,6 +170,12 @@ class ArmModel {
   const std::vector<std::pair<int, int>>& self_collision_pairs() const { return self_collision_pairs_; }
   /// True when every entry of q is finite and within the joint limits.
   bool within_limits(const JointVector& q) const;
+  /// A copy whose every body is grown by `margin` metres (capsule radii and polytope margins
+  /// alike): two of its bodies touch where the original's come within 2 * margin. With
+  /// `between_arms_only`, the copy checks no self pair and no link against the ground, so that a
+  /// team of it collides only where two arms come within 2 * margin (make_clearance_checker).
+  /// Throws std::invalid_argument for a negative or non-finite margin.
+  ArmModel inflated(double margin, bool between_arms_only = false) const;
 
  private:
   void finalize();
