@@ -1,7 +1,8 @@
-# The training env of the fast preset: the paper's tolerance curriculum (supplementary Table 4,
-# curriculum.yaml) stopped at the evaluation's 2 cm. Below 2 cm the fast-mix run's held-out
-# success at 2 cm / 0.1 rad fell from 0.745 to 0.52-0.60 (docs/results/training/fast-mix.csv),
-# so the policy trains for the precision it is judged at (orientation to 0.05 rad, as the paper).
+# The paper's tolerance curriculum (supplementary Table 4, curriculum.yaml) stopped at the
+# evaluation's 2 cm (orientation to 0.05 rad, as the paper), an experiment of
+# docs/results/training/sac.md. The fast-mix run's held-out success at 2 cm / 0.1 rad fell from
+# 0.745 to 0.52-0.60 as its curriculum went below 2 cm; stopping at 2 cm did not prevent that
+# fall (it came at the same point, with the same time-outs), so the presets keep the paper's.
 
 curriculum:
   enabled: true

@@ -519,6 +519,17 @@ class Trainer:
         ts = self._task_set([k for k, _ in pending], [q for _, q in pending])
         self._store_demonstrations(np.arange(len(ts)), buffer, source=ts.to_source())
 
+    def judged_config(self) -> "_core.EnvConfig":
+        """The env config of the warm start's rollouts and demonstrations: the training env's
+        rewards (what the critics learn from) at the evaluation's tolerances, without the
+        curriculum."""
+        final, judged = load_env_config(self.config.env), load_env_config(self.config.eval_config)
+        final.position_tolerance, final.orientation_tolerance = judged.position_tolerance, judged.orientation_tolerance
+        curriculum = final.curriculum
+        curriculum.enabled = False
+        final.curriculum = curriculum
+        return final
+
     def _dagger_round(self) -> dict:
         """One DAgger round of the warm start (see bc_dagger_rounds): the current actor's failures
         on fresh training tasks, labelled by the expert from the states they visited, into the
@@ -527,7 +538,7 @@ class Trainer:
         c, s = self.config, self.state
         keys = _DAGGER_KEY_BASE + s["dagger_rounds"] * c.bc_dagger_tasks + np.arange(c.bc_dagger_tasks, dtype=np.uint64)
         self._sync_policy()
-        final = load_env_config(c.eval_config)
+        final = self.judged_config()
         info = label_visited_states(self.policy, self._task_set(keys), self.demos, c.bc_dagger_states,
                                     c.env_threads, config=final, seed=c.seed + s["dagger_rounds"],
                                     shortcut=c.expert_shortcut, clearance=c.expert_clearance)

@@ -152,6 +152,18 @@ def test_warm_start_with_features_and_dagger_rounds(tmp_path):
         TrainConfig.from_dict({**TINY, "bc_updates": 0, "bc_dagger_rounds": 1})
 
 
+def test_warm_start_demonstrations_carry_the_training_rewards(tmp_path):
+    """The warm start's rollouts and demonstrations run at the evaluation's tolerances with the
+    training env's rewards: the team-reward env (no per-arm reach reward) stays so."""
+    from armada.train import Trainer
+    team = Trainer(TrainConfig.from_dict({**TINY, "env": "team-2cm"}), out=tmp_path / "a", progress=False)
+    judged = team.judged_config()
+    assert judged.reach_reward == 0.0 and judged.team_reward == 1.0 and not judged.curriculum.enabled
+    assert (judged.position_tolerance, judged.orientation_tolerance) == (0.02, 0.1)
+    paper = Trainer(TrainConfig.from_dict({**TINY, "env": "curriculum"}), out=tmp_path / "b", progress=False)
+    assert paper.judged_config().reach_reward == 0.01 and not paper.judged_config().curriculum.enabled
+
+
 def test_a_run_continues_from_its_small_state_on_a_fresh_machine(tmp_path):
     from armada.train import export_state
     run, moved = tmp_path / "run", tmp_path / "committed"
@@ -222,3 +234,22 @@ def test_cli_train_reports_bad_options(tmp_path):
     assert main(["train", "--out", str(tmp_path / "x"), "--resume", "--config", "fast"]) == 2
     assert main(["train", "--out", str(tmp_path / "empty"), "--resume", "--quiet"]) == 2
     assert main(["train", "--out", str(tmp_path / "empty"), "--export-state", str(tmp_path / "to")]) == 2
+
+
+def test_plot_training_script_compares_runs(tmp_path):
+    import subprocess
+    import sys
+    root = Path(__file__).resolve().parents[2]
+    script, log = root / "scripts" / "plot_training.py", root / "docs" / "results" / "training" / "fast-mix.csv"
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "log.csv").write_text(log.read_text())
+    out = tmp_path / "curves.png"
+    subprocess.run([sys.executable, str(script), "--out", str(out), f"csv={log}", f"dir={run}"], check=True,
+                   capture_output=True)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = subprocess.run([sys.executable, str(script), "--out", str(out), "no-label"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "LABEL=PATH" in bad.stderr
+    missing = subprocess.run([sys.executable, str(script), "--out", str(out), f"x={tmp_path / 'none'}"],
+                             capture_output=True, text=True)
+    assert missing.returncode != 0 and "neither a log CSV" in missing.stderr
