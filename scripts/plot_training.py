@@ -19,6 +19,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", nargs="+", help="LABEL=PATH (a run directory or its log.csv copy)")
     p.add_argument("--out", type=Path, required=True, help="PNG to write")
+    p.add_argument("--per-size", action="store_true", help="also each team size's held-out success (dashed)")
     args = p.parse_args(argv)
     from armada.train import plot_learning_curves
     with tempfile.TemporaryDirectory() as tmp:
@@ -37,7 +38,7 @@ def main(argv=None) -> int:
                 p.error(f"{path} is neither a log CSV nor a run directory with a log.csv")
             runs[label] = path
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        plot_learning_curves(runs, args.out)
+        plot_learning_curves(runs, args.out, per_size=args.per_size or None)
     print(f"wrote {args.out}")
     return 0
 

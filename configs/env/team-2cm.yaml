@@ -5,9 +5,10 @@
 # as long as the episode lasts, while the episode ends, with a one-time 1.0, at the first
 # substep where every arm is within tolerance: with gamma 0.99, staying within tolerance while a
 # teammate stays out is worth about 0.12 / (1 - 0.99) = 12 to an arm, finishing about 1. Here
-# finishing is the only positive return. Measured: it does not stop the fast preset's SAC runs
-# from losing their held-out success to time-outs after about 3,000 updates, so the default
-# rewards (the paper's) stay in the presets.
+# finishing is the only positive return. Measured: the fast preset's SAC run still lost its
+# held-out success to time-outs at 4,000-6,000 updates, as the runs with the reach reward did,
+# but unlike them it recovered (0.685-0.74 to 13,000 updates) with a bounded mean Q. It never
+# beat the peak of the first 1,000 updates, so the presets keep the paper's rewards for now.
 
 reach_reward: 0.0
 

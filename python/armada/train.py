@@ -888,12 +888,14 @@ def load_log(run) -> dict:
     return out
 
 
-def plot_learning_curves(runs: dict, path=None):
+def plot_learning_curves(runs: dict, path=None, per_size: bool | None = None):
     """Success against env steps and against wall time for runs {label: run directory}: the
     training success (at the curriculum's tolerance, last 100 episodes) and the held-out success
-    at 2 cm / 0.1 rad (from the end of the warm start, marked by a dotted line, on), and for a
-    run on a team-size mix, the held-out success of each team size (dashed). Returns the
-    matplotlib figure (saved to ``path`` when given)."""
+    at 2 cm / 0.1 rad (from the end of the warm start, marked by a dotted line, on), and with
+    ``per_size`` (default: for a single run) for a run on a team-size mix, the held-out success of
+    each team size (dashed). Returns the matplotlib figure (saved to ``path`` when given)."""
+    if per_size is None:
+        per_size = len(runs) == 1
     import matplotlib
     if path is not None:
         matplotlib.use("Agg")
@@ -907,7 +909,7 @@ def plot_learning_curves(runs: dict, path=None):
             xs = log[x] if x == "env_steps" else log[x] / 3600.0
             line, = ax.plot(xs[sac], log["train_success"][sac], alpha=0.5, label=f"{label}: training (curriculum)")
             ax.plot(xs[ev], log["eval_success"][ev], "o-", color=line.get_color(), label=f"{label}: held-out 2 cm")
-            sizes = [n for n in range(1, 5) if np.isfinite(log[f"eval_success_{n}"][ev]).any()]
+            sizes = [n for n in range(1, 5) if per_size and np.isfinite(log[f"eval_success_{n}"][ev]).any()]
             for k, n in enumerate(sizes if len(sizes) > 1 else []):
                 # One run: a colour per team size; several: the run's colour, a marker per size.
                 color = plt.cm.viridis(k / max(1, len(sizes) - 1) * 0.85) if len(runs) == 1 else line.get_color()
