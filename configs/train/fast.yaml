@@ -66,3 +66,7 @@ eval_every: 1000
 eval_tasks: 200
 eval_config: default
 keep_checkpoints: 2
+# Checkpoints leave the multi-GB demonstration buffer out (a resume replans the warm-start
+# demonstrations from their task keys, about 40 s): gradient updates then take 73% of a run's
+# wall time, against 63% with the buffer in every checkpoint (docs/results/training/sac.md).
+checkpoint_demonstrations: false
