@@ -154,7 +154,7 @@ void init_planning(py::module_& m) {
   m.def("plan_experts", [](const TaskSource& tasks, const py::object& keys, const EnvConfig& config,
                            const std::string& backend, const BiRRTOptions& birrt,
                            const ExpertActionOptions& actions, bool execute, int threads, bool return_actions,
-                           double retry_resolution, double clearance) {
+                           double retry_resolution) {
     py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast> k =
         py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(keys);
     if (!k || k.ndim() != 1) throw py::value_error("expected keys as a 1-d array of task indices");
@@ -173,7 +173,6 @@ void init_planning(py::module_& m) {
     o.actions = actions;
     o.execute = execute;
     o.retry_resolution = retry_resolution;
-    o.birrt.clearance = clearance;
     std::vector<ExpertDemo> demos;
     {
       py::gil_scoped_release release;
@@ -245,12 +244,11 @@ void init_planning(py::module_& m) {
   }, py::arg("tasks"), py::arg("keys"), py::arg("config") = EnvConfig{}, py::arg("backend") = "native",
      py::arg("birrt") = BiRRTOptions{}, py::arg("actions") = ExpertActionOptions{}, py::arg("execute") = true,
      py::arg("threads") = 0, py::arg("return_actions") = false, py::arg("retry_resolution") = 0.01,
-     py::arg("clearance") = 0.0,
      "Plans (and executes through the env) tasks `keys` of a source on a thread pool; returns flat "
      "arrays: per task fields, waypoints rows (sum of waypoint_counts * num_arms, 6) and, with "
-     "return_actions, action rows (sum of action_counts * num_arms, 6). With clearance > 0 (m) every "
-     "body is grown by it for planning (a task whose grown plan fails is planned without it; "
-     "'cleared' says which kept it).");
+     "return_actions, action rows (sum of action_counts * num_arms, 6). With birrt.clearance > 0 (m) "
+     "paths keep that gap between arms; a task whose plan with it fails is planned without it "
+     "('cleared' says which kept it).");
 
   m.def("decimate_path", [](const py::object& path, double angle_tolerance) {
     int n = 0;

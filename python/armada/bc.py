@@ -72,9 +72,9 @@ def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_c
     between arms where they can. Returns (planned, stored)."""
     keys = np.asarray(keys, dtype=np.uint64)
     opts = _core.BiRRTOptions()
-    opts.shortcut = bool(shortcut)
+    opts.shortcut, opts.clearance = bool(shortcut), float(clearance)
     raw = _core.plan_experts(source, keys, config, "native", opts, _core.ExpertActionOptions(),
-                             True, int(threads), True, 0.01, float(clearance))
+                             True, int(threads), True, 0.01)
     stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], config)
     return int(raw["success"].sum()), int(stored)
 

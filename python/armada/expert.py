@@ -143,8 +143,8 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
         raise ValueError(f"unknown planner backend {backend!r}: expected one of {available_planner_backends()}")
     indices = np.arange(len(tasks)) if indices is None else np.asarray(indices, dtype=np.uint64)
     opts = BiRRTOptions()
-    opts.max_iterations, opts.resolution, opts.range, opts.seed, opts.shortcut = (
-        int(max_iterations), float(resolution), float(range), int(seed), bool(shortcut))
+    opts.max_iterations, opts.resolution, opts.range, opts.seed, opts.shortcut, opts.clearance = (
+        int(max_iterations), float(resolution), float(range), int(seed), bool(shortcut), float(clearance))
     act = ExpertActionOptions()
     act.angle_tolerance, act.max_step = float(angle_tolerance), float(max_step)
     cfg = load_env_config(config)
@@ -157,7 +157,7 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
     for start in builtins.range(0, len(indices), batch):  # (`range` is the planner option here)
         keys = indices[start:start + batch]
         raw = _core.plan_experts(source, keys, cfg, backend, opts, act, execute, 0 if threads is None else int(threads),
-                                 False, float(retry_resolution), float(clearance))
+                                 False, float(retry_resolution))
         raw["status"] = np.array([STATUSES.index(s) for s in raw["status"]], dtype=np.uint8)
         parts.append(ExpertSet({k: raw[k] for k in _FIELDS}, raw["waypoints"]))
         if bar is not None:

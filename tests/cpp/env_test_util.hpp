@@ -27,11 +27,14 @@ inline Task make_task(const std::vector<Pose>& bases, const TeamConfiguration& s
   return t;
 }
 
-/// Every arm at home.
-inline TeamConfiguration at_home(int n) {
-  TeamConfiguration q(n, kDof);
-  for (int i = 0; i < n; ++i) q.row(i) = ArmModel::ur5().home().transpose();
-  return q;
+/// Every one of n arms at the joint vector q.
+inline TeamConfiguration same(int n, const JointVector& q) {
+  TeamConfiguration Q(n, kDof);
+  for (int i = 0; i < n; ++i) Q.row(i) = q.transpose();
+  return Q;
 }
+
+/// Every arm at home.
+inline TeamConfiguration at_home(int n) { return same(n, ArmModel::ur5().home()); }
 
 }  // namespace armada::test

@@ -10,27 +10,20 @@
 #include "armada/collision/collision_checker.hpp"
 #include "armada/planning/birrt.hpp"
 #include "armada/planning/expert.hpp"
+#include "env_test_util.hpp"
 
 using namespace armada;
+using armada::test::base_at;
+using armada::test::same;
 
 namespace {
-Pose at(double x, double y, double yaw = 0.0) {
-  Pose p;
-  p << x, y, 0, 0, 0, std::sin(yaw / 2), std::cos(yaw / 2);
-  return p;
-}
-TeamConfiguration same(int n, const JointVector& q) {
-  TeamConfiguration Q(n, kDof);
-  for (int i = 0; i < n; ++i) Q.row(i) = q.transpose();
-  return Q;
-}
 // The base offset along x at which two arms at home touch under the exact geometry.
 double contact_offset() {
   const JointVector home = ArmModel::ur5().home();
   double lo = 0.3, hi = 1.5;
   for (int i = 0; i < 50; ++i) {
     const double mid = 0.5 * (lo + hi);
-    auto c = make_collision_checker(Team({at(0, 0), at(mid, 0)}), "native");
+    auto c = make_collision_checker(Team({base_at(0, 0), base_at(mid, 0)}), "native");
     (c->in_collision(same(2, home)) ? lo : hi) = mid;
   }
   return hi;
@@ -54,7 +47,7 @@ TEST(InflatedModel, GrowsEveryBodyAndCanLeaveOnlyArmPairs) {
   EXPECT_TRUE(arms.self_collision_pairs().empty());
   EXPECT_EQ(arms.ground_excluded().size(), arms.frames().size());
   // A folded elbow (self collision) and an arm in the floor are free for it.
-  Pose up = at(0, 0);
+  Pose up = base_at(0, 0);
   up[2] = 2.0;
   JointVector folded = m.home();
   folded[2] = 3.1;
@@ -62,7 +55,7 @@ TEST(InflatedModel, GrowsEveryBodyAndCanLeaveOnlyArmPairs) {
   EXPECT_FALSE(make_collision_checker(Team(arms, {up}), "native")->in_collision(same(1, folded)));
   JointVector floor;
   floor << 0, 0, M_PI / 2, 0, 0, 0;
-  EXPECT_FALSE(make_collision_checker(Team(arms, {at(0, 0)}), "native")->in_collision(same(1, floor)));
+  EXPECT_FALSE(make_collision_checker(Team(arms, {base_at(0, 0)}), "native")->in_collision(same(1, floor)));
 
   EXPECT_THROW(m.inflated(-0.01), std::invalid_argument);
   EXPECT_THROW(m.inflated(std::nan("")), std::invalid_argument);
@@ -72,7 +65,7 @@ TEST(ClearanceChecker, ArmsCloserThanTheClearanceCollide) {
   const JointVector home = ArmModel::ur5().home();
   const double x0 = contact_offset();
   // Bases 4 cm farther apart than contact: the exact gap is about 4 cm.
-  const Team team({at(0, 0), at(x0 + 0.04, 0)});
+  const Team team({base_at(0, 0), base_at(x0 + 0.04, 0)});
   auto exact = make_collision_checker(team, "native");
   ASSERT_FALSE(exact->in_collision(same(2, home)));
   // The exact gap between the two arms (self distances at home are larger: bisect clearance).
@@ -106,7 +99,7 @@ TEST(ClearanceChecker, ArmsCloserThanTheClearanceCollide) {
 
 TEST(ClearanceChecker, SelfAndGroundVerdictsStayExact) {
   // One arm has no arm pairs: a clearance of half a metre changes no verdict.
-  const Team team({at(0, 0)});
+  const Team team({base_at(0, 0)});
   auto exact = make_collision_checker(team, "native");
   auto clear = make_clearance_checker(team, 0.5);
   std::mt19937_64 rng(5);
@@ -124,7 +117,7 @@ TEST(ClearanceChecker, SelfAndGroundVerdictsStayExact) {
 }
 
 TEST(ClearanceChecker, ZeroIsTheExactCheckerAndBadClearancesThrow) {
-  const Team team({at(0, 0), at(1.0, 0)});
+  const Team team({base_at(0, 0), base_at(1.0, 0)});
   EXPECT_STREQ(make_clearance_checker(team, 0.0)->backend(), "native");
   EXPECT_THROW(make_clearance_checker(team, -0.01), std::invalid_argument);
   EXPECT_THROW(make_clearance_checker(team, INFINITY), std::invalid_argument);

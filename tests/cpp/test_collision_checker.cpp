@@ -9,18 +9,16 @@
 #include <random>
 #include <vector>
 
+#include "env_test_util.hpp"
+
 using namespace armada;
+using armada::test::same;
 
 namespace {
 Pose at(double x, double y, double yaw = 0.0, double z = 0.0) {
   Pose p;
   p << x, y, z, 0, 0, std::sin(yaw / 2), std::cos(yaw / 2);
   return p;
-}
-TeamConfiguration same(int n, const JointVector& q) {
-  TeamConfiguration Q(n, kDof);
-  for (int i = 0; i < n; ++i) Q.row(i) = q.transpose();
-  return Q;
 }
 
 class EveryBackend : public ::testing::TestWithParam<std::string> {};

@@ -121,7 +121,9 @@ def test_clearance_keeps_a_gap_between_arms_and_falls_back_where_it_cannot(block
     assert clear.meta["clearance"] == 0.05 and plain.meta["clearance"] == 0.0
     np.testing.assert_array_equal(clear.success, plain.success)
     assert clear.reached[clear.success].all()
-    raw = armada._core.plan_experts(ts.to_source(), np.arange(len(ts), dtype=np.uint64), clearance=0.05, threads=2)
+    opts = armada._core.BiRRTOptions()
+    opts.clearance = 0.05
+    raw = armada._core.plan_experts(ts.to_source(), np.arange(len(ts), dtype=np.uint64), birrt=opts, threads=2)
     assert 0 < raw["cleared"].sum() < raw["success"].sum()
     with pytest.raises(ValueError, match="clearance"):
         armada.plan_experts(ts, clearance=-0.01)
