@@ -32,6 +32,12 @@ if(ARMADA_NATIVE_ARCH)
   target_compile_options(armada_options INTERFACE -march=native
     $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-maybe-uninitialized>)
 endif()
+# The checker's kernels loop over eight arms of doubles: GCC's default on AVX-512 machines
+# (256-bit vectors preferred) splits each of them in two.
+include(CheckCXXCompilerFlag)
+if(ARMADA_NATIVE_ARCH)
+  check_cxx_compiler_flag(-mprefer-vector-width=512 ARMADA_HAS_PREFER_512)
+endif()
 if(ARMADA_SANITIZE)
   target_compile_options(armada_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                                   -fno-sanitize-recover=undefined)
@@ -51,6 +57,7 @@ add_library(armada
   cpp/src/collision/collision_checker.cpp
   cpp/src/collision/native_checker.cpp
   cpp/src/collision/convex_distance.cpp
+  cpp/src/collision/self_pair_bounds.cpp
   cpp/src/collision/team_kinematics.cpp
   cpp/src/task/task_sampler.cpp
   cpp/src/env/env_config.cpp
@@ -80,6 +87,10 @@ target_link_libraries(armada PUBLIC Eigen3::Eigen PRIVATE yaml-cpp $<BUILD_INTER
 # each other's matrices with different allocators. Fixing the maximum alignment for the library
 # and everything that links it keeps them compatible whatever each is compiled for.
 target_compile_definitions(armada PUBLIC EIGEN_MAX_ALIGN_BYTES=64)
+if(ARMADA_HAS_PREFER_512)
+  set_source_files_properties(cpp/src/collision/native_checker.cpp cpp/src/collision/team_kinematics.cpp
+                              PROPERTIES COMPILE_OPTIONS -mprefer-vector-width=512)
+endif()
 if(ARMADA_SANITIZE)
   target_link_options(armada PUBLIC -fsanitize=address,undefined)
 endif()

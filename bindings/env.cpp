@@ -158,6 +158,9 @@ void init_env(py::module_& m) {
       .def_property_readonly("num_envs", &BatchedEnv::num_envs, "Number of envs.")
       .def_property_readonly("max_arms", &BatchedEnv::max_arms, "Arm slots per env.")
       .def_property_readonly("episodes_finished", &BatchedEnv::episodes_finished, "Episodes finished so far.")
+      .def_property_readonly("collision_queries", &BatchedEnv::collision_queries,
+                             "(checks, exact): collision queries of every env so far, and how many ran an exact "
+                             "polytope test (the native backend's confirmations).")
       .def_property_readonly("curriculum_level", [](const BatchedEnv& env) -> py::object {
         return env.curriculum() ? py::int_(env.curriculum()->level()) : py::object(py::none());
       }, "Current curriculum level (None when the curriculum is off).")

@@ -63,7 +63,8 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     Returns per-task arrays: success, collided (any arm), truncated, steps, num_arms and
     compute_time (seconds: for an observation policy, the time of each batched ``act`` call
     shared among the envs in proportion to their arm counts, summed over the episode's steps),
-    and the summary success rate by arm count.
+    the summary success rate by arm count, and ``collision_queries``: the env's collision
+    queries (``checks``) and how many of them ran an exact polytope test (``exact``).
 
     With ``visited`` > 0 it also returns ``visited``: per task, an array (k, num_arms, 6) of up
     to ``visited`` joint configurations the episode passed through, drawn without replacement
@@ -139,8 +140,10 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
         bar.close()
     counts = tasks.arm_counts[:total].astype(int)
     by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
+    checks, exact = env.core.collision_queries
     out = {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
-           "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms}
+           "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms,
+           "collision_queries": {"checks": int(checks), "exact": int(exact)}}
     if record_states:
         out["visited"] = states
     return out

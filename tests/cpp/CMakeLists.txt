@@ -9,6 +9,7 @@ set(ARMADA_TEST_SOURCES
   test_native_checker.cpp
   test_team_kinematics.cpp
   test_convex_distance.cpp
+  test_self_pair_bounds.cpp
   test_backend_agreement.cpp
   test_task_sampler.cpp
   test_env_config.cpp

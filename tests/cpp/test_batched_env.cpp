@@ -97,6 +97,30 @@ TEST(BatchedEnv, WithoutAutoresetFinishedEnvsStayFinished) {
   EXPECT_FALSE(env.terminated()[0]);
 }
 
+// The collision query counts add the checkers of finished episodes to the current ones.
+TEST(BatchedEnv, CollisionQueriesCountEveryEpisode) {
+  BatchedEnvOptions o;
+  o.num_envs = 4;
+  BatchedEnv env(EnvConfig{}, mixed_tasks(20, 9), o);
+  env.reset(3);
+  EXPECT_EQ(env.collision_queries().first, o.num_envs) << "each reset checks its start";
+  std::mt19937_64 rng(2);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  std::vector<double> actions(static_cast<size_t>(o.num_envs) * env.max_arms() * kDof);
+  long long last = 0;
+  for (int s = 0; s < 60; ++s) {
+    for (auto& a : actions) a = u(rng);
+    env.step(actions.data());
+    const auto [checks, exact] = env.collision_queries();
+    ASSERT_GT(checks, last) << "every step checks collisions, across resets too";
+    ASSERT_LE(exact, checks);
+    last = checks;
+  }
+  EXPECT_GT(env.episodes_finished(), 0);
+  // One query per substep of every env's step at least.
+  EXPECT_GE(last, 60LL * o.num_envs);
+}
+
 TEST(BatchedEnv, FlagsAgreeWithTheCheckerAndTheKinematics) {
   BatchedEnvOptions o;
   o.num_envs = 8;

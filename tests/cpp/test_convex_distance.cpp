@@ -170,3 +170,35 @@ TEST(ConvexDistance, DisjointBoxesProveSeparation) {
   }
   EXPECT_GT(apart, 300);
 }
+
+// Support queries climb the edge graph of the hulls (ConvexSpec::climb): the gap along a
+// direction must equal the one over every vertex, from any pose and direction.
+TEST(ConvexDistance, ClimbingFindsTheFarthestVertex) {
+  const auto& convexes = ArmModel::ur5().convexes();
+  int climbing = 0;
+  for (const ConvexSpec& c : convexes) climbing += c.climb;
+  EXPECT_EQ(climbing, 7) << "every hull climbs; the 8-vertex ee_link box is scanned";
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g(0, 1);
+  for (int trial = 0; trial < 2000; ++trial) {
+    const ConvexSpec& A = convexes[rng() % convexes.size()];
+    const ConvexSpec& B = convexes[rng() % convexes.size()];
+    const Transform TA = random_pose(rng, 0.3), TB = random_pose(rng, 0.3);
+    const Vec3 d = Vec3(g(rng), g(rng), g(rng)).normalized();
+    double a_min = std::numeric_limits<double>::infinity(), b_max = -a_min;
+    for (const Vec3& v : A.vertices) a_min = std::min(a_min, d.dot(TA.apply(v)));
+    for (const Vec3& v : B.vertices) b_max = std::max(b_max, d.dot(TB.apply(v)));
+    ASSERT_NEAR(convex_gap_along(A, TA, B, TB, d), a_min - b_max, 1e-12) << "trial " << trial;
+  }
+}
+
+// A vertex set that is not convex (a vertex pushed out through a face) must not climb.
+TEST(ConvexDistance, NonConvexPolytopesDoNotClimb) {
+  ConvexSpec c = ArmModel::ur5().convexes()[3];
+  ASSERT_TRUE(c.climb);
+  const auto& t = c.triangles[0];
+  const Vec3 centre = (c.vertices[t[0]] + c.vertices[t[1]] + c.vertices[t[2]]) / 3.0;
+  c.vertices[t[0]] = centre + 0.05 * c.normals[0];
+  c.compute_derived();
+  EXPECT_FALSE(c.climb);
+}

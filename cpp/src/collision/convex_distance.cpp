@@ -7,9 +7,45 @@
 namespace armada::detail {
 namespace {
 
-// The vertex of A (posed by T) farthest along the world direction d.
-Vec3 support(const ConvexSpec& A, const Transform& T, const Vec3& d) {
+// The vertex of a climbable polytope (ConvexSpec::climb) farthest along the frame direction
+// `local`: steepest ascent along the edge graph from `start`. On a convex polytope a vertex
+// that no neighbour beats is the farthest of all; a few steps from a good start replace a scan
+// of every vertex.
+int climb_support(const ConvexSpec& A, const Vec3& local, int start) {
+  const double lx = local.x(), ly = local.y(), lz = local.z();
+  const Vec3* v = A.vertices.data();
+  const int* first = A.neighbour_start.data();
+  const int* next = A.neighbours.data();
+  int at = start;
+  double best = v[at].x() * lx + v[at].y() * ly + v[at].z() * lz;
+  for (;;) {
+    int move = -1;
+    for (int e = first[at]; e < first[at + 1]; ++e) {
+      const Vec3& w = v[next[e]];
+      const double dot = w.x() * lx + w.y() * ly + w.z() * lz;
+      if (dot > best) best = dot, move = next[e];
+    }
+    if (move < 0) return at;
+    at = move;
+  }
+}
+// The start for a direction without a hint: the farthest vertex along the frame axis nearest it.
+int axis_start(const ConvexSpec& A, const Vec3& local) {
+  int k;
+  local.cwiseAbs().maxCoeff(&k);
+  return A.axis_vertex[2 * k + (local[k] > 0 ? 1 : 0)];
+}
+
+// The vertex of A (posed by T) farthest along the world direction d. With `hint` (a vertex
+// index, -1 for none) a climbable polytope climbs from the hint and leaves the answer there.
+Vec3 support(const ConvexSpec& A, const Transform& T, const Vec3& d, int* hint = nullptr) {
   const Vec3 local = T.R.transpose() * d;
+  if (A.climb) {
+    const int start = hint && *hint >= 0 ? *hint : axis_start(A, local);
+    const int best = climb_support(A, local, start);
+    if (hint) *hint = best;
+    return T.apply(A.vertices[best]);
+  }
   const double lx = local.x(), ly = local.y(), lz = local.z();
   const int n = A.soa_stride;
   const double *x = A.soa.data(), *y = x + n, *z = y + n;
@@ -40,6 +76,7 @@ Vec3 support(const ConvexSpec& A, const Transform& T, const Vec3& d) {
 // Largest projection of A (posed by T) on the world direction d.
 double support_value(const ConvexSpec& A, const Transform& T, const Vec3& d) {
   const Vec3 local = T.R.transpose() * d;
+  if (A.climb) return A.vertices[climb_support(A, local, axis_start(A, local))].dot(local) + d.dot(T.t);
   const double lx = local.x(), ly = local.y(), lz = local.z();
   const int n = A.soa_stride;
   const double *x = A.soa.data(), *y = x + n, *z = y + n;
@@ -161,12 +198,15 @@ double convex_distance_search(const ConvexSpec& A, const Transform& TA, const Co
   // Start from one point of A - B; the simplex always holds the points v is closest on, so
   // that every step can only bring v closer to the origin.
   Simplex s;
-  v = warm ? Vec3(support(A, TA, -*warm) - support(B, TB, *warm)) : Vec3(TA.apply(A.vertices[0]) - TB.apply(B.vertices[0]));
+  // Each body's last support vertex: the next direction is near the last, so is its answer.
+  int hint_a = -1, hint_b = -1;
+  v = warm ? Vec3(support(A, TA, -*warm, &hint_a) - support(B, TB, *warm, &hint_b))
+           : Vec3(TA.apply(A.vertices[0]) - TB.apply(B.vertices[0]));
   s.p[0] = v, s.n = 1;
   double dist2 = v.squaredNorm();
   for (int iteration = 0; iteration < 128; ++iteration) {
     if (dist2 <= 1e-24) return 0.0;
-    const Vec3 w = support(A, TA, -v) - support(B, TB, v);
+    const Vec3 w = support(A, TA, -v, &hint_a) - support(B, TB, v, &hint_b);
     const double vw = v.dot(w);
     // |v| bounds the distance from above and v.w / |v| from below.
     if (vw > 0 && vw * vw > stop_above * stop_above * dist2) return vw / std::sqrt(dist2);

@@ -32,6 +32,7 @@
 
 #include "collision/backends.hpp"
 #include "collision/convex_distance.hpp"
+#include "collision/self_pair_bounds.hpp"
 #include "collision/team_kinematics.hpp"
 
 namespace armada::detail {
@@ -69,6 +70,7 @@ class NativeChecker final : public CollisionChecker {
       throw std::invalid_argument("the native backend confirms capsule contacts on the model's convex polytopes, and model '" +
                                   team.model().name() + "' has none: use the 'capsules' backend");
     }
+    if (confirm && !caps_.self_pairs.empty()) bounds_ = SelfPairBounds::of(team.model());
     frame_count_ = static_cast<int>(team.model().frames().size());
     for (const CapsuleSpec& cap : team.model().capsules()) cap_frame_.push_back(cap.frame);
     arm_frames_.assign(n, ArmData(team.model()));
@@ -271,10 +273,17 @@ class NativeChecker final : public CollisionChecker {
     const int fa = cap_frame_[a], fb = cap_frame_[b];
     const size_t key = (static_cast<size_t>(arm) * frame_count_ + fa) * frame_count_ + fb;
     if (self_stamp_[key] != stamp_) {
+      self_stamp_[key] = stamp_;
+      // The joint-space bound first: a positive one proves the links apart (no exact test).
+      const SelfPairBounds::Table* table = bounds_ ? bounds_->table(fa, fb) : nullptr;
+      if (table && table->lower_bound(query_->row(arm).data()) > 0) {
+        ++bounded_;
+        self_result_[key] = 0;
+        return false;
+      }
       note_exact();
       const ArmData& d = arm_frames(arm);
       self_result_[key] = touch(convex(fa), d.frames[fa], convex(fb), d.frames[fb], self_axis_[key]);
-      self_stamp_[key] = stamp_;
     }
     return self_result_[key] != 0;
   }
@@ -747,6 +756,9 @@ class NativeChecker final : public CollisionChecker {
     int p, fa, q, fb;
   };
   std::vector<Candidate> candidates_;
+  // Joint-space lower bounds of the self pairs that one or two joints move (with confirmation).
+  std::shared_ptr<const SelfPairBounds> bounds_;
+  long long bounded_ = 0;  // self contacts of the capsules that a bound proved apart
   std::vector<double> frame_bounds_, ground_bounds_;
 };
 

@@ -192,4 +192,13 @@ void BatchedEnv::step(const double* actions) {
   }
 }
 
+std::pair<long long, long long> BatchedEnv::collision_queries() const {
+  long long checks = 0, exact = 0;
+  for (const EnvData& d : envs_) {
+    checks += d.past_checks, exact += d.past_exact_queries;
+    if (d.checker) checks += d.checker->checks(), exact += d.checker->exact_queries();
+  }
+  return {checks, exact};
+}
+
 }  // namespace armada

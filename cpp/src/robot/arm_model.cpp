@@ -216,6 +216,23 @@ void ArmModel::finalize() {
       if (!excluded_matrix_[a * n + b]) self_collision_pairs_.emplace_back(a, b);
     }
   }
+  // FNV-1a over the bytes of the geometry.
+  std::uint64_t h = 1469598103934665603ull;
+  auto bytes = [&h](const void* p, size_t count) {
+    const auto* c = static_cast<const unsigned char*>(p);
+    for (size_t i = 0; i < count; ++i) h = (h ^ c[i]) * 1099511628211ull;
+  };
+  for (const FrameSpec& f : frames_) {
+    bytes(&f.parent, sizeof f.parent), bytes(&f.joint, sizeof f.joint);
+    bytes(f.origin.R.data(), 9 * sizeof(double)), bytes(f.origin.t.data(), 3 * sizeof(double)), bytes(f.axis.data(), 3 * sizeof(double));
+  }
+  for (const ConvexSpec& c : convexes_) {
+    bytes(&c.frame, sizeof c.frame), bytes(&c.margin, sizeof c.margin);
+    for (const Vec3& v : c.vertices) bytes(v.data(), 3 * sizeof(double));
+  }
+  for (const auto& [a, b] : self_collision_pairs_) bytes(&a, sizeof a), bytes(&b, sizeof b);
+  for (const auto& [a, b] : never_in_contact_) bytes(&a, sizeof a), bytes(&b, sizeof b);
+  geometry_hash_ = h;
   // Reach bound: distance of each frame's origin from the base is at most the sum of the
   // translations along its chain; a capsule adds its farthest end plus its radius.
   std::vector<double> origin_bound(n, 0.0);
@@ -241,6 +258,41 @@ void ConvexSpec::compute_derived() {
   bound_radius = 0;
   for (const auto& v : vertices) bound_radius = std::max(bound_radius, (v - box_centre).norm());
   bound_radius += margin;
+  // The edge graph, and whether climbing it is exact (see `climb`).
+  const size_t V = vertices.size();
+  std::vector<std::vector<int>> adjacent(V);
+  for (const auto& t : triangles) {
+    for (int e = 0; e < 3; ++e) {
+      const int a = t[e], b = t[(e + 1) % 3];
+      if (a < 0 || b < 0 || static_cast<size_t>(a) >= V || static_cast<size_t>(b) >= V) continue;
+      adjacent[a].push_back(b), adjacent[b].push_back(a);
+    }
+  }
+  neighbour_start.assign(1, 0);
+  neighbours.clear();
+  bool every_vertex_on_a_triangle = true;
+  for (auto& list : adjacent) {
+    std::sort(list.begin(), list.end());
+    list.erase(std::unique(list.begin(), list.end()), list.end());
+    every_vertex_on_a_triangle &= !list.empty();
+    neighbours.insert(neighbours.end(), list.begin(), list.end());
+    neighbour_start.push_back(static_cast<int>(neighbours.size()));
+  }
+  bool convex = every_vertex_on_a_triangle && V > 16;
+  for (size_t t = 0; convex && t < triangles.size(); ++t) {
+    if (normals[t].squaredNorm() == 0) continue;
+    const Vec3& p = vertices[triangles[t][0]];
+    for (const auto& v : vertices) convex &= normals[t].dot(v - p) <= 1e-12;
+  }
+  climb = convex;
+  for (int k = 0; k < 6; ++k) {
+    const double sign = k % 2 ? 1.0 : -1.0;
+    int best = 0;
+    for (size_t i = 1; i < V; ++i) {
+      if (sign * vertices[i][k / 2] > sign * vertices[best][k / 2]) best = static_cast<int>(i);
+    }
+    axis_vertex[k] = best;
+  }
   soa_stride = static_cast<int>((vertices.size() + 7) / 8 * 8);
   soa.assign(3 * static_cast<size_t>(soa_stride), 0.0);
   for (int i = 0; i < soa_stride; ++i) {

@@ -6,6 +6,7 @@
 #include <memory>
 #include <optional>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include "armada/env/curriculum.hpp"
@@ -64,6 +65,9 @@ class BatchedEnv {
   void set_curriculum_level(int level);
   /// Episodes finished so far (terminated or truncated).
   long long episodes_finished() const { return episodes_finished_; }
+  /// Collision queries of every env so far, and how many of them ran an exact test (the
+  /// native backend's confirmations; see CollisionChecker::exact_queries).
+  std::pair<long long, long long> collision_queries() const;
 
   /// Observations: num_envs x max_arms x max_arms x 107 floats (see observation.hpp).
   float* observations() { return observations_.data(); }

@@ -50,6 +50,9 @@ struct EnvData {
   std::unique_ptr<Team> team;
   /// Collision checker of the team (the config's backend).
   std::unique_ptr<CollisionChecker> checker;
+  /// Collision queries of the checkers of earlier episodes, and how many of them ran an exact
+  /// test (CollisionChecker::checks and exact_queries; add the current checker's for totals).
+  long long past_checks = 0, past_exact_queries = 0;
   /// Joint positions now and before the latest step (n x 6).
   TeamConfiguration q, q_prev;
   /// Joint targets of the latest action (n x 6).

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
 #include <string>
 #include <utility>
 #include <vector>
@@ -88,6 +89,17 @@ struct ConvexSpec {
   std::vector<double> soa;
   /// Doubles per row of soa.
   int soa_stride = 0;
+  /// The vertices' neighbours along the triangles' edges, in compressed rows: those of vertex i
+  /// are neighbours[neighbour_start[i] .. neighbour_start[i + 1]) (computed by the model).
+  std::vector<int> neighbour_start, neighbours;
+  /// Whether support queries may climb the edge graph instead of scanning every vertex: true
+  /// when the polytope has more than 16 vertices, every vertex lies on a triangle and every
+  /// vertex lies behind every triangle's plane (within 1e-12 m), so that a vertex no neighbour
+  /// beats along a direction is the farthest of all (computed by the model).
+  bool climb = false;
+  /// For climbing: the farthest vertex along -x, +x, -y, +y, -z, +z (frame axes), a start
+  /// near the answer for any direction (computed by the model).
+  int axis_vertex[6] = {0, 0, 0, 0, 0, 0};
   /// Computes normals, the box, bound_radius and soa from vertices, triangles and
   /// margin (the model does this for every polytope it loads).
   void compute_derived();
@@ -176,6 +188,9 @@ class ArmModel {
   /// team of it collides only where two arms come within 2 * margin (make_clearance_checker).
   /// Throws std::invalid_argument for a negative or non-finite margin.
   ArmModel inflated(double margin, bool between_arms_only = false) const;
+  /// A hash of what decides self collisions (frames, joints, polytopes and their margins, self
+  /// pairs): equal models share caches keyed by it (the checker's joint-space bounds).
+  std::uint64_t geometry_hash() const { return geometry_hash_; }
 
  private:
   void finalize();
@@ -199,6 +214,7 @@ class ArmModel {
   int end_effector_ = -1;
   int collision_frames_ = 0;
   double reach_ = 0;
+  std::uint64_t geometry_hash_ = 0;
   JointVector home_, lower_, upper_, velocity_;
 };
 
