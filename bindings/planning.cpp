@@ -69,6 +69,9 @@ void init_planning(py::module_& m) {
       .def_readwrite("try_direct", &BiRRTOptions::try_direct, "Try the straight edge first.")
       .def_readwrite("shortcut", &BiRRTOptions::shortcut, "Shorten found paths by random shortcutting.")
       .def_readwrite("shortcut_iterations", &BiRRTOptions::shortcut_iterations, "Shortcut attempts.")
+      .def_readwrite("attempts", &BiRRTOptions::attempts,
+                     "Searches per query: plan() returns the shortest solved path of up to this many (each "
+                     "continuing the random stream; a direct edge or an invalid start or goal stops early).")
       .def_readwrite("clearance", &BiRRTOptions::clearance,
                      "Gap (m) kept between arms along the path (self pairs and ground: exact); 0: none.")
       .def_readwrite("seed", &BiRRTOptions::seed, "Seed of the planner's random stream.");
@@ -103,9 +106,10 @@ void init_planning(py::module_& m) {
                       "'native' or 'ompl' (ompl::geometric::RRTConnect with the project's checker).")
       .def(py::init([](const Team& team, const std::string& backend, int max_iterations, double resolution,
                        std::uint64_t seed, double range, bool shortcut, int shortcut_iterations, bool try_direct,
-                       double clearance) {
+                       double clearance, int attempts) {
              BiRRTOptions o;
              o.clearance = clearance;
+             o.attempts = attempts;
              o.max_iterations = max_iterations;
              o.resolution = resolution;
              o.seed = seed;
@@ -118,7 +122,7 @@ void init_planning(py::module_& m) {
            py::arg("team"), py::kw_only(), py::arg("backend") = "native", py::arg("max_iterations") = 4000,
            py::arg("resolution") = 0.05, py::arg("seed") = 0, py::arg("range") = 1.0, py::arg("shortcut") = false,
            py::arg("shortcut_iterations") = 200, py::arg("try_direct") = true,
-           py::arg("clearance") = 0.0)
+           py::arg("clearance") = 0.0, py::arg("attempts") = 1)
       .def("plan", &PyBiRRT::plan, py::arg("start"), py::arg("goal"), py::arg("time_limit") = py::none(),
            "Plans from start to goal (n, 6) each; returns a PlanResult.")
       .def_property_readonly("backend", [](const PyBiRRT& p) { return std::string(p.planner().backend()); })

@@ -48,6 +48,9 @@ RUNS = {
     "relative-dagger-shortcut-h256-8": ("relative + DAgger (8 rounds), shortcut paths, LSTM 256",
                                         {"features": REL, "hidden": 256, "dagger_rounds": 8, "shortcut": True,
                                          "_dagger": True}),
+    "relative-dagger-shortcut-h256-best4": ("relative + DAgger, shortest of 4 shortcut paths, LSTM 256",
+                                            {"features": REL, "hidden": 256, "dagger_rounds": 4, "shortcut": True,
+                                             "attempts": 4, "_dagger": True}),
     "relative-dagger-8": ("relative + DAgger, 8 rounds", {"features": REL, "dagger_rounds": 8, "_dagger": True}),
     "relative-dagger-h256": ("relative + DAgger, LSTM 256", {"features": REL, "hidden": 256, "dagger_rounds": 4,
                                                               "_dagger": True}),
@@ -91,7 +94,7 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
     rec = r.records
     row = {"run": name, "what": desc, "arms": arms, "train_tasks": n_train, "updates": opts.updates + opts.dagger_rounds *
            opts.dagger_updates, "hidden": opts.hidden, "features": list(opts.features),
-           "dagger_rounds": opts.dagger_rounds, "buffer": opts.buffer,
+           "dagger_rounds": opts.dagger_rounds, "buffer": opts.buffer, "attempts": opts.attempts,
            "transitions": report["demonstrations"]["transitions"],
            "dagger_demos": sum(d["stored"] for d in report["dagger"]),
            "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,

@@ -58,21 +58,26 @@ class BCOptions:
     clearance: float = 0.0
     """The expert's paths keep this gap (m) between arms where they can (``armada.plan_experts``),
     room for the clone's small errors; 0: only the exact geometry's."""
+    attempts: int = 1
+    """BiRRT searches per demonstration: the shortest solved path of this many is kept
+    (``BiRRTOptions.attempts``), a more canonical answer for the same start and goal."""
     features: tuple = ()
     """Input features the network derives from each element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
 
 
 def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
-                         threads: int = 2, shortcut: bool = False, clearance: float = 0.0) -> tuple[int, int]:
+                         threads: int = 2, shortcut: bool = False, clearance: float = 0.0,
+                         attempts: int = 1) -> tuple[int, int]:
     """Plans tasks ``keys`` of a C++ task source with BiRRT (``shortcut``: shortened by random
     shortcutting) and executes the solved ones through the env (``config``: its tolerances end
     the execution) into ``buffer``. Planning executes them too, so a demonstration that collides
     in the env is replanned at 0.01 rad before it is stored. ``clearance`` (m): paths keep that gap
-    between arms where they can. Returns (planned, stored)."""
+    between arms where they can; ``attempts``: the shortest of that many searches. Returns
+    (planned, stored)."""
     keys = np.asarray(keys, dtype=np.uint64)
     opts = _core.BiRRTOptions()
-    opts.shortcut, opts.clearance = bool(shortcut), float(clearance)
+    opts.shortcut, opts.clearance, opts.attempts = bool(shortcut), float(clearance), int(attempts)
     raw = _core.plan_experts(source, keys, config, "native", opts, _core.ExpertActionOptions(),
                              True, int(threads), True, 0.01)
     stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], config)
@@ -81,7 +86,7 @@ def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_c
 
 def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads: int = 2, config=None,
                            progress: bool = False, batch: int = 500, shortcut: bool = False,
-                           clearance: float = 0.0) -> dict:
+                           clearance: float = 0.0, attempts: int = 1) -> dict:
     """Plans every task with BiRRT and executes the solved ones through the env into ``buffer``.
     Returns counts: tasks, planned, reached (executions that reached the targets), transitions."""
     from .envs import load_env_config
@@ -94,7 +99,7 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
         bar = tqdm(total=len(tasks), unit="task", desc="demonstrations")
     for start in range(0, len(tasks), batch):
         keys = np.arange(start, min(len(tasks), start + batch), dtype=np.uint64)
-        p, r = store_demonstrations(source, keys, buffer, cfg, threads, shortcut, clearance)
+        p, r = store_demonstrations(source, keys, buffer, cfg, threads, shortcut, clearance, attempts)
         planned += p
         reached += r
         if bar is not None:
@@ -106,7 +111,7 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
 
 def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", states: int = 4, threads: int = 2,
                          config=None, seed: int = 0, window: int = 0, shortcut: bool = False,
-                         clearance: float = 0.0) -> dict:
+                         clearance: float = 0.0, attempts: int = 1) -> dict:
     """One DAgger round: runs ``policy`` on ``tasks`` and, for every failed episode, plans the
     expert from ``states`` configurations it visited (to the task's goal) and stores the
     executed demonstrations in ``buffer``; with ``window`` > 0, half of the states come from the
@@ -130,7 +135,7 @@ def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", s
     sub = tasks.select(np.asarray(rows))
     sub.start = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for q in starts])
     planned, stored = store_demonstrations(sub.to_source(), np.arange(len(sub)), buffer, cfg, threads, shortcut,
-                                          clearance)
+                                          clearance, attempts)
     out.update(planned=planned, stored=stored)
     return out
 
@@ -148,7 +153,7 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
     o = options or BCOptions()
     buffer = _core.ReplayBuffer(o.buffer, seed=o.seed)
     stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress,
-                                   shortcut=o.shortcut, clearance=o.clearance)
+                                   shortcut=o.shortcut, clearance=o.clearance, attempts=o.attempts)
     if len(buffer) == 0:
         raise RuntimeError("no demonstrations: no task was solved")
     trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed, list(o.features))
@@ -181,7 +186,7 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
         policy = _core.Policy.from_arrays(trainer.arrays())
         info = label_visited_states(policy, tasks.select(idx), buffer, o.dagger_states, o.threads, config,
                                     seed=o.seed + r, window=o.dagger_window, shortcut=o.shortcut,
-                                    clearance=o.clearance)
+                                    clearance=o.clearance, attempts=o.attempts)
         info.update(round=r + 1, update=u, transitions=len(buffer), seconds=time.perf_counter() - t0)
         rounds.append(info)
         if bar is not None:

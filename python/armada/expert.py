@@ -129,13 +129,14 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
                  max_iterations: int = 4000, resolution: float = 0.05, range: float = 1.0, seed: int = 0,
                  shortcut: bool = False, angle_tolerance: float = 0.01, max_step: float = 0.5, execute: bool = True,
                  retry_resolution: float = 0.01, config=None, progress: bool = False, batch: int = 500,
-                 clearance: float = 0.0) -> ExpertSet:
+                 clearance: float = 0.0, attempts: int = 1) -> ExpertSet:
     """Plans the tasks ``indices`` (default: all) of a TaskSet with BiRRT, converts every path to
     env actions and (``execute``) runs them through the env, in C++ on ``threads`` threads.
     Task i is planned with the seed (seed, i), so results do not depend on threads or batches.
     A demonstration whose execution collides is planned once more at ``retry_resolution``.
     With ``clearance`` > 0 (m), paths keep that gap between arms (self pairs and the ground keep
-    the exact geometry); a task whose plan with the clearance fails is planned without it."""
+    the exact geometry); a task whose plan with the clearance fails is planned without it.
+    With ``attempts`` > 1, each task keeps the shortest solved path of that many BiRRT searches."""
     if not (np.isfinite(clearance) and clearance >= 0):
         raise ValueError(f"expected a finite clearance >= 0 m, got {clearance!r}")
     from .envs import load_env_config
@@ -143,8 +144,11 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
         raise ValueError(f"unknown planner backend {backend!r}: expected one of {available_planner_backends()}")
     indices = np.arange(len(tasks)) if indices is None else np.asarray(indices, dtype=np.uint64)
     opts = BiRRTOptions()
+    if int(attempts) < 1:
+        raise ValueError(f"expected attempts >= 1, got {attempts!r}")
     opts.max_iterations, opts.resolution, opts.range, opts.seed, opts.shortcut, opts.clearance = (
         int(max_iterations), float(resolution), float(range), int(seed), bool(shortcut), float(clearance))
+    opts.attempts = int(attempts)
     act = ExpertActionOptions()
     act.angle_tolerance, act.max_step = float(angle_tolerance), float(max_step)
     cfg = load_env_config(config)
@@ -167,7 +171,7 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
     meta = {"backend": backend, "max_iterations": int(max_iterations), "resolution": float(resolution),
             "range": float(range), "seed": int(seed), "shortcut": bool(shortcut), "angle_tolerance": float(angle_tolerance),
             "max_step": float(max_step), "retry_resolution": float(retry_resolution),
-            "clearance": float(clearance)}
+            "clearance": float(clearance), "attempts": int(attempts)}
     if not parts:
         empty = {k: np.zeros(0, np.int64) for k in _FIELDS}
         return ExpertSet(empty, np.zeros((0, 6)), meta)

@@ -129,6 +129,9 @@ class TrainConfig:
     """Every demonstration's path keeps this gap (m) between arms, room for the policy's small
     errors; a task whose plan with it fails (arms closer than it at the start or goal) is planned
     without it. 0: only the exact geometry's."""
+    expert_attempts: int = 1
+    """BiRRT searches per demonstration; the shortest solved path is kept (every demonstration:
+    the prefill, on failure, DAgger), a more canonical answer for the same start and goal."""
     expert_rewind: int = 40
     """Steps before a failed episode's end among which the "visited" start is drawn."""
     demo_buffer: int = 0
@@ -227,6 +230,8 @@ class TrainConfig:
             raise ValueError(f"expected expert_from 'start', 'visited' or 'both', got {self.expert_from!r}")
         if self.expert_rewind < 1:
             raise ValueError(f"expected expert_rewind >= 1, got {self.expert_rewind}")
+        if self.expert_attempts < 1:
+            raise ValueError(f"expected expert_attempts >= 1, got {self.expert_attempts}")
         if not (math.isfinite(self.expert_clearance) and self.expert_clearance >= 0):
             raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
         if self.bc_lr < 0:
@@ -499,7 +504,8 @@ class Trainer:
             tolerances = (self.env.core.position_tolerance, self.env.core.orientation_tolerance)
         cfg.position_tolerance, cfg.orientation_tolerance = float(tolerances[0]), float(tolerances[1])
         planned, stored = store_demonstrations(source, keys, buffer, cfg, self.config.env_threads,
-                                               self.config.expert_shortcut, self.config.expert_clearance)
+                                               self.config.expert_shortcut, self.config.expert_clearance,
+                                               self.config.expert_attempts)
         self.state["expert_tasks"] += len(keys)
         self.state["expert_planned"] += planned
         self.state["expert_stored"] += stored
@@ -541,7 +547,8 @@ class Trainer:
         final = self.judged_config()
         info = label_visited_states(self.policy, self._task_set(keys), self.demos, c.bc_dagger_states,
                                     c.env_threads, config=final, seed=c.seed + s["dagger_rounds"],
-                                    shortcut=c.expert_shortcut, clearance=c.expert_clearance)
+                                    shortcut=c.expert_shortcut, clearance=c.expert_clearance,
+                                    attempts=c.expert_attempts)
         s["expert_tasks"] += info["states"]
         s["expert_planned"] += info["planned"]
         s["expert_stored"] += info["stored"]

@@ -136,3 +136,38 @@ TEST(BiRRT, BadOptionsAndBackendsAreRejected) {
   o.range = 0;  // OMPL's default range
   EXPECT_NEAR(make_birrt(team, o)->options().range, 0.2 * std::sqrt(5 * 16 * M_PI * M_PI + 4 * M_PI * M_PI), 1e-9);
 }
+
+// attempts > 1 returns the shortest of several searches: never longer than the first search of
+// the same stream, shorter on some blocked tasks, with every search's work counted.
+TEST(BiRRT, AttemptsReturnTheShortestOfSeveralSearches) {
+  const auto tasks = blocked_tasks(2, 8);
+  ASSERT_EQ(tasks.size(), 8u);
+  int shorter = 0;
+  for (const Task& t : tasks) {
+    const Team team(t.base_poses);
+    BiRRTOptions o;
+    o.seed = 9;
+    o.shortcut = true;
+    const PlanResult one = make_birrt(team, o)->plan(t.start, t.goal);
+    o.attempts = 4;
+    auto planner = make_birrt(team, o);
+    EXPECT_EQ(planner->options().attempts, 4);
+    const PlanResult best = planner->plan(t.start, t.goal);
+    if (!one.success) continue;
+    ASSERT_TRUE(best.success);
+    EXPECT_LE(best.path_length, one.path_length + 1e-12);
+    EXPECT_GT(best.iterations, one.iterations) << "four searches drew more samples than the first";
+    EXPECT_GT(best.collision_checks, one.collision_checks);
+    shorter += best.path_length < one.path_length - 1e-9;
+  }
+  EXPECT_GE(shorter, 2);
+  // A direct edge ends the searches at once.
+  const Team team({base_at(0, 0)});
+  BiRRTOptions o;
+  o.attempts = 5;
+  const PlanResult direct = make_birrt(team, o)->plan(at_home(1), at_home(1));
+  EXPECT_TRUE(direct.success);
+  EXPECT_LE(direct.waypoints, 2);
+  o.attempts = 0;
+  EXPECT_THROW(make_birrt(team, o), std::invalid_argument);
+}

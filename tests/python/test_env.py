@@ -202,6 +202,11 @@ def test_jacobian_baseline_reaches_most_single_arm_targets():
     assert res["success_rate"] >= 0.5, res["success_rate"]  # the misses are mostly ground contacts
     assert not (res["success"] & res["collided"]).any()
     assert (res["success"] | res["collided"] | res["truncated"]).all()
+    # The env's collision queries: at least one per substep of every step, and only a share of
+    # them need an exact polytope test (the capsules and the joint-space bounds settle the rest).
+    q = res["collision_queries"]
+    assert q["checks"] >= res["steps"].sum()
+    assert 0 < q["exact"] < 0.6 * q["checks"], q
 
 
 def test_jacobian_baseline_ignores_neighbours():

@@ -131,6 +131,31 @@ def test_clearance_keeps_a_gap_between_arms_and_falls_back_where_it_cannot(block
         armada.BiRRT(armada.Team(ts[0].base_poses), clearance=-1.0).plan(ts[0].start, ts[0].goal)
 
 
+def test_attempts_keep_the_shortest_of_several_searches(blocked):
+    """attempts > 1: never longer than one search of the same stream, shorter on some tasks; the
+    expert's demonstrations get it too."""
+    shorter = 0
+    for t in blocked:
+        team = armada.Team(t.base_poses)
+        one = armada.BiRRT(team, shortcut=True, seed=3).plan(t.start, t.goal)
+        best = armada.BiRRT(team, shortcut=True, seed=3, attempts=4).plan(t.start, t.goal)
+        if one.success:
+            assert best.success and best.path_length <= one.path_length + 1e-12
+            assert best.iterations > one.iterations
+            shorter += best.path_length < one.path_length - 1e-9
+    assert shorter >= 2
+    ts = armada.generate_tasks(20, arms=(2, 3), seed=13)
+    plain = armada.plan_experts(ts, threads=2, shortcut=True)
+    best = armada.plan_experts(ts, threads=2, shortcut=True, attempts=3)
+    assert best.meta["attempts"] == 3
+    both = plain.success & best.success
+    assert (best.path_length[both] <= plain.path_length[both] + 1e-9).all()
+    with pytest.raises(ValueError, match="attempts"):
+        armada.plan_experts(ts, attempts=0)
+    with pytest.raises(ValueError, match="attempts"):
+        armada.BiRRT(armada.Team(ts[0].base_poses), attempts=0).plan(ts[0].start, ts[0].goal)
+
+
 def test_plan_experts_cli_resumes_bit_identically(tmp_path, capsys):
     tasks_dir, out = tmp_path / "tasks", tmp_path / "experts"
     assert cli.main(["generate-tasks", "--out", str(tasks_dir), "--num", "30", "--arms", "1-3", "--chunk", "30"]) == 0

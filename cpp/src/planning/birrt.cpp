@@ -28,6 +28,36 @@ void check_query(const Team& team, const TeamConfiguration& start, const TeamCon
   }
 }
 
+namespace {
+
+// BiRRTOptions::attempts > 1: the shortest solved path of several searches of one planner.
+class ShortestOfBiRRT final : public BiRRT {
+ public:
+  ShortestOfBiRRT(const BiRRTOptions& options, std::unique_ptr<BiRRT> inner)
+      : BiRRT(options), inner_(std::move(inner)) {}
+  const char* backend() const override { return inner_->backend(); }
+  PlanResult plan(const TeamConfiguration& start, const TeamConfiguration& goal, double time_limit) override {
+    PlanResult best = inner_->plan(start, goal, time_limit);
+    long long checks = best.collision_checks;
+    double seconds = best.seconds;
+    int iterations = best.iterations;
+    for (int k = 1; k < options_.attempts; ++k) {
+      if (best.success && best.waypoints <= 2) break;                      // the direct edge
+      if (!best.success && best.status.rfind("invalid", 0) == 0) break;  // no search can help
+      PlanResult other = inner_->plan(start, goal, time_limit);
+      checks += other.collision_checks, seconds += other.seconds, iterations += other.iterations;
+      if (other.success && (!best.success || other.path_length < best.path_length)) best = std::move(other);
+    }
+    best.collision_checks = checks, best.seconds = seconds, best.iterations = iterations;
+    return best;
+  }
+
+ private:
+  std::unique_ptr<BiRRT> inner_;
+};
+
+}  // namespace
+
 }  // namespace detail
 
 std::vector<std::string> available_planner_backends() {
@@ -45,6 +75,8 @@ std::unique_ptr<BiRRT> make_birrt(const Team& team, const BiRRTOptions& options,
   if (!(o.range >= 0) || !std::isfinite(o.range)) throw std::invalid_argument("birrt: expected range >= 0");
   if (!(o.clearance >= 0) || !std::isfinite(o.clearance)) throw std::invalid_argument("birrt: expected clearance >= 0 m");
   if (o.shortcut_iterations < 0) throw std::invalid_argument("birrt: expected shortcut_iterations >= 0");
+  if (o.attempts < 1) throw std::invalid_argument("birrt: expected attempts >= 1, got " + std::to_string(o.attempts));
+
   if (o.range == 0) {
     // OMPL's default: a fifth of the joint-limit box's diagonal.
     double d2 = 0;
@@ -53,6 +85,11 @@ std::unique_ptr<BiRRT> make_birrt(const Team& team, const BiRRTOptions& options,
       d2 += w * w;
     }
     o.range = 0.2 * std::sqrt(d2 * team.size());
+  }
+  if (o.attempts > 1) {
+    BiRRTOptions one = o;
+    one.attempts = 1;
+    return std::make_unique<detail::ShortestOfBiRRT>(o, make_birrt(team, one, backend));
   }
   if (backend == "native") return detail::make_native_birrt(team, o);
 #ifdef ARMADA_WITH_OMPL

@@ -34,6 +34,12 @@ struct BiRRTOptions {
   /// and the ground keep the exact geometry. A start or goal with arms closer than this is
   /// "invalid". 0: the exact geometry only.
   double clearance = 0;
+  /// Searches per query: plan() runs up to this many (each continuing the random stream, each
+  /// shortcut when shortcutting is on) and returns the shortest solved path, so that the
+  /// expert's paths come closer to one canonical, shortest answer. It stops early at a direct
+  /// start-goal edge (no path is shorter) and after an invalid start or goal. The result's
+  /// iterations, collision_checks and seconds add up every search; time_limit applies to each.
+  int attempts = 1;
   /// Seed of the planner's random stream (each plan() call continues it).
   std::uint64_t seed = 0;
 };
