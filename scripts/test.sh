@@ -40,6 +40,7 @@ OMP_NUM_THREADS=1 .venv/bin/python bench/bench_policy.py --smoke --out "$BUILD/b
 OMP_NUM_THREADS=2 .venv/bin/python bench/bench_sac.py --smoke --out "$BUILD/bench_sac_smoke.json"
 .venv/bin/python bench/bench_env.py --smoke --binary "$BUILD/bench/bench_env" --out "$BUILD/bench_env_smoke.json"
 .venv/bin/python bench/bench_confirmations.py --smoke --out "$BUILD/bench_confirmations_smoke.json"
+.venv/bin/python bench/bench_ray.py --smoke --out "$BUILD/bench_ray_smoke.json"
 
 echo "== Python tests"
 .venv/bin/python -m pytest -q tests/python

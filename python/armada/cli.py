@@ -130,13 +130,40 @@ def _parse_arms(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected arms as N or MIN-MAX, got {text!r}") from None
 
 
+def _chunk_bar(args, total: int, done: int, chunks: int, desc: str):
+    """The progress bar of a chunked job: tasks locally, chunks as they finish on Ray."""
+    from tqdm import tqdm
+    if args.ray is not None:
+        return tqdm(total=chunks, unit="chunk", desc=f"{desc} (ray)")
+    return tqdm(total=total, initial=done, unit="task", desc=desc)
+
+
+def _generate_chunk(count: int, arms: tuple, mode: str, seed: int, threads, first: int):
+    """One chunk of ``armada generate-tasks`` (a Ray task with --ray)."""
+    import armada
+    return armada.generate_tasks(count, arms=arms, mode=mode, seed=seed, threads=threads, first=first)
+
+
+def _plan_chunk(tasks, lo: int, hi: int, options: dict, progress=None):
+    """One chunk of ``armada plan-experts``: the demonstrations of tasks [lo, hi), planned 500 at a
+    time (``progress(n)`` after each; a Ray task with --ray)."""
+    import armada
+    parts = []
+    for start in range(lo, hi, 500):
+        idx = np.arange(start, min(hi, start + 500))
+        parts.append(armada.plan_experts(tasks, idx, **options))
+        if progress is not None:
+            progress(len(idx))
+    chunk = armada.ExpertSet.concatenate(parts)
+    chunk.meta = parts[0].meta
+    return chunk
+
+
 def _generate_tasks(args) -> int:
     """Chunked, resumable generation: chunk k holds tasks [k*chunk, (k+1)*chunk) and depends only
     on (seed, task index), so an interrupted run resumes by skipping the chunks already written."""
     import json
     import os
-
-    from tqdm import tqdm
 
     import armada
     os.makedirs(args.out, exist_ok=True)
@@ -144,23 +171,30 @@ def _generate_tasks(args) -> int:
               "format_version": armada.tasks.VERSION}
     if not _claim_output(args.out, params, "a different data set"):
         return 2
-    chunks = range((args.num + args.chunk - 1) // args.chunk)
-    bar = tqdm(total=args.num, unit="task", desc="generate-tasks")
-    t0 = time.perf_counter()
-    for k in chunks:
+    pending = []  # (chunk, task count) of the chunks still to make
+    done = 0
+    for k in range((args.num + args.chunk - 1) // args.chunk):
         path = os.path.join(args.out, f"chunk_{k:06d}.tasks")
         count = min(args.chunk, args.num - k * args.chunk)
         if os.path.exists(path):
             try:
                 if len(armada.TaskSet.load(path)) == count:
-                    bar.update(count)
+                    done += count
                     continue
             except ValueError:
                 pass  # damaged (interrupted write of an older version): regenerate
-        ts = armada.generate_tasks(count, arms=args.arms, mode=args.mode, seed=args.seed, threads=args.threads,
-                                   first=k * args.chunk)
-        ts.save(path)
-        bar.update(count)
+        pending.append((k, count))
+    bar = _chunk_bar(args, args.num, done, len(pending), "generate-tasks")
+    t0 = time.perf_counter()
+
+    def write(i, ts):
+        k, count = pending[i]
+        ts.save(os.path.join(args.out, f"chunk_{k:06d}.tasks"))
+        bar.update(1 if args.ray is not None else count)
+
+    from .distributed import run_chunks
+    run_chunks(_generate_chunk, [(count, tuple(args.arms), args.mode, args.seed, args.threads, k * args.chunk)
+                                 for k, count in pending], write, ray_address=args.ray, num_cpus=args.threads or 1)
     bar.close()
     full = armada.TaskSet.load(args.out)
     summary = full.summary()
@@ -181,7 +215,6 @@ def _plan_experts(args) -> int:
     skipping the chunks already written (each written atomically)."""
     import json
     import os
-    from tqdm import tqdm
     import armada
 
     tasks = armada.TaskSet.load(args.tasks)
@@ -192,28 +225,34 @@ def _plan_experts(args) -> int:
               "format_version": armada.expert.FORMAT_VERSION}
     if not _claim_output(args.out, params, "demonstrations made with"):
         return 2
-    bar = tqdm(total=len(tasks), unit="task", desc="plan-experts")
-    t0 = time.perf_counter()
+    pending = []  # (chunk, lo, hi) of the chunks still to plan
+    done = 0
     for k in range((len(tasks) + args.chunk - 1) // args.chunk):
         path = os.path.join(args.out, f"chunk_{k:06d}.experts")
         lo, hi = k * args.chunk, min(len(tasks), (k + 1) * args.chunk)
         if os.path.exists(path):
             try:
                 if len(armada.ExpertSet.load(path)) == hi - lo:
-                    bar.update(hi - lo)
+                    done += hi - lo
                     continue
             except ValueError:
                 pass  # damaged: plan it again
-        parts = []
-        for start in range(lo, hi, 500):
-            idx = np.arange(start, min(hi, start + 500))
-            parts.append(armada.plan_experts(tasks, idx, threads=args.threads, backend=args.backend,
-                                             max_iterations=args.max_iterations, resolution=args.resolution,
-                                             range=args.range, seed=args.seed, shortcut=args.shortcut))
-            bar.update(len(idx))
-        chunk = armada.ExpertSet.concatenate(parts)
-        chunk.meta = parts[0].meta
-        chunk.save(path)
+        pending.append((k, lo, hi))
+    bar = _chunk_bar(args, len(tasks), done, len(pending), "plan-experts")
+    t0 = time.perf_counter()
+    options = dict(threads=args.threads, backend=args.backend, max_iterations=args.max_iterations,
+                   resolution=args.resolution, range=args.range, seed=args.seed, shortcut=args.shortcut)
+
+    def write(i, chunk):
+        k = pending[i][0]
+        chunk.save(os.path.join(args.out, f"chunk_{k:06d}.experts"))
+        if args.ray is not None:
+            bar.update(1)
+
+    from .distributed import run_chunks
+    local = args.ray is None
+    run_chunks(_plan_chunk, [(lo, hi, options) + ((bar.update,) if local else ()) for _, lo, hi in pending], write,
+               ray_address=args.ray, num_cpus=args.threads or 1, shared=[(0, tasks)])
     bar.close()
     experts = armada.ExpertSet.load(args.out)
     summary = {"by_arm_count": experts.summary(), "parameters": params,
@@ -270,7 +309,7 @@ def _evaluate(args) -> int:
     try:
         result = evaluate(args.planner, args.tasks, policy=args.policy, out=args.out, threads=args.threads,
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
-                          progress=not args.quiet)
+                          progress=not args.quiet, ray_address=args.ray)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -309,12 +348,18 @@ def main(argv=None) -> int:
     gen.add_argument("--mode", choices=["static", "dynamic"], default="static")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
+    gen.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                     help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
+                          "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
     gen.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
     gen.add_argument("--jsonl", action="store_true", help="also export tasks.jsonl")
     exp = sub.add_parser("plan-experts", help="plan BiRRT demonstrations for a task set (resumable)")
     exp.add_argument("--tasks", required=True, help="task file or directory (armada generate-tasks output)")
     exp.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
     exp.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
+    exp.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                     help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
+                          "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
     exp.add_argument("--backend", choices=["native", "ompl"], default="native")
     exp.add_argument("--max-iterations", type=int, default=4000)
     exp.add_argument("--resolution", type=float, default=0.05, help="edge-check resolution (rad)")
@@ -341,6 +386,9 @@ def main(argv=None) -> int:
     ev.add_argument("--out", required=True, help="result directory")
     ev.add_argument("--policy", default=None, help="policy file for --planner policy (default: the shipped one)")
     ev.add_argument("--threads", type=int, default=2, help="C++ threads (default 2)")
+    ev.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                     help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
+                          "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
     ev.add_argument("--envs", type=int, default=16, help="envs stepped together (policy, baseline)")
     ev.add_argument("--chunk", type=int, default=250, help="tasks per resumable chunk")
     ev.add_argument("--seed", type=int, default=0, help="planner seed (BiRRT)")

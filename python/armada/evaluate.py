@@ -238,8 +238,19 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
+def _remote_chunk(planner, policy, tasks: TaskSet, indices: np.ndarray, threads: int, num_envs: int,
+                  seed: int) -> dict:
+    """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name and
+    ``policy`` (None: the shipped policies; a path; or a Policy's arrays)."""
+    if isinstance(policy, dict):
+        policy = _core.Policy.from_arrays(policy)
+    runner, _ = _make_planner(planner, policy, tasks.dynamic, seed - int(indices[0]))
+    return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
+
+
 def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
-             chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True) -> EvaluationResult:
+             chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
+             ray_address: str | None = None) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
@@ -247,7 +258,9 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     shipped policies by team size). ``threads`` are C++ threads (env stepping, or BiRRT tasks in parallel).
     With ``out``, chunks of ``chunk`` tasks are written to ``out/chunks`` as they finish, a rerun
     skips the chunks already there (after checking that they belong to the same evaluation), and
-    the final result is saved to ``out``."""
+    the final result is saved to ``out``. With ``ray_address`` (not None: "" for Ray's default
+    cluster, or an address; see :mod:`armada.distributed`) the chunks run as Ray tasks of
+    ``threads`` CPUs each; the records are those of the local run (compute times aside)."""
     if tasks is None:
         raise ValueError("expected a task set to evaluate")
     ts = _load_tasks(tasks)
@@ -276,24 +289,45 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     if progress:
         from tqdm import tqdm
         bar = tqdm(total=len(ts), unit="task", desc=f"evaluate {label}")
-    parts = []
-    for start in range(0, len(ts), chunk):
-        indices = np.arange(start, min(len(ts), start + chunk))
-        path = chunks_dir / f"chunk-{start // chunk:05d}.npz" if chunks_dir is not None else None
+    starts = list(range(0, len(ts), chunk))
+    parts = [None] * len(starts)
+    pending = []  # chunk numbers still to run
+    for c, start in enumerate(starts):
+        path = chunks_dir / f"chunk-{c:05d}.npz" if chunks_dir is not None else None
         if path is not None and path.exists():
             with np.load(path) as z:
-                part = {k: z[k] for k in z.files}
+                parts[c] = {k: z[k] for k in z.files}
+            if bar is not None:
+                bar.update(min(len(ts), start + chunk) - start)
         else:
-            part = _run_chunk(planner, runner, ts, indices, threads, num_envs, seed + start)
-            if path is not None:
-                tmp = path.with_suffix(".tmp.npz")
-                np.savez(tmp, **part)
-                os.replace(tmp, path)
-        parts.append(part)
+            pending.append(c)
+
+    def write(i, part):
+        c = pending[i]
+        if chunks_dir is not None:
+            path = chunks_dir / f"chunk-{c:05d}.npz"
+            tmp = path.with_suffix(".tmp.npz")
+            np.savez(tmp, **part)
+            os.replace(tmp, path)
+        parts[c] = part
         if bar is not None:
-            bar.update(len(indices))
-    if bar is not None:
-        bar.close()
+            bar.update(len(part["success"]))
+
+    jobs = [(np.arange(starts[c], min(len(ts), starts[c] + chunk)), threads, num_envs, seed + starts[c]) for c in pending]
+    if ray_address is None:
+        from .distributed import run_chunks
+        run_chunks(lambda indices, *rest: _run_chunk(planner, runner, ts, indices, *rest), jobs, write)
+    else:
+        if not isinstance(planner, str):
+            raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
+        # The policy travels as its arrays (a path may not exist on the workers' machines).
+        spec = None
+        if planner == "policy" and policy is not None:
+            loaded = _core.Policy.load(os.fspath(policy)) if isinstance(policy, (str, os.PathLike)) else policy
+            spec = loaded.arrays()
+        from .distributed import run_chunks
+        run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
+                   shared=[(0, planner), (1, spec), (2, ts)])
     records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     records.update(task_index=np.arange(len(ts)), num_arms=ts.arm_counts.astype(np.int64), difficulty=ts.difficulty,
                    speed=ts.speed)

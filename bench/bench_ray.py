@@ -1,0 +1,107 @@
+"""Scaling of the chunked batch jobs on Ray (armada.distributed) against the local loop, on this
+machine: chunks per second of plan-experts and of evaluate (the Jacobian baseline) with the local
+path and with Ray clusters of 1 and 2 one-CPU workers, and Ray's own cost per chunk (a chunk that
+does nothing). From these it projects a cluster.
+
+Ray binds the machine's address, so the benchmark re-runs itself in network and PID namespaces
+of its own (``unshare``; root) where only loopback exists.
+
+    python bench/bench_ray.py --out bench/results/ray.json
+    python bench/bench_ray.py --smoke
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+
+
+def _noop(k: int) -> int:
+    return k
+
+
+def _warm(k: int) -> int:
+    """A worker's first task: imports armada and builds its caches (collision bounds)."""
+    import armada
+    armada.plan_experts(armada.generate_tasks(2, arms=(2, 2), seed=k, threads=1), threads=1)
+    return k
+
+
+def _measure(label: str, fn, jobs, shared, ray_address, num_cpus: float = 1) -> dict:
+    from armada.distributed import run_chunks
+    got = []
+    t0 = time.perf_counter()
+    run_chunks(fn, jobs, lambda i, r: got.append(i), ray_address=ray_address, num_cpus=num_cpus, shared=shared)
+    dt = time.perf_counter() - t0
+    assert len(got) == len(jobs)
+    return {"job": label, "chunks": len(jobs), "seconds": round(dt, 3), "chunks_per_s": len(jobs) / dt}
+
+
+def run(a) -> dict:
+    import ray
+
+    import armada
+    from armada.cli import _plan_chunk
+    from armada.evaluate import _remote_chunk
+    n = a.chunks * a.chunk
+    tasks = armada.generate_tasks(n, arms=(1, 4), seed=7, threads=1)
+    plan_jobs = [(k * a.chunk, (k + 1) * a.chunk, {"threads": 1, "shortcut": True}) for k in range(a.chunks)]
+    import numpy as np
+    eval_jobs = [(np.arange(k * a.chunk, (k + 1) * a.chunk), 1, 16, k * a.chunk) for k in range(a.chunks)]
+    rows = []
+    for workers in [None, 1, 2]:
+        where = "local" if workers is None else f"ray, {workers} worker{'s' * (workers > 1)}"
+        address = None
+        if workers is not None:
+            ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
+            address = ""
+            # Warm the workers: their first task imports armada and builds its caches.
+            _measure("warm", _warm, [(k,) for k in range(4 * workers)], [], address)
+        for label, fn, jobs, shared in (
+                ("plan-experts", _plan_chunk, plan_jobs, [(0, tasks)]),
+                ("evaluate (baseline)", _remote_chunk, eval_jobs, [(0, "baseline"), (1, None), (2, tasks)])):
+            row = _measure(label, fn, jobs, shared, address)
+            row.update(where=where, tasks_per_chunk=a.chunk)
+            rows.append(row)
+            print(f"{where:18s} {label:20s} {row['chunks_per_s']:8.2f} chunks/s ({a.chunk} tasks each)", flush=True)
+        if workers is not None:
+            row = _measure("empty chunk", _noop, [(k,) for k in range(a.overhead_chunks)], [], address)
+            row.update(where=where, seconds_per_chunk=row["seconds"] / row["chunks"])
+            rows.append(row)
+            print(f"{where:18s} {'empty chunk':20s} {1e3 * row['seconds_per_chunk']:8.2f} ms per chunk", flush=True)
+            ray.shutdown()
+    return {"benchmark": "Ray batch jobs", "machine": platform.processor() or platform.machine(),
+            "cpus": os.cpu_count(), "ray": ray.__version__, "rows": rows}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--chunks", type=int, default=16)
+    p.add_argument("--chunk", type=int, default=250, help="tasks per chunk")
+    p.add_argument("--overhead-chunks", type=int, default=200)
+    p.add_argument("--out", default=None)
+    p.add_argument("--smoke", action="store_true")
+    p.add_argument("--in-namespace", action="store_true", help=argparse.SUPPRESS)
+    a = p.parse_args(argv)
+    if a.smoke:
+        a.chunks, a.chunk, a.overhead_chunks = 2, 5, 4
+    if not a.in_namespace:
+        cmd = ["unshare", "--net", "--pid", "--mount-proc", "--fork", "bash", "-c",
+               "ip link set lo up && exec \"$0\" \"$@\"", sys.executable, os.path.abspath(__file__), "--in-namespace",
+               *(argv if argv is not None else sys.argv[1:])]
+        return subprocess.run(cmd).returncode
+    result = run(a)
+    if a.out:
+        with open(a.out, "w") as f:
+            json.dump(result, f, indent=1)
+        print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

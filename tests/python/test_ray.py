@@ -1,0 +1,133 @@
+"""Chunked batch jobs on Ray (armada.distributed, ``--ray``): the same output as the local run, a
+killed worker loses no chunk, and a real two-node cluster (``ray start --head`` and a second
+``ray start --address``) runs plan-experts.
+
+Every test runs Ray inside namespaces of its own (``unshare --net --pid --mount-proc --fork``):
+only loopback exists there, so Ray cannot bind the machine's address, and when the namespace's
+first process exits the kernel ends every process Ray started in it."""
+
+from __future__ import annotations
+
+import os
+import shlex
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ray", reason="Ray is not installed: pip install \"armada[ray]\" to run the cluster tests")
+
+import armada  # noqa: E402
+from armada import cli  # noqa: E402
+
+UNSHARE = ["unshare", "--net", "--pid", "--mount-proc", "--fork"]
+
+
+def _namespaces_work() -> bool:
+    try:
+        return subprocess.run(UNSHARE + ["true"], capture_output=True, timeout=30).returncode == 0
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+pytestmark = pytest.mark.skipif(not _namespaces_work(),
+                                reason="needs unshare (root) for network and PID namespaces: Ray must see loopback only")
+
+
+def in_namespace(shell: str, cwd, timeout: int = 300) -> subprocess.CompletedProcess:
+    """Runs a shell command line in fresh network and PID namespaces with loopback up."""
+    env = dict(os.environ, PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""),
+               RAY_USAGE_STATS_ENABLED="0")
+    r = subprocess.run(UNSHARE + ["bash", "-c", f"set -e; ip link set lo up; {shell}"], cwd=cwd, env=env,
+                       capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, f"exit {r.returncode}\nstdout:\n{r.stdout[-4000:]}\nstderr:\n{r.stderr[-4000:]}"
+    return r
+
+
+def python(script: str) -> str:
+    return f"{shlex.quote(sys.executable)} -c {shlex.quote(textwrap.dedent(script))}"
+
+
+def same_experts(a: armada.ExpertSet, b: armada.ExpertSet) -> None:
+    """Equal demonstrations: every field but the planning times, and every path."""
+    assert len(a) == len(b)
+    for name in ("task_index", "num_arms", "status", "success", "iterations", "collision_checks", "path_length",
+                 "raw_path_length", "executed", "reached", "collided", "retried", "steps", "waypoint_counts"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for i in range(len(a)):
+        np.testing.assert_array_equal(a.path(i), b.path(i))
+        np.testing.assert_array_equal(a.actions(i), b.actions(i))
+
+
+def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
+    gen = ["generate-tasks", "--num", "60", "--chunk", "20", "--seed", "3", "--arms", "1-3", "--threads", "1"]
+    plan = ["plan-experts", "--chunk", "20", "--threads", "1"]
+    ev = ["evaluate", "--planner", "baseline", "--chunk", "20", "--threads", "1", "--quiet"]
+    r = in_namespace(" && ".join([
+        "armada " + " ".join(gen + ["--out", "ray-tasks", "--ray"]),
+        "armada " + " ".join(plan + ["--tasks", "ray-tasks", "--out", "ray-experts", "--ray"]),
+        "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval", "--ray"]),
+    ]), tmp_path)
+    assert "generate-tasks (ray)" in r.stderr and "chunk" in r.stderr, "the bar counts chunks on Ray"
+    assert cli.main(gen + ["--out", str(tmp_path / "tasks")]) == 0
+    for k in range(3):
+        assert (tmp_path / f"ray-tasks/chunk_{k:06d}.tasks").read_bytes() == \
+            (tmp_path / f"tasks/chunk_{k:06d}.tasks").read_bytes()
+    assert cli.main(plan + ["--tasks", str(tmp_path / "tasks"), "--out", str(tmp_path / "experts")]) == 0
+    same_experts(armada.ExpertSet.load(str(tmp_path / "ray-experts")), armada.ExpertSet.load(str(tmp_path / "experts")))
+    local = armada.evaluate("baseline", str(tmp_path / "tasks"), chunk=20, threads=1, progress=False)
+    remote = armada.EvaluationResult.load(str(tmp_path / "ray-eval"))
+    for name in ("success", "collided", "truncated", "steps"):
+        np.testing.assert_array_equal(remote.records[name], local.records[name], err_msg=name)
+
+
+def test_a_killed_worker_loses_no_chunk(tmp_path):
+    """The first attempt of every chunk kills its own worker (kill -9); Ray runs it again."""
+    in_namespace(python(f"""
+        import os, signal, armada
+        from armada import distributed
+        def chunk(k):
+            marker = os.path.join({str(tmp_path)!r}, f"killed-{{k}}")
+            if not os.path.exists(marker):
+                open(marker, "w").close()
+                os.kill(os.getpid(), signal.SIGKILL)
+            return armada.generate_tasks(10, arms=(1, 3), seed=5, threads=1, first=10 * k)
+        got = {{}}
+        distributed.run_chunks(chunk, [(k,) for k in range(3)], got.__setitem__, ray_address="")
+        for k, ts in got.items():
+            ts.save(os.path.join({str(tmp_path)!r}, f"chunk-{{k}}.tasks"))
+        import ray
+        ray.shutdown()
+    """), tmp_path)
+    for k in range(3):
+        assert (tmp_path / f"killed-{k}").exists(), "every chunk's first worker was killed"
+        got = armada.TaskSet.load(str(tmp_path / f"chunk-{k}.tasks"))
+        want = armada.generate_tasks(10, arms=(1, 3), seed=5, threads=1, first=10 * k)
+        np.testing.assert_array_equal(got.start, want.start)
+        np.testing.assert_array_equal(got.base_poses, want.base_poses)
+
+
+def test_plan_experts_across_a_head_and_a_second_node(tmp_path):
+    assert cli.main(["generate-tasks", "--num", "40", "--chunk", "10", "--seed", "4", "--arms", "2-3",
+                     "--out", str(tmp_path / "tasks")]) == 0
+    nodes = python("""
+        import ray
+        ray.init(address="127.0.0.1:6390", log_to_driver=False)
+        alive = [n for n in ray.nodes() if n["Alive"]]
+        assert len(alive) == 2, alive
+        assert {n["NodeManagerAddress"] for n in alive} == {"127.0.0.1"}, alive
+        print("nodes", len(alive))
+    """)
+    r = in_namespace(" && ".join([
+        "trap 'ray stop --force >/dev/null 2>&1' EXIT",
+        "ray start --head --port=6390 --num-cpus=1 --include-dashboard=false --disable-usage-stats >/dev/null",
+        "ray start --address=127.0.0.1:6390 --num-cpus=1 --disable-usage-stats >/dev/null",
+        nodes,
+        "armada plan-experts --tasks tasks --out ray-experts --chunk 10 --threads 1 --ray 127.0.0.1:6390",
+    ]), tmp_path)
+    assert "nodes 2" in r.stdout
+    assert cli.main(["plan-experts", "--tasks", str(tmp_path / "tasks"), "--out", str(tmp_path / "experts"),
+                     "--chunk", "10", "--threads", "1"]) == 0
+    same_experts(armada.ExpertSet.load(str(tmp_path / "ray-experts")), armada.ExpertSet.load(str(tmp_path / "experts")))
