@@ -1,5 +1,5 @@
 """How often the default (native) checker needs an exact polytope test: the share of collision
-queries that ran one, on uniform configurations of sampled teams and along episodes of the shipped
+queries that ran one (and the share that ran a GJK search, the expensive kind), on uniform configurations of sampled teams and along episodes of the shipped
 policy and of the Jacobian baseline, per team size. The capsules are the broad phase; a query
 runs an exact test only where they find a contact that neither the joint-space bounds of the
 self pairs nor the links' boxes rule out.
@@ -25,7 +25,7 @@ def uniform_share(tasks, per_task: int, spread: float, seed: int) -> dict:
     import armada
     rng = np.random.default_rng(seed)
     home = np.asarray(armada.ArmModel.ur5().home)
-    checks = exact = colliding = 0
+    checks = exact = gjk = colliding = 0
     for k in range(len(tasks)):
         task = tasks[k]
         team = armada.Team(np.asarray(task.base_poses))
@@ -36,7 +36,9 @@ def uniform_share(tasks, per_task: int, spread: float, seed: int) -> dict:
             colliding += bool(checker.in_collision(q))
         checks += checker.checks
         exact += checker.exact_queries
-    return {"queries": int(checks), "exact_share": exact / max(checks, 1), "colliding": colliding / max(checks, 1)}
+        gjk += checker.gjk_queries
+    return {"queries": int(checks), "exact_share": exact / max(checks, 1), "gjk_share": gjk / max(checks, 1),
+            "colliding": colliding / max(checks, 1)}
 
 
 def episode_share(policy, tasks) -> dict:
@@ -44,7 +46,8 @@ def episode_share(policy, tasks) -> dict:
     from armada.baselines import run_episodes
     out = run_episodes(policy, tasks)
     q = out["collision_queries"]
-    return {"queries": q["checks"], "exact_share": q["exact"] / max(q["checks"], 1), "success": out["success_rate"]}
+    return {"queries": q["checks"], "exact_share": q["exact"] / max(q["checks"], 1),
+            "gjk_share": q["gjk"] / max(q["checks"], 1), "success": out["success_rate"]}
 
 
 def main(argv=None) -> None:
@@ -73,7 +76,8 @@ def main(argv=None) -> None:
             row["policy_episodes"] = episode_share(policy, tasks)
         row["baseline_episodes"] = episode_share(baseline, tasks)
         rows.append(row)
-        parts = [f"{k.replace('_', ' ')} {100 * v['exact_share']:.1f}%" for k, v in row.items() if isinstance(v, dict)]
+        parts = [f"{k.replace('_', ' ')} {100 * v['exact_share']:.1f}% (GJK {100 * v['gjk_share']:.1f}%)"
+                 for k, v in row.items() if isinstance(v, dict)]
         print(f"{n} arms: " + ", ".join(parts), flush=True)
     result = {"benchmark": "exact confirmations of the native checker", "machine": platform.processor() or platform.machine(),
               "threads": 1, "seconds": round(time.perf_counter() - t0, 1), "seed": a.seed, "rows": rows}

@@ -87,6 +87,9 @@ void init_collision(py::module_& m) {
       .def_property_readonly("exact_queries", [](PyChecker& c) { return c.checker().exact_queries(); },
                              "Queries so far that ran an exact convex-polytope test (the native backend "
                              "runs one only where the capsules find a contact).")
+      .def_property_readonly("gjk_queries", [](PyChecker& c) { return c.checker().gjk_queries(); },
+                             "Of those, the queries that ran a GJK search (the links' boxes or the axis that "
+                             "last separated a pair settle the rest).")
       .def("in_collision", [](PyChecker& c, const py::object& Q) -> py::object {
         py::ssize_t B;
         DoubleArray q = c.configurations(Q, true, B);

@@ -159,8 +159,8 @@ void init_env(py::module_& m) {
       .def_property_readonly("max_arms", &BatchedEnv::max_arms, "Arm slots per env.")
       .def_property_readonly("episodes_finished", &BatchedEnv::episodes_finished, "Episodes finished so far.")
       .def_property_readonly("collision_queries", &BatchedEnv::collision_queries,
-                             "(checks, exact): collision queries of every env so far, and how many ran an exact "
-                             "polytope test (the native backend's confirmations).")
+                             "(checks, exact, gjk): collision queries of every env so far, how many ran an exact "
+                             "polytope test (the native backend's confirmations) and how many a GJK search.")
       .def_property_readonly("curriculum_level", [](const BatchedEnv& env) -> py::object {
         return env.curriculum() ? py::int_(env.curriculum()->level()) : py::object(py::none());
       }, "Current curriculum level (None when the curriculum is off).")

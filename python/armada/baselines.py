@@ -64,7 +64,8 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     compute_time (seconds: for an observation policy, the time of each batched ``act`` call
     shared among the envs in proportion to their arm counts, summed over the episode's steps),
     the summary success rate by arm count, and ``collision_queries``: the env's collision
-    queries (``checks``) and how many of them ran an exact polytope test (``exact``).
+    queries (``checks``), how many of them ran an exact polytope test (``exact``) and how many a
+    GJK search (``gjk``).
 
     With ``visited`` > 0 it also returns ``visited``: per task, an array (k, num_arms, 6) of up
     to ``visited`` joint configurations the episode passed through, drawn without replacement
@@ -140,10 +141,10 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
         bar.close()
     counts = tasks.arm_counts[:total].astype(int)
     by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
-    checks, exact = env.core.collision_queries
+    checks, exact, gjk = env.core.collision_queries
     out = {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
            "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms,
-           "collision_queries": {"checks": int(checks), "exact": int(exact)}}
+           "collision_queries": {"checks": int(checks), "exact": int(exact), "gjk": int(gjk)}}
     if record_states:
         out["visited"] = states
     return out

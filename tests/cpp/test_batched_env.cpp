@@ -103,7 +103,7 @@ TEST(BatchedEnv, CollisionQueriesCountEveryEpisode) {
   o.num_envs = 4;
   BatchedEnv env(EnvConfig{}, mixed_tasks(20, 9), o);
   env.reset(3);
-  EXPECT_EQ(env.collision_queries().first, o.num_envs) << "each reset checks its start";
+  EXPECT_EQ(env.collision_queries()[0], o.num_envs) << "each reset checks its start";
   std::mt19937_64 rng(2);
   std::uniform_real_distribution<double> u(-0.3, 0.3);
   std::vector<double> actions(static_cast<size_t>(o.num_envs) * env.max_arms() * kDof);
@@ -111,9 +111,10 @@ TEST(BatchedEnv, CollisionQueriesCountEveryEpisode) {
   for (int s = 0; s < 60; ++s) {
     for (auto& a : actions) a = u(rng);
     env.step(actions.data());
-    const auto [checks, exact] = env.collision_queries();
+    const auto [checks, exact, gjk] = env.collision_queries();
     ASSERT_GT(checks, last) << "every step checks collisions, across resets too";
     ASSERT_LE(exact, checks);
+    ASSERT_LE(gjk, exact);
     last = checks;
   }
   EXPECT_GT(env.episodes_finished(), 0);

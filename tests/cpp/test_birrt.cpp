@@ -4,6 +4,7 @@
 
 #include <stdexcept>
 
+#include "armada/planning/expert.hpp"
 #include "env_test_util.hpp"
 
 using namespace armada;
@@ -91,6 +92,38 @@ TEST_P(BiRRTBackends, InvalidEndsAndTheIterationCapAreReportedNotThrown) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, BiRRTBackends, ::testing::ValuesIn(available_planner_backends()));
+
+// Both backends: a seed fixes the plan, whatever planners ran before it, and plan_experts gives
+// the same demonstrations on one thread and on two (OMPL's own generators share one process-wide
+// seed in creation order; the ompl backend seeds each query's sampler itself).
+TEST_P(BiRRTBackends, ASeedFixesThePlanOnAnyThreadCount) {
+  const auto tasks = blocked_tasks(2, 4);
+  int differ = 0;
+  for (const Task& t : tasks) {
+    BiRRTOptions o;
+    o.seed = 9;
+    const PlanResult a = make_birrt(Team(t.base_poses), o, GetParam())->plan(t.start, t.goal);
+    make_birrt(Team(t.base_poses), o, GetParam())->plan(t.start, t.goal);  // history must not matter
+    const PlanResult b = make_birrt(Team(t.base_poses), o, GetParam())->plan(t.start, t.goal);
+    EXPECT_EQ(a.path, b.path);
+    EXPECT_EQ(a.iterations, b.iterations);
+    o.seed = 10;
+    differ += make_birrt(Team(t.base_poses), o, GetParam())->plan(t.start, t.goal).path != a.path;
+  }
+  EXPECT_GE(differ, 2) << "another seed gives other paths";
+  auto list = std::make_shared<TaskList>(sample_tasks(ArmModel::ur5(), 0, 24, 2, 4, false, 17, 2));
+  std::vector<std::uint64_t> keys(24);
+  for (size_t i = 0; i < keys.size(); ++i) keys[i] = i;
+  ExpertOptions e;
+  e.backend = GetParam();
+  e.birrt.seed = 4;
+  const auto one = plan_experts(*list, keys, EnvConfig{}, e, 1);
+  const auto two = plan_experts(*list, keys, EnvConfig{}, e, 2);
+  for (size_t i = 0; i < keys.size(); ++i) {
+    EXPECT_EQ(one[i].plan.path, two[i].plan.path) << "task " << i;
+    EXPECT_EQ(one[i].actions, two[i].actions) << "task " << i;
+  }
+}
 
 TEST(BiRRT, TheNativePlannerIsDeterministicForASeed) {
   const auto tasks = blocked_tasks(2, 3);

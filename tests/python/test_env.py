@@ -207,6 +207,7 @@ def test_jacobian_baseline_reaches_most_single_arm_targets():
     q = res["collision_queries"]
     assert q["checks"] >= res["steps"].sum()
     assert 0 < q["exact"] < 0.6 * q["checks"], q
+    assert q["gjk"] <= q["exact"]
 
 
 def test_jacobian_baseline_ignores_neighbours():

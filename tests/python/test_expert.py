@@ -156,6 +156,25 @@ def test_attempts_keep_the_shortest_of_several_searches(blocked):
         armada.BiRRT(armada.Team(ts[0].base_poses), attempts=0).plan(ts[0].start, ts[0].goal)
 
 
+def test_a_seed_fixes_demonstrations_and_birrt_evaluation_on_any_thread_count():
+    """plan_experts with either backend (OMPL's sampler is seeded per query) and the BiRRT
+    evaluation give the same results on one thread and on two."""
+    ts = armada.generate_tasks(16, arms=(2, 3), seed=21)
+    timing = {"seconds"}
+    for backend in armada.available_planner_backends():
+        one = armada.plan_experts(ts, threads=1, backend=backend, seed=5, shortcut=True)
+        two = armada.plan_experts(ts, threads=2, backend=backend, seed=5, shortcut=True)
+        for name in armada.expert._FIELDS:
+            if name not in timing:
+                np.testing.assert_array_equal(getattr(one, name), getattr(two, name), err_msg=f"{backend} {name}")
+        for i in range(len(ts)):
+            np.testing.assert_array_equal(one.path(i), two.path(i))
+    e1 = armada.evaluate("birrt", ts, threads=1, seed=3, progress=False)
+    e2 = armada.evaluate("birrt", ts, threads=2, seed=3, progress=False)
+    for name in ("success", "collided", "truncated", "steps"):
+        np.testing.assert_array_equal(e1.records[name], e2.records[name], err_msg=name)
+
+
 def test_plan_experts_cli_resumes_bit_identically(tmp_path, capsys):
     tasks_dir, out = tmp_path / "tasks", tmp_path / "experts"
     assert cli.main(["generate-tasks", "--out", str(tasks_dir), "--num", "30", "--arms", "1-3", "--chunk", "30"]) == 0

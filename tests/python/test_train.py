@@ -129,6 +129,24 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 1000 and len(fig.axes) == 2
 
 
+def test_training_with_a_seed_is_repeatable(tmp_path):
+    """Two runs of one config and seed on one libtorch thread: the same log (losses, outcomes,
+    evaluations) and bit-identical policies after a few hundred updates."""
+    cfg = TrainConfig.from_dict({**TINY, "total_updates": 240, "checkpoint_every": 120, "eval_every": 120})
+    a = tmp_path / "a"
+    b = tmp_path / "b"
+    train(cfg, out=a, progress=False)
+    train(cfg, out=b, progress=False)
+    la, lb = load_log(a), load_log(b)
+    for name in ("updates", "env_steps", "episodes", "critic_loss", "actor_loss", "bc_loss", "eval_success", "q_mean"):
+        np.testing.assert_array_equal(la[name], lb[name], err_msg=name)
+    pa = armada.Policy.load(str(a / "policy.armadapl")).arrays()
+    pb = armada.Policy.load(str(b / "policy.armadapl")).arrays()
+    assert pa.keys() == pb.keys()
+    for k in pa:
+        np.testing.assert_array_equal(np.asarray(pa[k]), np.asarray(pb[k]), err_msg=k)
+
+
 def test_warm_start_with_features_and_dagger_rounds(tmp_path):
     run = tmp_path / "run"
     config = TrainConfig.from_dict({**TINY, "arms": [1, 2], "features": ["relative_target"], "bc_dagger_rounds": 2,

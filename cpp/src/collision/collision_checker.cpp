@@ -154,6 +154,7 @@ class ClearanceChecker final : public CollisionChecker {
   void sync() {
     checks_ = base_->checks();
     exact_queries_ = base_->exact_queries();
+    gjk_queries_ = base_->gjk_queries();
   }
 
   std::unique_ptr<CollisionChecker> base_;

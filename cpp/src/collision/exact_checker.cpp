@@ -56,7 +56,7 @@ class ExactChecker final : public CollisionChecker {
   const char* backend() const override { return "exact"; }
 
   bool in_collision(const TeamConfiguration& Q) override {
-    ++checks_, ++exact_queries_;
+    ++checks_, ++exact_queries_, ++gjk_queries_;
     update(Q);
     for (int arm = 0; arm < team_.size(); ++arm) {
       if (arm_hit(arm)) return true;
@@ -68,7 +68,7 @@ class ExactChecker final : public CollisionChecker {
   }
 
   bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) override {
-    ++checks_, ++exact_queries_;
+    ++checks_, ++exact_queries_, ++gjk_queries_;
     update(Q);
     colliding.assign(team_.size(), 0);
     for (int arm = 0; arm < team_.size(); ++arm) colliding[arm] = arm_hit(arm);
@@ -80,7 +80,7 @@ class ExactChecker final : public CollisionChecker {
   }
 
   double min_distance(const TeamConfiguration& Q) override {
-    ++checks_, ++exact_queries_;
+    ++checks_, ++exact_queries_, ++gjk_queries_;
     update(Q);
     struct Candidate {
       double bound;

@@ -169,8 +169,10 @@ class NativeChecker final : public CollisionChecker {
       }
       checks_ += std::min(copies, count - first);
       const long long exact_before = batch_->exact_queries();
+      const long long gjk_before = batch_->gjk_queries();
       const bool hit = batch_->in_collision(batch_q_);
       exact_queries_ += batch_->exact_queries() - exact_before;
+      gjk_queries_ += batch_->gjk_queries() - gjk_before;
       if (hit) return true;
     }
     return false;
@@ -247,6 +249,7 @@ class NativeChecker final : public CollisionChecker {
     std::fill(loaded_.begin(), loaded_.end(), 0);
     query_ = &Q;
     query_exact_ = false;
+    query_gjk_ = false;
     if (++stamp_ == 0) {
       // The stamps wrapped around: forget every cached result.
       for (auto* v : {&arm_stamp_, &self_stamp_, &ground_stamp_}) std::fill(v->begin(), v->end(), 0u);
@@ -268,6 +271,10 @@ class NativeChecker final : public CollisionChecker {
   void note_exact() {
     if (!query_exact_) query_exact_ = true, ++exact_queries_;
   }
+  // After touch(): counts the query once when its search ran.
+  void note_gjk() {
+    if (searched_ && !query_gjk_) query_gjk_ = true, ++gjk_queries_;
+  }
   // Whether the polytopes of the links of capsules a and b of one arm touch.
   bool confirm_self(int arm, int a, int b) {
     const int fa = cap_frame_[a], fb = cap_frame_[b];
@@ -283,7 +290,8 @@ class NativeChecker final : public CollisionChecker {
       }
       note_exact();
       const ArmData& d = arm_frames(arm);
-      self_result_[key] = touch(convex(fa), d.frames[fa], convex(fb), d.frames[fb], self_axis_[key]);
+      self_result_[key] = touch(convex(fa), d.frames[fa], convex(fb), d.frames[fb], self_axis_[key], searched_);
+      note_gjk();
     }
     return self_result_[key] != 0;
   }
@@ -309,7 +317,8 @@ class NativeChecker final : public CollisionChecker {
     if (cross_stamp_[key] != cross_now_) {
       note_exact();
       cross_result_[key] = touch(convex(fa), arm_frames(p).frames[fa], convex(fb), arm_frames(q).frames[fb],
-                                 cross_axis_[pair * frame_count_ * frame_count_ + key]);
+                                 cross_axis_[pair * frame_count_ * frame_count_ + key], searched_);
+      note_gjk();
       cross_stamp_[key] = cross_now_;
     }
     return cross_result_[key] != 0;
@@ -319,13 +328,17 @@ class NativeChecker final : public CollisionChecker {
   // kept in A's frame (`axis`, NaN when none): consecutive queries of an env or a planner's
   // edge move the links little, so it usually still separates them, for the price of two
   // support scans instead of a GJK search, which otherwise starts from it.
-  static bool touch(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB, Vec3& axis) {
+  // `searched` is set when a GJK search ran (the boxes and the kept axis did not settle it).
+  static bool touch(const ConvexSpec& A, const Transform& TA, const ConvexSpec& B, const Transform& TB, Vec3& axis,
+                    bool& searched) {
+    searched = false;
     if (convex_boxes_apart(A, TA, B, TB)) return false;
     const double reach = A.margin + B.margin;
     const bool cached = !std::isnan(axis.x());
     const Vec3 world = cached ? Vec3(TA.R * axis) : Vec3::Zero();
     if (cached && convex_gap_along(A, TA, B, TB, world) > reach) return false;
     Vec3 direction;
+    searched = true;
     const double d = convex_distance(A, TA, B, TB, reach, reach, &direction, cached ? &world : nullptr);
     if (d > reach && direction.norm() > 0) axis = TA.R.transpose() * direction.normalized();
     return d <= reach;
@@ -394,6 +407,8 @@ class NativeChecker final : public CollisionChecker {
     for (const Candidate& c : cand) {
       if (c.bound >= best) break;
       note_exact();
+      searched_ = true;
+      note_gjk();
       const ArmData& dp = arm_frames(c.p);
       const double d = c.q < 0 ? convex_height_above(convex(c.fa), dp.frames[c.fa], caps_.ground_height)
                                : convex_signed_distance(convex(c.fa), dp.frames[c.fa], convex(c.fb), arm_frames(c.q).frames[c.fb]);
@@ -742,6 +757,8 @@ class NativeChecker final : public CollisionChecker {
   std::vector<int> cap_frame_;            // frame of each capsule
   const TeamConfiguration* query_ = nullptr;
   bool query_exact_ = false;              // whether this query has run an exact test
+  bool query_gjk_ = false;                // whether this query has run a GJK search
+  bool searched_ = false;                 // the last touch() ran one
   unsigned stamp_ = 0, cross_now_ = 0;
   std::vector<ArmData> arm_frames_;
   std::vector<unsigned> arm_stamp_, self_stamp_, ground_stamp_, cross_stamp_;

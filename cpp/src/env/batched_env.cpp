@@ -192,13 +192,13 @@ void BatchedEnv::step(const double* actions) {
   }
 }
 
-std::pair<long long, long long> BatchedEnv::collision_queries() const {
-  long long checks = 0, exact = 0;
+std::array<long long, 3> BatchedEnv::collision_queries() const {
+  std::array<long long, 3> out{0, 0, 0};
   for (const EnvData& d : envs_) {
-    checks += d.past_checks, exact += d.past_exact_queries;
-    if (d.checker) checks += d.checker->checks(), exact += d.checker->exact_queries();
+    out[0] += d.past_checks, out[1] += d.past_exact_queries, out[2] += d.past_gjk_queries;
+    if (d.checker) out[0] += d.checker->checks(), out[1] += d.checker->exact_queries(), out[2] += d.checker->gjk_queries();
   }
-  return {checks, exact};
+  return out;
 }
 
 }  // namespace armada

@@ -132,7 +132,10 @@ void env_reset(const EnvModel& model, EnvData& d, const Task& task) {
 
   d.task = task;
   d.team = std::make_unique<Team>(arm, task.base_poses);
-  if (d.checker) d.past_checks += d.checker->checks(), d.past_exact_queries += d.checker->exact_queries();
+  if (d.checker) {
+    d.past_checks += d.checker->checks(), d.past_exact_queries += d.checker->exact_queries();
+    d.past_gjk_queries += d.checker->gjk_queries();
+  }
   d.checker = make_collision_checker(*d.team, model.config.collision_backend);
   if (!d.scratch) d.scratch = std::make_unique<ArmData>(arm);
   d.num_arms = n;

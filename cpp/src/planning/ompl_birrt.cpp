@@ -1,6 +1,9 @@
 // The "ompl" planner backend: ompl::geometric::RRTConnect in a RealVectorStateSpace of the
 // composite joints, with the project's native checker as state validity checker and as motion
 // validator (the same bisection-order edge check at the same resolution as the native planner).
+// Every query samples from a stream of its own, seeded from (options.seed, query number): OMPL
+// seeds its generators from one process-wide seed in the order they are made, which would make
+// a plan depend on the thread and on every planner made before it.
 #include <ompl/base/MotionValidator.h>
 #include <ompl/base/ProblemDefinition.h>
 #include <ompl/base/SpaceInformation.h>
@@ -10,8 +13,10 @@
 #include <ompl/util/Console.h>
 
 #include <chrono>
+#include <cstdint>
 #include <mutex>
 
+#include "armada/task/task_sampler.hpp"
 #include "planning/birrt_backends.hpp"
 
 namespace armada::detail {
@@ -71,6 +76,14 @@ class TeamMotionValidator : public ob::MotionValidator {
   CheckerState* s_;
 };
 
+// The uniform sampler of one query, on that query's random stream.
+class SeededSampler final : public ob::RealVectorStateSampler {
+ public:
+  SeededSampler(const ob::StateSpace* space, std::uint_fast32_t seed) : ob::RealVectorStateSampler(space) {
+    rng_.setLocalSeed(seed);
+  }
+};
+
 class OmplBiRRT final : public BiRRT {
  public:
   OmplBiRRT(const Team& team, const BiRRTOptions& options) : BiRRT(options), team_(team) {
@@ -90,6 +103,10 @@ class OmplBiRRT final : public BiRRT {
       }
     }
     space_->setBounds(bounds);
+    // RRTConnect makes its sampler in its first solve(): one planner per query, so one stream each.
+    space_->setStateSamplerAllocator([this](const ob::StateSpace* space) -> ob::StateSamplerPtr {
+      return std::make_shared<SeededSampler>(space, query_seed_);
+    });
     si_ = std::make_shared<ob::SpaceInformation>(space_);
     CheckerState* s = &state_;
     si_->setStateValidityChecker([s](const ob::State* x) {
@@ -105,6 +122,7 @@ class OmplBiRRT final : public BiRRT {
   PlanResult plan(const TeamConfiguration& start, const TeamConfiguration& goal, double time_limit) override {
     const auto t0 = std::chrono::steady_clock::now();
     check_query(team_, start, goal);
+    query_seed_ = static_cast<std::uint_fast32_t>(task_seed(options_.seed, queries_++) & 0xffffffffu);
     CollisionChecker& checker = *state_.checker;
     const long long checks0 = checker.checks();
     const int dof = team_.dof();
@@ -180,6 +198,8 @@ class OmplBiRRT final : public BiRRT {
   CheckerState state_;
   std::shared_ptr<ob::RealVectorStateSpace> space_;
   ob::SpaceInformationPtr si_;
+  std::uint64_t queries_ = 0;             // plan() calls so far
+  std::uint_fast32_t query_seed_ = 0;     // the current query's sampler seed
 };
 
 }  // namespace

@@ -66,6 +66,10 @@ class CollisionChecker {
   /// the exact backend, the queries whose capsule contacts the native backend had to confirm,
   /// none for the capsule-model backends.
   long long exact_queries() const { return exact_queries_; }
+  /// Of those, the queries that ran a GJK search: the native backend settles the others with the
+  /// links' boxes or the axis that last separated the pair (equal to exact_queries for the exact
+  /// backend, 0 for the capsule-model backends).
+  long long gjk_queries() const { return gjk_queries_; }
   /// The team this checker was made for.
   const Team& team() const { return team_; }
   /// Backend name: "native", "capsules", "exact", "fcl" or "bullet".
@@ -85,6 +89,7 @@ class CollisionChecker {
   Team team_;
   long long checks_ = 0;
   long long exact_queries_ = 0;
+  long long gjk_queries_ = 0;
 
  private:
   TeamConfiguration motion_scratch_;

@@ -2,6 +2,7 @@
 // (the pool of the envpool pattern: spec = EnvConfig + BatchedEnvOptions, env = EnvData).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -65,9 +66,9 @@ class BatchedEnv {
   void set_curriculum_level(int level);
   /// Episodes finished so far (terminated or truncated).
   long long episodes_finished() const { return episodes_finished_; }
-  /// Collision queries of every env so far, and how many of them ran an exact test (the
-  /// native backend's confirmations; see CollisionChecker::exact_queries).
-  std::pair<long long, long long> collision_queries() const;
+  /// Collision queries of every env so far, how many of them ran an exact test (the native
+  /// backend's confirmations; see CollisionChecker::exact_queries) and how many a GJK search.
+  std::array<long long, 3> collision_queries() const;
 
   /// Observations: num_envs x max_arms x max_arms x 107 floats (see observation.hpp).
   float* observations() { return observations_.data(); }

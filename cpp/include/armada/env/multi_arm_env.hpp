@@ -51,8 +51,9 @@ struct EnvData {
   /// Collision checker of the team (the config's backend).
   std::unique_ptr<CollisionChecker> checker;
   /// Collision queries of the checkers of earlier episodes, and how many of them ran an exact
-  /// test (CollisionChecker::checks and exact_queries; add the current checker's for totals).
-  long long past_checks = 0, past_exact_queries = 0;
+  /// test and a GJK search (CollisionChecker::checks, exact_queries and gjk_queries; add the
+  /// current checker's for totals).
+  long long past_checks = 0, past_exact_queries = 0, past_gjk_queries = 0;
   /// Joint positions now and before the latest step (n x 6).
   TeamConfiguration q, q_prev;
   /// Joint targets of the latest action (n x 6).
