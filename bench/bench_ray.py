@@ -54,6 +54,17 @@ def run(a) -> dict:
     import numpy as np
     eval_jobs = [(np.arange(k * a.chunk, (k + 1) * a.chunk), 1, 16, k * a.chunk) for k in range(a.chunks)]
     rows = []
+    # What the driver does per chunk on any cluster: write the chunk's file.
+    import tempfile
+    chunk = _plan_chunk(tasks, 0, a.chunk, {"threads": 1, "shortcut": True})
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        for k in range(5):
+            chunk.save(os.path.join(d, f"chunk_{k}.experts"))
+        write_s = (time.perf_counter() - t0) / 5
+    rows.append({"job": "driver writes one plan-experts chunk", "where": "driver", "tasks_per_chunk": a.chunk,
+                 "seconds_per_chunk": write_s})
+    print(f"{'driver':18s} {'write a chunk':20s} {1e3 * write_s:8.2f} ms per chunk ({a.chunk} tasks)", flush=True)
     for workers in [None, 1, 2]:
         where = "local" if workers is None else f"ray, {workers} worker{'s' * (workers > 1)}"
         address = None
