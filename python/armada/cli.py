@@ -130,6 +130,13 @@ def _parse_arms(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected arms as N or MIN-MAX, got {text!r}") from None
 
 
+def _add_ray_argument(parser) -> None:
+    """--ray [ADDRESS] of the chunked batch jobs."""
+    parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                        help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
+                             "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
+
+
 def _chunk_bar(args, total: int, done: int, chunks: int, desc: str):
     """The progress bar of a chunked job: tasks locally, chunks as they finish on Ray."""
     from tqdm import tqdm
@@ -348,18 +355,14 @@ def main(argv=None) -> int:
     gen.add_argument("--mode", choices=["static", "dynamic"], default="static")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
-    gen.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                     help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
-                          "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
+    _add_ray_argument(gen)
     gen.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
     gen.add_argument("--jsonl", action="store_true", help="also export tasks.jsonl")
     exp = sub.add_parser("plan-experts", help="plan BiRRT demonstrations for a task set (resumable)")
     exp.add_argument("--tasks", required=True, help="task file or directory (armada generate-tasks output)")
     exp.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
     exp.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
-    exp.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                     help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
-                          "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
+    _add_ray_argument(exp)
     exp.add_argument("--backend", choices=["native", "ompl"], default="native")
     exp.add_argument("--max-iterations", type=int, default=4000)
     exp.add_argument("--resolution", type=float, default=0.05, help="edge-check resolution (rad)")
@@ -386,9 +389,7 @@ def main(argv=None) -> int:
     ev.add_argument("--out", required=True, help="result directory")
     ev.add_argument("--policy", default=None, help="policy file for --planner policy (default: the shipped one)")
     ev.add_argument("--threads", type=int, default=2, help="C++ threads (default 2)")
-    ev.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                     help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
-                          "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
+    _add_ray_argument(ev)
     ev.add_argument("--envs", type=int, default=16, help="envs stepped together (policy, baseline)")
     ev.add_argument("--chunk", type=int, default=250, help="tasks per resumable chunk")
     ev.add_argument("--seed", type=int, default=0, help="planner seed (BiRRT)")

@@ -238,13 +238,13 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
-def _remote_chunk(planner, policy, tasks: TaskSet, indices: np.ndarray, threads: int, num_envs: int,
+def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, indices: np.ndarray, threads: int, num_envs: int,
                   seed: int) -> dict:
-    """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name and
-    ``policy`` (None: the shipped policies; a path; or a Policy's arrays)."""
+    """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name,
+    ``policy`` (None: the shipped policies, or a Policy's arrays) and the evaluation's seed."""
     if isinstance(policy, dict):
         policy = _core.Policy.from_arrays(policy)
-    runner, _ = _make_planner(planner, policy, tasks.dynamic, seed - int(indices[0]))
+    runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed)
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
 
 
@@ -313,21 +313,20 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         if bar is not None:
             bar.update(len(part["success"]))
 
+    from .distributed import run_chunks
     jobs = [(np.arange(starts[c], min(len(ts), starts[c] + chunk)), threads, num_envs, seed + starts[c]) for c in pending]
     if ray_address is None:
-        from .distributed import run_chunks
         run_chunks(lambda indices, *rest: _run_chunk(planner, runner, ts, indices, *rest), jobs, write)
     else:
         if not isinstance(planner, str):
             raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
-        # The policy travels as its arrays (a path may not exist on the workers' machines).
-        spec = None
-        if planner == "policy" and policy is not None:
-            loaded = _core.Policy.load(os.fspath(policy)) if isinstance(policy, (str, os.PathLike)) else policy
-            spec = loaded.arrays()
-        from .distributed import run_chunks
+        # The policy travels as its arrays (a path may not exist on the workers' machines); runner
+        # is the policy _make_planner loaded or was given.
+        spec = runner.arrays() if planner == "policy" and policy is not None else None
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
-                   shared=[(0, planner), (1, spec), (2, ts)])
+                   shared=[(0, planner), (1, spec), (2, ts), (3, seed)])
+    if bar is not None:
+        bar.close()
     records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     records.update(task_index=np.arange(len(ts)), num_arms=ts.arm_counts.astype(np.int64), difficulty=ts.difficulty,
                    speed=ts.speed)

@@ -53,9 +53,9 @@ def python(script: str) -> str:
 def same_experts(a: armada.ExpertSet, b: armada.ExpertSet) -> None:
     """Equal demonstrations: every field but the planning times, and every path."""
     assert len(a) == len(b)
-    for name in ("task_index", "num_arms", "status", "success", "iterations", "collision_checks", "path_length",
-                 "raw_path_length", "executed", "reached", "collided", "retried", "steps", "waypoint_counts"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for name in armada.expert._FIELDS:
+        if name != "seconds":
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     for i in range(len(a)):
         np.testing.assert_array_equal(a.path(i), b.path(i))
         np.testing.assert_array_equal(a.actions(i), b.actions(i))

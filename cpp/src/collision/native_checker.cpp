@@ -271,9 +271,9 @@ class NativeChecker final : public CollisionChecker {
   void note_exact() {
     if (!query_exact_) query_exact_ = true, ++exact_queries_;
   }
-  // After touch(): counts the query once when its search ran.
+  // Counts the query once among those that ran a GJK search.
   void note_gjk() {
-    if (searched_ && !query_gjk_) query_gjk_ = true, ++gjk_queries_;
+    if (!query_gjk_) query_gjk_ = true, ++gjk_queries_;
   }
   // Whether the polytopes of the links of capsules a and b of one arm touch.
   bool confirm_self(int arm, int a, int b) {
@@ -284,14 +284,14 @@ class NativeChecker final : public CollisionChecker {
       // The joint-space bound first: a positive one proves the links apart (no exact test).
       const SelfPairBounds::Table* table = bounds_ ? bounds_->table(fa, fb) : nullptr;
       if (table && table->lower_bound(query_->row(arm).data()) > 0) {
-        ++bounded_;
         self_result_[key] = 0;
         return false;
       }
       note_exact();
       const ArmData& d = arm_frames(arm);
-      self_result_[key] = touch(convex(fa), d.frames[fa], convex(fb), d.frames[fb], self_axis_[key], searched_);
-      note_gjk();
+      bool searched;
+      self_result_[key] = touch(convex(fa), d.frames[fa], convex(fb), d.frames[fb], self_axis_[key], searched);
+      if (searched) note_gjk();
     }
     return self_result_[key] != 0;
   }
@@ -316,9 +316,10 @@ class NativeChecker final : public CollisionChecker {
     const size_t key = static_cast<size_t>(fa) * frame_count_ + fb;
     if (cross_stamp_[key] != cross_now_) {
       note_exact();
+      bool searched;
       cross_result_[key] = touch(convex(fa), arm_frames(p).frames[fa], convex(fb), arm_frames(q).frames[fb],
-                                 cross_axis_[pair * frame_count_ * frame_count_ + key], searched_);
-      note_gjk();
+                                 cross_axis_[pair * frame_count_ * frame_count_ + key], searched);
+      if (searched) note_gjk();
       cross_stamp_[key] = cross_now_;
     }
     return cross_result_[key] != 0;
@@ -407,7 +408,6 @@ class NativeChecker final : public CollisionChecker {
     for (const Candidate& c : cand) {
       if (c.bound >= best) break;
       note_exact();
-      searched_ = true;
       note_gjk();
       const ArmData& dp = arm_frames(c.p);
       const double d = c.q < 0 ? convex_height_above(convex(c.fa), dp.frames[c.fa], caps_.ground_height)
@@ -758,7 +758,6 @@ class NativeChecker final : public CollisionChecker {
   const TeamConfiguration* query_ = nullptr;
   bool query_exact_ = false;              // whether this query has run an exact test
   bool query_gjk_ = false;                // whether this query has run a GJK search
-  bool searched_ = false;                 // the last touch() ran one
   unsigned stamp_ = 0, cross_now_ = 0;
   std::vector<ArmData> arm_frames_;
   std::vector<unsigned> arm_stamp_, self_stamp_, ground_stamp_, cross_stamp_;
@@ -775,7 +774,6 @@ class NativeChecker final : public CollisionChecker {
   std::vector<Candidate> candidates_;
   // Joint-space lower bounds of the self pairs that one or two joints move (with confirmation).
   std::shared_ptr<const SelfPairBounds> bounds_;
-  long long bounded_ = 0;  // self contacts of the capsules that a bound proved apart
   std::vector<double> frame_bounds_, ground_bounds_;
 };
 

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <map>
 #include <mutex>
@@ -98,8 +97,6 @@ SelfPairBounds::SelfPairBounds(const ArmModel& model, int cells) {
         t.rate[k] = farthest_from_line(B, TB0, F.t, F.R * frames[moved[k]].axis);
       } else {
         t.rate[k] = (data.frames[moved[k + 1]].t - F.t).norm() + farthest_from_point(B, TB0, data.frames[moved[k + 1]].t);
-        // The chain bound and the direct one (for this configuration only) are both >= the
-        // true rate at zero; the chain bound holds at every configuration of the later joint.
       }
       t.joint[k] = frames[moved[k]].joint;
       t.cells[k] = cells;
