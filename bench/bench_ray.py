@@ -1,7 +1,9 @@
-"""Scaling of the chunked batch jobs on Ray (armada.distributed) against the local loop, on this
-machine: chunks per second of plan-experts and of evaluate (the Jacobian baseline) with the local
-path and with Ray clusters of 1 and 2 one-CPU workers, and Ray's own cost per chunk (a chunk that
-does nothing). From these it projects a cluster.
+"""Scaling of the chunked batch jobs and of training rollouts on Ray (armada.distributed,
+armada.rollouts) against the local loop, on this machine: chunks per second of plan-experts and of
+evaluate (the Jacobian baseline), and env steps per second of training rollouts (the fast preset's
+envs, rounds and expert demonstrations on failure, acting with the shipped ``ur5`` policy), with
+the local path and with Ray clusters of 1 and 2 one-CPU workers, and Ray's own cost per chunk (a
+chunk that does nothing). From these it projects a cluster.
 
 Ray binds the machine's address, so the benchmark re-runs itself in network and PID namespaces
 of its own (``unshare``; root) where only loopback exists.
@@ -42,6 +44,44 @@ def _measure(label: str, fn, jobs, shared, ray_address, num_cpus: float = 1) -> 
     return {"job": label, "chunks": len(jobs), "seconds": round(dt, 3), "chunks_per_s": len(jobs) / dt}
 
 
+def _rollouts(where: str, workers, rounds: int) -> dict:
+    """Env steps per second of training rollouts: ``rounds`` rounds of the fast preset's rollout
+    group, locally (one worker in this process) or on ``workers`` Ray actors (pipelined as in
+    training; the learner's updates are left out, so this is the rollouts' own rate)."""
+    import armada
+    from armada.rollouts import RayRollouts, RolloutWorker
+    from armada.train import TrainConfig
+    cfg = TrainConfig.from_yaml("fast")
+    policy = armada.pretrained_policy("ur5")
+    arrays = policy.arrays()
+    got = {"env_steps": 0, "transitions": 0, "demonstrations": 0, "bytes": 0}
+
+    def tally(results):
+        for r in results:
+            got["env_steps"] += r["env_steps"]
+            got["transitions"] += int((r["length"] > 0).sum())
+            got["demonstrations"] += sum(len(d["keys"]) for d in r["demonstrations"])
+            got["bytes"] += sum(r[k].nbytes for k in ("obs", "next_obs", "length", "next_length", "actions",
+                                                       "rewards", "terminal"))
+    if workers is None:
+        worker = RolloutWorker(cfg, 0, 1)
+        worker.collect(cfg.env_steps_per_round, policy=policy)  # warm: caches, first planning
+        t0 = time.perf_counter()
+        for _ in range(rounds):
+            tally([worker.collect(cfg.env_steps_per_round, policy=policy)])
+    else:
+        group = RayRollouts(cfg, workers, "", 1, [])
+        group.collect(cfg.env_steps_per_round, arrays_fn=lambda: arrays)  # warm (and launches a round)
+        t0 = time.perf_counter()
+        for _ in range(rounds):
+            tally(group.collect(cfg.env_steps_per_round, arrays_fn=lambda: arrays))
+        group.close()
+    dt = time.perf_counter() - t0
+    return {"job": "training rollouts", "where": where, "rounds": rounds, "seconds": round(dt, 3),
+            "env_steps_per_s": got["env_steps"] / dt, "transitions_per_s": got["transitions"] / dt,
+            "demonstrations_per_s": got["demonstrations"] / dt, "mb_per_round": got["bytes"] / rounds / 1e6}
+
+
 def run(a) -> dict:
     import ray
 
@@ -80,6 +120,11 @@ def run(a) -> dict:
             row.update(where=where, tasks_per_chunk=a.chunk)
             rows.append(row)
             print(f"{where:18s} {label:20s} {row['chunks_per_s']:8.2f} chunks/s ({a.chunk} tasks each)", flush=True)
+        row = _rollouts(where, workers, a.rounds)
+        rows.append(row)
+        print(f"{where:18s} {'training rollouts':20s} {row['env_steps_per_s']:8.0f} env steps/s "
+              f"({row['demonstrations_per_s']:.1f} demonstrations/s, {row['mb_per_round']:.2f} MB per round)",
+              flush=True)
         if workers is not None:
             row = _measure("empty chunk", _noop, [(k,) for k in range(a.overhead_chunks)], [], address)
             row.update(where=where, seconds_per_chunk=row["seconds"] / row["chunks"])
@@ -95,12 +140,13 @@ def main(argv=None) -> int:
     p.add_argument("--chunks", type=int, default=16)
     p.add_argument("--chunk", type=int, default=250, help="tasks per chunk")
     p.add_argument("--overhead-chunks", type=int, default=200)
+    p.add_argument("--rounds", type=int, default=300, help="training rollout rounds")
     p.add_argument("--out", default=None)
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--in-namespace", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.smoke:
-        a.chunks, a.chunk, a.overhead_chunks = 2, 5, 4
+        a.chunks, a.chunk, a.overhead_chunks, a.rounds = 2, 5, 4, 3
     if not a.in_namespace:
         cmd = ["unshare", "--net", "--pid", "--mount-proc", "--fork", "bash", "-c",
                "ip link set lo up && exec \"$0\" \"$@\"", sys.executable, os.path.abspath(__file__), "--in-namespace",

@@ -66,20 +66,30 @@ class BCOptions:
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
 
 
-def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
-                         threads: int = 2, shortcut: bool = False, clearance: float = 0.0,
-                         attempts: int = 1) -> tuple[int, int]:
+def plan_demonstrations(source, keys, config: "_core.EnvConfig", threads: int = 2, shortcut: bool = False,
+                        clearance: float = 0.0, attempts: int = 1) -> dict:
     """Plans tasks ``keys`` of a C++ task source with BiRRT (``shortcut``: shortened by random
-    shortcutting) and executes the solved ones through the env (``config``: its tolerances end
-    the execution) into ``buffer``. Planning executes them too, so a demonstration that collides
-    in the env is replanned at 0.01 rad before it is stored. ``clearance`` (m): paths keep that gap
-    between arms where they can; ``attempts``: the shortest of that many searches. Returns
-    (planned, stored)."""
+    shortcutting) and converts the solved paths to env actions (``config``: its tolerances end
+    each execution). Planning executes them too, so a demonstration that collides in the env is
+    replanned at 0.01 rad. ``clearance`` (m): paths keep that gap between arms where they can;
+    ``attempts``: the shortest of that many searches. Returns :func:`armada._core.plan_experts`'
+    arrays: ``success`` per task, ``actions`` (rows of 6) and ``action_counts`` per task, which
+    ``ReplayBuffer.record_demonstrations`` executes into a buffer."""
     keys = np.asarray(keys, dtype=np.uint64)
     opts = _core.BiRRTOptions()
     opts.shortcut, opts.clearance, opts.attempts = bool(shortcut), float(clearance), int(attempts)
-    raw = _core.plan_experts(source, keys, config, "native", opts, _core.ExpertActionOptions(),
-                             True, int(threads), True, 0.01)
+    return _core.plan_experts(source, keys, config, "native", opts, _core.ExpertActionOptions(),
+                              True, int(threads), True, 0.01)
+
+
+def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
+                         threads: int = 2, shortcut: bool = False, clearance: float = 0.0,
+                         attempts: int = 1) -> tuple[int, int]:
+    """Plans tasks ``keys`` of a C++ task source (:func:`plan_demonstrations`) and executes the
+    solved ones through the env (``config``: its tolerances end the execution) into ``buffer``.
+    Returns (planned, stored)."""
+    keys = np.asarray(keys, dtype=np.uint64)
+    raw = plan_demonstrations(source, keys, config, threads, shortcut, clearance, attempts)
     stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], config)
     return int(raw["success"].sum()), int(stored)
 

@@ -130,10 +130,10 @@ def _parse_arms(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected arms as N or MIN-MAX, got {text!r}") from None
 
 
-def _add_ray_argument(parser) -> None:
-    """--ray [ADDRESS] of the chunked batch jobs."""
+def _add_ray_argument(parser, what: str = "the chunks as Ray tasks") -> None:
+    """--ray [ADDRESS] of the chunked batch jobs and of training."""
     parser.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
-                        help="run the chunks as Ray tasks: on the cluster at ADDRESS, or without it on the one "
+                        help=f"run {what}: on the cluster at ADDRESS, or without it on the one "
                              "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
 
 
@@ -295,19 +295,28 @@ def _train(args) -> int:
                   f"{len(files)} files) is in {args.export_state}; continue it anywhere with "
                   f"armada train --out {args.export_state} --resume")
             return 0
+        if args.workers < 1:
+            raise ValueError(f"expected --workers >= 1, got {args.workers}")
+        if args.workers > 1 and args.ray is None:
+            raise ValueError("--workers N needs --ray [ADDRESS] (rollout workers are Ray actors)")
+        where = {"ray_address": args.ray, "workers": args.workers}
         if args.resume:
-            summary = train(None, out=args.out, resume=True, progress=not args.quiet, **overrides)
+            summary = train(None, out=args.out, resume=True, progress=not args.quiet, **where, **overrides)
         else:
             cfg = TrainConfig.from_yaml(args.config or "fast")
             if overrides:
                 cfg = cfg.replace(**overrides)
-            summary = train(cfg, out=args.out, progress=not args.quiet)
+            summary = train(cfg, out=args.out, progress=not args.quiet, **where)
     except (FileNotFoundError, FileExistsError, ValueError, TypeError) as e:
         print(f"armada train: {e}", file=sys.stderr)
         return 2
+    workers = ""
+    if args.ray is not None:
+        workers = (f"; {args.workers} rollout worker(s) on {len(set(summary['worker_nodes']))} Ray node(s), "
+                   f"{summary['worker_restarts']} replaced")
     print(f"armada train: {summary['updates']} updates, {summary['env_steps']} env steps, "
           f"{summary['wall_time'] / 60:.1f} min; held-out success {summary.get('eval_success', float('nan')):.1%}; "
-          f"policy in {args.out}/policy.armadapl")
+          f"policy in {args.out}/policy.armadapl{workers}")
     return 0
 
 
@@ -382,6 +391,9 @@ def main(argv=None) -> int:
                     help="copy the small state of the run in --out (learner, counters, random streams, log; "
                          "no buffers) to DIR and exit; --resume on DIR continues it on any machine, rebuilding "
                          "the buffers")
+    _add_ray_argument(tr, "the rollouts on Ray actors (the learner stays in this process)")
+    tr.add_argument("--workers", type=int, default=1,
+                    help="rollout workers (Ray actors, each with its own envs: num_envs of the config; needs --ray)")
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
     ev = sub.add_parser("evaluate", help="run a planner on a test set (resumable; results.csv, summary.json)")
     ev.add_argument("--planner", choices=["policy", "birrt", "baseline"], default="policy")

@@ -14,6 +14,11 @@ exploratory actions, :class:`armada._core.ReplayBuffer` keeps the transitions, a
    that supplies ``demo_fraction`` of every batch (RLPD, Ball et al. 2023).
 3. ``updates_per_round`` SAC updates once the buffer holds ``warmup`` transitions.
 
+Steps 1 and 2 are the rollouts (:mod:`armada.rollouts`): a rollout worker steps the envs and plans
+the failed tasks, the learner stores what it returns. On one machine the worker runs in the
+learner's process on the learner's env; with ``ray_address`` (``armada train --ray [ADDRESS]
+--workers N``) N workers run as Ray actors, collecting the next round while the learner updates.
+
 An optional warm start plans ``prefill_demonstrations`` tasks into the demonstration buffer,
 fits the actor to them for ``bc_updates`` steps (behaviour cloning) and lets the critics catch up
 for ``critic_warmup_updates`` steps before the actor follows them.
@@ -335,7 +340,14 @@ class Trainer:
     ``out`` from its latest checkpoint with its saved config (a config given with resume may
     differ from it only in :data:`RESUMABLE_CHANGES`). :meth:`run` trains until the budget is spent and returns the summary."""
 
-    def __init__(self, config: TrainConfig | None, out, resume: bool = False, progress: bool = True):
+    def __init__(self, config: TrainConfig | None, out, resume: bool = False, progress: bool = True,
+                 ray_address: str | None = None, workers: int = 1):
+        if int(workers) < 1:
+            raise ValueError(f"expected workers >= 1, got {workers}")
+        if int(workers) > 1 and ray_address is None:
+            raise ValueError("more than one rollout worker needs Ray (ray_address, --ray)")
+        self.ray_address = ray_address
+        self.workers = int(workers)
         try:
             from . import _learn
         except ImportError as e:
@@ -388,16 +400,21 @@ class Trainer:
                       "expert_planned": 0, "expert_stored": 0, "expert_tasks": 0, "best_eval": -1.0,
                       "log_rows": 0, "outcomes": [], "pending_failures": [], "pending_visited": [], "resumes": 0, "rng": None,
                       "profile": {k: 0.0 for k in PROFILE_PARTS},
-                      "replay_rng": None, "demo_rng": None, "last": {}}
+                      "replay_rng": None, "demo_rng": None, "last": {}, "workers": [], "worker_restarts": 0,
+                      "worker_profile": {}}
         if resume:
             self._load_checkpoint()
-        self.rng = np.random.default_rng(c.seed)
-        if self.state["rng"] is not None:
-            self.rng.bit_generator.state = self.state["rng"]
+        if not self.state["workers"] and (self.state["rng"] is not None or self.state["pending_failures"]
+                                          or self.state["pending_visited"]):
+            # A checkpoint of the loop before rollout workers: its stream and queues are worker 0's.
+            self.state["workers"] = [{"rng": self.state["rng"], "pending_failures": self.state["pending_failures"],
+                                      "pending_visited": self.state["pending_visited"], "level": None}]
+            self.state["pending_failures"], self.state["pending_visited"] = [], []
+        self.rollouts = None
         self.outcomes = deque(self.state["outcomes"], maxlen=100)  # 1 success, 0 time-out, -1 collision
         self.log = _Log(self.run_dir, self.state["log_rows"] if resume else None)
-        self.policy = _core.Policy.from_arrays(self.sac.actor_arrays())
-        self._obs = None
+        self._arrays = self.sac.actor_arrays()
+        self.policy = _core.Policy.from_arrays(self._arrays)
 
     @contextmanager
     def _timed(self, part: str):
@@ -442,7 +459,8 @@ class Trainer:
         if self.demos is not None and self.config.checkpoint_demonstrations:
             self.demos.save(str(tmp / "demos.bin"))
         self.state["outcomes"] = list(self.outcomes)
-        self.state["rng"] = self.rng.bit_generator.state
+        if self.rollouts is not None:
+            self.state["workers"] = self._worker_states()
         self.state["replay_rng"] = self.replay.rng_state
         self.state["demo_rng"] = self.demos.rng_state if self.demos is not None else None
         self.state["curriculum_level"] = self.env.curriculum_level or 0
@@ -513,17 +531,25 @@ class Trainer:
 
     def _task_set(self, keys, starts=None):
         """The env's training tasks ``keys`` as a TaskSet, optionally with other start rows."""
-        from .tasks import TaskSet
-        tasks = self.env.tasks.tasks(np.asarray(keys, dtype=np.uint64))
-        if starts is not None:
-            tasks["start"] = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for q in starts])
-        return TaskSet(tasks["arm_counts"], tasks["speed"], tasks["difficulty"], tasks["base_poses"], tasks["start"],
-                       tasks["goal"], tasks["goal_end"], tasks["target_poses"], dynamic=self.config.mode == "dynamic")
+        from .rollouts import task_set_of
+        return task_set_of(self.env.tasks, keys, starts, self.config.mode == "dynamic")
 
-    def _store_visited_demonstrations(self, pending: list, buffer) -> None:
-        """Plans failed tasks from visited states: ``pending`` holds [task key, start rows]."""
-        ts = self._task_set([k for k, _ in pending], [q for _, q in pending])
-        self._store_demonstrations(np.arange(len(ts)), buffer, source=ts.to_source())
+    def _record_planned(self, planned: dict, buffer) -> None:
+        """Executes a batch of demonstrations a rollout worker planned (see
+        :meth:`armada.rollouts.RolloutWorker.collect`) into ``buffer`` at the tolerances it planned
+        them at."""
+        keys = planned["keys"]
+        if planned["starts"] is None:
+            source, record_keys = self.env.tasks, keys
+        else:
+            source = self._task_set(keys, planned["starts"]).to_source()
+            record_keys = np.arange(len(keys), dtype=np.uint64)
+        cfg = self.expert_config
+        cfg.position_tolerance, cfg.orientation_tolerance = planned["tolerances"]
+        stored = buffer.record_demonstrations(source, record_keys, planned["actions"], planned["action_counts"], cfg)
+        self.state["expert_tasks"] += len(keys)
+        self.state["expert_planned"] += int(planned["planned"])
+        self.state["expert_stored"] += int(stored)
 
     def judged_config(self) -> "_core.EnvConfig":
         """The env config of the warm start's rollouts and demonstrations: the training env's
@@ -600,62 +626,55 @@ class Trainer:
         out["demonstration"] = np.concatenate([np.ones(n_demo, np.float32), np.zeros(c.batch - n_demo, np.float32)])
         return out
 
-    def _act(self, obs: dict) -> np.ndarray:
-        c = self.config
-        out = self.policy.forward(obs)
-        mean = out[..., :6].astype(np.float64)
-        var = c.min_variance + (c.max_variance - c.min_variance) * 0.5 * (out[..., 6:].astype(np.float64) + 1.0)
-        return mean + np.sqrt(var) * self.rng.standard_normal(mean.shape)
+    def _rollouts(self, env_seed: int):
+        """The rollout group of this run: one worker on the learner's env, or Ray actors."""
+        from .rollouts import LocalRollouts, RayRollouts, RolloutWorker
+        states = list(self.state.get("workers") or [])
+        if self.ray_address is None:
+            return LocalRollouts(RolloutWorker(self.config, 0, env_seed, states[0] if states else None, env=self.env),
+                                 states)
+        group = RayRollouts(self.config, self.workers, self.ray_address, env_seed, states,
+                            num_cpus=self.config.env_threads, log=self._message)
+        self._message(f"{self.workers} rollout worker(s) on Ray, on {len(set(group.nodes))} node(s)")
+        return group
+
+    def _message(self, text: str) -> None:
+        if self.progress:
+            from tqdm import tqdm
+            tqdm.write(text)
+
+    def _worker_states(self) -> list:
+        return list(self.rollouts.states)
 
     def _collect(self) -> None:
-        """One vector env step: transitions into the replay buffer, failures queued."""
-        env = self.env
-        obs = self._obs
-        with self._timed("act"):
-            actions = self._act(obs)
-        with self._timed("env"):
-            next_obs, _, term, trunc, info = env.step(actions)
-        # NEXT_STEP autoreset: an env that finished last step has just been reset, so its
-        # "transition" joins two episodes and is skipped (length 0 slots are not stored).
-        stored = {"sequence": obs["sequence"], "length": np.where(self._fresh[:, None], 0, obs["length"])}
-        terminal = np.repeat(term[:, None], env.max_arms, axis=1).astype(np.uint8)
-        with self._timed("buffer"):
-            added = self.replay.add_batch(stored, actions, info["arm_rewards"], next_obs, terminal)
-        self.state["transitions"] += int(added)
-        self.state["env_steps"] += int((~self._fresh).sum())
-        done = (term | trunc) & ~self._fresh
-        c = self.config
-        for e in np.flatnonzero(done):
-            success = bool(info["success"][e])
-            self.outcomes.append(1 if success else (-1 if term[e] else 0))
-            self.state["episodes"] += 1
-            if not success and c.expert_on_failure:
-                key = int(info["task_index"][e])
-                if c.expert_from in ("start", "both"):
-                    self.state["pending_failures"].append(key)
-                if c.expert_from in ("visited", "both") and c.mode == "static":
-                    end = int(info["episode_steps"][e])
-                    step = int(self.rng.integers(max(0, end - c.expert_rewind), end)) if end > 0 else 0
-                    n = int(info["num_arms"][e])
-                    self.state["pending_visited"].append([key, self._history[step, e, :n].reshape(-1).tolist()])
-        self._fresh = term | trunc
-        self._obs = next_obs
-        self._record_history()
+        """One round's rollouts (env_steps_per_round vector steps of every worker): transitions into
+        the replay buffer, the demonstrations the workers planned into the demonstration buffer."""
+        c, s = self.config, self.state
+        level = self.env.curriculum_level
+        if self.rollouts.remote:
+            with self._timed("rollouts"):
+                results = self.rollouts.collect(c.env_steps_per_round, arrays_fn=lambda: self._arrays, level=level)
+            s["worker_restarts"] = self.rollouts.restarts
+        else:
+            results = self.rollouts.collect(c.env_steps_per_round, self.policy, level=level)
         buffer = self.demos if self.demos is not None else self.replay
-        if len(self.state["pending_failures"]) >= c.expert_batch:
-            with self._timed("expert"):
-                self._store_demonstrations(self.state["pending_failures"], buffer)
-            self.state["pending_failures"] = []
-        if len(self.state["pending_visited"]) >= c.expert_batch:
-            with self._timed("expert"):
-                self._store_visited_demonstrations(self.state["pending_visited"], buffer)
-            self.state["pending_visited"] = []
-
-    def _record_history(self) -> None:
-        """Keeps every env's joint positions by episode step (the "visited" demonstration starts)."""
-        core = self.env.core
-        steps = np.minimum(np.asarray(core.episode_steps), self._history.shape[0] - 1)
-        self._history[steps, np.arange(core.num_envs)] = core.joint_positions
+        for r in results:
+            profile = s["profile"] if not self.rollouts.remote else s.setdefault("worker_profile", {})
+            for part, seconds in r["profile"].items():
+                profile[part] = profile.get(part, 0.0) + seconds
+            with self._timed("buffer"):
+                added = self.replay.add_batch({"sequence": r["obs"], "length": r["length"]}, r["actions"],
+                                              r["rewards"], {"sequence": r["next_obs"], "length": r["next_length"]},
+                                              r["terminal"])
+            s["transitions"] += int(added)
+            s["env_steps"] += int(r["env_steps"])
+            s["episodes"] += len(r["outcomes"])
+            self.outcomes.extend(r["outcomes"])
+            for planned in r["demonstrations"]:
+                with self._timed("expert"):
+                    self._record_planned(planned, buffer)
+            if self.rollouts.remote and r["level"] is not None and r["level"] > (self.env.curriculum_level or 0):
+                self.env.core.set_curriculum_level(int(r["level"]))  # the team's level: the highest reached
 
     def evaluate(self) -> dict:
         """Success and collision rates of the current actor's mean on the held-out tasks at the
@@ -697,7 +716,8 @@ class Trainer:
 
     def _sync_policy(self) -> None:
         with self._timed("sync"):
-            self.policy = _core.Policy.from_arrays(self.sac.actor_arrays())
+            self._arrays = self.sac.actor_arrays()
+            self.policy = _core.Policy.from_arrays(self._arrays)
 
     def _out_of_time(self, t0: float) -> bool:
         limit = self.config.time_limit
@@ -761,18 +781,22 @@ class Trainer:
         # SAC.
         self.sac.set_actor_learning_rate(c.actor_lr)
         env_seed = (c.seed * 1_000_003 + s["resumes"]) % (2**63)
-        self._obs, _ = self.env.reset(seed=env_seed)
-        self._fresh = np.zeros(c.num_envs, bool)
-        self._history = np.zeros((self.expert_config.max_steps + 1, c.num_envs, self.env.max_arms, 6))
-        self._record_history()
+        self._sync_policy()
+        self.rollouts = self._rollouts(env_seed)
+        try:
+            return self._sac(t0)
+        finally:
+            self.rollouts.close()
+
+    def _sac(self, t0: float) -> dict:
+        c, s = self.config, self.state
         bar = self._bar(c.total_updates, "sac", "update")
         if bar is not None:
             bar.update(s["updates"])
         last_eval = None
         stats = s.get("last", {})
         while s["updates"] < c.total_updates and not self._out_of_time(t0):
-            for _ in range(c.env_steps_per_round):
-                self._collect()
+            self._collect()
             s["rounds"] += 1
             if len(self.replay) < c.warmup:
                 continue
@@ -824,15 +848,17 @@ class Trainer:
         profile = self.profile()
         (self.run_dir / "profile.json").write_text(json.dumps(profile, indent=1))
         return {**{k: v for k, v in s.items() if k not in ("outcomes", "rng", "replay_rng", "demo_rng",
-                                                             "pending_failures", "pending_visited", "last")},
-                **final_eval, "profile": profile}
+                                                             "pending_failures", "pending_visited", "last",
+                                                             "workers")},
+                **final_eval, "profile": profile, "worker_nodes": list(self.rollouts.nodes)}
 
 
 #: Where a run's wall time goes (state["profile"], seconds summed over resumes): gradient updates,
 #: batch sampling, the policy's exploratory actions, env steps, replay insertion, expert planning
 #: and execution (on failure and the prefill), DAgger rounds, held-out evaluations, checkpoints
 #: and policy synchronisation; the rest of the wall time is the Python loop itself.
-PROFILE_PARTS = ("updates", "sampling", "act", "env", "buffer", "expert", "dagger", "eval", "checkpoint", "sync")
+PROFILE_PARTS = ("updates", "sampling", "act", "env", "buffer", "expert", "dagger", "eval", "checkpoint", "sync",
+                 "rollouts")
 
 #: The files of a run that a fresh machine needs to continue it (the rest is rebuilt): paths
 #: relative to the run directory, the latest checkpoint's name standing for <latest>.
@@ -863,13 +889,17 @@ def export_state(run, dest) -> list:
     return written
 
 
-def train(config="fast", out="runs/default", resume: bool = False, progress: bool = True, **overrides) -> dict:
+def train(config="fast", out="runs/default", resume: bool = False, progress: bool = True,
+          ray_address: str | None = None, workers: int = 1, **overrides) -> dict:
     """Trains a policy (see the module docstring). ``config`` is a preset name ("paper", "fast"),
     a YAML path or a :class:`TrainConfig`; keyword overrides change single options. With
     ``resume`` the run in ``out`` continues from its latest checkpoint with its saved config
     (``config`` may then be None); overrides, or a config that differs from the saved one, may
     change only :data:`RESUMABLE_CHANGES` (budget and threads).
-    Returns the summary; the policy is ``out/policy.armadapl``."""
+    With ``ray_address`` (None: no Ray; "" for Ray's default cluster, or an address) the rollouts
+    run on ``workers`` Ray actors (:mod:`armada.rollouts`); the learner, its buffers, logs and
+    checkpoints stay in this process, and a run may resume with another worker count or without
+    Ray. Returns the summary; the policy is ``out/policy.armadapl``."""
     cfg = None
     if config is not None:
         cfg = config if isinstance(config, TrainConfig) else TrainConfig.from_yaml(config)
@@ -879,7 +909,7 @@ def train(config="fast", out="runs/default", resume: bool = False, progress: boo
         if not resume:
             raise ValueError("overrides need a config to change")
         cfg = TrainConfig.from_yaml(Path(out) / "config.yaml").replace(**overrides)
-    return Trainer(cfg, out, resume=resume, progress=progress).run()
+    return Trainer(cfg, out, resume=resume, progress=progress, ray_address=ray_address, workers=workers).run()
 
 
 def load_log(run) -> dict:

@@ -131,3 +131,96 @@ def test_plan_experts_across_a_head_and_a_second_node(tmp_path):
     assert cli.main(["plan-experts", "--tasks", str(tmp_path / "tasks"), "--out", str(tmp_path / "experts"),
                      "--chunk", "10", "--threads", "1"]) == 0
     same_experts(armada.ExpertSet.load(str(tmp_path / "ray-experts")), armada.ExpertSet.load(str(tmp_path / "experts")))
+
+
+# A training run of every phase in seconds, for the rollout workers' tests.
+TINY_TRAIN = dict(arms=[1, 2], num_envs=4, hidden=16, actor_widths=[16, 12], critic_widths=[16], batch=32,
+                  replay=5000, warmup=200, demo_buffer=5000, prefill_demonstrations=20, bc_updates=20,
+                  critic_warmup_updates=3, total_updates=60, log_every=5, checkpoint_every=20, eval_every=30,
+                  eval_tasks=8, torch_threads=1, expert_from="both", bc_lr=1e-3, expert_batch=4, bc_dagger_rounds=0)
+
+
+def _tiny_config(tmp_path, **changes):
+    import yaml
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump({**TINY_TRAIN, **changes}))
+    return path
+
+
+def _checkpoint_state(run):
+    import json
+    name = (run / "checkpoints" / "latest").read_text().strip()
+    return json.loads((run / "checkpoints" / name / "state.json").read_text())
+
+
+def test_training_rollouts_on_ray_workers_then_a_resume(tmp_path):
+    from armada.train import load_log
+    _tiny_config(tmp_path)
+    r = in_namespace(" && ".join([
+        "armada train --config tiny.yaml --out run --ray --workers 2 --quiet",
+        "armada train --out run --resume --set total_updates=80 --ray --workers 1 --quiet",
+    ]), tmp_path)
+    assert "2 rollout worker(s) on 1 Ray node(s), 0 replaced" in r.stdout
+    assert "80 updates" in r.stdout and "1 rollout worker(s)" in r.stdout
+    run = tmp_path / "run"
+    state = _checkpoint_state(run)
+    # Every worker's stream and queues are in the checkpoint; both gave transitions and failures.
+    assert len(state["workers"]) == 2 and all(w["rng"] is not None for w in state["workers"])
+    assert state["updates"] == 80 and state["resumes"] == 1 and state["expert_stored"] > 0
+    assert state["worker_profile"]["env"] > 0 and state["profile"]["rollouts"] > 0
+    log = load_log(run)
+    sac = log["phase"] == "sac"
+    assert np.all(np.diff(log["updates"][sac]) > 0) and log["updates"][sac].max() == 80
+    assert np.isfinite(log["eval_success"][sac]).sum() >= 2
+    armada.Policy.load(str(run / "policy.armadapl"))
+    # Two workers give a round twice the local loop's env steps.
+    assert cli.main(["train", "--config", str(tmp_path / "tiny.yaml"), "--out", str(tmp_path / "local"),
+                     "--quiet"]) == 0
+    local = _checkpoint_state(tmp_path / "local")
+    first = load_log(run)
+    per_round_local = local["env_steps"] / local["rounds"]
+    assert per_round_local <= 4
+    rows = (first["phase"] == "sac") & (first["updates"] <= 60)
+    assert first["env_steps"][rows].max() > 1.6 * load_log(tmp_path / "local")["env_steps"][
+        load_log(tmp_path / "local")["phase"] == "sac"].max()
+
+
+def test_a_killed_rollout_worker_is_replaced_and_training_goes_on(tmp_path):
+    """kill -9 of one worker's process mid-run: the learner replaces the actor and finishes."""
+    _tiny_config(tmp_path, total_updates=80)
+    r = in_namespace(python(f"""
+        import os, signal
+        from armada.train import TrainConfig, Trainer
+        class KillOnce(Trainer):
+            killed = False
+            def _collect(self):
+                if not self.killed and self.state["rounds"] == 10:
+                    pid = self.rollouts.pids()[1]
+                    os.kill(pid, signal.SIGKILL)
+                    self.killed = True
+                    print("killed", pid)
+                super()._collect()
+        cfg = TrainConfig.from_yaml({str(tmp_path / "tiny.yaml")!r})
+        t = KillOnce(cfg, {str(tmp_path / "run")!r}, progress=False, ray_address="", workers=2)
+        s = t.run()
+        print("summary", s["updates"], s["worker_restarts"])
+        import ray
+        ray.shutdown()
+    """), tmp_path)
+    assert "killed" in r.stdout
+    assert "summary 80 1" in r.stdout, r.stdout
+    state = _checkpoint_state(tmp_path / "run")
+    assert state["worker_restarts"] == 1 and len(state["workers"]) == 2
+
+
+def test_training_across_a_head_and_a_second_node(tmp_path):
+    """Two one-CPU nodes and two one-CPU rollout workers: one worker on each node."""
+    _tiny_config(tmp_path)
+    r = in_namespace(" && ".join([
+        "trap 'ray stop --force >/dev/null 2>&1' EXIT",
+        "ray start --head --port=6391 --num-cpus=1 --include-dashboard=false --disable-usage-stats >/dev/null",
+        "ray start --address=127.0.0.1:6391 --num-cpus=1 --disable-usage-stats >/dev/null",
+        "armada train --config tiny.yaml --out run --ray 127.0.0.1:6391 --workers 2 --quiet",
+    ]), tmp_path)
+    assert "60 updates" in r.stdout and "2 rollout worker(s) on 2 Ray node(s)" in r.stdout, r.stdout
+    armada.Policy.load(str(tmp_path / "run" / "policy.armadapl"))

@@ -252,6 +252,12 @@ def test_cli_train_reports_bad_options(tmp_path):
     assert main(["train", "--out", str(tmp_path / "x"), "--resume", "--config", "fast"]) == 2
     assert main(["train", "--out", str(tmp_path / "empty"), "--resume", "--quiet"]) == 2
     assert main(["train", "--out", str(tmp_path / "empty"), "--export-state", str(tmp_path / "to")]) == 2
+    # Several rollout workers are Ray actors: without --ray, or with none, a message.
+    assert main(["train", "--out", str(tmp_path / "w"), "--workers", "2", "--quiet"]) == 2
+    assert main(["train", "--out", str(tmp_path / "w"), "--workers", "0", "--ray", "--quiet"]) == 2
+    assert not (tmp_path / "w").exists()
+    with pytest.raises(ValueError, match="needs Ray"):
+        Trainer(TrainConfig.from_dict(TINY), tmp_path / "w2", progress=False, workers=2)
 
 
 def test_plot_training_script_compares_runs(tmp_path):
