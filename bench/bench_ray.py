@@ -59,7 +59,7 @@ def _rollouts(where: str, workers, rounds: int) -> dict:
     def tally(results):
         for r in results:
             got["env_steps"] += r["env_steps"]
-            got["transitions"] += int((r["length"] > 0).sum())
+            got["transitions"] += len(r["length"])
             got["demonstrations"] += sum(len(d["keys"]) for d in r["demonstrations"])
             got["bytes"] += sum(r[k].nbytes for k in ("obs", "next_obs", "length", "next_length", "actions",
                                                        "rewards", "terminal"))
@@ -80,6 +80,25 @@ def _rollouts(where: str, workers, rounds: int) -> dict:
     return {"job": "training rollouts", "where": where, "rounds": rounds, "seconds": round(dt, 3),
             "env_steps_per_s": got["env_steps"] / dt, "transitions_per_s": got["transitions"] / dt,
             "demonstrations_per_s": got["demonstrations"] / dt, "mb_per_round": got["bytes"] / rounds / 1e6}
+
+
+def _training(where: str, workers, updates: int, tmp: str) -> dict:
+    """A real training run's rates: the fast preset's SAC loop (its envs, rounds, batch and
+    network; no warm start, so the policy starts untrained and fails often, as a run from scratch
+    does) for ``updates`` updates, the rollouts local or on ``workers`` Ray actors."""
+    from armada.train import TrainConfig, Trainer
+    cfg = TrainConfig.from_yaml("fast").replace(
+        prefill_demonstrations=0, bc_updates=0, bc_dagger_rounds=0, critic_warmup_updates=0, warmup=2000,
+        total_updates=updates, eval_every=0, eval_tasks=0, checkpoint_every=10**6, torch_threads=1,
+        demo_buffer=200_000)
+    out = os.path.join(tmp, where.replace(" ", "_").replace(",", ""))
+    t = Trainer(cfg, out, progress=False, ray_address=None if workers is None else "", workers=workers or 1)
+    s = t.run()
+    wall = s["wall_time"]
+    prof = s["profile"]
+    return {"job": "training (fast preset's SAC loop)", "where": where, "updates": s["updates"],
+            "seconds": round(wall, 2), "env_steps_per_s": s["env_steps"] / wall, "updates_per_s": s["updates"] / wall,
+            "update_share": prof["updates"]["share"], "rollout_wait_share": prof["rollouts"]["share"]}
 
 
 def run(a) -> dict:
@@ -125,6 +144,12 @@ def run(a) -> dict:
         print(f"{where:18s} {'training rollouts':20s} {row['env_steps_per_s']:8.0f} env steps/s "
               f"({row['demonstrations_per_s']:.1f} demonstrations/s, {row['mb_per_round']:.2f} MB per round)",
               flush=True)
+        with tempfile.TemporaryDirectory() as d:
+            row = _training(where, workers, a.updates, d)
+        rows.append(row)
+        print(f"{where:18s} {'training':20s} {row['env_steps_per_s']:8.0f} env steps/s, "
+              f"{row['updates_per_s']:.2f} updates/s (updates {row['update_share']:.0%} of the wall time, "
+              f"waiting on workers {row['rollout_wait_share']:.0%})", flush=True)
         if workers is not None:
             row = _measure("empty chunk", _noop, [(k,) for k in range(a.overhead_chunks)], [], address)
             row.update(where=where, seconds_per_chunk=row["seconds"] / row["chunks"])
@@ -141,12 +166,13 @@ def main(argv=None) -> int:
     p.add_argument("--chunk", type=int, default=250, help="tasks per chunk")
     p.add_argument("--overhead-chunks", type=int, default=200)
     p.add_argument("--rounds", type=int, default=300, help="training rollout rounds")
+    p.add_argument("--updates", type=int, default=300, help="updates of the training measurement")
     p.add_argument("--out", default=None)
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--in-namespace", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.smoke:
-        a.chunks, a.chunk, a.overhead_chunks, a.rounds = 2, 5, 4, 3
+        a.chunks, a.chunk, a.overhead_chunks, a.rounds, a.updates = 2, 5, 4, 3, 3
     if not a.in_namespace:
         cmd = ["unshare", "--net", "--pid", "--mount-proc", "--fork", "bash", "-c",
                "ip link set lo up && exec \"$0\" \"$@\"", sys.executable, os.path.abspath(__file__), "--in-namespace",

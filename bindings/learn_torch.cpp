@@ -174,6 +174,7 @@ PYBIND11_MODULE(_learn, m) {
       .def_readwrite("min_variance", &armada::SacOptions::min_variance)
       .def_readwrite("max_variance", &armada::SacOptions::max_variance)
       .def_readwrite("bc_weight", &armada::SacOptions::bc_weight)
+      .def_readwrite("bc_normalize_q", &armada::SacOptions::bc_normalize_q)
       .def_property("features",
                     [](const armada::SacOptions& o) { return armada::features::names(o.features); },
                     [](armada::SacOptions& o, const std::vector<std::string>& names) { o.features = armada::features::parse(names); },

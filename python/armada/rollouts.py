@@ -110,9 +110,9 @@ class RolloutWorker:
 
     def collect(self, steps: int, policy=None, level: int | None = None) -> dict:
         """Runs ``steps`` vector env steps and returns the round as plain arrays (see the module
-        docstring): ``obs`` / ``next_obs`` (T, A, S, 107) with ``length`` / ``next_length``
-        (T, A; 0 for a slot that holds no transition), ``actions`` (T, A, 6), ``rewards`` and
-        ``terminal`` (T, A), where T is steps x num_envs; ``env_steps``; ``outcomes`` (1 success,
+        docstring): the N arm transitions of the round in env-step, env, arm order, ``obs`` /
+        ``next_obs`` (N, S, 107) with ``length`` / ``next_length`` (N,), ``actions`` (N, 6),
+        ``rewards`` and ``terminal`` (N,), for ``ReplayBuffer.add_batch``; ``env_steps``; ``outcomes`` (1 success,
         0 time-out, -1 collision per finished episode); ``demonstrations`` (planned batches);
         ``level`` (the curriculum level in force); ``state``; ``profile`` (seconds by part).
         ``policy`` is an :class:`armada.Policy` or its arrays (``Sac.actor_arrays()``) to act
@@ -128,8 +128,19 @@ class RolloutWorker:
         out = {"env_steps": 0, "outcomes": [], "demonstrations": []}
         for _ in range(int(steps)):
             self._step(parts, out)
-        for k, v in parts.items():
-            out[k] = np.concatenate(v) if v else np.zeros((0,))
+        # Only the arm slots that hold a transition travel (a 1-4 arm mix leaves about a third of
+        # the (env, arm) slots empty); their order is the buffer's insertion order.
+        if parts["obs"]:
+            flat = {k: np.concatenate(v) for k, v in parts.items()}
+            E, A = flat["length"].shape
+            keep = np.flatnonzero(((flat["length"] > 0) & (flat["next_length"] > 0)).reshape(-1))
+            for k, v in flat.items():
+                out[k] = v.reshape((E * A,) + v.shape[2:])[keep]
+        else:
+            S = self.env.max_arms
+            out.update(obs=np.zeros((0, S, 107), np.float32), length=np.zeros(0, np.int32),
+                       actions=np.zeros((0, 6)), rewards=np.zeros(0), next_obs=np.zeros((0, S, 107), np.float32),
+                       next_length=np.zeros(0, np.int32), terminal=np.zeros(0, np.uint8))
         out.update(level=self.env.curriculum_level, state=self.state(), profile=self._timings, index=self.index)
         return out
 

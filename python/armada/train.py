@@ -57,7 +57,8 @@ from .envs import VecEnv, load_env_config
 from .envs._common import config_dir
 
 _SAC_FIELDS = ("hidden", "actor_widths", "critic_widths", "critic_layer_norm", "actor_lr", "critic_lr", "gamma",
-               "tau", "alpha", "min_variance", "max_variance", "bc_weight", "features")
+               "tau", "alpha", "min_variance", "max_variance", "bc_weight", "bc_normalize_q",
+               "features")
 
 
 @dataclass
@@ -105,6 +106,9 @@ class TrainConfig:
     """Largest policy variance."""
     bc_weight: float = 0.0
     """Weight of a behaviour-cloning term on demonstration transitions in the actor's loss."""
+    bc_normalize_q: bool = False
+    """Divide the actor's SAC terms by the batch's mean |Q| (TD3+BC, Fujimoto & Gu 2021), so the
+    behaviour-cloning term keeps its weight relative to them as the critics' values grow."""
     features: list = field(default_factory=list)
     """Input features the actor and the critics derive from each observation element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""

@@ -71,6 +71,29 @@ def test_sac_save_and_load_restore_the_learner(tmp_path):
         c.load(str(tmp_path / "missing.pt"))
 
 
+def test_q_normalisation_scales_only_the_actors_sac_terms():
+    """bc_normalize_q divides the actor's (alpha log pi - Q) by the batch's mean |Q|: the critics'
+    step is the same, the actor's loss is not, and it stays O(1) as rewards (and Q) grow."""
+    buf = armada._core.ReplayBuffer(1000, seed=0)
+    env = armada.VecEnv(num_envs=4, arms=2)
+    obs, _ = env.reset(seed=0)
+    for _ in range(5):
+        actions = np.random.default_rng(0).uniform(-0.2, 0.2, env.action_space.shape)
+        nxt, _, term, _, info = env.step(actions)
+        buf.add_batch(obs, actions, info["arm_rewards"] * 100 + 50, nxt, np.repeat(term[:, None], 2, 1))
+        obs = nxt
+    batch = buf.sample(64)
+    stats = {}
+    for normalize in (False, True):
+        sac = learn.Sac(TrainConfig.from_dict({**TINY, "bc_normalize_q": normalize}).sac_options())
+        stats[normalize] = [sac.update(batch) for _ in range(300)]
+    assert stats[True][0]["critic_loss"] == stats[False][0]["critic_loss"]
+    # Rewards near 50 per step drive Q up: the plain actor loss follows it, the normalised one
+    # stays near -1 (its Q term over its own mean |Q|).
+    assert stats[False][-1]["q_mean"] > 5 and stats[False][-1]["actor_loss"] < -5
+    assert -1.05 < stats[True][-1]["actor_loss"] < -0.95
+
+
 def test_replay_buffer_snapshot_round_trip(tmp_path):
     buf = armada._core.ReplayBuffer(100, seed=3)
     env = armada.VecEnv(num_envs=3, arms=(1, 3), max_arms=3)

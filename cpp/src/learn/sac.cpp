@@ -107,6 +107,7 @@ SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, con
     auto [action, log_prob] = sample(mean, var);
     torch::Tensor q_new = torch::min(q1_->head(enc1.detach(), action), q2_->head(enc2.detach(), action));
     torch::Tensor actor_loss = (o.alpha * log_prob - q_new).mean();
+    if (o.bc_normalize_q) actor_loss = actor_loss / q_new.abs().mean().detach().clamp_min(1e-3);
     if (o.bc_weight > 0 && demonstration.defined()) {
       torch::Tensor count = demonstration.sum();
       if (count.item<double>() > 0) {

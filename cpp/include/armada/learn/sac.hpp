@@ -61,6 +61,10 @@ struct SacOptions {
   /// Weight of a behaviour-cloning term in the actor's loss: the mean-squared distance between the
   /// action mean and the batch's action on the transitions marked as demonstrations (0: off).
   double bc_weight = 0;
+  /// Divides the actor's SAC terms (alpha log pi - Q) by the batch's mean |Q| (not
+  /// differentiated; at least 1e-3), as TD3+BC does (Fujimoto & Gu, NeurIPS 2021): the
+  /// behaviour-cloning term then keeps its pull as the critics' values grow.
+  bool bc_normalize_q = false;
   /// Input feature bits of the actor and the critics (learn/features.hpp; 0: the paper's raw
   /// element).
   std::uint32_t features = 0;
