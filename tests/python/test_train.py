@@ -45,17 +45,24 @@ def test_presets_load_and_bad_options_raise():
         TrainConfig.from_yaml("no-such-preset")
 
 
-def test_sac_save_and_load_restore_the_learner(tmp_path):
-    options = TrainConfig.from_dict(TINY).sac_options()
-    a = learn.Sac(options)
+def _random_transitions(reward_scale: float = 1.0, reward_offset: float = 0.0):
+    """A replay buffer of 5 steps of 4 two-arm envs under random actions (rewards scaled)."""
     buf = armada._core.ReplayBuffer(1000, seed=0)
     env = armada.VecEnv(num_envs=4, arms=2)
     obs, _ = env.reset(seed=0)
     for _ in range(5):
         actions = np.random.default_rng(0).uniform(-0.2, 0.2, env.action_space.shape)
         nxt, _, term, _, info = env.step(actions)
-        buf.add_batch(obs, actions, info["arm_rewards"], nxt, np.repeat(term[:, None], 2, 1))
+        buf.add_batch(obs, actions, info["arm_rewards"] * reward_scale + reward_offset, nxt,
+                      np.repeat(term[:, None], 2, 1))
         obs = nxt
+    return buf
+
+
+def test_sac_save_and_load_restore_the_learner(tmp_path):
+    options = TrainConfig.from_dict(TINY).sac_options()
+    a = learn.Sac(options)
+    buf = _random_transitions()
     for _ in range(3):
         a.update(buf.sample(16))
     a.save(str(tmp_path / "sac.pt"))
@@ -74,14 +81,7 @@ def test_sac_save_and_load_restore_the_learner(tmp_path):
 def test_q_normalisation_scales_only_the_actors_sac_terms():
     """bc_normalize_q divides the actor's (alpha log pi - Q) by the batch's mean |Q|: the critics'
     step is the same, the actor's loss is not, and it stays O(1) as rewards (and Q) grow."""
-    buf = armada._core.ReplayBuffer(1000, seed=0)
-    env = armada.VecEnv(num_envs=4, arms=2)
-    obs, _ = env.reset(seed=0)
-    for _ in range(5):
-        actions = np.random.default_rng(0).uniform(-0.2, 0.2, env.action_space.shape)
-        nxt, _, term, _, info = env.step(actions)
-        buf.add_batch(obs, actions, info["arm_rewards"] * 100 + 50, nxt, np.repeat(term[:, None], 2, 1))
-        obs = nxt
+    buf = _random_transitions(reward_scale=100, reward_offset=50)
     batch = buf.sample(64)
     stats = {}
     for normalize in (False, True):
