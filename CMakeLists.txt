@@ -111,6 +111,24 @@ if(ARMADA_HAVE_OMPL)
   target_link_libraries(armada PRIVATE armada_ompl)
 endif()
 
+# armada::learn: the libtorch kernels (networks, SAC, behaviour cloning), a library of its own so
+# that armada::armada (and importing armada in Python) never needs libtorch.
+set(ARMADA_HAVE_TORCH OFF)
+if(ARMADA_WITH_TORCH)
+  find_package(Torch QUIET)
+  if(Torch_FOUND OR TORCH_FOUND)
+    set(ARMADA_HAVE_TORCH ON)
+    add_library(armada_learn cpp/src/learn/networks.cpp cpp/src/learn/sac.cpp)
+    add_library(armada::learn ALIAS armada_learn)
+    set_target_properties(armada_learn PROPERTIES EXPORT_NAME learn)
+    target_include_directories(armada_learn PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/cpp/include>
+                                                   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+    target_link_libraries(armada_learn PUBLIC armada ${TORCH_LIBRARIES} PRIVATE $<BUILD_INTERFACE:armada_options>)
+  else()
+    message(STATUS "armada: libtorch not found, armada::learn (and armada._learn) is not built")
+  endif()
+endif()
+
 if(ARMADA_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
   find_package(pybind11 CONFIG REQUIRED)
@@ -123,19 +141,10 @@ if(ARMADA_BUILD_PYTHON)
   install(DIRECTORY configs/ DESTINATION armada/configs FILES_MATCHING PATTERN "*.yaml")
   # armada._learn: the libtorch kernels, a module of its own so that importing armada (and its
   # env) never loads libtorch.
-  if(ARMADA_WITH_TORCH)
-    find_package(Torch QUIET)
-    if(Torch_FOUND OR TORCH_FOUND)
-      add_library(armada_learn STATIC cpp/src/learn/networks.cpp cpp/src/learn/sac.cpp)
-      target_include_directories(armada_learn PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cpp/include)
-      target_include_directories(armada_learn SYSTEM PUBLIC ${TORCH_INCLUDE_DIRS})
-      target_link_libraries(armada_learn PUBLIC armada ${TORCH_LIBRARIES} PRIVATE armada_options)
-      pybind11_add_module(_learn MODULE bindings/learn_torch.cpp)
-      target_link_libraries(_learn PRIVATE armada_learn armada_options)
-      install(TARGETS _learn LIBRARY DESTINATION armada)
-    else()
-      message(STATUS "armada: libtorch not found, armada._learn is not built")
-    endif()
+  if(ARMADA_HAVE_TORCH)
+    pybind11_add_module(_learn MODULE bindings/learn_torch.cpp)
+    target_link_libraries(_learn PRIVATE armada_learn armada_options)
+    install(TARGETS _learn LIBRARY DESTINATION armada)
   endif()
 endif()
 
@@ -154,6 +163,11 @@ if(NOT SKBUILD)
   install(TARGETS armada armada_bullet armada_ompl EXPORT armadaTargets
           ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
   install(EXPORT armadaTargets NAMESPACE armada:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/armada)
+  if(ARMADA_HAVE_TORCH)  # the learn component: find_package(armada CONFIG REQUIRED COMPONENTS learn)
+    install(TARGETS armada_learn EXPORT armadaLearnTargets
+            ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    install(EXPORT armadaLearnTargets NAMESPACE armada:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/armada)
+  endif()
   configure_package_config_file(cmake/armadaConfig.cmake.in ${CMAKE_CURRENT_BINARY_DIR}/armadaConfig.cmake
                                 INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/armada)
   write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/armadaConfigVersion.cmake

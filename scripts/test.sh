@@ -25,11 +25,12 @@ if [ "$SANITIZE" = ON ]; then
   exit 0
 fi
 
-echo "== CMake consumer (find_package(armada) against the installed library)"
+echo "== CMake consumer (find_package(armada COMPONENTS learn) against the installed library)"
 cmake --install "$BUILD" >/dev/null
 cmake -S tests/cmake_consumer -B "$BUILD/consumer" -DCMAKE_PREFIX_PATH="$PWD/$BUILD/install" >/dev/null
 cmake --build "$BUILD/consumer" -j "$JOBS"
 "$BUILD/consumer/armada_consumer"
+"$BUILD/consumer/armada_learn_consumer" "$BUILD/consumer"
 
 echo "== benchmark smoke run"
 .venv/bin/python bench/run_benchmarks.py --smoke --binary "$BUILD/bench/bench_collision" --out "$BUILD/bench_smoke.json"

@@ -136,6 +136,57 @@ SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, con
   return stats;
 }
 
+SacStats Sac::update(const SequenceReplayBuffer& buffer, int batch, std::mt19937_64& rng, bool update_actor) {
+  if (batch < 1) throw std::invalid_argument("Sac::update: expected batch >= 1");
+  if (buffer.size() == 0) throw std::invalid_argument("Sac::update: the replay buffer is empty");
+  const int S = buffer.max_length();
+  constexpr int E = 107;
+  torch::Tensor obs = torch::empty({batch, S, E}), next = torch::empty({batch, S, E});
+  torch::Tensor actions = torch::empty({batch, 6}), rewards = torch::empty({batch}), terminal = torch::empty({batch});
+  torch::Tensor len = torch::empty({batch}, torch::kInt32), next_len = torch::empty({batch}, torch::kInt32);
+  buffer.sample(batch, rng, S, obs.data_ptr<float>(), len.data_ptr<std::int32_t>(), actions.data_ptr<float>(),
+                rewards.data_ptr<float>(), next.data_ptr<float>(), next_len.data_ptr<std::int32_t>(),
+                terminal.data_ptr<float>());
+  return update(obs, len.to(torch::kLong), actions, rewards, next, next_len.to(torch::kLong), terminal, {},
+                update_actor);
+}
+
+namespace {
+Eigen::MatrixXf matrix_of(const torch::Tensor& t) {
+  torch::Tensor v = t.detach().to(torch::kCPU).to(torch::kFloat32).contiguous();
+  const long rows = v.size(0), cols = v.dim() > 1 ? v.size(1) : 1;
+  Eigen::MatrixXf m(rows, cols);
+  const float* p = v.data_ptr<float>();
+  for (long r = 0; r < rows; ++r) {
+    for (long c = 0; c < cols; ++c) m(r, c) = p[r * cols + c];
+  }
+  return m;
+}
+}  // namespace
+
+PolicyWeights Sac::policy_weights() const {
+  const auto params = actor_->named_parameters();
+  auto get = [&](const std::string& name) {
+    const torch::Tensor* t = params.find(name);
+    if (!t) throw std::logic_error("Sac::policy_weights: the actor has no parameter " + name);
+    return matrix_of(*t);
+  };
+  PolicyWeights w;
+  w.weight_ih = get("lstm.weight_ih_l0");
+  w.weight_hh = get("lstm.weight_hh_l0");
+  w.bias_ih = get("lstm.bias_ih_l0");
+  w.bias_hh = get("lstm.bias_hh_l0");
+  w.hidden = static_cast<int>(w.weight_hh.cols());
+  w.input_size = static_cast<int>(w.weight_ih.cols());
+  w.features = actor_->encoder->features;
+  for (int k = 0; params.find("mlp." + std::to_string(k) + ".weight"); ++k) {
+    w.mlp_weights.push_back(get("mlp." + std::to_string(k) + ".weight"));
+    w.mlp_biases.push_back(get("mlp." + std::to_string(k) + ".bias"));
+  }
+  w.validate();
+  return w;
+}
+
 double Sac::bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions) {
   torch::Tensor mean = distribution(obs, lengths).first;
   torch::Tensor loss = torch::mse_loss(mean, actions.clamp(-1, 1));

@@ -8,10 +8,13 @@
 #include <torch/torch.h>
 
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
 #include "armada/learn/networks.hpp"
+#include "armada/learn/policy.hpp"
+#include "armada/learn/replay_buffer.hpp"
 
 namespace armada {
 
@@ -100,6 +103,10 @@ class Sac {
   SacStats update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions,
                   const torch::Tensor& rewards, const torch::Tensor& next_obs, const torch::Tensor& next_lengths,
                   const torch::Tensor& terminal, const torch::Tensor& demonstration = {}, bool update_actor = true);
+  /// One update on `batch` transitions sampled uniformly from `buffer` with `rng` (all of them
+  /// treated as the agent's own, none as demonstrations). Throws std::invalid_argument when the
+  /// buffer is empty or batch < 1.
+  SacStats update(const SequenceReplayBuffer& buffer, int batch, std::mt19937_64& rng, bool update_actor = true);
   /// One behaviour-cloning step of the actor (its own optimiser): mean-squared error between the
   /// action mean and `actions` (B, 6), clipped to [-1, 1]. Returns the loss.
   double bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions);
@@ -115,6 +122,9 @@ class Sac {
   std::pair<torch::Tensor, torch::Tensor> distribution(const torch::Tensor& obs, const torch::Tensor& lengths);
   /// The actor (named like armada.Policy's arrays).
   Actor& actor() { return actor_; }
+  /// The actor's weights for the Eigen forward pass: `Policy(sac.policy_weights())` acts as
+  /// the actor's mean does, and save_policy_weights() writes the file armada.Policy.load reads.
+  PolicyWeights policy_weights() const;
   /// The options.
   const SacOptions& options() const { return options_; }
   /// Updates made.
