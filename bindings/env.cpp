@@ -98,15 +98,37 @@ void init_env(py::module_& m) {
       .def(py::init([](const py::object& arm_counts, const py::object& speed, const py::object& difficulty,
                        const py::object& base_poses, const py::object& start, const py::object& goal,
                        const py::object& goal_end, const py::object& target_poses) {
-             return std::make_shared<TaskList>(
-                 to_vector<int>(arm_counts, "arm_counts", 0), to_vector<double>(speed, "speed", 0),
-                 to_vector<double>(difficulty, "difficulty", 0), to_vector<double>(base_poses, "base_poses", 7),
-                 to_vector<double>(start, "start", kDof), to_vector<double>(goal, "goal", kDof),
-                 to_vector<double>(goal_end, "goal_end", kDof), to_vector<double>(target_poses, "target_poses", 7));
+             // The float arrays are viewed, not copied: an array that is already float64 and
+             // C-contiguous is used as it is (others are converted once), and the list holds a
+             // reference to each so they live as long as it does.
+             auto* held = new std::vector<DoubleArray>();
+             std::shared_ptr<const void> owner(held, [](const void* p) {
+               py::gil_scoped_acquire gil;
+               delete static_cast<const std::vector<DoubleArray>*>(p);
+             });
+             auto view = [&](const py::object& obj, const char* name, py::ssize_t width) {
+               DoubleArray a = finite_array(obj, name);
+               if (width > 0 && (a.ndim() != 2 || a.shape(1) != width)) {
+                 bad_shape(name, "(R, " + std::to_string(width) + ")", a);
+               }
+               if (width == 0 && a.ndim() != 1) bad_shape(name, "(T,)", a);
+               held->push_back(a);
+               return TaskList::Span{a.data(), static_cast<std::size_t>(a.size())};
+             };
+             return std::make_shared<TaskList>(to_vector<int>(arm_counts, "arm_counts", 0), view(speed, "speed", 0),
+                                               view(difficulty, "difficulty", 0), view(base_poses, "base_poses", 7),
+                                               view(start, "start", kDof), view(goal, "goal", kDof),
+                                               view(goal_end, "goal_end", kDof),
+                                               view(target_poses, "target_poses", 7), owner);
            }),
            py::arg("arm_counts"), py::arg("speed"), py::arg("difficulty"), py::arg("base_poses"), py::arg("start"),
-           py::arg("goal"), py::arg("goal_end"), py::arg("target_poses"))
-      .def("__len__", &TaskList::size);
+           py::arg("goal"), py::arg("goal_end"), py::arg("target_poses"),
+           "A list viewing the arrays (float64 C-contiguous ones without a copy): they must not change while "
+           "it lives.")
+      .def("__len__", &TaskList::size)
+      .def_property_readonly("owned_bytes", &TaskList::owned_bytes,
+                             "Bytes of task data the list holds itself (arm counts and its row index; the arrays "
+                             "are the TaskSet's).");
 
   py::class_<TaskSamplerSource, TaskSource, std::shared_ptr<TaskSamplerSource>>(
       m, "TaskSamplerSource", "Tasks sampled online by the paper's sampler (UR5 arms).")

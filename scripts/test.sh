@@ -36,6 +36,7 @@ echo "== benchmark smoke run"
 .venv/bin/python bench/run_benchmarks.py --smoke --binary "$BUILD/bench/bench_collision" --out "$BUILD/bench_smoke.json"
 
 .venv/bin/python bench/bench_tasks.py --smoke --out "$BUILD/bench_tasks_smoke.json"
+.venv/bin/python bench/bench_task_memory.py --smoke --out "$BUILD/bench_task_memory_smoke.json"
 .venv/bin/python bench/bench_planning.py --smoke --out "$BUILD/bench_planning_smoke.json"
 OMP_NUM_THREADS=1 .venv/bin/python bench/bench_policy.py --smoke --out "$BUILD/bench_policy_smoke.json"
 OMP_NUM_THREADS=2 .venv/bin/python bench/bench_sac.py --smoke --out "$BUILD/bench_sac_smoke.json"

@@ -167,7 +167,9 @@ class TaskSet:
 
     # -- summary --------------------------------------------------------------------------------
     def to_source(self) -> "_core.TaskList":
-        """The tasks as a C++ task list for :class:`armada.VecEnv` and the batched env."""
+        """The tasks as a C++ task list for :class:`armada.VecEnv` and the batched env. The list
+        views this set's arrays instead of copying them (for 1M tasks about 640 MB it need not
+        hold twice), so they must not be changed in place while it lives."""
         if len(self) == 0:
             raise ValueError("expected a non-empty TaskSet")
         return _core.TaskList(self.arm_counts.astype(np.int32), self.speed, self.difficulty, self.base_poses,

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <stdexcept>
+#include <vector>
 
 using namespace armada;
 
@@ -35,6 +37,49 @@ TEST(TaskList, RejectsArraysOfTheWrongSize) {
   EXPECT_THROW(TaskList({0}, {0}, {0}, {}, {}, {}, {}, {}), std::invalid_argument);
   EXPECT_THROW(TaskList({1}, {}, {0}, std::vector<double>(7), std::vector<double>(6), std::vector<double>(6),
                         std::vector<double>(6), std::vector<double>(7)),
+               std::invalid_argument);
+}
+
+TEST(TaskList, AViewReadsTheArraysWithoutCopyingAndKeepsItsOwnerAlive) {
+  // Two tasks of 1 and 2 arms, every value distinct.
+  auto arrays = std::make_shared<std::vector<std::vector<double>>>(7);
+  const std::vector<size_t> sizes{2, 2, 21, 18, 18, 18, 21};
+  double v = 0;
+  for (size_t k = 0; k < 7; ++k) {
+    for (size_t i = 0; i < sizes[k]; ++i) (*arrays)[k].push_back(v += 0.25);
+  }
+  auto span = [&](int k) { return TaskList::Span{(*arrays)[k].data(), (*arrays)[k].size()}; };
+  std::weak_ptr<std::vector<std::vector<double>>> alive = arrays;
+  auto owned = std::make_shared<TaskList>(std::vector<int>{1, 2}, (*arrays)[0], (*arrays)[1], (*arrays)[2],
+                                          (*arrays)[3], (*arrays)[4], (*arrays)[5], (*arrays)[6]);
+  auto view = std::make_shared<TaskList>(std::vector<int>{1, 2}, span(0), span(1), span(2), span(3), span(4),
+                                         span(5), span(6), arrays);
+  arrays.reset();
+  ASSERT_FALSE(alive.expired());  // the view holds its owner
+  Task a, b;
+  for (int i = 0; i < 2; ++i) {
+    owned->get(i, a);
+    view->get(i, b);
+    EXPECT_EQ(a.start, b.start);
+    EXPECT_EQ(a.goal_end, b.goal_end);
+    EXPECT_EQ(a.base_poses, b.base_poses);
+    EXPECT_EQ(a.target_poses, b.target_poses);
+    EXPECT_EQ(a.difficulty, b.difficulty);
+  }
+  EXPECT_EQ(b.speed, 0.5);
+  EXPECT_EQ(b.base_poses[1][6], 25 * 0.25);  // task 1, arm 1: row 2, the last of 21 values after 4 others
+  // The view holds the arm counts and the row index only; the owning list the arrays too.
+  EXPECT_EQ(view->owned_bytes(), 2 * sizeof(int) + 3 * sizeof(long long));
+  EXPECT_EQ(owned->owned_bytes(), view->owned_bytes() + 100 * sizeof(double));
+  view.reset();
+  EXPECT_TRUE(alive.expired());
+  // A view is checked like a copy.
+  std::vector<double> seven(7), six(6);
+  EXPECT_THROW(TaskList({1}, {seven.data(), 1}, {seven.data(), 1}, {seven.data(), 7}, {six.data(), 6},
+                        {six.data(), 6}, {six.data(), 6}, {seven.data(), 6}, nullptr),
+               std::invalid_argument);
+  EXPECT_THROW(TaskList({1}, {nullptr, 1}, {seven.data(), 1}, {seven.data(), 7}, {six.data(), 6}, {six.data(), 6},
+                        {six.data(), 6}, {seven.data(), 7}, nullptr),
                std::invalid_argument);
 }
 

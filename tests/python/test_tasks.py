@@ -27,6 +27,39 @@ def test_generation_contract(small):
         assert 0 <= t.difficulty <= 1 and t.speed == 0
 
 
+def test_the_task_list_views_the_sets_arrays(small):
+    """to_source() copies nothing but the arm counts: the C++ list reads the set's own arrays,
+    keeps them alive after the set is gone, and rejects bad shapes and values with a message."""
+    import gc
+    source = small.to_source()
+    array_bytes = sum(getattr(small, f).nbytes for f in ("speed", "difficulty", "base_poses", "start", "goal",
+                                                          "goal_end", "target_poses"))
+    assert source.owned_bytes == 40 * 4 + 41 * 8 and source.owned_bytes < array_bytes / 10
+    copy = armada.TaskSet(*(np.array(getattr(small, f)) for f in ("arm_counts", "speed", "difficulty", "base_poses",
+                                                                  "start", "goal", "goal_end", "target_poses")),
+                         dynamic=False)
+    view = copy.to_source()
+    del copy
+    gc.collect()
+    got = view.tasks(np.arange(40, dtype=np.uint64))  # the arrays outlive the set that held them
+    for name in ("start", "goal", "goal_end", "base_poses", "target_poses", "speed", "difficulty"):
+        np.testing.assert_array_equal(got[name], getattr(small, name), err_msg=name)
+    env = armada.VecEnv(num_envs=2, tasks=small, task_order="sequential")
+    env.reset(seed=0)
+    np.testing.assert_array_equal(env.state["joint_positions"][0, :small.arm_counts[0]], small[0].start)
+    bad = [np.asarray(getattr(small, f)) for f in ("speed", "difficulty", "base_poses", "start", "goal", "goal_end",
+                                                   "target_poses")]
+    counts = small.arm_counts.astype(np.int32)
+    with pytest.raises(ValueError, match="start"):
+        armada._core.TaskList(counts, *bad[:3], bad[3][:, :5], *bad[4:])
+    nan = bad[4].copy()
+    nan[0, 0] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        armada._core.TaskList(counts, *bad[:4], nan, *bad[5:])
+    with pytest.raises(ValueError, match="goal_end"):
+        armada._core.TaskList(counts, *bad[:5], bad[5][:-1], bad[6])
+
+
 def test_bit_identical_for_any_thread_count(small):
     other = armada.generate_tasks(40, arms=(1, 4), seed=3, threads=2, chunk=7)
     for name in ("base_poses", "start", "goal", "goal_end", "target_poses", "difficulty", "speed"):
