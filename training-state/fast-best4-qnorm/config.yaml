@@ -23,7 +23,8 @@ tau: 0.005
 alpha: 0.001
 min_variance: 1.0e-08
 max_variance: 0.1
-bc_weight: 30.0
+bc_weight: 150
+bc_normalize_q: true
 features:
 - relative_target
 batch: 256
@@ -48,8 +49,8 @@ bc_dagger_tasks: 2000
 bc_dagger_states: 4
 bc_dagger_updates: 3000
 critic_warmup_updates: 2000
-total_updates: 20000
-time_limit: 2700
+total_updates: 8000
+time_limit: 0
 log_every: 20
 checkpoint_every: 2000
 eval_every: 1000
