@@ -34,7 +34,12 @@ tau: 0.005
 alpha: 0.001
 min_variance: 1.0e-8
 max_variance: 0.1
-bc_weight: 30.0
+# The behaviour-cloning term's weight relative to the actor's SAC terms, which are divided by the
+# batch's mean |Q| (TD3+BC-style), so it keeps its pull as the critics' values grow. A fixed
+# weight (30, unnormalised) let SAC's early gain fall away after 2k updates (0.725 to 0.535-0.655
+# held out); normalised, held-out success stayed at 0.71-0.75 for 8k updates (sac.md).
+bc_weight: 150.0
+bc_normalize_q: true
 features: [relative_target]
 
 batch: 256
@@ -46,6 +51,10 @@ expert_on_failure: true
 expert_batch: 16
 expert_from: both
 expert_shortcut: true
+# Every demonstration is the shortest of 4 shortcut BiRRT searches: a more canonical answer for
+# a start and goal, which a squared-error clone averages less (imitation.md: 0.69 to 0.79 on the
+# 1-4 mix; the warm start 0.605 to 0.670).
+expert_attempts: 4
 expert_rewind: 40
 demo_buffer: 2000000
 demo_fraction: 0.5
