@@ -310,6 +310,9 @@ def _train(args) -> int:
     except (FileNotFoundError, FileExistsError, ValueError, TypeError) as e:
         print(f"armada train: {e}", file=sys.stderr)
         return 2
+    except RuntimeError as e:  # a cluster that cannot hold the rollout workers, a worker that keeps dying
+        print(f"armada train: {e}; the run can be resumed (--resume)", file=sys.stderr)
+        return 1
     workers = ""
     if args.ray is not None:
         workers = (f"; {args.workers} rollout worker(s) on {len(set(summary['worker_nodes']))} Ray node(s), "

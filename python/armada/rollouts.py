@@ -34,6 +34,9 @@ from .envs import VecEnv, load_env_config
 #: Times in a row one worker may be replaced before the run gives up on it.
 MAX_REPLACEMENTS = 3
 
+#: Seconds the rollout workers may take to start (a cluster with too few CPUs never starts them).
+START_TIMEOUT = 120.0
+
 # Worker k > 0's env stream is the learner's seed moved by k of these (a 64-bit odd constant).
 _SEED_STRIDE = 0x9E3779B97F4A7C15
 
@@ -273,7 +276,13 @@ class RayRollouts:
         self._failures = [0] * int(workers)
         self.inflight: dict = {}
         self._log = log
-        self.nodes = self.ray.get([a.node.remote() for a in self.actors])
+        try:
+            self.nodes = self.ray.get([a.node.remote() for a in self.actors], timeout=START_TIMEOUT)
+        except self.ray.exceptions.GetTimeoutError as e:
+            cpus = self.ray.cluster_resources().get("CPU", 0)
+            self.close()
+            raise RuntimeError(f"{workers} rollout workers of {num_cpus} CPU(s) each did not start within "
+                               f"{START_TIMEOUT:.0f} s; the cluster has {cpus:g} CPU(s)") from e
 
     def _start(self, k: int):
         # A replacement starts a fresh env stream (its old one cannot be recovered): the seed moves

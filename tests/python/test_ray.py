@@ -224,3 +224,21 @@ def test_training_across_a_head_and_a_second_node(tmp_path):
     ]), tmp_path)
     assert "60 updates" in r.stdout and "2 rollout worker(s) on 2 Ray node(s)" in r.stdout, r.stdout
     armada.Policy.load(str(tmp_path / "run" / "policy.armadapl"))
+
+
+def test_rollout_workers_that_cannot_start_raise_a_clear_error(tmp_path):
+    """Two one-CPU workers on a one-CPU cluster: a message naming the shortfall, not a hang."""
+    r = in_namespace(python("""
+        import ray
+        from armada import rollouts
+        from armada.train import TrainConfig
+        rollouts.START_TIMEOUT = 5.0
+        ray.init(address="local", num_cpus=1, include_dashboard=False, log_to_driver=False)
+        cfg = TrainConfig.from_dict({"arms": [1, 1], "num_envs": 2})
+        try:
+            rollouts.RayRollouts(cfg, 2, "", 0, [], num_cpus=1)
+        except RuntimeError as e:
+            print("error:", e)
+        ray.shutdown()
+    """), tmp_path)
+    assert "error: 2 rollout workers of 1 CPU(s) each did not start within 5 s; the cluster has 1 CPU(s)" in r.stdout
