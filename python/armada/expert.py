@@ -21,6 +21,8 @@ from __future__ import annotations
 import builtins
 import json
 import os
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -115,7 +117,10 @@ class ExpertSet:
                 if meta.get("version") != FORMAT_VERSION:
                     raise ValueError(f"unsupported expert-set version {meta.get('version')} in {path}")
                 return ExpertSet({k: z[k] for k in _FIELDS}, z["waypoints"], meta)
-        except (OSError, KeyError, json.JSONDecodeError, EOFError) as e:
+        except (OSError, KeyError, json.JSONDecodeError, EOFError, zipfile.BadZipFile, zlib.error,
+                UnicodeDecodeError, ValueError) as e:
+            if isinstance(e, ValueError) and str(e).startswith("unsupported expert-set version"):
+                raise
             raise ValueError(f"{path} is not a readable expert set: {e}") from None
 
     @staticmethod

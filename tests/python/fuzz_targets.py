@@ -1,0 +1,228 @@
+"""Property-based fuzz targets of the Python entry points that take arrays or files (Hypothesis).
+
+Each target draws an input (arrays of any shape and dtype, with NaN / inf / huge values, wrong
+team sizes, non-array objects, and valid files with bytes flipped, cut off or appended) and
+calls one entry point. The property: the call returns, or raises one of :data:`REJECTIONS` with
+a message that says something; never a crash (a crash ends the process) or a hang (Hypothesis'
+deadline). ``tests/python/test_fuzz.py`` runs every target briefly with a fixed seed;
+``scripts/fuzz.py`` runs the long campaign and writes its result.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+
+import numpy as np
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+import armada
+
+#: What a rejection may raise: each names what was wrong in its message.
+REJECTIONS = (ValueError, TypeError, IndexError, KeyError, OverflowError, OSError, RuntimeError)
+
+_SPECIAL = [0.0, -0.0, 1.0, -1.0, 0.5, np.pi, 1e-300, 1e300, -1e300, np.inf, -np.inf, np.nan, 1e15, 7.0]
+_DTYPES = [np.float64, np.float32, np.int64, np.int32, np.uint8, np.bool_, np.complex128]
+
+
+def rejected_properly(call) -> str:
+    """Runs ``call()``; returns "ok" or the rejection's type name. Any other exception, or a
+    rejection with an empty message, fails the property (AssertionError)."""
+    try:
+        call()
+        return "ok"
+    except REJECTIONS as e:
+        assert str(e).strip(), f"{type(e).__name__} without a message"
+        return type(e).__name__
+
+
+@st.composite
+def arrays(draw, shapes=None):
+    """An array of a drawn dtype and shape (or a given shape strategy) filled with ordinary and
+    extreme values, or now and then something that is not an array at all."""
+    kind = draw(st.integers(0, 19))
+    if kind == 0:
+        return draw(st.sampled_from([None, "abc", 3, 2.5, [], [[1, 2], [3]], {"a": 1}, b"\x00"]))
+    # Half the arrays are float64 with ordinary values only, so valid inputs reach the C++ code.
+    clean = draw(st.booleans())
+    dtype = np.float64 if clean else draw(st.sampled_from(_DTYPES))
+    shape = draw(shapes if shapes is not None else hnp.array_shapes(min_dims=0, max_dims=4, min_side=0, max_side=8))
+    values = st.floats(-3, 3) if clean else st.one_of(st.sampled_from(_SPECIAL), st.floats(-10, 10, allow_nan=False))
+    a = draw(hnp.arrays(np.float64, shape, elements=values))
+    with np.errstate(all="ignore"):
+        return a.astype(dtype) if dtype != np.float64 else a
+
+
+def near(width: int, rows: int | None = None):
+    """Shapes that are often right for an (n, width) argument: n (``rows`` more often than not, else
+    0..11) by width or one off, or any shape."""
+    n = st.integers(0, 11) if rows is None else st.one_of(st.just(rows), st.just(rows), st.integers(0, 11))
+    return st.one_of(st.tuples(n, st.sampled_from([width, width, width, width - 1, width + 1])),
+                     st.tuples(n, st.sampled_from([width, width, width - 1, width + 1])),
+                     hnp.array_shapes(min_dims=1, max_dims=3, min_side=0, max_side=8))
+
+
+def _valid_poses(n: int) -> np.ndarray:
+    poses = np.zeros((n, 7))
+    poses[:, 0] = np.arange(n) * 1.0
+    poses[:, 6] = 1.0
+    return poses
+
+
+# -- targets (each takes Hypothesis' ``data`` and returns the outcome name) -------------------------
+
+def team(data) -> str:
+    poses = data.draw(arrays(near(7)))
+    if isinstance(poses, np.ndarray) and poses.ndim == 2 and poses.shape[1] == 7 and data.draw(st.booleans()):
+        with np.errstate(all="ignore"):  # unit quaternions half the time, so teams are made too
+            poses = poses.astype(np.float64)
+            poses[:, 3:] /= np.linalg.norm(poses[:, 3:], axis=1, keepdims=True)
+    return rejected_properly(lambda: armada.Team(poses))
+
+
+def collision_checker(data) -> str:
+    n = data.draw(st.integers(1, 4))
+    checker = armada.CollisionChecker(armada.Team(_valid_poses(n)),
+                                      backend=data.draw(st.sampled_from(["native", "capsules"])))
+    shapes = st.one_of(near(6, n), st.tuples(st.integers(0, 4), st.just(n), st.just(6)))  # also batches (B, n, 6)
+    return rejected_properly(lambda: checker.in_collision(data.draw(arrays(shapes))))
+
+
+def generate_tasks(data) -> str:
+    num = data.draw(st.integers(-2, 4))
+    arms = data.draw(st.one_of(st.integers(-1, 12), st.tuples(st.integers(-1, 5), st.integers(-1, 5)),
+                               st.sampled_from([None, "2", (1, 2, 3), 2.5])))
+    mode = data.draw(st.sampled_from(["static", "dynamic", "moving", ""]))
+    seed = data.draw(st.one_of(st.integers(-5, 2**64 + 5), st.sampled_from([None, 1.5])))
+    return rejected_properly(lambda: armada.generate_tasks(num, arms=arms, mode=mode, seed=seed, threads=1))
+
+
+def _mutated(data, valid: bytes) -> bytes:
+    """``valid`` with a drawn mutation: bytes flipped, cut off, appended, or a slice repeated."""
+    b = bytearray(valid)
+    how = data.draw(st.integers(0, 4))
+    if how == 0 and b:
+        for _ in range(data.draw(st.integers(1, 8))):
+            i = data.draw(st.integers(0, len(b) - 1))
+            b[i] ^= data.draw(st.integers(1, 255))
+    elif how == 1:
+        b = b[:data.draw(st.integers(0, len(b)))]
+    elif how == 2:
+        b += data.draw(st.binary(min_size=1, max_size=64))
+    elif how == 3 and b:
+        i = data.draw(st.integers(0, len(b) - 1))
+        b = b[:i] + b[i:i + 16] * 2 + b[i + 16:]
+    else:
+        b = bytearray(data.draw(st.binary(max_size=256)))
+    return bytes(b)
+
+
+class _Files:
+    """Valid files of each format, made once per process."""
+    _made: dict = {}
+
+    @classmethod
+    def get(cls, kind: str) -> tuple[bytes, str]:
+        if kind not in cls._made:
+            d = tempfile.mkdtemp(prefix="armada-fuzz-")
+            ts = armada.generate_tasks(3, arms=(1, 2), seed=1, threads=1)
+            if kind == "tasks":
+                path = os.path.join(d, "x.tasks")
+                ts.save(path)
+            elif kind == "policy":
+                path = os.path.join(d, "x.armadapl")
+                armada.Policy.random(hidden=8, mlp=[8, 12], seed=0).save(path)
+            elif kind == "replay":
+                path = os.path.join(d, "x.bin")
+                buf = armada._core.ReplayBuffer(100, seed=0)
+                env = armada.VecEnv(num_envs=2, arms=2)
+                obs, _ = env.reset(seed=0)
+                nxt, _, term, _, info = env.step(np.zeros(env.action_space.shape))
+                buf.add_batch(obs, np.zeros(env.action_space.shape), info["arm_rewards"], nxt,
+                              np.repeat(term[:, None], 2, 1))
+                buf.save(path)
+            else:  # an expert chunk
+                path = os.path.join(d, "x.experts")
+                armada.plan_experts(ts, threads=1).save(path)
+            with open(path, "rb") as f:
+                cls._made[kind] = (f.read(), os.path.splitext(path)[1])
+        return cls._made[kind]
+
+
+def _load_mutated(data, kind: str, load) -> str:
+    valid, suffix = _Files.get(kind)
+    with tempfile.NamedTemporaryFile(suffix=suffix, delete=False) as f:
+        f.write(_mutated(data, valid))
+        path = f.name
+    try:
+        return rejected_properly(lambda: load(path))
+    finally:
+        os.unlink(path)
+
+
+def taskset_load(data) -> str:
+    return _load_mutated(data, "tasks", armada.TaskSet.load)
+
+
+def policy_load(data) -> str:
+    return _load_mutated(data, "policy", armada.Policy.load)
+
+
+def replay_load(data) -> str:
+    buf = armada._core.ReplayBuffer(100, seed=0)
+    return _load_mutated(data, "replay", buf.load)
+
+
+def expert_load(data) -> str:
+    return _load_mutated(data, "experts", armada.ExpertSet.load)
+
+
+def vec_env_step(data) -> str:
+    arms = data.draw(st.integers(1, 3))
+    env = armada.VecEnv(num_envs=data.draw(st.integers(1, 3)), arms=arms)
+    env.reset(seed=data.draw(st.integers(0, 100)))
+    shape = st.one_of(st.just(env.action_space.shape), hnp.array_shapes(min_dims=0, max_dims=4, max_side=7))
+    return rejected_properly(lambda: env.step(data.draw(arrays(shape))))
+
+
+def parallel_env_step(data) -> str:
+    env = armada.parallel_env(num_arms=data.draw(st.integers(1, 3)))
+    env.reset(seed=0)
+    agents = list(env.agents) + data.draw(st.lists(st.sampled_from(["arm_9", "x", 3]), max_size=2))
+    actions = {a: data.draw(arrays(st.sampled_from([(6,), (5,), (7,), (2, 6), ()]))) for a in
+               data.draw(st.lists(st.sampled_from(agents), max_size=4))}
+    return rejected_properly(lambda: env.step(actions))
+
+
+def birrt_plan(data) -> str:
+    n = data.draw(st.integers(1, 3))
+    planner = armada.BiRRT(armada.Team(_valid_poses(n)), max_iterations=data.draw(st.integers(1, 50)),
+                           seed=data.draw(st.integers(0, 9)))
+    start, goal = data.draw(arrays(near(6, n))), data.draw(arrays(near(6, n)))
+    return rejected_properly(lambda: planner.plan(start, goal))
+
+
+def path_to_actions(data) -> str:
+    path = data.draw(arrays(st.one_of(st.tuples(st.integers(0, 6), st.sampled_from([6, 12, 18, 5])),
+                                      hnp.array_shapes(min_dims=0, max_dims=3, max_side=6))))
+    tol = data.draw(st.sampled_from([0.01, 0.0, -1.0, np.nan, 1e9]))
+    return rejected_properly(lambda: armada.path_to_actions(path, angle_tolerance=tol))
+
+
+def policy_forward(data) -> str:
+    policy = armada.Policy.random(hidden=8, mlp=[8, 12], seed=0)
+    shapes = st.one_of(st.tuples(st.integers(0, 3), st.integers(0, 4), st.sampled_from([107, 106, 108])),
+                       hnp.array_shapes(min_dims=0, max_dims=4, max_side=5))
+    obs = data.draw(arrays(shapes))
+    if isinstance(obs, np.ndarray) and obs.ndim >= 2 and data.draw(st.booleans()):  # lengths that fit, mostly
+        S = obs.shape[-2]
+        lengths = data.draw(hnp.arrays(np.int32, obs.shape[:-2], elements=st.integers(0 if S == 0 else 1, max(S, 1))))
+    else:
+        lengths = data.draw(arrays(hnp.array_shapes(min_dims=0, max_dims=2, max_side=4)))
+    return rejected_properly(lambda: policy.forward(obs, lengths))
+
+
+TARGETS = {f.__name__: f for f in (team, collision_checker, generate_tasks, taskset_load, policy_load, replay_load,
+                                    expert_load, vec_env_step, parallel_env_step, birrt_plan, path_to_actions,
+                                    policy_forward)}
