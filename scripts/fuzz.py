@@ -18,6 +18,7 @@ import os
 import sys
 import time
 from collections import Counter
+from pathlib import Path
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "python"))
 
@@ -61,8 +62,7 @@ def main(argv=None) -> int:
     result["seconds"] = round(time.perf_counter() - t0, 1)
     print(f"{result['cases']} cases in {result['seconds']} s: no crash, no hang, every rejection with a message")
     if a.out:
-        with open(a.out, "w") as f:
-            json.dump(result, f, indent=1)
+        Path(a.out).write_text(json.dumps(result, indent=1) + "\n")
         print(f"wrote {a.out}")
     return 0
 
