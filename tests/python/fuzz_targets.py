@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 
 import numpy as np
 from hypothesis import strategies as st
@@ -27,10 +28,14 @@ _DTYPES = [np.float64, np.float32, np.int64, np.int32, np.uint8, np.bool_, np.co
 
 
 def rejected_properly(call) -> str:
-    """Runs ``call()``; returns "ok" or the rejection's type name. Any other exception, or a
-    rejection with an empty message, fails the property (AssertionError)."""
+    """Runs ``call()``; returns "ok" or the rejection's type name. Any other exception, a
+    rejection with an empty message, or complex values cast to real (NumPy's ComplexWarning, made
+    an error here) fails the property."""
     try:
-        call()
+        with warnings.catch_warnings():
+            # Complex values cast to real drop their imaginary part: silent garbage, not a rejection.
+            warnings.simplefilter("error", np.exceptions.ComplexWarning)
+            call()
         return "ok"
     except REJECTIONS as e:
         assert str(e).strip(), f"{type(e).__name__} without a message"

@@ -159,6 +159,10 @@ def test_bad_input_raises_value_errors(tasks):
     bad[0, 0, 0] = np.nan
     with pytest.raises(ValueError, match="finite"):
         env.step(bad)
+    with pytest.raises(TypeError, match="complex"):  # a cast would drop the imaginary part
+        env.step(np.zeros((2, 4, 6)) + 1j)
+    with pytest.raises(TypeError, match="numbers"):
+        env.step(np.full((2, 4, 6), "a"))
     with pytest.raises(ValueError, match="unknown key 'kpp'"):
         armada.VecEnv(config={"kpp": 1})
     with pytest.raises(ValueError, match="num_envs"):

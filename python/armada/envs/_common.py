@@ -97,6 +97,24 @@ def info_of(core, index=slice(None), copy=True) -> dict:
     }
 
 
+def real_actions(actions, shape=None) -> np.ndarray:
+    """``actions`` as float64 (reshaped to ``shape`` when given). Complex values are refused with
+    TypeError (a cast would drop their imaginary part), as is anything that is not numbers."""
+    a = np.asarray(actions)
+    if np.iscomplexobj(a):
+        raise TypeError("expected real-valued actions, got complex values")
+    try:
+        a = a.astype(np.float64)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"expected actions as numbers, got {a.dtype}: {e}") from None
+    if shape is not None:
+        try:
+            a = a.reshape(shape)
+        except ValueError:
+            raise ValueError(f"expected actions of shape {shape}, got {a.shape}") from None
+    return a
+
+
 def fresh_seed(rng: np.random.Generator | None = None) -> int:
     """A 63-bit seed from ``rng`` (or from OS entropy)."""
     rng = rng if rng is not None else np.random.default_rng()

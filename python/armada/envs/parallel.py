@@ -8,7 +8,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ._common import OBSERVATION_SIZE, check_render_mode, draw_env, fresh_seed, observation_bound, single_env
+from ._common import (OBSERVATION_SIZE, check_render_mode, draw_env, fresh_seed, observation_bound, real_actions,
+                      single_env)
 
 
 class MultiArmParallelEnv(ParallelEnv):
@@ -73,7 +74,7 @@ class MultiArmParallelEnv(ParallelEnv):
         a = np.zeros((1, self.max_arms, 6))
         for i, agent in enumerate(self.agents):
             if agent in actions and actions[agent] is not None:
-                a[0, i] = np.asarray(actions[agent], dtype=np.float64).reshape(6)
+                a[0, i] = real_actions(actions[agent], (6,))
         self.core.step(a)
         observations, infos = self._observations(), self._infos()
         rewards = {agent: float(self.core.rewards[0, i]) for i, agent in enumerate(self.agents)}

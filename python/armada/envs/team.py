@@ -7,7 +7,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ._common import (check_render_mode, draw_env, fresh_seed, info_of, observation_bound, observation_space,
-                      single_env)
+                      real_actions, single_env)
 
 
 class MultiArmEnv(gym.Env):
@@ -53,7 +53,7 @@ class MultiArmEnv(gym.Env):
     def step(self, action):
         if self._done:
             raise RuntimeError("the episode has ended: call reset()")
-        a = np.asarray(action, dtype=np.float64).reshape(1, self.max_arms, 6)
+        a = real_actions(action, (1, self.max_arms, 6))
         self.core.step(a)
         n = int(self.core.num_arms[0])
         reward = float(self.core.rewards[0, :n].mean())

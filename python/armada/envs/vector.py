@@ -8,7 +8,7 @@ from gymnasium.vector.utils import batch_space
 
 from .. import _core
 from ._common import (action_space, check_render_mode, draw_env, fresh_seed, info_of, load_env_config,
-                      observation_bound, observation_space, task_source)
+                      observation_bound, observation_space, real_actions, task_source)
 
 
 class VecEnv(VectorEnv):
@@ -91,7 +91,7 @@ class VecEnv(VectorEnv):
         max_arms * 6) array is accepted too."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(actions, dtype=np.float64)
+        a = real_actions(actions)
         if a.ndim == 2 and a.shape == (self.num_envs, self.max_arms * 6):
             a = a.reshape(self.num_envs, self.max_arms, 6)
         self.core.step(a)
