@@ -118,7 +118,7 @@ class ExpertSet:
                     raise ValueError(f"unsupported expert-set version {meta.get('version')} in {path}")
                 return ExpertSet({k: z[k] for k in _FIELDS}, z["waypoints"], meta)
         except (OSError, KeyError, json.JSONDecodeError, EOFError, zipfile.BadZipFile, zlib.error,
-                UnicodeDecodeError, ValueError) as e:
+                UnicodeDecodeError, ValueError, NotImplementedError) as e:  # a damaged zip's odd fields
             if isinstance(e, ValueError) and str(e).startswith("unsupported expert-set version"):
                 raise
             raise ValueError(f"{path} is not a readable expert set: {e}") from None

@@ -84,6 +84,15 @@ def test_files_round_trip_and_corruption_is_detected(tmp_path):
         armada.Policy.load(str(tmp_path / "short.policy"))
     with pytest.raises(ValueError, match="not an armada policy"):
         armada.Policy.load(__file__)
+    # A header that declares huge arrays, with a valid CRC: refused from the file's length, never
+    # allocated (found by scripts/fuzz.py: it raised MemoryError).
+    import struct
+    import zlib
+    body = bytearray(path.read_bytes()[:-4])
+    body[16:20] = struct.pack("<I", 65536)
+    (tmp_path / "huge.policy").write_bytes(bytes(body) + struct.pack("<I", zlib.crc32(bytes(body))))
+    with pytest.raises(ValueError, match="do not match its length"):
+        armada.Policy.load(str(tmp_path / "huge.policy"))
 
 
 def test_bad_inputs_raise(observations):

@@ -111,6 +111,14 @@ PolicyWeights load_policy_weights(const std::string& path) {
   char magic[8];
   take(magic, 8);
   if (std::memcmp(magic, kMagic, 8) != 0) fail(path + " is not an armada policy file");
+  // The CRC-32 of everything before it ends the file: a damaged file is refused before any of
+  // its sizes is believed.
+  if (bytes.size() < 8 + 4 * 4 + 4) fail(path + " is truncated");
+  {
+    std::uint32_t stored;
+    std::memcpy(&stored, bytes.data() + bytes.size() - 4, 4);
+    if (crc32(bytes.data(), bytes.size() - 4) != stored) fail(path + " is corrupt (CRC mismatch) or truncated");
+  }
   std::uint32_t version, input, hidden, layers;
   take(&version, 4);
   if (version != 1 && version != kVersion) fail("unsupported policy file version " + std::to_string(version));
@@ -121,6 +129,18 @@ PolicyWeights load_policy_weights(const std::string& path) {
   if (version >= 2) take(&feature_bits, 4);
   if (input == 0 || hidden == 0 || layers == 0 || layers > 64 || hidden > 65536 || input > 65536) {
     fail(path + " has implausible sizes");
+  }
+  // The arrays the header declares must fit in the file before anything is allocated for them.
+  {
+    const size_t H = hidden, header = pos + static_cast<size_t>(layers) * 8;
+    if (header > bytes.size()) fail(path + " is truncated");
+    size_t floats = 4 * H * input + 4 * H * H + 8 * H;
+    for (std::uint32_t k = 0; k < layers; ++k) {
+      std::uint32_t rc[2];
+      std::memcpy(rc, bytes.data() + pos + k * 8, 8);
+      floats += static_cast<size_t>(rc[0]) * rc[1] + rc[0];
+    }
+    if (header + floats * sizeof(float) + 4 != bytes.size()) fail(path + " has sizes that do not match its length");
   }
   PolicyWeights w;
   w.input_size = static_cast<int>(input);
