@@ -19,13 +19,19 @@ py::array view(const py::object& owner, T* data, std::vector<py::ssize_t> shape,
   return py::array(dt, std::move(shape), data, owner);
 }
 
-template <typename T>
-std::vector<T> to_vector(const py::object& obj, const char* name, py::ssize_t width) {
+// A finite double array of a task list: (T,) per task (width 0) or (R, width) per arm row.
+DoubleArray task_array(const py::object& obj, const char* name, py::ssize_t width) {
   DoubleArray a = finite_array(obj, name);
   if (width > 0 && (a.ndim() != 2 || a.shape(1) != width)) {
     bad_shape(name, "(R, " + std::to_string(width) + ")", a);
   }
   if (width == 0 && a.ndim() != 1) bad_shape(name, "(T,)", a);
+  return a;
+}
+
+template <typename T>
+std::vector<T> to_vector(const py::object& obj, const char* name, py::ssize_t width) {
+  DoubleArray a = task_array(obj, name, width);
   std::vector<T> out(a.size());
   for (py::ssize_t i = 0; i < a.size(); ++i) out[i] = static_cast<T>(a.data()[i]);
   return out;
@@ -107,11 +113,7 @@ void init_env(py::module_& m) {
                delete static_cast<const std::vector<DoubleArray>*>(p);
              });
              auto view = [&](const py::object& obj, const char* name, py::ssize_t width) {
-               DoubleArray a = finite_array(obj, name);
-               if (width > 0 && (a.ndim() != 2 || a.shape(1) != width)) {
-                 bad_shape(name, "(R, " + std::to_string(width) + ")", a);
-               }
-               if (width == 0 && a.ndim() != 1) bad_shape(name, "(T,)", a);
+               DoubleArray a = task_array(obj, name, width);
                held->push_back(a);
                return TaskList::Span{a.data(), static_cast<std::size_t>(a.size())};
              };

@@ -114,14 +114,12 @@ class ExpertSet:
         try:
             with np.load(str(p), allow_pickle=False) as z:
                 meta = json.loads(str(z["meta"]))
-                if meta.get("version") != FORMAT_VERSION:
-                    raise ValueError(f"unsupported expert-set version {meta.get('version')} in {path}")
-                return ExpertSet({k: z[k] for k in _FIELDS}, z["waypoints"], meta)
+                if meta.get("version") == FORMAT_VERSION:
+                    return ExpertSet({k: z[k] for k in _FIELDS}, z["waypoints"], meta)
         except (OSError, KeyError, json.JSONDecodeError, EOFError, zipfile.BadZipFile, zlib.error,
                 UnicodeDecodeError, ValueError, NotImplementedError) as e:  # a damaged zip's odd fields
-            if isinstance(e, ValueError) and str(e).startswith("unsupported expert-set version"):
-                raise
             raise ValueError(f"{path} is not a readable expert set: {e}") from None
+        raise ValueError(f"unsupported expert-set version {meta.get('version')} in {path}")
 
     @staticmethod
     def concatenate(sets) -> "ExpertSet":

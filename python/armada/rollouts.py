@@ -57,6 +57,17 @@ def task_set_of(source, keys, starts=None, dynamic: bool = False):
                    tasks["goal"], tasks["goal_end"], tasks["target_poses"], dynamic=dynamic)
 
 
+def planned_source(tasks, keys, starts=None, dynamic: bool = False):
+    """The task source and keys a batch of failed tasks is planned and executed on: ``keys`` of
+    ``tasks`` themselves, or (``starts`` given) those tasks from the visited starts as a list of
+    their own, keyed 0..n-1. The worker that plans a batch and the learner that executes it both
+    use this, so they see the same tasks."""
+    keys = np.asarray(keys, dtype=np.uint64)
+    if starts is None:
+        return tasks, keys
+    return task_set_of(tasks, keys, starts, dynamic).to_source(), np.arange(len(keys), dtype=np.uint64)
+
+
 class RolloutWorker:
     """Steps a VecEnv of the training config with the actor's exploratory actions.
 
@@ -124,6 +135,8 @@ class RolloutWorker:
             self.policy = policy if isinstance(policy, _core.Policy) else _core.Policy.from_arrays(policy)
         if self.policy is None:
             raise ValueError("expected a policy for the worker's first collect()")
+        if int(steps) < 1:
+            raise ValueError(f"expected steps >= 1, got {steps}")
         if level is not None and self.env.curriculum_level is not None and int(level) > self.env.curriculum_level:
             self.env.core.set_curriculum_level(int(level))
         self._timings = {}
@@ -133,17 +146,11 @@ class RolloutWorker:
             self._step(parts, out)
         # Only the arm slots that hold a transition travel (a 1-4 arm mix leaves about a third of
         # the (env, arm) slots empty); their order is the buffer's insertion order.
-        if parts["obs"]:
-            flat = {k: np.concatenate(v) for k, v in parts.items()}
-            E, A = flat["length"].shape
-            keep = np.flatnonzero(((flat["length"] > 0) & (flat["next_length"] > 0)).reshape(-1))
-            for k, v in flat.items():
-                out[k] = v.reshape((E * A,) + v.shape[2:])[keep]
-        else:
-            S = self.env.max_arms
-            out.update(obs=np.zeros((0, S, 107), np.float32), length=np.zeros(0, np.int32),
-                       actions=np.zeros((0, 6)), rewards=np.zeros(0), next_obs=np.zeros((0, S, 107), np.float32),
-                       next_length=np.zeros(0, np.int32), terminal=np.zeros(0, np.uint8))
+        flat = {k: np.concatenate(v) for k, v in parts.items()}
+        E, A = flat["length"].shape
+        keep = np.flatnonzero(((flat["length"] > 0) & (flat["next_length"] > 0)).reshape(-1))
+        for k, v in flat.items():
+            out[k] = v.reshape((E * A,) + v.shape[2:])[keep]
         out.update(level=self.env.curriculum_level, state=self.state(), profile=self._timings, index=self.index)
         return out
 
@@ -214,11 +221,7 @@ class RolloutWorker:
         c = self.config
         tolerances = (float(self.env.core.position_tolerance), float(self.env.core.orientation_tolerance))
         keys = np.asarray(keys, dtype=np.uint64)
-        if starts is None:
-            source, plan_keys = self.env.tasks, keys
-        else:
-            source = task_set_of(self.env.tasks, keys, starts, c.mode == "dynamic").to_source()
-            plan_keys = np.arange(len(keys), dtype=np.uint64)
+        source, plan_keys = planned_source(self.env.tasks, keys, starts, c.mode == "dynamic")
         cfg = self.expert_config
         cfg.position_tolerance, cfg.orientation_tolerance = tolerances
         raw = plan_demonstrations(source, plan_keys, cfg, c.env_threads, c.expert_shortcut, c.expert_clearance,

@@ -464,7 +464,7 @@ class Trainer:
             self.demos.save(str(tmp / "demos.bin"))
         self.state["outcomes"] = list(self.outcomes)
         if self.rollouts is not None:
-            self.state["workers"] = self._worker_states()
+            self.state["workers"] = list(self.rollouts.states)
         self.state["replay_rng"] = self.replay.rng_state
         self.state["demo_rng"] = self.demos.rng_state if self.demos is not None else None
         self.state["curriculum_level"] = self.env.curriculum_level or 0
@@ -533,21 +533,18 @@ class Trainer:
         self.state["expert_stored"] += stored
         return planned, stored
 
-    def _task_set(self, keys, starts=None):
-        """The env's training tasks ``keys`` as a TaskSet, optionally with other start rows."""
+    def _task_set(self, keys):
+        """The env's training tasks ``keys`` as a TaskSet."""
         from .rollouts import task_set_of
-        return task_set_of(self.env.tasks, keys, starts, self.config.mode == "dynamic")
+        return task_set_of(self.env.tasks, keys, dynamic=self.config.mode == "dynamic")
 
     def _record_planned(self, planned: dict, buffer) -> None:
         """Executes a batch of demonstrations a rollout worker planned (see
         :meth:`armada.rollouts.RolloutWorker.collect`) into ``buffer`` at the tolerances it planned
         them at."""
+        from .rollouts import planned_source
         keys = planned["keys"]
-        if planned["starts"] is None:
-            source, record_keys = self.env.tasks, keys
-        else:
-            source = self._task_set(keys, planned["starts"]).to_source()
-            record_keys = np.arange(len(keys), dtype=np.uint64)
+        source, record_keys = planned_source(self.env.tasks, keys, planned["starts"], self.config.mode == "dynamic")
         cfg = self.expert_config
         cfg.position_tolerance, cfg.orientation_tolerance = planned["tolerances"]
         stored = buffer.record_demonstrations(source, record_keys, planned["actions"], planned["action_counts"], cfg)
@@ -646,9 +643,6 @@ class Trainer:
         if self.progress:
             from tqdm import tqdm
             tqdm.write(text)
-
-    def _worker_states(self) -> list:
-        return list(self.rollouts.states)
 
     def _collect(self) -> None:
         """One round's rollouts (env_steps_per_round vector steps of every worker): transitions into

@@ -138,6 +138,7 @@ PolicyWeights load_policy_weights(const std::string& path) {
     for (std::uint32_t k = 0; k < layers; ++k) {
       std::uint32_t rc[2];
       std::memcpy(rc, bytes.data() + pos + k * 8, 8);
+      if (rc[0] == 0 || rc[1] == 0 || rc[0] > 65536 || rc[1] > 65536) fail(path + " has implausible layer sizes");
       floats += static_cast<size_t>(rc[0]) * rc[1] + rc[0];
     }
     if (header + floats * sizeof(float) + 4 != bytes.size()) fail(path + " has sizes that do not match its length");
@@ -152,9 +153,8 @@ PolicyWeights load_policy_weights(const std::string& path) {
   w.bias_hh.resize(4 * hidden);
   for (std::uint32_t k = 0; k < layers; ++k) {
     std::uint32_t rows, cols;
-    take(&rows, 4);
+    take(&rows, 4);  // checked above
     take(&cols, 4);
-    if (rows == 0 || cols == 0 || rows > 65536 || cols > 65536) fail(path + " has implausible layer sizes");
     w.mlp_weights.emplace_back(rows, cols);
     w.mlp_biases.emplace_back(rows);
   }
@@ -166,11 +166,7 @@ PolicyWeights load_policy_weights(const std::string& path) {
       for (long c = 0; c < cols; ++c) data[matrix ? c * rows + r : r] = buf[r * cols + c];
     }
   });
-  std::uint32_t stored;
-  const size_t body = pos;
-  take(&stored, 4);
-  if (pos != bytes.size()) fail(path + " has trailing bytes");
-  if (crc32(bytes.data(), body) != stored) fail(path + " is corrupt (CRC mismatch)");
+  // The CRC (checked first) and the length check above leave exactly the CRC's 4 bytes here.
   w.validate();
   return w;
 }
