@@ -51,14 +51,23 @@ constexpr const char* kBackends[] = {"native", "capsules", "exact", "fcl", "bull
 // contact (exact signed distance within 1 cm, either side).
 constexpr const char* kConfigurations[] = {"random", "free", "near"};
 
+// A tight layout of `n` arms and 128 of its configurations of kind `mode` (kConfigurations).
+struct Workload {
+  Team team;
+  std::vector<TeamConfiguration> configs;
+};
+Workload workload(int n, int mode) {
+  std::mt19937_64 rng(42 + n);
+  Workload w{Team(bench::tight_layout(n, rng)), {}};
+  w.configs = mode == 2 ? bench::sample_near_contact(w.team, 128, 1.2, 0.01, rng)
+                        : bench::sample_configurations(w.team, 128, mode == 1 ? 0.6 : 3.0, mode == 1, rng);
+  return w;
+}
+
 // range(0): arms; range(1): backend (kBackends); range(2): configurations (kConfigurations).
 void BM_InCollision(benchmark::State& state) {
-  const int n = static_cast<int>(state.range(0));
-  std::mt19937_64 rng(42 + n);
-  const Team team(bench::tight_layout(n, rng));
   const int mode = static_cast<int>(state.range(2));
-  const auto configs = mode == 2 ? bench::sample_near_contact(team, 128, 1.2, 0.01, rng)
-                                 : bench::sample_configurations(team, 128, mode == 1 ? 0.6 : 3.0, mode == 1, rng);
+  const auto [team, configs] = workload(static_cast<int>(state.range(0)), mode);
   if (configs.empty()) {
     state.SkipWithError("no configurations sampled");
     return;
@@ -82,6 +91,38 @@ void BM_InCollision(benchmark::State& state) {
 BENCHMARK(BM_InCollision)
     ->ArgsProduct({{1, 2, 4, 8, 10}, {0, 1, 2, 3, 4}, {0, 1, 2}})
     ->ArgNames({"arms", "backend", "configs"});
+
+// A batch of 128 configurations of one team, native backend: range(1) 0 checks them one by one
+// with in_collision (what CollisionChecker.in_collision((B, n, 6)) did before), 1 in one
+// in_collision_batch call (8 / n configurations per query for n <= 4 arms); range(2) as above.
+// Items: configurations.
+void BM_InCollisionBatch(benchmark::State& state) {
+  const int mode = static_cast<int>(state.range(2));
+  const auto [team, configs] = workload(static_cast<int>(state.range(0)), mode);
+  if (configs.empty()) {
+    state.SkipWithError("no configurations sampled");
+    return;
+  }
+  std::vector<double> flat;
+  for (const auto& q : configs) flat.insert(flat.end(), q.data(), q.data() + q.size());
+  auto checker = make_collision_checker(team, "native");
+  std::unique_ptr<bool[]> out(new bool[configs.size()]);
+  const bool batched = state.range(1) == 1;
+  for (auto _ : state) {
+    if (batched) {
+      checker->in_collision_batch(flat.data(), configs.size(), out.get());
+    } else {
+      for (size_t b = 0; b < configs.size(); ++b) out[b] = checker->in_collision(configs[b]);
+    }
+    benchmark::DoNotOptimize(out.get());
+  }
+  size_t hits = 0;
+  for (size_t b = 0; b < configs.size(); ++b) hits += out[b];
+  state.counters["colliding_fraction"] = static_cast<double>(hits) / static_cast<double>(configs.size());
+  state.SetItemsProcessed(state.iterations() * static_cast<long long>(configs.size()));
+  state.SetLabel(std::string(batched ? "batch" : "one by one") + "/" + kConfigurations[mode]);
+}
+BENCHMARK(BM_InCollisionBatch)->ArgsProduct({{1, 2, 4, 8}, {0, 1}, {0, 1, 2}})->ArgNames({"arms", "batched", "configs"});
 
 }  // namespace
 

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "armada/env/batched_env.hpp"
+#include "armada/planning/expert.hpp"
 
 using namespace armada;
 
@@ -49,7 +50,26 @@ void BM_EnvStep(benchmark::State& state) {
   state.counters["reset_fraction"] = static_cast<double>(resets) / (static_cast<double>(state.iterations()) * o.num_envs);
 }
 
+// The expert's batch job: plan_experts on 64 tasks of range(0) arms, one thread, shortcut
+// paths, executed through the env (the demonstrations of training). Items: tasks.
+void BM_PlanExperts(benchmark::State& state) {
+  const int arms = static_cast<int>(state.range(0));
+  const auto tasks = tasks_for(arms);
+  std::vector<std::uint64_t> keys(static_cast<size_t>(tasks->size()));
+  for (size_t i = 0; i < keys.size(); ++i) keys[i] = i;
+  ExpertOptions o;
+  o.birrt.shortcut = true;
+  long long solved = 0;
+  for (auto _ : state) {
+    for (const ExpertDemo& d : plan_experts(*tasks, keys, EnvConfig{}, o, 1)) solved += d.plan.success;
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<long long>(keys.size()));
+  state.counters["solved_fraction"] = static_cast<double>(solved) / (static_cast<double>(state.iterations()) * keys.size());
+}
+
 }  // namespace
+
+BENCHMARK(BM_PlanExperts)->ArgName("arms")->Arg(1)->Arg(2)->Arg(4)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 BENCHMARK(BM_EnvStep)
     ->ArgNames({"arms", "threads", "large"})

@@ -43,7 +43,7 @@ def main(argv=None) -> int:
         raw_path = tmp.name
     cmd = [a.binary, f"--benchmark_out={raw_path}", "--benchmark_out_format=json"]
     if a.smoke:
-        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|TeamKinematics|arms:(1|2)/backend:(0|1|2)/"]
+        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|TeamKinematics|arms:(1|2)/backend:(0|1|2)/|Batch/arms:2/"]
     else:
         cmd += ["--benchmark_min_time=0.2", f"--benchmark_repetitions={a.repetitions}",
                 "--benchmark_report_aggregates_only=true"]
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
         raw = json.load(f)
     os.unlink(raw_path)
 
-    rows, exact = {}, {}
+    rows, exact, batch = {}, {}, {}
     fk_ns = None
     team_fk_ns = {}
     for b in raw["benchmarks"]:
@@ -69,6 +69,12 @@ def main(argv=None) -> int:
         m = re.match(r"BM_TeamKinematics/arms:(\d+)", name)
         if m:
             team_fk_ns[int(m[1])] = t_ns
+            continue
+        m = re.match(r"BM_InCollisionBatch/arms:(\d+)/batched:(\d)/configs:(\d)", name)
+        if m:
+            # ns per configuration of the 128-configuration batch
+            per = t_ns / 128
+            batch.setdefault((int(m[1]), int(m[3])), {})["batch" if m[2] == "1" else "one_by_one"] = per
             continue
         m = re.match(r"BM_InCollision/arms:(\d+)/backend:(\d)/configs:(\d)", name)
         if m:
@@ -90,6 +96,12 @@ def main(argv=None) -> int:
         if "native" in times:
             entry["speedup_vs_native"] = {k: v / times["native"] for k, v in times.items() if k != "native"}
         summary["composite_check"].append(entry)
+    # CollisionChecker.in_collision((B, n, 6)): one in_collision_batch call against one query
+    # per configuration, native backend, ns per configuration.
+    summary["batched_check"] = [
+        {"arms": arms, "configurations": CONFIGURATIONS[mode], "ns_per_configuration": t,
+         "speedup": t["one_by_one"] / t["batch"] if {"batch", "one_by_one"} <= set(t) else None}
+        for (arms, mode), t in sorted(batch.items())]
     write_json(a.out, summary)
     print(f"wrote {a.out}")
     for e in summary["composite_check"]:
@@ -98,7 +110,12 @@ def main(argv=None) -> int:
               "  ".join(f"{k} {v / 1000:8.2f} us" for k, v in t.items()) +
               "  exact confirmations %.1f%%" % (100 * e["exact_fraction"].get("native", float("nan"))) +
               ("  fcl/native %.1fx" % e["speedup_vs_native"]["fcl"] if "fcl" in e.get("speedup_vs_native", {}) else ""))
-    if a.smoke and not summary["composite_check"]:
+    for e in summary["batched_check"]:
+        t = e["ns_per_configuration"]
+        print(f"  batch of 128, {e['arms']:2d} arms {e['configurations']:15s} " +
+              "  ".join(f"{k} {v:8.1f} ns" for k, v in t.items()) +
+              (f"  {e['speedup']:.2f}x" if e["speedup"] else ""))
+    if a.smoke and not (summary["composite_check"] and summary["batched_check"]):
         print("smoke run produced no results", file=sys.stderr)
         return 1
     return 0

@@ -93,7 +93,6 @@ void init_collision(py::module_& m) {
       .def("in_collision", [](PyChecker& c, const py::object& Q) -> py::object {
         py::ssize_t B;
         DoubleArray q = c.configurations(Q, true, B);
-        const py::ssize_t n = c.team().size();
         if (B == 0) {
           const TeamConfiguration cfg = c.as_config(q.data());
           py::gil_scoped_release release;
@@ -104,14 +103,13 @@ void init_collision(py::module_& m) {
         const double* p = q.data();
         {
           py::gil_scoped_release release;
-          TeamConfiguration cfg(n, kDof);
-          for (py::ssize_t b = 0; b < B; ++b) {
-            cfg = c.as_config(p + b * n * kDof);
-            o[b] = c.checker().in_collision(cfg);
-          }
+          c.checker().in_collision_batch(p, static_cast<size_t>(B), o);
         }
         return std::move(out);
-      }, py::arg("Q"), "Q (n, 6) -> bool, or (B, n, 6) -> (B,) bool: whether each configuration collides.")
+      }, py::arg("Q"),
+         "Q (n, 6) -> bool, or (B, n, 6) -> (B,) bool: whether each configuration collides. A batch is one "
+         "C++ call; the native backend checks 8 / n configurations of a team of n <= 4 arms per query "
+         "(its SIMD lanes across configurations), with the same verdicts as one by one.")
       .def("colliding_arms", [](PyChecker& c, const py::object& Q) {
         py::ssize_t B;
         DoubleArray q = c.configurations(Q, false, B);

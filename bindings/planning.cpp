@@ -74,6 +74,11 @@ void init_planning(py::module_& m) {
                      "continuing the random stream; a direct edge or an invalid start or goal stops early).")
       .def_readwrite("clearance", &BiRRTOptions::clearance,
                      "Gap (m) kept between arms along the path (self pairs and ground: exact); 0: none.")
+      .def_readwrite("arm_priority", &BiRRTOptions::arm_priority,
+                     "With attempts > 1 and > 0: the searches are ranked by the sum over arms of "
+                     "(1 + arm_priority * rank) times the arm's own path length, rank 0..1 by the arm's "
+                     "start-goal joint distance, so the arms with the farthest to go move most directly; "
+                     "0: the shortest composite path.")
       .def_readwrite("seed", &BiRRTOptions::seed, "Seed of the planner's random stream.");
 
   py::class_<PyPlanResult>(m, "PlanResult", "Outcome of one planning query.")
@@ -106,10 +111,11 @@ void init_planning(py::module_& m) {
                       "'native' or 'ompl' (ompl::geometric::RRTConnect with the project's checker).")
       .def(py::init([](const Team& team, const std::string& backend, int max_iterations, double resolution,
                        std::uint64_t seed, double range, bool shortcut, int shortcut_iterations, bool try_direct,
-                       double clearance, int attempts) {
+                       double clearance, int attempts, double arm_priority) {
              BiRRTOptions o;
              o.clearance = clearance;
              o.attempts = attempts;
+             o.arm_priority = arm_priority;
              o.max_iterations = max_iterations;
              o.resolution = resolution;
              o.seed = seed;
@@ -122,7 +128,7 @@ void init_planning(py::module_& m) {
            py::arg("team"), py::kw_only(), py::arg("backend") = "native", py::arg("max_iterations") = 4000,
            py::arg("resolution") = 0.05, py::arg("seed") = 0, py::arg("range") = 1.0, py::arg("shortcut") = false,
            py::arg("shortcut_iterations") = 200, py::arg("try_direct") = true,
-           py::arg("clearance") = 0.0, py::arg("attempts") = 1)
+           py::arg("clearance") = 0.0, py::arg("attempts") = 1, py::arg("arm_priority") = 0.0)
       .def("plan", &PyBiRRT::plan, py::arg("start"), py::arg("goal"), py::arg("time_limit") = py::none(),
            "Plans from start to goal (n, 6) each; returns a PlanResult.")
       .def_property_readonly("backend", [](const PyBiRRT& p) { return std::string(p.planner().backend()); })

@@ -51,6 +51,16 @@ RUNS = {
     "relative-dagger-shortcut-h256-best4": ("relative + DAgger, shortest of 4 shortcut paths, LSTM 256",
                                             {"features": REL, "hidden": 256, "dagger_rounds": 4, "shortcut": True,
                                              "attempts": 4, "_dagger": True}),
+    "relative-dagger-shortcut-h256-best4-clear2": ("relative + DAgger, shortest of 4 shortcut paths keeping 2 cm "
+                                                   "between arms, LSTM 256",
+                                                   {"features": REL, "hidden": 256, "dagger_rounds": 4,
+                                                    "shortcut": True, "attempts": 4, "clearance": 0.02,
+                                                    "_dagger": True}),
+    "relative-dagger-shortcut-h256-best4-priority": ("relative + DAgger, of 4 shortcut paths the one in which the arms "
+                                                     "with the farthest to go move most directly, LSTM 256",
+                                                     {"features": REL, "hidden": 256, "dagger_rounds": 4,
+                                                      "shortcut": True, "attempts": 4, "arm_priority": 1.0,
+                                                      "_dagger": True}),
     "relative-dagger-shortcut-h256-best8": ("relative + DAgger, shortest of 8 shortcut paths, LSTM 256",
                                             {"features": REL, "hidden": 256, "dagger_rounds": 4, "shortcut": True,
                                              "attempts": 8, "_dagger": True}),
@@ -67,7 +77,8 @@ def arm_range(text: str) -> tuple[int, int]:
 
 
 def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, hidden: int, seed: int,
-        threads: int, out: Path | None, buffer: int = 500_000, save: Path | None = None) -> dict:
+        threads: int, out: Path | None, buffer: int = 500_000, save: Path | None = None,
+        per_size: int = 0) -> dict:
     import armada
     from armada import _learn
     from armada.bc import BCOptions, train_bc
@@ -98,12 +109,22 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
     row = {"run": name, "what": desc, "arms": arms, "train_tasks": n_train, "updates": opts.updates + opts.dagger_rounds *
            opts.dagger_updates, "hidden": opts.hidden, "features": list(opts.features),
            "dagger_rounds": opts.dagger_rounds, "buffer": opts.buffer, "attempts": opts.attempts,
+           "arm_priority": opts.arm_priority, "clearance": opts.clearance,
            "transitions": report["demonstrations"]["transitions"],
            "dagger_demos": sum(d["stored"] for d in report["dagger"]),
            "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,
            "test_tasks": len(test), "success": r.success_rate(), "collided": float(rec["collided"].mean()),
            "truncated": float(rec["truncated"].mean()), "seed": seed,
            "success_by_arms": {str(n): v["success"] for n, v in r.by_arms().items()} if lo < hi else {}}
+    if per_size > 0:
+        # The larger per-size check: generate_tasks(per_size, arms=(n, n), seed=2000 + seed) for each size.
+        row["per_size_tasks"] = per_size
+        row["per_size"] = {}
+        for n in range(lo, hi + 1):
+            rn = armada.evaluate("policy", armada.generate_tasks(per_size, arms=(n, n), seed=2000 + seed),
+                                 policy=policy, threads=threads, progress=False)
+            row["per_size"][str(n)] = {"success": rn.success_rate(),
+                                       "collided": float(rn.records["collided"].mean())}
     print(json.dumps(row))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -137,6 +158,8 @@ def main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--buffer", type=int, default=500_000, help="replay buffer capacity (transitions)")
+    p.add_argument("--per-size", type=int, default=0,
+                   help="also evaluate on this many tasks of each team size (seed 2000 + seed)")
     p.add_argument("--save", type=Path, default=None, help="directory to save each run's policy in")
     p.add_argument("--out", type=Path, default=None, help="JSON-lines file to append each run's row to")
     p.add_argument("--table", type=Path, default=None, help="print the rows of this file as markdown and exit")
@@ -152,7 +175,8 @@ def main(argv=None) -> None:
     if not a.runs:
         p.error("name --runs (or --smoke / --table)")
     for name in a.runs:
-        run(name, a.arms, a.train_tasks, a.test_tasks, a.updates, a.hidden, a.seed, a.threads, a.out, a.buffer, a.save)
+        run(name, a.arms, a.train_tasks, a.test_tasks, a.updates, a.hidden, a.seed, a.threads, a.out, a.buffer, a.save,
+            a.per_size)
 
 
 if __name__ == "__main__":

@@ -43,6 +43,10 @@ OMP_NUM_THREADS=2 .venv/bin/python bench/bench_sac.py --smoke --out "$BUILD/benc
 .venv/bin/python bench/bench_env.py --smoke --binary "$BUILD/bench/bench_env" --out "$BUILD/bench_env_smoke.json"
 .venv/bin/python bench/bench_confirmations.py --smoke --out "$BUILD/bench_confirmations_smoke.json"
 .venv/bin/python bench/bench_ray.py --smoke --out "$BUILD/bench_ray_smoke.json"
+.venv/bin/python bench/bench_soak.py --smoke --out "$BUILD/bench_soak_smoke.json"
+# The A/B script against itself (a real comparison needs a build of the earlier commit: see its docstring).
+.venv/bin/python bench/bench_hot_path.py --smoke --before "$BUILD/bench/bench_env" --after "$BUILD/bench/bench_env" \
+  --collision "$BUILD/bench/bench_collision" --out "$BUILD/bench_hot_path_smoke.json"
 
 echo "== Python tests"
 .venv/bin/python -m pytest -q tests/python

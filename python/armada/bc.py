@@ -61,42 +61,48 @@ class BCOptions:
     attempts: int = 1
     """BiRRT searches per demonstration: the shortest solved path of this many is kept
     (``BiRRTOptions.attempts``), a more canonical answer for the same start and goal."""
+    arm_priority: float = 0.0
+    """With ``attempts`` > 1 and > 0, the searches are ranked by a priority-weighted length
+    (``BiRRTOptions.arm_priority``): the arms with the farthest to go move most directly and the
+    others give way, the same convention for every task; 0: the shortest composite path."""
     features: tuple = ()
     """Input features the network derives from each element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
 
 
 def plan_demonstrations(source, keys, config: "_core.EnvConfig", threads: int = 2, shortcut: bool = False,
-                        clearance: float = 0.0, attempts: int = 1) -> dict:
+                        clearance: float = 0.0, attempts: int = 1, *, arm_priority: float = 0.0) -> dict:
     """Plans tasks ``keys`` of a C++ task source with BiRRT (``shortcut``: shortened by random
     shortcutting) and converts the solved paths to env actions (``config``: its tolerances end
     each execution). Planning executes them too, so a demonstration that collides in the env is
     replanned at 0.01 rad. ``clearance`` (m): paths keep that gap between arms where they can;
-    ``attempts``: the shortest of that many searches. Returns :func:`armada._core.plan_experts`'
+    ``attempts``: the shortest of that many searches (``arm_priority``: ranked by
+    ``BiRRTOptions.arm_priority`` instead). Returns :func:`armada._core.plan_experts`'
     arrays: ``success`` per task, ``actions`` (rows of 6) and ``action_counts`` per task, which
     ``ReplayBuffer.record_demonstrations`` executes into a buffer."""
     keys = np.asarray(keys, dtype=np.uint64)
     opts = _core.BiRRTOptions()
     opts.shortcut, opts.clearance, opts.attempts = bool(shortcut), float(clearance), int(attempts)
+    opts.arm_priority = float(arm_priority)
     return _core.plan_experts(source, keys, config, "native", opts, _core.ExpertActionOptions(),
                               True, int(threads), True, 0.01)
 
 
 def store_demonstrations(source, keys, buffer: "_core.ReplayBuffer", config: "_core.EnvConfig",
                          threads: int = 2, shortcut: bool = False, clearance: float = 0.0,
-                         attempts: int = 1) -> tuple[int, int]:
+                         attempts: int = 1, *, arm_priority: float = 0.0) -> tuple[int, int]:
     """Plans tasks ``keys`` of a C++ task source (:func:`plan_demonstrations`) and executes the
     solved ones through the env (``config``: its tolerances end the execution) into ``buffer``.
     Returns (planned, stored)."""
     keys = np.asarray(keys, dtype=np.uint64)
-    raw = plan_demonstrations(source, keys, config, threads, shortcut, clearance, attempts)
+    raw = plan_demonstrations(source, keys, config, threads, shortcut, clearance, attempts, arm_priority=arm_priority)
     stored = buffer.record_demonstrations(source, keys, raw["actions"], raw["action_counts"], config)
     return int(raw["success"].sum()), int(stored)
 
 
 def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads: int = 2, config=None,
                            progress: bool = False, batch: int = 500, shortcut: bool = False,
-                           clearance: float = 0.0, attempts: int = 1) -> dict:
+                           clearance: float = 0.0, attempts: int = 1, *, arm_priority: float = 0.0) -> dict:
     """Plans every task with BiRRT and executes the solved ones through the env into ``buffer``.
     Returns counts: tasks, planned, reached (executions that reached the targets), transitions."""
     from .envs import load_env_config
@@ -109,7 +115,8 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
         bar = tqdm(total=len(tasks), unit="task", desc="demonstrations")
     for start in range(0, len(tasks), batch):
         keys = np.arange(start, min(len(tasks), start + batch), dtype=np.uint64)
-        p, r = store_demonstrations(source, keys, buffer, cfg, threads, shortcut, clearance, attempts)
+        p, r = store_demonstrations(source, keys, buffer, cfg, threads, shortcut, clearance, attempts,
+                                    arm_priority=arm_priority)
         planned += p
         reached += r
         if bar is not None:
@@ -121,7 +128,7 @@ def collect_demonstrations(tasks: TaskSet, buffer: "_core.ReplayBuffer", threads
 
 def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", states: int = 4, threads: int = 2,
                          config=None, seed: int = 0, window: int = 0, shortcut: bool = False,
-                         clearance: float = 0.0, attempts: int = 1) -> dict:
+                         clearance: float = 0.0, attempts: int = 1, *, arm_priority: float = 0.0) -> dict:
     """One DAgger round: runs ``policy`` on ``tasks`` and, for every failed episode, plans the
     expert from ``states`` configurations it visited (to the task's goal) and stores the
     executed demonstrations in ``buffer``; with ``window`` > 0, half of the states come from the
@@ -145,7 +152,7 @@ def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", s
     sub = tasks.select(np.asarray(rows))
     sub.start = np.concatenate([np.asarray(q, dtype=np.float64).reshape(-1, 6) for q in starts])
     planned, stored = store_demonstrations(sub.to_source(), np.arange(len(sub)), buffer, cfg, threads, shortcut,
-                                          clearance, attempts)
+                                          clearance, attempts, arm_priority=arm_priority)
     out.update(planned=planned, stored=stored)
     return out
 
@@ -163,7 +170,8 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
     o = options or BCOptions()
     buffer = _core.ReplayBuffer(o.buffer, seed=o.seed)
     stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress,
-                                   shortcut=o.shortcut, clearance=o.clearance, attempts=o.attempts)
+                                   shortcut=o.shortcut, clearance=o.clearance, attempts=o.attempts,
+                                   arm_priority=o.arm_priority)
     if len(buffer) == 0:
         raise RuntimeError("no demonstrations: no task was solved")
     trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed, list(o.features))
@@ -196,7 +204,7 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
         policy = _core.Policy.from_arrays(trainer.arrays())
         info = label_visited_states(policy, tasks.select(idx), buffer, o.dagger_states, o.threads, config,
                                     seed=o.seed + r, window=o.dagger_window, shortcut=o.shortcut,
-                                    clearance=o.clearance, attempts=o.attempts)
+                                    clearance=o.clearance, attempts=o.attempts, arm_priority=o.arm_priority)
         info.update(round=r + 1, update=u, transitions=len(buffer), seconds=time.perf_counter() - t0)
         rounds.append(info)
         if bar is not None:

@@ -204,3 +204,73 @@ TEST(BiRRT, AttemptsReturnTheShortestOfSeveralSearches) {
   o.attempts = 0;
   EXPECT_THROW(make_birrt(team, o), std::invalid_argument);
 }
+
+TEST_P(BiRRTBackends, ThePlannersCheckerIsTheOneItPlansWith) {
+  // checker() is the planner's own: its counter grows by the plan's collision checks, it is the
+  // clearance checker when a clearance is set, and it answers queries between plans.
+  const auto tasks = blocked_tasks(2, 1);
+  ASSERT_EQ(tasks.size(), 1u);
+  const Team team(tasks[0].base_poses);
+  BiRRTOptions o;
+  o.seed = 4;
+  auto planner = make_birrt(team, o, GetParam());
+  EXPECT_STREQ(planner->checker().backend(), "native");
+  const long long before = planner->checker().checks();
+  const PlanResult r = planner->plan(tasks[0].start, tasks[0].goal);
+  ASSERT_TRUE(r.success);
+  EXPECT_EQ(planner->checker().checks() - before, r.collision_checks);
+  EXPECT_FALSE(planner->checker().in_collision(tasks[0].start));
+  o.clearance = 0.02;
+  o.attempts = 2;
+  EXPECT_STREQ(make_birrt(team, o, GetParam())->checker().backend(), "clearance");
+}
+
+TEST(BiRRT, ArmPriorityKeepsTheSearchWithTheLeastWeightedLength) {
+  // With arm_priority the kept path is, of the searches one planner makes in turn, the one whose
+  // sum of (1 + priority * rank) * per-arm length is least: replayed here with a one-search
+  // planner on the same random stream.
+  const auto tasks = blocked_tasks(2, 6);
+  ASSERT_EQ(tasks.size(), 6u);
+  int differs = 0;
+  for (const Task& t : tasks) {
+    const Team team(t.base_poses);
+    BiRRTOptions o;
+    o.seed = 11;
+    o.shortcut = true;
+    o.arm_priority = 3.0;
+    auto single = make_birrt(team, o);
+    std::vector<PlanResult> tries;
+    for (int k = 0; k < 4; ++k) {
+      tries.push_back(single->plan(t.start, t.goal));
+      if (tries.back().success && tries.back().waypoints <= 2) break;
+    }
+    const int far = (t.goal.row(0) - t.start.row(0)).norm() >= (t.goal.row(1) - t.start.row(1)).norm() ? 0 : 1;
+    auto weighted = [&](const PlanResult& r) {
+      double total = 0;
+      for (int arm = 0; arm < 2; ++arm) {
+        double length = 0;
+        for (int k = 1; k < r.waypoints; ++k) {
+          length += (waypoint(r, k, 2).row(arm) - waypoint(r, k - 1, 2).row(arm)).norm();
+        }
+        total += (arm == far ? 4.0 : 1.0) * length;
+      }
+      return total;
+    };
+    int best = -1, shortest = -1;
+    for (int k = 0; k < static_cast<int>(tries.size()); ++k) {
+      if (!tries[k].success) continue;
+      if (best < 0 || weighted(tries[k]) < weighted(tries[best])) best = k;
+      if (shortest < 0 || tries[k].path_length < tries[shortest].path_length) shortest = k;
+    }
+    o.attempts = 4;
+    const PlanResult kept = make_birrt(team, o)->plan(t.start, t.goal);
+    ASSERT_EQ(kept.success, best >= 0);
+    if (best < 0) continue;
+    EXPECT_EQ(kept.path, tries[best].path);
+    differs += best != shortest;
+  }
+  EXPECT_GE(differs, 1) << "the weighting should change the choice on some of these tasks";
+  BiRRTOptions bad;
+  bad.arm_priority = -1;
+  EXPECT_THROW(make_birrt(Team({base_at(0, 0)}), bad), std::invalid_argument);
+}

@@ -238,6 +238,82 @@ TEST(CollisionChecker, NativeMotionCheckAgreesWithCheckingEverySample) {
   EXPECT_GT(free, 30);
 }
 
+TEST(CollisionChecker, BatchedVerdictsAreThoseOfOneByOne) {
+  // in_collision_batch fills the native backend's lanes with several configurations of a small
+  // team; every verdict must be in_collision's, for every team size, batch length (partial
+  // last batches included) and backend.
+  std::mt19937_64 rng(33);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (const std::string backend : {"native", "capsules", "exact"}) {
+    int colliding = 0, free = 0;
+    for (int n : {1, 2, 3, 4, 5}) {
+      std::vector<Pose> poses;
+      for (int i = 0; i < n; ++i) poses.push_back(at(0.8 * i, 0.3 * (i % 2), 0.7 * i));
+      const Team team(poses);
+      auto batched = make_collision_checker(team, backend);
+      auto single = make_collision_checker(team, backend);
+      for (size_t count : {size_t{0}, size_t{1}, size_t{7}, size_t{40}}) {
+        std::vector<double> Q(count * n * kDof);
+        for (size_t b = 0; b < count; ++b) {
+          for (int i = 0; i < n; ++i) {
+            for (int j = 0; j < kDof; ++j) Q[(b * n + i) * kDof + j] = ArmModel::ur5().home()[j] + 1.2 * u(rng);
+          }
+        }
+        std::unique_ptr<bool[]> out(new bool[count + 1]);
+        out[count] = true;  // past the end: must stay untouched
+        const long long before = batched->checks();
+        batched->in_collision_batch(Q.data(), count, out.get());
+        EXPECT_EQ(batched->checks() - before, static_cast<long long>(count));
+        EXPECT_TRUE(out[count]);
+        for (size_t b = 0; b < count; ++b) {
+          const TeamConfiguration q = Eigen::Map<const TeamConfiguration>(Q.data() + b * n * kDof, n, kDof);
+          const bool expected = single->in_collision(q);
+          EXPECT_EQ(out[b], expected) << backend << ", " << n << " arms, configuration " << b << " of " << count;
+          (expected ? colliding : free) += 1;
+        }
+      }
+    }
+    EXPECT_GT(colliding, 20) << backend;
+    EXPECT_GT(free, 20) << backend;
+  }
+}
+
+TEST_P(EveryBackend, PoseQueryGivesTheVerdictAndTheForwardKinematics) {
+  // in_collision_with_pose: in_collision's verdict, and each arm's frame pose as
+  // forward_kinematics computes it (the native backend takes it from its own query).
+  std::mt19937_64 rng(34);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const ArmModel& model = ArmModel::ur5();
+  const Team team({at(0, 0), at(0.7, 0.2, 2.5), at(-0.6, 0.5, 1.0)});
+  auto c = make_collision_checker(team, GetParam());
+  auto reference = make_collision_checker(team, GetParam());
+  ArmData fk(model);
+  std::vector<Transform> poses;
+  int hits = 0;
+  for (int k = 0; k < 40; ++k) {
+    TeamConfiguration Q(3, kDof);
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < kDof; ++j) Q(i, j) = model.home()[j] + 1.5 * u(rng);
+    }
+    for (int frame : {model.end_effector(), 0, static_cast<int>(model.frames().size()) - 1}) {
+      const bool hit = c->in_collision_with_pose(Q, frame, poses);
+      EXPECT_EQ(hit, reference->in_collision(Q));
+      hits += hit;
+      ASSERT_EQ(poses.size(), 3u);
+      for (int i = 0; i < 3; ++i) {
+        forward_kinematics(model, team.base(i), Q.row(i).transpose(), fk);
+        EXPECT_LT((poses[i].t - fk.frames[frame].t).norm(), 1e-12) << "arm " << i << " frame " << frame;
+        EXPECT_LT((poses[i].R - fk.frames[frame].R).norm(), 1e-12) << "arm " << i << " frame " << frame;
+      }
+    }
+  }
+  EXPECT_GT(hits, 0);
+  EXPECT_THROW(c->in_collision_with_pose(same(3, model.home()), -1, poses), std::invalid_argument);
+  EXPECT_THROW(c->in_collision_with_pose(same(3, model.home()), static_cast<int>(model.frames().size()), poses),
+               std::invalid_argument);
+  EXPECT_THROW(c->in_collision_with_pose(same(2, model.home()), 0, poses), std::invalid_argument);
+}
+
 TEST(CollisionChecker, UnknownBackendIsRejected) {
   EXPECT_THROW(make_collision_checker(Team({at(0, 0)}), "ode"), std::invalid_argument);
 }

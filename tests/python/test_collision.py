@@ -48,6 +48,25 @@ def test_backends_agree_on_random_configurations():
     assert (capsules | ~exact).mean() > 0.97 and capsules.sum() >= exact.sum()
 
 
+@pytest.mark.parametrize("arms", [1, 2, 3, 5])
+def test_a_batch_gives_the_verdicts_of_one_by_one(arms):
+    # (B, n, 6) is one C++ call that fills the native backend's SIMD lanes with several
+    # configurations; each verdict must be the single query's, partial last batches included.
+    rng = np.random.default_rng(10 + arms)
+    team = armada.Team(armada.random_layout(arms, rng))
+    model = team.model
+    # Small and large moves from home, so that every team size mixes free and colliding ones.
+    Q = model.home + rng.uniform(-1.0, 1.0, size=(203, arms, 6)) * rng.choice([0.2, 1.5], size=(203, 1, 1))
+    for backend in ("native", "capsules"):
+        batched, single = armada.CollisionChecker(team, backend), armada.CollisionChecker(team, backend)
+        v = batched.in_collision(Q)
+        expected = np.array([single.in_collision(q) for q in Q])
+        np.testing.assert_array_equal(v, expected, err_msg=backend)
+        assert 0 < expected.sum() < len(Q)
+        assert batched.checks == len(Q)
+        np.testing.assert_array_equal(batched.in_collision(Q[:0]), np.zeros(0, bool))
+
+
 def test_motion_in_collision():
     model = armada.ArmModel.ur5()
     c = armada.CollisionChecker(team_of((0, 0, 0), (1.2, 0, np.pi)))

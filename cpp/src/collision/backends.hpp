@@ -9,6 +9,8 @@ namespace armada::detail {
 
 /// Throws std::invalid_argument unless Q has one row per arm of a team of `arms` arms.
 void check_team_configuration(int arms, const TeamConfiguration& Q);
+/// Throws std::invalid_argument unless frame is one of the model's frames.
+void check_pose_frame(const ArmModel& model, int frame);
 
 /// The native backend; with confirm, capsule contacts are confirmed on the convex polytopes.
 std::unique_ptr<CollisionChecker> make_native_checker(const Team& team, bool confirm);

@@ -91,6 +91,36 @@ void CollisionChecker::motion_sample(const TeamConfiguration& Qa, const TeamConf
   }
 }
 
+void detail::check_pose_frame(const ArmModel& model, int frame) {
+  const int count = static_cast<int>(model.frames().size());
+  if (frame < 0 || frame >= count) {
+    throw std::invalid_argument("expected a frame index in [0, " + std::to_string(count) + "), got " +
+                                std::to_string(frame));
+  }
+}
+
+void CollisionChecker::in_collision_batch(const double* Q, std::size_t count, bool* out) {
+  const int n = team_.size();
+  TeamConfiguration q(n, kDof);
+  for (std::size_t b = 0; b < count; ++b) {
+    q = Eigen::Map<const TeamConfiguration>(Q + b * static_cast<std::size_t>(n) * kDof, n, kDof);
+    out[b] = in_collision(q);
+  }
+}
+
+bool CollisionChecker::in_collision_with_pose(const TeamConfiguration& Q, int frame, std::vector<Transform>& poses) {
+  const ArmModel& model = team_.model();
+  detail::check_pose_frame(model, frame);
+  detail::check_team_configuration(team_.size(), Q);
+  if (!pose_scratch_) pose_scratch_ = std::make_unique<ArmData>(model);
+  poses.resize(team_.size());
+  for (int i = 0; i < team_.size(); ++i) {
+    forward_kinematics(model, team_.base(i), Q.row(i).transpose(), *pose_scratch_, frame + 1);
+    poses[i] = pose_scratch_->frames[frame];
+  }
+  return in_collision(Q);
+}
+
 bool CollisionChecker::motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
                                            double resolution, bool check_start) {
   const int steps = motion_samples(Qa, Qb, resolution, check_start, motion_order_);

@@ -152,14 +152,7 @@ class NativeChecker final : public CollisionChecker {
     const int n = team_.size(), copies = W / n;
     if (copies < 2) return CollisionChecker::motion_in_collision(Qa, Qb, resolution, check_start);
     const int steps = motion_samples(Qa, Qb, resolution, check_start, order_);
-    if (!batch_) {
-      std::vector<Pose> poses;
-      for (int c = 0; c < copies; ++c) {
-        for (int arm = 0; arm < n; ++arm) poses.push_back(team_.base_pose(arm));
-      }
-      batch_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, n);
-      batch_q_.resize(static_cast<Eigen::Index>(copies) * n, kDof);
-    }
+    make_batch(copies);
     const int count = static_cast<int>(order_.size());
     for (int first = 0; first < count; first += copies) {
       // A last, partial batch repeats its last sample.
@@ -178,6 +171,51 @@ class NativeChecker final : public CollisionChecker {
     return false;
   }
 
+  // Several configurations of a small team per query of the checker over copies of the team,
+  // as motion_in_collision does: the SIMD lanes of stage 1 hold 8 / n configurations. A batch
+  // with a collision is split by colliding_arms, so each verdict is in_collision's.
+  void in_collision_batch(const double* Q, size_t count, bool* out) override {
+    const int n = team_.size(), copies = W / n;
+    if (copies < 2 || count < 2) return CollisionChecker::in_collision_batch(Q, count, out);
+    make_batch(copies);
+    const size_t stride = static_cast<size_t>(n) * kDof;
+    for (size_t first = 0; first < count; first += copies) {
+      // A last, partial batch repeats its last configuration.
+      for (int c = 0; c < copies; ++c) {
+        const double* q = Q + std::min(first + c, count - 1) * stride;
+        batch_q_.middleRows(static_cast<Eigen::Index>(c) * n, n) = Eigen::Map<const TeamConfiguration>(q, n, kDof);
+      }
+      const size_t used = std::min<size_t>(copies, count - first);
+      checks_ += static_cast<long long>(used);
+      const long long exact_before = batch_->exact_queries();
+      const long long gjk_before = batch_->gjk_queries();
+      batch_->copy_verdicts(batch_q_, n, batch_flags_);
+      for (size_t c = 0; c < used; ++c) out[first + c] = batch_flags_[c] != 0;
+      // The exact-stage counters count the copy checker's queries (one per batch of
+      // configurations that needed the stage), as in motion_in_collision.
+      exact_queries_ += batch_->exact_queries() - exact_before;
+      gjk_queries_ += batch_->gjk_queries() - gjk_before;
+    }
+  }
+
+  // For a checker over copies of a team (`group` arms each, arm pairs only within a copy):
+  // copy_hit[c] is whether copy c collides anywhere. One stage 1 for every lane; the arm pairs of
+  // a copy already found colliding are skipped.
+  void copy_verdicts(const TeamConfiguration& Q, int group, std::vector<char>& copy_hit) {
+    ++checks_;
+    prepare(Q);
+    arm_flags_.assign(team_.size(), 0);
+    for (int block = 0; block < blocks_; ++block) block_self_or_ground_hit(block, arm_flags_.data(), group);
+    const int copies = team_.size() / group;
+    copy_hit.assign(copies, 0);
+    for (int arm = 0; arm < team_.size(); ++arm) copy_hit[arm / group] |= arm_flags_[arm];
+    for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
+      const auto [p, q] = caps_.arm_pairs[a];
+      if (copy_hit[p / group]) continue;
+      if (arm_boxes_meet(p, q) && arms_hit(a)) copy_hit[p / group] = 1;
+    }
+  }
+
   bool in_collision(const TeamConfiguration& Q) override {
     ++checks_;
     // Block by block, so that a collision within the first block skips the others' kinematics.
@@ -191,6 +229,17 @@ class NativeChecker final : public CollisionChecker {
       if (arm_boxes_meet(p, q) && arms_hit(a)) return true;
     }
     return false;
+  }
+
+  // The frames come from this query's kinematics (the vectorized ones of every prepared block
+  // when confirming), so the pose costs a copy; frames past the collision frames cannot.
+  bool in_collision_with_pose(const TeamConfiguration& Q, int frame, std::vector<Transform>& poses) override {
+    check_pose_frame(team_.model(), frame);
+    if (frame >= team_.model().collision_frame_count()) return CollisionChecker::in_collision_with_pose(Q, frame, poses);
+    const bool hit = in_collision(Q);
+    poses.resize(team_.size());
+    for (int arm = 0; arm < team_.size(); ++arm) poses[arm] = arm_frames(arm).frames[frame];
+    return hit;
   }
 
   bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) override {
@@ -231,6 +280,19 @@ class NativeChecker final : public CollisionChecker {
   }
 
  private:
+  // The checker over `copies` copies of this team (arm pairs only within a copy) that
+  // motion_in_collision and in_collision_batch query with several configurations at once.
+  void make_batch(int copies) {
+    if (batch_) return;
+    const int n = team_.size();
+    std::vector<Pose> poses;
+    for (int c = 0; c < copies; ++c) {
+      for (int arm = 0; arm < n; ++arm) poses.push_back(team_.base_pose(arm));
+    }
+    batch_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, n);
+    batch_q_.resize(static_cast<Eigen::Index>(copies) * n, kDof);
+  }
+
   // Offset of capsule c of arm `arm` in the kinematics' capsule data, and its coordinate k (ax,
   // ay, az, bx, by, bz).
   size_t offset(int arm, int c) const { return kin_.capsule_index(arm, c); }
@@ -540,8 +602,19 @@ class NativeChecker final : public CollisionChecker {
   // Ground and self collisions of a block's arms, eight arms per vector op. With flags, sets
   // flags[arm] for every colliding arm of the block; without, stops at the first collision.
   // Returns whether any arm of the block collides.
-  bool block_self_or_ground_hit(int block, char* flags) {
+  // With group > 0 (copy_verdicts: copies of `group` arms in a block), a hit marks every lane of
+  // its copy, so the rest of a copy already found colliding is not tested.
+  bool block_self_or_ground_hit(int block, char* flags, int group = 0) {
     const int C = caps_.per_arm;
+    auto spread = [group](unsigned lanes) {
+      if (group <= 0 || !lanes) return lanes;
+      const unsigned copy = (1u << group) - 1;
+      unsigned out = 0;
+      for (int first = 0; first + group <= W; first += group) {
+        if (lanes & (copy << first)) out |= copy << first;
+      }
+      return out;
+    };
     const double* X = block_capsules(block);
     const double* B = block_box(block);
     auto box = [&](int c) { return B + static_cast<size_t>(c) * kBoxRows * W; };
@@ -555,7 +628,7 @@ class NativeChecker final : public CollisionChecker {
       for (int k = 0; k < W; ++k) gap[k] = std::min(az[k], bz[k]) - radius_[g] - caps_.ground_height;
       unsigned touch = lanes_below(gap, 0.0) & valid & ~hit;
       if (confirm_ && touch) touch = confirmed_lanes(touch, block, [&](int arm) { return confirm_ground(arm, g); });
-      hit |= touch;
+      hit |= spread(touch);
     }
     if (hit && !flags) return true;
     // Suffix boxes: suffix_boxes_[s] bounds capsules s .. C-1.
@@ -589,7 +662,7 @@ class NativeChecker final : public CollisionChecker {
         for (int k = 0; k < W; ++k) d2[k] = pair_distance_squared(X, a * 6 * W + k, b * 6 * W + k, W, a, b);
         unsigned touch = lanes_below(d2, rr2) & meet;
         if (confirm_ && touch) touch = confirmed_lanes(touch, block, [&](int arm) { return confirm_self(arm, a, b); });
-        hit |= touch;
+        hit |= spread(touch);
         if (hit && !flags) return true;
       }
     }
@@ -746,8 +819,9 @@ class NativeChecker final : public CollisionChecker {
   std::vector<char> loaded_;        // whether an arm's float copies are current
   int blocks_ = 0;
   PairList self_pairs_, cross_pairs_;
-  std::unique_ptr<NativeChecker> batch_;  // copies of the team for motion_in_collision, made on first use
+  std::unique_ptr<NativeChecker> batch_;  // copies of the team for batched queries, made on first use
   TeamConfiguration batch_q_, sample_q_;
+  std::vector<char> batch_flags_, arm_flags_;
   std::vector<int> order_;
   int stride_ = 0;
   // Exact confirmation (see the confirm_* functions): per-query caches of link-pair results,

@@ -87,14 +87,13 @@ void update_dynamic_targets(const EnvModel& model, EnvData& d) {
 // Collision and reach of every arm at configuration d.q: fills the per-arm flags and errors
 // and returns (any collision, all within tolerance).
 std::pair<bool, bool> evaluate(const EnvModel& model, EnvData& d) {
-  const ArmModel& arm = *model.arm;
-  const bool hit = d.checker->in_collision(d.q);
+  // One kinematics per arm serves both: the checker's query leaves the end effectors' poses.
+  const bool hit = d.checker->in_collision_with_pose(d.q, model.arm->end_effector(), d.ee_now);
   if (hit) d.checker->colliding_arms(d.q, d.collided);
   else std::fill(d.collided.begin(), d.collided.begin() + d.num_arms, 0);
   bool all = true;
   for (int i = 0; i < d.num_arms; ++i) {
-    forward_kinematics(arm, d.base[i], d.q.row(i).transpose(), *d.scratch, arm.end_effector() + 1);
-    const Transform& ee = d.scratch->frames[arm.end_effector()];
+    const Transform& ee = d.ee_now[i];
     d.position_error[i] = (ee.t - d.target[i].t).norm();
     d.orientation_error[i] = orientation_error(ee.R, d.target[i].R);
     d.reached[i] = d.position_error[i] < d.position_tolerance && d.orientation_error[i] < d.orientation_tolerance;

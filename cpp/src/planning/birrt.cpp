@@ -4,6 +4,7 @@
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "planning/birrt_backends.hpp"
 
@@ -36,6 +37,7 @@ class ShortestOfBiRRT final : public BiRRT {
   ShortestOfBiRRT(const BiRRTOptions& options, std::unique_ptr<BiRRT> inner)
       : BiRRT(options), inner_(std::move(inner)) {}
   const char* backend() const override { return inner_->backend(); }
+  CollisionChecker& checker() override { return inner_->checker(); }
   PlanResult plan(const TeamConfiguration& start, const TeamConfiguration& goal, double time_limit) override {
     PlanResult best = inner_->plan(start, goal, time_limit);
     long long checks = best.collision_checks;
@@ -46,13 +48,40 @@ class ShortestOfBiRRT final : public BiRRT {
       if (!best.success && best.status.rfind("invalid", 0) == 0) break;  // no search can help
       PlanResult other = inner_->plan(start, goal, time_limit);
       checks += other.collision_checks, seconds += other.seconds, iterations += other.iterations;
-      if (other.success && (!best.success || other.path_length < best.path_length)) best = std::move(other);
+      if (other.success && (!best.success || score(other, start, goal) < score(best, start, goal))) {
+        best = std::move(other);
+      }
     }
     best.collision_checks = checks, best.seconds = seconds, best.iterations = iterations;
     return best;
   }
 
  private:
+  // The ranking of BiRRTOptions::arm_priority (the composite length without it).
+  double score(const PlanResult& r, const TeamConfiguration& start, const TeamConfiguration& goal) const {
+    if (!(options_.arm_priority > 0)) return r.path_length;
+    const int n = static_cast<int>(start.rows());
+    std::vector<double> move(n);
+    for (int i = 0; i < n; ++i) move[i] = (goal.row(i) - start.row(i)).norm();
+    double total = 0;
+    const size_t dof = static_cast<size_t>(n) * kDof;
+    for (int i = 0; i < n; ++i) {
+      int below = 0;
+      for (int j = 0; j < n; ++j) below += move[j] < move[i];
+      const double rank = n > 1 ? static_cast<double>(below) / (n - 1) : 0.0;
+      double length = 0;
+      for (int k = 1; k < r.waypoints; ++k) {
+        double d2 = 0;
+        for (int m = 0; m < kDof; ++m) {
+          const double t = r.path[k * dof + i * kDof + m] - r.path[(k - 1) * dof + i * kDof + m];
+          d2 += t * t;
+        }
+        length += std::sqrt(d2);
+      }
+      total += (1.0 + options_.arm_priority * rank) * length;
+    }
+    return total;
+  }
   std::unique_ptr<BiRRT> inner_;
 };
 
@@ -76,6 +105,9 @@ std::unique_ptr<BiRRT> make_birrt(const Team& team, const BiRRTOptions& options,
   if (!(o.clearance >= 0) || !std::isfinite(o.clearance)) throw std::invalid_argument("birrt: expected clearance >= 0 m");
   if (o.shortcut_iterations < 0) throw std::invalid_argument("birrt: expected shortcut_iterations >= 0");
   if (o.attempts < 1) throw std::invalid_argument("birrt: expected attempts >= 1, got " + std::to_string(o.attempts));
+  if (!(o.arm_priority >= 0) || !std::isfinite(o.arm_priority)) {
+    throw std::invalid_argument("birrt: expected a finite arm_priority >= 0");
+  }
 
   if (o.range == 0) {
     // OMPL's default: a fifth of the joint-limit box's diagonal.

@@ -1,6 +1,7 @@
 #include "armada/planning/expert.hpp"
 
 #include <atomic>
+#include <memory>
 
 #include "armada/env/thread_pool.hpp"
 
@@ -40,18 +41,28 @@ std::vector<ExpertDemo> plan_experts(const TaskSource& tasks, const std::vector<
       tasks.get(keys[i], task);
       demo.num_arms = static_cast<int>(task.base_poses.size());
       const Team team(*model.arm, task.base_poses);
-      auto checker = make_collision_checker(team, "native");
       BiRRTOptions birrt = options.birrt;
       birrt.seed = task_seed(options.birrt.seed, keys[i]);
+      // One planner, and with it one native checker, per task: decimation queries the planner's
+      // own checker. Only the rare paths build more: a planner without clearance when a
+      // clearance plan fails (and an exact checker for its decimation), and the retry's planner.
+      std::unique_ptr<BiRRT> planner = make_birrt(team, birrt, options.backend);
+      std::unique_ptr<CollisionChecker> exact;
       auto attempt = [&](const BiRRTOptions& o) {
-        demo.plan = make_birrt(team, o, options.backend)->plan(task.start, task.goal);
+        if (planner->options().resolution != o.resolution) planner = make_birrt(team, o, options.backend);
+        demo.plan = planner->plan(task.start, task.goal);
         demo.cleared = clear && demo.plan.success;
+        CollisionChecker* checker = &planner->checker();
+        if (clear) {
+          if (!exact) exact = make_collision_checker(team, "native");
+          checker = exact.get();
+        }
         if (clear && !demo.plan.success) {
           const long long checks = demo.plan.collision_checks;
           const double seconds = demo.plan.seconds;
-          BiRRTOptions exact = o;
-          exact.clearance = 0;
-          demo.plan = make_birrt(team, exact, options.backend)->plan(task.start, task.goal);
+          BiRRTOptions unclear = o;
+          unclear.clearance = 0;
+          demo.plan = make_birrt(team, unclear, options.backend)->plan(task.start, task.goal);
           demo.plan.collision_checks += checks;
           demo.plan.seconds += seconds;
         }
@@ -59,7 +70,7 @@ std::vector<ExpertDemo> plan_experts(const TaskSource& tasks, const std::vector<
         demo.actions.clear();
         if (!demo.plan.success) return;
         const int dof = demo.num_arms * kDof;
-        demo.waypoints = decimate_path(demo.plan.path, dof, options.actions.angle_tolerance, checker.get(), o.resolution);
+        demo.waypoints = decimate_path(demo.plan.path, dof, options.actions.angle_tolerance, checker, o.resolution);
         ExpertActionOptions follow = options.actions;
         follow.angle_tolerance = 0;  // the waypoints are decimated already: follow them as they are
         demo.actions = path_to_actions(model, demo.waypoints, demo.num_arms, follow);

@@ -84,6 +84,7 @@ class NativeBiRRT final : public BiRRT {
   }
 
   const char* backend() const override { return "native"; }
+  CollisionChecker& checker() override { return *checker_; }
 
   PlanResult plan(const TeamConfiguration& start, const TeamConfiguration& goal, double time_limit) override {
     const auto t0 = std::chrono::steady_clock::now();

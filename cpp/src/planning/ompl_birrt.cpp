@@ -118,6 +118,7 @@ class OmplBiRRT final : public BiRRT {
   }
 
   const char* backend() const override { return "ompl"; }
+  CollisionChecker& checker() override { return *state_.checker; }
 
   PlanResult plan(const TeamConfiguration& start, const TeamConfiguration& goal, double time_limit) override {
     const auto t0 = std::chrono::steady_clock::now();

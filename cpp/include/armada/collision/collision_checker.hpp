@@ -1,6 +1,7 @@
 // Multi-arm collision checking over a team: self collision, arm-arm and ground, with backends.
 #pragma once
 
+#include <cstddef>
 #include <memory>
 #include <string>
 #include <utility>
@@ -48,6 +49,18 @@ class CollisionChecker {
 
   /// True when any arm touches another arm, itself (non-excluded link pairs) or the ground.
   virtual bool in_collision(const TeamConfiguration& Q) = 0;
+  /// Whether each of `count` configurations collides, in one call: configuration b is the
+  /// row-major n x 6 block at Q + b * n * 6 (a (count, n, 6) array) and its verdict goes to
+  /// out[b], the same as in_collision's. The native backend fills its SIMD lanes across
+  /// configurations: a team of n <= 4 arms has 8 / n configurations checked per query. checks()
+  /// grows by count.
+  virtual void in_collision_batch(const double* Q, std::size_t count, bool* out);
+  /// in_collision(Q), also writing the world transform of frame `frame` of every arm i to
+  /// poses[i] (resized to the arm count), computed once: the native backend takes it from the
+  /// kinematics of its own query, so a caller that needs, say, the end effectors' poses at every
+  /// substep does not compute the arms' kinematics twice; other backends run forward kinematics.
+  /// Throws std::invalid_argument for a frame outside the model's frames.
+  virtual bool in_collision_with_pose(const TeamConfiguration& Q, int frame, std::vector<Transform>& poses);
   /// Sets colliding[i] to whether arm i is in any collision; returns whether any arm is.
   virtual bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) = 0;
   /// The smallest signed separation (m) between two bodies that may collide, the ground
@@ -94,6 +107,7 @@ class CollisionChecker {
  private:
   TeamConfiguration motion_scratch_;
   std::vector<int> motion_order_;
+  std::unique_ptr<ArmData> pose_scratch_;
 };
 
 /// Names of the backends compiled into this build ("native" and "capsules" always; "exact" and

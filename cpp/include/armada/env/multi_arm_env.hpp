@@ -62,6 +62,8 @@ struct EnvData {
   TeamConfiguration q_interp;
   /// World end-effector transforms now and before the latest step.
   std::vector<Transform> ee, ee_prev;
+  /// World end-effector transforms at the latest substep's reach test (from the checker's query).
+  std::vector<Transform> ee_now;
   /// World target transforms now and before the latest step.
   std::vector<Transform> target, target_prev;
   /// World link positions (n x 10) now and before the latest step.

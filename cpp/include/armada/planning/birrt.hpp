@@ -40,6 +40,15 @@ struct BiRRTOptions {
   /// start-goal edge (no path is shorter) and after an invalid start or goal. The result's
   /// iterations, collision_checks and seconds add up every search; time_limit applies to each.
   int attempts = 1;
+  /// With attempts > 1 and a positive value, the searches are ranked by a priority-weighted
+  /// length instead of the composite length: sum over arms of (1 + arm_priority * rank_i) times
+  /// arm i's own joint-space path length, where rank_i in [0, 1] orders the arms by their
+  /// joint-space distance from start to goal (0 for the shortest move, 1 for the longest; equal
+  /// distances share a rank). Of paths of about one length, the one in which the arms with the
+  /// farthest to go move most directly (and the others give way) wins: a convention the same for
+  /// every task, which a decentralized clone can pick up, where a randomized planner breaks the
+  /// symmetry between arms anew each time. 0: the shortest composite path.
+  double arm_priority = 0;
   /// Seed of the planner's random stream (each plan() call continues it).
   std::uint64_t seed = 0;
 };
@@ -78,6 +87,11 @@ class BiRRT {
   virtual PlanResult plan(const TeamConfiguration& start, const TeamConfiguration& goal, double time_limit = 0) = 0;
   /// "native" or "ompl".
   virtual const char* backend() const = 0;
+  /// The checker this planner validates states and edges with: its own native checker (with
+  /// BiRRTOptions::clearance > 0, the clearance checker). Callers may query it between plans,
+  /// for example to post-process a path without building a checker of their own; its counters
+  /// then count those queries too.
+  virtual CollisionChecker& checker() = 0;
   /// The options in force (range resolved).
   const BiRRTOptions& options() const { return options_; }
 
