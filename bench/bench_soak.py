@@ -39,7 +39,8 @@ def resident_mb() -> float:
     return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def soak(env_steps: int, replay: int, demo_buffer: int, samples: int, progress: bool = True) -> dict:
+def soak(env_steps: int, replay: int, demo_buffer: int, samples: int, progress: bool = True,
+         partial=None) -> dict:
     import armada
     from armada.train import Trainer, TrainConfig
     from tqdm import tqdm
@@ -64,6 +65,8 @@ def soak(env_steps: int, replay: int, demo_buffer: int, samples: int, progress: 
                                   "demonstrations": len(trainer.demos), "episodes": int(trainer.state["episodes"]),
                                   "expert_stored": int(trainer.state["expert_stored"])})
                     next_sample = steps + every
+                    if partial is not None:  # the curve so far survives a stopped run
+                        partial(summarize(curve, replay, demo_buffer))
                 if steps >= env_steps:
                     break
                 trainer._collect()
@@ -71,6 +74,11 @@ def soak(env_steps: int, replay: int, demo_buffer: int, samples: int, progress: 
         finally:
             bar.close()
             trainer.rollouts.close()
+    return summarize(curve, replay, demo_buffer)
+
+
+def summarize(curve: list, replay: int, demo_buffer: int) -> dict:
+    """The result of a (possibly unfinished) soak from its curve."""
     full = next((p for p in curve if p["replay"] >= replay and p["demonstrations"] >= demo_buffer), None)
     after = [p for p in curve if full is not None and p["env_steps"] >= full["env_steps"]]
     slope = None
@@ -120,11 +128,19 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     if a.smoke:
         a.env_steps, a.replay, a.demo_buffer, a.samples = 3_000, 2_000, 500, 10
-    result = soak(a.env_steps, a.replay, a.demo_buffer, a.samples, progress=not a.smoke)
-    result["machine"] = {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-                         "threads": 1, "python": platform.python_version()}
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    a.out.write_text(json.dumps(result, indent=1) + "\n")
+    info = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(), "threads": 1,
+                        "python": platform.python_version()},
+            "command": "python bench/bench_soak.py " + ("--smoke" if a.smoke else
+                                                       f"--env-steps {a.env_steps} --replay {a.replay} "
+                                                       f"--demo-buffer {a.demo_buffer}")}
+
+    def write(result: dict, finished: bool) -> None:
+        a.out.write_text(json.dumps({**result, **info, "finished": finished}, indent=1) + "\n")
+
+    result = soak(a.env_steps, a.replay, a.demo_buffer, a.samples, progress=not a.smoke,
+                  partial=lambda r: write(r, False))
+    write(result, True)
     if a.plot is not None:
         plot(result, a.plot)
     summary = {k: v for k, v in result.items() if k != "curve"}

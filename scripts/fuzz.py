@@ -50,7 +50,25 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--deadline", type=int, default=10_000, help="ms one input may take (longer counts as a hang)")
     p.add_argument("--out", default=None, help="JSON file for the result")
+    p.add_argument("--merge", nargs="+", default=None, metavar="RESULT",
+                   help="combine the results of campaigns run side by side (disjoint targets) into --out and exit")
     a = p.parse_args(argv)
+    if a.merge:
+        parts = [json.loads(Path(f).read_text()) for f in a.merge]
+        merged = {"targets": {}, "seeds": [r["seed"] for r in parts], "asan": all(r.get("asan") for r in parts),
+                  "cases_per_target": parts[0]["cases_per_target"], "processes": len(parts)}
+        for r in parts:
+            overlap = set(r["targets"]) & set(merged["targets"])
+            if overlap:
+                raise SystemExit(f"--merge: targets {sorted(overlap)} appear in more than one result")
+            merged["targets"].update(r["targets"])
+        merged["cases"] = sum(r["cases"] for r in parts)
+        merged["seconds"] = max(r["seconds"] for r in parts)  # wall time of the side-by-side runs
+        merged["failures"] = 0  # a failure exits before a result is written
+        if a.out:
+            Path(a.out).write_text(json.dumps(merged, indent=1) + "\n")
+            print(f"wrote {a.out}: {merged['cases']} cases over {len(merged['targets'])} targets")
+        return 0
     per = max(1, a.cases // len(a.targets))
     result = {"cases_per_target": per, "seed": a.seed, "targets": {}, "asan": "asan" in os.environ.get("LD_PRELOAD", "")}
     t0 = time.perf_counter()
