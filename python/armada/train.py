@@ -143,6 +143,11 @@ class TrainConfig:
     the prefill, on failure, DAgger), a more canonical answer for the same start and goal."""
     expert_rewind: int = 40
     """Steps before a failed episode's end among which the "visited" start is drawn."""
+    expert_into: str = "auto"
+    """Where the demonstrations planned on failure during SAC go: "replay" (the replay buffer, the
+    paper's semantics, also beside a warm-start demonstration buffer), "demonstrations" (the
+    demonstration buffer; needs demo_buffer > 0) or "auto" (the demonstration buffer when there is
+    one, else the replay buffer)."""
     demo_buffer: int = 0
     """Capacity of a separate demonstration buffer (0: demonstrations go to the replay buffer)."""
     demo_fraction: float = 0.5
@@ -237,6 +242,10 @@ class TrainConfig:
                 raise ValueError(f"expected {name} >= 0, got {getattr(self, name)}")
         if self.expert_from not in ("start", "visited", "both"):
             raise ValueError(f"expected expert_from 'start', 'visited' or 'both', got {self.expert_from!r}")
+        if self.expert_into not in ("auto", "replay", "demonstrations"):
+            raise ValueError(f"expected expert_into 'auto', 'replay' or 'demonstrations', got {self.expert_into!r}")
+        if self.expert_into == "demonstrations" and not self.demo_buffer:
+            raise ValueError("expert_into 'demonstrations' needs a demo_buffer > 0")
         if self.expert_rewind < 1:
             raise ValueError(f"expected expert_rewind >= 1, got {self.expert_rewind}")
         if self.expert_attempts < 1:
@@ -655,7 +664,7 @@ class Trainer:
             s["worker_restarts"] = self.rollouts.restarts
         else:
             results = self.rollouts.collect(c.env_steps_per_round, self.policy, level=level)
-        buffer = self.demos if self.demos is not None else self.replay
+        buffer = self.replay if c.expert_into == "replay" or self.demos is None else self.demos
         for r in results:
             profile = s["profile"] if not self.rollouts.remote else s.setdefault("worker_profile", {})
             for part, seconds in r["profile"].items():

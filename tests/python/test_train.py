@@ -31,6 +31,10 @@ def test_presets_load_and_bad_options_raise():
     assert paper.expert_on_failure and paper.demo_buffer == 0 and paper.env == "curriculum"
     fast = TrainConfig.from_yaml("fast")
     assert fast.demo_buffer > 0 and fast.bc_updates > 0 and fast.critic_layer_norm
+    warm = TrainConfig.from_yaml("paper-warm")  # the paper's SAC from the fast preset's warm start
+    assert (warm.expert_into, warm.bc_weight, warm.demo_fraction, warm.actor_lr, warm.tau) == ("replay", 0, 0, 5e-4, 0.001)
+    assert (warm.prefill_demonstrations, warm.bc_updates, warm.bc_dagger_rounds) == (
+        fast.prefill_demonstrations, fast.bc_updates, fast.bc_dagger_rounds)
     with pytest.raises(ValueError, match="unknown training options"):
         TrainConfig.from_dict({"hiden": 3})
     with pytest.raises(ValueError, match="batch"):
@@ -150,6 +154,32 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
     assert more["updates"] == 50 and TrainConfig.from_yaml(run / "config.yaml").total_updates == 50
     fig = plot_learning_curves({"tiny": run}, tmp_path / "curves.png")
     assert (tmp_path / "curves.png").stat().st_size > 1000 and len(fig.axes) == 2
+
+
+@pytest.mark.parametrize("into", ["replay", "demonstrations"])
+def test_on_failure_demonstrations_go_where_expert_into_says(tmp_path, into):
+    # "replay": the paper's semantics beside a warm-start demonstration buffer, which then holds
+    # the warm start's demonstrations alone; "demonstrations": they join that buffer.
+    cfg = TrainConfig.from_dict({**TINY, "expert_into": into, "demo_fraction": 0.0, "eval_every": 0,
+                                 "total_updates": 30})
+    trainer = Trainer(cfg, tmp_path / into, progress=False)
+    trainer.run()
+    s = trainer.state
+    assert s["expert_stored"] > 40  # the prefill's demonstrations and the on-failure ones
+    log = load_log(tmp_path / into)
+    warm = log["demonstrations"][log["phase"] == "bc"][-1]
+    # SAC's failures were planned and stored somewhere
+    assert log["expert_stored"][-1] > log["expert_stored"][log["phase"] == "bc"][-1]
+    final = len(trainer.demos)
+    if into == "replay":
+        assert final == warm, "on-failure demonstrations must not enter the demonstration buffer"
+    else:
+        assert final > warm
+    with pytest.raises(ValueError, match="expert_into"):
+        TrainConfig.from_dict({**TINY, "expert_into": "elsewhere"})
+    with pytest.raises(ValueError, match="demo_buffer"):
+        TrainConfig.from_dict({**TINY, "demo_buffer": 0, "prefill_demonstrations": 0, "bc_updates": 0,
+                               "expert_into": "demonstrations"})
 
 
 def test_training_with_a_seed_is_repeatable(tmp_path):
