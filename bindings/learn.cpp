@@ -1,5 +1,6 @@
 // Bindings of armada/learn's libtorch-free part: the policy's Eigen forward pass and its file
 // format (the libtorch kernels live in the separate module armada._learn).
+#include <cmath>
 #include <pybind11/stl.h>
 
 #include <sstream>
@@ -66,6 +67,19 @@ std::pair<FloatArray, IntArray> observation_arrays(const py::object& obs, const 
   }
   for (py::ssize_t i = 0; i < count; ++i) {
     if (l.data()[i] < 0 || l.data()[i] > S) throw py::value_error("expected lengths in [0, S]");
+  }
+  // The elements a sequence's length covers must be numbers: a NaN or infinity would come back
+  // as NaN outputs (and actions) without a word.
+  const float* data = o.data();
+  for (py::ssize_t i = 0; i < count; ++i) {
+    const float* seq = data + i * S * input;
+    for (py::ssize_t k = 0; k < static_cast<py::ssize_t>(l.data()[i]) * input; ++k) {
+      if (!std::isfinite(seq[k])) {
+        throw py::value_error("expected finite observations: sequence " + std::to_string(i) + ", element " +
+                              std::to_string(k / input) + ", value " + std::to_string(k % input) +
+                              " is NaN or infinite (float64 values beyond float32's range become infinite)");
+      }
+    }
   }
   return {o, l};
 }

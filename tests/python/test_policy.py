@@ -101,6 +101,16 @@ def test_bad_inputs_raise(observations):
         policy.act(np.zeros((2, 3, 100), np.float32), np.ones(2, np.int32))
     with pytest.raises(ValueError, match="lengths"):
         policy.act(observations["sequence"], np.full((6, 4), 9, np.int32))
+    # A NaN, an infinity or a float64 beyond float32's range inside a sequence's length is named;
+    # the same value in the padding past the length is never read.
+    seq = np.zeros((2, 3, 107))
+    for value in (np.nan, np.inf, 1e300):
+        seq[1, 1, 5] = value
+        with pytest.raises(ValueError, match="sequence 1, element 1, value 5 is NaN or infinite"):
+            policy.forward(seq, np.array([3, 2], np.int32))
+        with pytest.raises(ValueError, match="finite observations"):
+            policy.act({"sequence": seq, "length": np.array([3, 2], np.int32)})
+        assert np.isfinite(policy.forward(seq, np.array([3, 1], np.int32))).all()
     bad = policy.arrays()
     bad["mlp.0.bias"] = bad["mlp.0.bias"][:-1]
     with pytest.raises(ValueError):
