@@ -19,6 +19,7 @@ namespace py = pybind11;
 using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
 inline std::string shape_string(const py::array& a) {
+  if (!a) return "something that is not an array of numbers";  // a failed ensure()
   std::ostringstream s;
   s << "(";
   for (py::ssize_t i = 0; i < a.ndim(); ++i) s << (i ? ", " : "") << a.shape(i);

@@ -139,7 +139,8 @@ void init_learn(py::module_& m) {
         if (!o || !n || o.ndim() < 2 || o.shape(o.ndim() - 1) != 107 || n.size() != o.size()) {
           throw py::value_error("expected observation dicts of equal shape (..., S, 107)");
         }
-        const py::ssize_t S = o.shape(o.ndim() - 2), count = o.size() / (S * 107);
+        const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * 107) : 0;
+        if (S < 1) throw py::value_error("expected observation sequences of at least one element (S >= 1)");
         if (!l || !nl || l.size() != count || nl.size() != count || !a || a.size() != count * 6 || !r ||
             r.size() != count || !t || t.size() != count) {
           throw py::value_error("expected lengths, rewards and terminal flags per arm slot and actions (..., 6)");

@@ -183,7 +183,8 @@ void init_robot(py::module_& m) {
          "position_only), from seed (default: home). Respects joint limits; returns an IkResult.")
       .def("within_limits", [](const ArmModel& a, const py::object& q) {
         DoubleArray qa = DoubleArray::ensure(q);
-        if (!qa || qa.ndim() != 1 || qa.shape(0) != kDof) bad_shape("q", "(6,)", qa);
+        if (!qa) throw py::type_error("expected q as a (6,) array of numbers");
+        if (qa.ndim() != 1 || qa.shape(0) != kDof) bad_shape("q", "(6,)", qa);
         return a.within_limits(Eigen::Map<const JointVector>(qa.data()));
       }, py::arg("q"), "Whether q is finite and within the joint limits.")
       .def("__repr__", [](const ArmModel& a) {

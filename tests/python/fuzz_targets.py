@@ -228,6 +228,107 @@ def policy_forward(data) -> str:
     return rejected_properly(lambda: policy.forward(obs, lengths))
 
 
+_UR5_YAML = None
+
+
+def arm_model(data) -> str:
+    """The arm model's array methods (kinematics, Jacobian, IK, limits) with drawn joints, base
+    poses and targets, or a model file (the shipped UR5's YAML, mutated)."""
+    global _UR5_YAML
+    model = armada.ArmModel.ur5()
+    what = data.draw(st.integers(0, 7))
+    q = data.draw(arrays(near(6, 1).map(lambda s: s[1:] if len(s) > 1 else s)))
+    base = data.draw(st.one_of(st.none(), arrays(st.sampled_from([(7,), (7,), (6,), (3,), (2, 7)]))))
+    if what == 0:
+        return rejected_properly(lambda: model.ee_pose(q, base))
+    if what == 1:
+        frame = data.draw(st.sampled_from(list(model.frame_names) + ["", "no_such_link"]))
+        return rejected_properly(lambda: model.frame_pose(frame, q, base))
+    if what == 2:
+        return rejected_properly(lambda: model.link_positions(q, base))
+    if what == 3:
+        return rejected_properly(lambda: model.capsules(q, base))
+    if what == 4:
+        return rejected_properly(lambda: model.jacobian(q, base))
+    if what == 5:
+        target = data.draw(arrays(st.sampled_from([(7,), (7,), (3,), (6,), (2, 7)])))
+        position_only = data.draw(st.booleans())
+        iterations = data.draw(st.sampled_from([-1, 0, 1, 50, 200]))
+        tol = data.draw(st.sampled_from([1e-4, 0.0, -1.0, float("nan"), float("inf")]))
+        return rejected_properly(lambda: model.ik(target, q, position_only, iterations, tol, tol, base))
+    if what == 6:
+        return rejected_properly(lambda: model.within_limits(q))
+    if _UR5_YAML is None:
+        from armada.envs import config_dir
+        _UR5_YAML = (config_dir() / "robot" / "ur5.yaml").read_bytes()
+    with tempfile.NamedTemporaryFile(suffix=".yaml", delete=False) as f:
+        f.write(_mutated(data, _UR5_YAML))
+        path = f.name
+    try:
+        return rejected_properly(lambda: armada.ArmModel.from_yaml(path))
+    finally:
+        os.unlink(path)
+
+
+_ORIGINAL_TASK = None
+
+
+def taskset_import(data) -> str:
+    """TaskSet.from_original on a task file of the original format: a valid one with its bytes
+    mutated, or with one field replaced by a drawn value."""
+    global _ORIGINAL_TASK
+    import json
+    if _ORIGINAL_TASK is None:
+        t = armada.generate_tasks(1, arms=(2, 2), seed=3, threads=1)[0]
+        pose = lambda p: [list(map(float, p[:3])), list(map(float, p[3:]))]  # noqa: E731
+        _ORIGINAL_TASK = {"base_poses": [pose(p) for p in t.base_poses],
+                          "target_eff_poses": [pose(p) for p in t.target_poses],
+                          "start_config": t.start.tolist(), "goal_config": t.goal.tolist(),
+                          "difficulty": 0.3, "ur5_count": 2}
+    task = dict(_ORIGINAL_TASK)
+    if data.draw(st.booleans()):
+        raw = _mutated(data, json.dumps(task).encode())
+    else:
+        key = data.draw(st.sampled_from(sorted(task) + ["start_goal_config", "dynamic_speed"]))
+        value = data.draw(st.one_of(arrays(), st.sampled_from([None, "x", [], [[1, 2]], {"a": 1}, 3])))
+        task[key] = value.tolist() if isinstance(value, np.ndarray) else value
+        if data.draw(st.booleans()):
+            task.pop(data.draw(st.sampled_from(sorted(task))))
+        try:
+            raw = json.dumps(task).encode()
+        except (TypeError, ValueError):  # complex values: not JSON
+            return "unencodable"
+    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
+        f.write(raw)
+        path = f.name
+    try:
+        return rejected_properly(lambda: armada.TaskSet.from_original(path, log=False))
+    finally:
+        os.unlink(path)
+
+
+def replay_add(data) -> str:
+    """ReplayBuffer.add_batch: a consistent batch of N transitions ((N, S, 107) sequences, lengths,
+    (N, 6) actions, rewards, terminal flags) with one part replaced by a drawn value, or missing."""
+    buf = armada._core.ReplayBuffer(50, seed=0)
+    n, s_len = data.draw(st.integers(0, 5)), data.draw(st.integers(1, 3))
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    parts = {"sequence": rng.standard_normal((n, s_len, 107)).astype(np.float32),
+             "length": rng.integers(1, s_len + 1, n).astype(np.int32),
+             "next_sequence": rng.standard_normal((n, s_len, 107)).astype(np.float32),
+             "next_length": rng.integers(1, s_len + 1, n).astype(np.int32),
+             "actions": rng.uniform(-1, 1, (n, 6)), "rewards": rng.standard_normal(n),
+             "terminal": rng.integers(0, 2, n).astype(np.uint8)}
+    key = data.draw(st.sampled_from(sorted(parts) + ["none"]))
+    if key != "none":
+        parts[key] = data.draw(st.one_of(arrays(), st.just(None)))
+    obs = {"sequence": parts["sequence"], "length": parts["length"]}
+    nxt = {"sequence": parts["next_sequence"], "length": parts["next_length"]}
+    if data.draw(st.integers(0, 9)) == 0:
+        obs.pop(data.draw(st.sampled_from(["sequence", "length"])))
+    return rejected_properly(lambda: buf.add_batch(obs, parts["actions"], parts["rewards"], nxt, parts["terminal"]))
+
+
 TARGETS = {f.__name__: f for f in (team, collision_checker, generate_tasks, taskset_load, policy_load, replay_load,
                                     expert_load, vec_env_step, parallel_env_step, birrt_plan, path_to_actions,
-                                    policy_forward)}
+                                    policy_forward, arm_model, taskset_import, replay_add)}
