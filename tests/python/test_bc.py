@@ -31,6 +31,10 @@ def test_replay_buffer_stores_env_steps_without_padding():
         assert not batch["obs"][b, batch["length"][b]:].any()
     with pytest.raises(ValueError, match="empty"):
         _core.ReplayBuffer(10).sample(1)
+    # Sequences of no elements are refused (they divided by zero: found by the replay_add fuzz target).
+    empty = {"sequence": np.zeros((2, 0, 107), np.float32), "length": np.zeros(2, np.int32)}
+    with pytest.raises(ValueError, match="at least one element"):
+        buf.add_batch(empty, np.zeros((2, 6)), np.zeros(2), empty, np.zeros(2, np.uint8))
 
 
 def test_recorded_demonstrations_replay_the_expert():

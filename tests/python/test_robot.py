@@ -79,3 +79,13 @@ def test_bad_base_pose_raises(model):
         model.ee_pose(np.zeros(6), np.array([0, 0, 0, 0, 0, 0, 2.0]))
     with pytest.raises(ValueError, match=r"\(7,\)"):
         model.ee_pose(np.zeros(6), np.zeros(3))
+
+
+@pytest.mark.parametrize("bad", ["abc", [[1, 2], [3]], {"q": 1}])
+def test_within_limits_of_something_that_is_not_an_array_raises(model, bad):
+    # It crashed the process (found by the arm_model fuzz target).
+    with pytest.raises(TypeError, match="q"):
+        model.within_limits(bad)
+    assert model.within_limits(model.home) and not model.within_limits(np.full(6, np.nan))
+    with pytest.raises(ValueError, match=r"\(6,\)"):
+        model.within_limits(np.zeros(5))
