@@ -172,8 +172,8 @@ class NativeChecker final : public CollisionChecker {
   }
 
   // Several configurations of a small team per query of the checker over copies of the team,
-  // as motion_in_collision does: the SIMD lanes of stage 1 hold 8 / n configurations. A batch
-  // with a collision is split by colliding_arms, so each verdict is in_collision's.
+  // as motion_in_collision does: the SIMD lanes of stage 1 hold 8 / n configurations, and
+  // copy_verdicts gives each copy's own verdict, so each is in_collision's.
   void in_collision_batch(const double* Q, size_t count, bool* out) override {
     const int n = team_.size(), copies = W / n;
     if (copies < 2 || count < 2) return CollisionChecker::in_collision_batch(Q, count, out);
