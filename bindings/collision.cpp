@@ -18,12 +18,13 @@ class PyChecker {
   const Team& team() const { return checker_->team(); }
   CollisionChecker& checker() { return *checker_; }
 
-  // Q of shape (n, 6) or (B, n, 6); returns B (0 for a single configuration).
+  // Q of shape (n, 6) or (B, n, 6); sets batch to B (which may be 0: an empty batch) or to -1 for
+  // a single configuration.
   DoubleArray configurations(const py::object& obj, bool allow_batch, py::ssize_t& batch) const {
     DoubleArray q = finite_array(obj, "Q");
     const py::ssize_t n = team().size();
     if (q.ndim() == 2 && q.shape(0) == n && q.shape(1) == kDof) {
-      batch = 0;
+      batch = -1;
     } else if (allow_batch && q.ndim() == 3 && q.shape(1) == n && q.shape(2) == kDof) {
       batch = q.shape(0);
     } else {
@@ -93,7 +94,7 @@ void init_collision(py::module_& m) {
       .def("in_collision", [](PyChecker& c, const py::object& Q) -> py::object {
         py::ssize_t B;
         DoubleArray q = c.configurations(Q, true, B);
-        if (B == 0) {
+        if (B < 0) {
           const TeamConfiguration cfg = c.as_config(q.data());
           py::gil_scoped_release release;
           return py::bool_(c.checker().in_collision(cfg));

@@ -64,7 +64,11 @@ def test_a_batch_gives_the_verdicts_of_one_by_one(arms):
         np.testing.assert_array_equal(v, expected, err_msg=backend)
         assert 0 < expected.sum() < len(Q)
         assert batched.checks == len(Q)
-        np.testing.assert_array_equal(batched.in_collision(Q[:0]), np.zeros(0, bool))
+        # An empty batch is a batch: an empty (0,) array, not a verdict read from no data (the
+        # ASan build of the extension found that read; a bare bool broadcasts to an empty array,
+        # so the shape is asserted on its own).
+        empty = batched.in_collision(Q[:0])
+        assert isinstance(empty, np.ndarray) and empty.shape == (0,) and empty.dtype == bool
 
 
 def test_motion_in_collision():
