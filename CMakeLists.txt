@@ -67,6 +67,7 @@ add_library(armada
   cpp/src/env/thread_pool.cpp
   cpp/src/env/batched_env.cpp
   cpp/src/planning/jacobian_baseline.cpp
+  cpp/src/planning/safety_filter.cpp
   cpp/src/planning/birrt.cpp
   cpp/src/planning/native_birrt.cpp
   cpp/src/planning/expert_actions.cpp

@@ -2,10 +2,12 @@
 // its buffers, GIL released while it steps) and the Jacobian baseline of armada/planning.
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <optional>
 
 #include "armada/env/batched_env.hpp"
 #include "armada/planning/jacobian_baseline.hpp"
+#include "armada/planning/safety_filter.hpp"
 #include "common.hpp"
 
 namespace armada::bindings {
@@ -35,6 +37,50 @@ std::vector<T> to_vector(const py::object& obj, const char* name, py::ssize_t wi
   std::vector<T> out(a.size());
   for (py::ssize_t i = 0; i < a.size(); ++i) out[i] = static_cast<T>(a.data()[i]);
   return out;
+}
+
+}  // namespace
+
+namespace {
+
+// Per-arm observations (..., S, 107) with lengths (...), as the env lays them out: `count` arms
+// of `capacity` elements each.
+struct ArmObservations {
+  py::array_t<float, py::array::c_style | py::array::forcecast> sequences;
+  py::array_t<std::int32_t, py::array::c_style | py::array::forcecast> lengths;
+  int count = 0;
+  int capacity = 0;
+  // The shape (..., 6) of one action per arm.
+  std::vector<py::ssize_t> action_shape() const {
+    std::vector<py::ssize_t> shape(sequences.shape(), sequences.shape() + sequences.ndim() - 2);
+    shape.push_back(kDof);
+    return shape;
+  }
+};
+
+ArmObservations arm_observations(const py::object& observations, const py::object& lengths) {
+  using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+  using IntArray = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
+  ArmObservations o;
+  o.sequences = FloatArray::ensure(observations);
+  o.lengths = IntArray::ensure(lengths);
+  const FloatArray& seq = o.sequences;
+  if (!seq || seq.ndim() < 2 || seq.shape(seq.ndim() - 1) != obs::kElementSize) {
+    throw py::value_error("expected observations of shape (..., S, 107)");
+  }
+  const py::ssize_t S = seq.shape(seq.ndim() - 2);
+  py::ssize_t count = 1;
+  for (py::ssize_t d = 0; d + 2 < seq.ndim(); ++d) count *= seq.shape(d);
+  const IntArray& l = o.lengths;
+  if (!l || l.ndim() != seq.ndim() - 2 || !std::equal(l.shape(), l.shape() + l.ndim(), seq.shape())) {
+    throw py::value_error("expected lengths of shape observations.shape[:-2]");
+  }
+  for (py::ssize_t i = 0; i < count; ++i) {
+    if (l.data()[i] < 0 || l.data()[i] > S) throw py::value_error("expected lengths in [0, S]");
+  }
+  o.count = static_cast<int>(count);
+  o.capacity = static_cast<int>(S);
+  return o;
 }
 
 }  // namespace
@@ -247,33 +293,59 @@ void init_env(py::module_& m) {
 
   m.def("jacobian_baseline_actions", [](const py::object& observations, const py::object& lengths,
                                         const JacobianBaselineOptions& options) {
-    using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
-    using IntArray = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
-    FloatArray o = FloatArray::ensure(observations);
-    IntArray l = IntArray::ensure(lengths);
-    if (!o || o.ndim() < 2 || o.shape(o.ndim() - 1) != obs::kElementSize) {
-      throw py::value_error("expected observations of shape (..., S, 107)");
-    }
-    const py::ssize_t S = o.shape(o.ndim() - 2);
-    const py::ssize_t count = o.size() / (S * obs::kElementSize);
-    if (!l || l.size() != count || l.ndim() != o.ndim() - 2) {
-      throw py::value_error("expected lengths of shape observations.shape[:-2]");
-    }
-    for (py::ssize_t i = 0; i < count; ++i) {
-      if (l.data()[i] < 0 || l.data()[i] > S) throw py::value_error("expected lengths in [0, S]");
-    }
-    std::vector<py::ssize_t> shape(o.shape(), o.shape() + o.ndim() - 2);
-    shape.push_back(kDof);
-    py::array_t<double> out(shape);
+    const ArmObservations o = arm_observations(observations, lengths);
+    py::array_t<double> out(o.action_shape());
     {
       py::gil_scoped_release release;
-      jacobian_baseline_actions(ArmModel::ur5(), o.data(), l.data(), static_cast<int>(count), static_cast<int>(S),
-                                options, out.mutable_data());
+      jacobian_baseline_actions(ArmModel::ur5(), o.sequences.data(), o.lengths.data(), o.count, o.capacity, options,
+                                out.mutable_data());
     }
     return out;
   }, py::arg("observations"), py::arg("lengths"), py::arg("options") = JacobianBaselineOptions{},
      "Jacobian-baseline actions (..., 6) from observations (..., S, 107) and lengths (...): each arm "
      "steps toward its own target by damped least squares, ignoring the others.");
+
+  py::class_<SafetyFilterOptions>(m, "SafetyFilterOptions", "Options of the safety filter (armada.SafetyFilter).")
+      .def(py::init<>())
+      .def_readwrite("clearance", &SafetyFilterOptions::clearance,
+                     "Separation (m) a commanded configuration keeps from every neighbour; 0: contact only.")
+      .def_readwrite("scales", &SafetyFilterOptions::scales,
+                     "Factors tried in order, each in (0, 1] and decreasing; 0 when none passes.")
+      .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
+      .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
+
+  py::class_<SafetyFilter>(m, "SafetyFilter",
+                           "The decentralized safety filter (planning/safety_filter.hpp); armada.SafetyFilter wraps it. "
+                           "It holds the checkers of the teams it has seen; not thread-safe.")
+      .def(py::init([](const SafetyFilterOptions& options) { return SafetyFilter(ArmModel::ur5(), options); }),
+           py::arg("options") = SafetyFilterOptions{}, "A filter for UR5 arms; ValueError for bad options.")
+      .def_property_readonly("options", &SafetyFilter::options, "The options (a copy).")
+      .def_property_readonly("cached_teams", &SafetyFilter::cached_teams, "Teams whose checkers are held.")
+      .def("filter", [](SafetyFilter& f, const py::object& observations, const py::object& lengths,
+                        const py::object& actions) {
+        const ArmObservations o = arm_observations(observations, lengths);
+        DoubleArray a = finite_array(actions, "actions");
+        const std::vector<py::ssize_t> shape = o.action_shape();
+        if (a.ndim() != static_cast<py::ssize_t>(shape.size()) || !std::equal(shape.begin(), shape.end(), a.shape())) {
+          std::string expected = "(";
+          for (size_t i = 0; i < shape.size(); ++i) expected += (i ? ", " : "") + std::to_string(shape[i]);
+          bad_shape("actions", expected + (shape.size() == 1 ? ",)" : ")"), a);
+        }
+        py::array_t<double> out(shape);
+        std::copy(a.data(), a.data() + a.size(), out.mutable_data());
+        py::array_t<double> applied(std::vector<py::ssize_t>(shape.begin(), shape.end() - 1));
+        {
+          py::gil_scoped_release release;
+          f.filter(o.sequences.data(), o.lengths.data(), o.count, o.capacity, out.mutable_data(),
+                   applied.mutable_data());
+        }
+        return py::make_tuple(out, applied);
+      }, py::arg("observations"), py::arg("lengths"), py::arg("actions"),
+         "(filtered actions (..., 6), applied factors (...)) for observations (..., S, 107), lengths (...) and "
+         "actions (..., 6). Each arm, from its own sequence, scales its action by the first factor whose "
+         "commanded configuration keeps the clearance from its neighbours at their current joints (or, "
+         "failing that, is free of contact), else by 0. ValueError for bad shapes or a base pose that is "
+         "not a pose.");
 }
 
 }  // namespace armada::bindings

@@ -19,7 +19,8 @@ public classes:
   every arm of every env; ``Policy.load(path)``, ``policy.act(observations)``.
   :data:`INPUT_FEATURES` names the features a network may derive from each observation element
   (``"relative_target"``: the target relative to the end effector; ``"joint_sincos"``).
-- :class:`JacobianBaseline` -- the no-learning planner; :mod:`armada.render` draws teams and
+- :class:`JacobianBaseline` -- the no-learning planner; :class:`SafetyFilter` and :class:`Shielded`
+  scale any planner's actions down where an arm would come near a neighbour (decentralized); :mod:`armada.render` draws teams and
   writes episodes as GIF / MP4.
 - :func:`pretrained_policy` -- the shipped, trained policy; :mod:`armada.train` trains new ones
   (SAC with expert demonstrations, needs ``armada._learn``).
@@ -36,6 +37,7 @@ from ._core import INPUT_FEATURES, BatchedEnv, CurriculumLevel, EnvConfig, Polic
 from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
 from .baselines import JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
+from .safety import SafetyFilter, Shielded  # noqa: F401
 from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, decimate_path,  # noqa: F401
                      path_to_actions, plan_experts)
 from .pretrained import available_policies, pretrained_policy  # noqa: F401
@@ -46,6 +48,6 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline",
-           "run_episodes", "Policy", "INPUT_FEATURES", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
+           "run_episodes", "SafetyFilter", "Shielded", "Policy", "INPUT_FEATURES", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
            "EvaluationResult", "evaluate", "report"]

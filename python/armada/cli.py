@@ -328,7 +328,7 @@ def _evaluate(args) -> int:
     try:
         result = evaluate(args.planner, args.tasks, policy=args.policy, out=args.out, threads=args.threads,
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
-                          progress=not args.quiet, ray_address=args.ray)
+                          progress=not args.quiet, ray_address=args.ray, safety=args.safety)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -409,6 +409,9 @@ def main(argv=None) -> int:
     ev.add_argument("--chunk", type=int, default=250, help="tasks per resumable chunk")
     ev.add_argument("--seed", type=int, default=0, help="planner seed (BiRRT)")
     ev.add_argument("--label", default=None, help="name in tables and legends")
+    ev.add_argument("--safety", type=float, default=None, metavar="CLEARANCE",
+                    help="pass the planner's actions through the safety filter with this clearance in m "
+                         "(armada.SafetyFilter; policy and baseline)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")

@@ -238,19 +238,32 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
-def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, indices: np.ndarray, threads: int, num_envs: int,
-                  seed: int) -> dict:
+def _shielded(runner, planner, safety):
+    """``runner`` behind a safety filter of clearance ``safety`` (m; None: as it is)."""
+    if safety is None:
+        return runner
+    if planner == "birrt" or getattr(runner, "uses_env", False):
+        raise ValueError("the safety filter takes a planner that acts on observations (a policy, the baseline), "
+                         f"not {planner if isinstance(planner, str) else type(planner).__name__}")
+    from .safety import Shielded
+    return Shielded(runner, float(safety))
+
+
+def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety, indices: np.ndarray, threads: int,
+                  num_envs: int, seed: int) -> dict:
     """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name,
-    ``policy`` (None: the shipped policies, or a Policy's arrays) and the evaluation's seed."""
+    ``policy`` (None: the shipped policies, or a Policy's arrays), the safety filter's clearance
+    and the evaluation's seed."""
     if isinstance(policy, dict):
         policy = _core.Policy.from_arrays(policy)
     runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed)
+    runner = _shielded(runner, planner, safety)
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
 
 
 def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
              chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
-             ray_address: str | None = None) -> EvaluationResult:
+             ray_address: str | None = None, safety: float | None = None) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
@@ -260,7 +273,9 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     skips the chunks already there (after checking that they belong to the same evaluation), and
     the final result is saved to ``out``. With ``ray_address`` (not None: "" for Ray's default
     cluster, or an address; see :mod:`armada.distributed`) the chunks run as Ray tasks of
-    ``threads`` CPUs each; the records are those of the local run (compute times aside)."""
+    ``threads`` CPUs each; the records are those of the local run (compute times aside). With
+    ``safety`` (m) the planner's actions pass through a :class:`armada.SafetyFilter` of that
+    clearance (:class:`armada.Shielded`; "policy" and "baseline" only)."""
     if tasks is None:
         raise ValueError("expected a task set to evaluate")
     ts = _load_tasks(tasks)
@@ -269,9 +284,14 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     if chunk < 1 or threads < 1 or num_envs < 1:
         raise ValueError("expected chunk, threads and num_envs >= 1")
     runner, default_label = _make_planner(planner, policy, ts.dynamic, seed)
+    if safety is not None:
+        runner = _shielded(runner, planner, safety)
+        default_label = f"{default_label} + safety filter ({float(safety) * 100:g} cm)"
     label = label or default_label
     meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
             if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
+    if safety is not None:
+        meta["safety"] = float(safety)
     chunks_dir = None
     if out is not None:
         chunks_dir = Path(out) / "chunks"
@@ -322,9 +342,10 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
             raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
         # The policy travels as its arrays (a path may not exist on the workers' machines); runner
         # is the policy _make_planner loaded or was given.
-        spec = runner.arrays() if planner == "policy" and policy is not None else None
+        base = runner.planner if safety is not None else runner
+        spec = base.arrays() if planner == "policy" and policy is not None else None
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
-                   shared=[(0, planner), (1, spec), (2, ts), (3, seed)])
+                   shared=[(0, planner), (1, spec), (2, ts), (3, seed), (4, safety)])
     if bar is not None:
         bar.close()
     records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

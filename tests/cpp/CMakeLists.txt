@@ -19,6 +19,7 @@ set(ARMADA_TEST_SOURCES
   test_thread_pool.cpp
   test_batched_env.cpp
   test_jacobian_baseline.cpp
+  test_safety_filter.cpp
   test_birrt.cpp
   test_expert_actions.cpp
   test_expert.cpp

@@ -228,6 +228,42 @@ def policy_forward(data) -> str:
     return rejected_properly(lambda: policy.forward(obs, lengths))
 
 
+_SAFETY_OBS = None
+
+
+def safety_filter(data) -> str:
+    """SafetyFilter.filter on a VecEnv's observation of 1-4 arm teams and random actions, with
+    one part replaced by a drawn array or some of its floats overwritten (joints, base poses),
+    and filters of drawn options."""
+    global _SAFETY_OBS
+    if _SAFETY_OBS is None:
+        env = armada.VecEnv(num_envs=3, tasks=armada.generate_tasks(3, arms=(2, 4), seed=5))
+        obs, _ = env.reset(seed=0)
+        _SAFETY_OBS = {k: np.array(v) for k, v in obs.items()}
+    seq, length = _SAFETY_OBS["sequence"].copy(), _SAFETY_OBS["length"].copy()
+    actions = data.draw(hnp.arrays(np.float64, length.shape + (6,), elements=st.floats(-1.5, 1.5)))
+    what = data.draw(st.integers(0, 5))
+    if what == 1:
+        seq = data.draw(arrays(st.one_of(st.just(seq.shape), hnp.array_shapes(min_dims=1, max_dims=5, max_side=5))))
+    elif what == 2:
+        length = data.draw(arrays(st.one_of(st.just(length.shape), hnp.array_shapes(min_dims=0, max_dims=3, max_side=5))))
+    elif what == 3:
+        actions = data.draw(arrays(st.one_of(st.just(actions.shape), hnp.array_shapes(min_dims=0, max_dims=4, max_side=5))))
+    elif what == 4:  # overwrite joints or base-pose floats of some element
+        for _ in range(data.draw(st.integers(1, 4))):
+            e, a, j = (data.draw(st.integers(0, d - 1)) for d in seq.shape[:3])
+            k = data.draw(st.sampled_from(list(range(6, 12)) + list(range(100, 107))))
+            seq[e, a, j, k] = data.draw(st.sampled_from(_SPECIAL))
+    try:
+        f = armada.SafetyFilter(clearance=data.draw(st.sampled_from([0.0, 0.01, 0.05, -1.0, float("nan")])),
+                                scales=data.draw(st.sampled_from([(1.0, 0.5), (1.0,), (), (0.5, 1.0), (1.0, 0.0)])),
+                                backend=data.draw(st.sampled_from(["native", "native", "capsules", "nope"])))
+    except ValueError as e:
+        assert str(e).strip(), "ValueError without a message"
+        return "ValueError"
+    return rejected_properly(lambda: f.filter({"sequence": seq, "length": length}, actions))
+
+
 _UR5_YAML = None
 
 
@@ -331,4 +367,4 @@ def replay_add(data) -> str:
 
 TARGETS = {f.__name__: f for f in (team, collision_checker, generate_tasks, taskset_load, policy_load, replay_load,
                                     expert_load, vec_env_step, parallel_env_step, birrt_plan, path_to_actions,
-                                    policy_forward, arm_model, taskset_import, replay_add)}
+                                    policy_forward, arm_model, taskset_import, replay_add, safety_filter)}

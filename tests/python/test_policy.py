@@ -115,3 +115,58 @@ def test_bad_inputs_raise(observations):
     bad["mlp.0.bias"] = bad["mlp.0.bias"][:-1]
     with pytest.raises(ValueError):
         armada.Policy.from_arrays(bad)
+
+
+def test_the_safety_filter_cuts_a_teams_collisions_and_one_arms_self_contacts():
+    # The shipped policy on 4-arm tasks collides in about 4 of 10; behind the safety filter (each
+    # arm scales its action down where it would come within 1 cm of a neighbour) far fewer do.
+    # Measured on 200 tasks (seed 2000): collisions 0.44 -> 0.09, success 0.56 -> 0.69.
+    tasks = armada.generate_tasks(48, arms=(4, 4), seed=2000)
+    policy = armada.pretrained_policy()
+    plain = armada.run_episodes(policy, tasks, num_envs=16)
+    shielded = armada.Shielded(policy, 0.01)
+    safe = armada.run_episodes(shielded, tasks, num_envs=16)
+    assert plain["collided"].sum() >= 8
+    assert safe["collided"].sum() <= plain["collided"].sum() // 2
+    assert safe["success"].sum() > plain["success"].sum()
+    assert 0 < shielded.scaled < shielded.arm_steps
+    # One arm has no neighbour, but its self and ground contacts are filtered too (on 300 tasks,
+    # seed 2001: collisions 3.7% -> 0%, success 93.0% -> 94.7%).
+    one = armada.generate_tasks(48, arms=(1, 1), seed=2001)
+    a = armada.run_episodes(policy, one, num_envs=16)
+    b = armada.run_episodes(armada.Shielded(policy, 0.01), one, num_envs=16)
+    assert b["collided"].sum() <= a["collided"].sum() and b["success"].sum() >= a["success"].sum()
+
+
+def test_the_safety_filter_on_each_observation_layout_and_bad_input():
+    f = armada.SafetyFilter(clearance=0.01)
+    env = armada.VecEnv(num_envs=2, tasks=armada.generate_tasks(2, arms=(2, 3), seed=7))
+    obs, _ = env.reset(seed=0)
+    zero = np.zeros((2, env.max_arms, 6))
+    out, applied = f.filter(obs, zero)
+    assert out.shape == zero.shape and applied.shape == (2, env.max_arms)
+    np.testing.assert_array_equal(applied, 1.0)  # standing still at a task's free start passes
+    one_agent = {"sequence": obs["sequence"][0, 0], "length": obs["length"][0, :1]}
+    a1, s1 = f.filter(one_agent, np.full(6, 0.1))
+    assert a1.shape == (6,) and np.ndim(s1) == 0
+    with pytest.raises(ValueError, match="actions of shape"):
+        f.filter(obs, np.zeros((2, 6)))
+    with pytest.raises(ValueError, match="finite"):
+        f.filter(obs, np.full_like(zero, np.nan))
+    bad = {"sequence": obs["sequence"].copy(), "length": obs["length"]}
+    bad["sequence"][0, 0, 0, 6] = np.inf
+    with pytest.raises(ValueError, match="finite joint positions"):
+        f.filter(bad, zero)
+    bad["sequence"][0, 0, 0, 6] = 0.0
+    bad["sequence"][0, 0, 0, 103:107] = 0.0  # a zero quaternion is not a base pose
+    with pytest.raises(ValueError, match="quaternion"):
+        f.filter(bad, zero)
+    for kwargs in ({"clearance": -0.01}, {"scales": ()}, {"scales": (0.5, 1.0)}, {"backend": "nope"}):
+        with pytest.raises(ValueError):
+            armada.SafetyFilter(**kwargs)
+    with pytest.raises(TypeError, match="act"):
+        armada.Shielded(object())
+    with pytest.raises(ValueError, match="safety filter"):
+        armada.evaluate("birrt", armada.generate_tasks(2, arms=(2, 2), seed=1), safety=0.01, progress=False)
+    r = armada.evaluate("baseline", armada.generate_tasks(4, arms=(2, 2), seed=1), safety=0.01, progress=False)
+    assert "safety filter (1 cm)" in r.label

@@ -1,0 +1,71 @@
+// A decentralized safety filter on the actions of any planner: each arm, from its own
+// observation alone (its neighbours' joints and base poses are in its sequence), scales its
+// action down to the largest of a few factors whose commanded configuration keeps it clear of its
+// neighbours at their current configurations, and of itself and the ground.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "armada/robot/arm_model.hpp"
+
+namespace armada {
+
+/// Options of the safety filter.
+struct SafetyFilterOptions {
+  /// Separation (m) the commanded configuration must keep from every neighbour (at its current
+  /// configuration). Self and ground contacts keep the backend's geometry. 0: contact only.
+  double clearance = 0.01;
+  /// Factors tried in order (each in (0, 1], decreasing); the action is multiplied by the first
+  /// one that passes, and by 0 when none does. A scale that fails the clearance can still pass on
+  /// contact alone: where no factor keeps the clearance (the arm is already within it), the
+  /// first factor free of contact is taken.
+  std::vector<double> scales{1.0, 0.5, 0.25};
+  /// Collision backend of the checks (collision/collision_checker.hpp).
+  std::string backend = "native";
+
+  /// Throws std::invalid_argument naming the first option out of range.
+  void validate() const;
+};
+
+/// The filter, with the checkers of the teams it has seen: an arm's team (its neighbours' base
+/// poses in its frame) is fixed through an episode, so its checkers are built once (building a
+/// clearance checker costs far more than a query). Not thread-safe: one per thread.
+class SafetyFilter {
+ public:
+  /// A filter for arms of `model` (not owned; must outlive the filter). Throws
+  /// std::invalid_argument for bad options or an unknown backend.
+  SafetyFilter(const ArmModel& model, const SafetyFilterOptions& options);
+  ~SafetyFilter();
+  SafetyFilter(SafetyFilter&&) noexcept;
+  SafetyFilter& operator=(SafetyFilter&&) noexcept;
+
+  /// Filters `count` arms' actions (count x 6, row-major, rad) in place from their observations,
+  /// laid out as the env writes them (arm a's sequence at observations[a * seq_capacity * 107],
+  /// its own element last, lengths[a] elements; see env/observation.hpp). Each arm's checks see
+  /// only its own sequence: the team of its neighbours at their base poses and joints at t, in
+  /// its own base frame. Arms with length 0 are left as they are. `applied` (count, may be null)
+  /// receives each arm's factor (1 for an untouched action). Throws std::invalid_argument for a
+  /// base pose that is not a pose or a joint position that is not finite (nothing is written then).
+  void filter(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, double* actions,
+              double* applied = nullptr);
+
+  /// The options.
+  const SafetyFilterOptions& options() const { return options_; }
+  /// Teams whose checkers are held (at most cache_capacity(); the cache is emptied when full).
+  int cached_teams() const;
+  /// Most teams held.
+  static constexpr int cache_capacity() { return 1024; }
+
+ private:
+  struct Checkers;
+  struct Cache;
+  Checkers& checkers_for(const float* sequence, int length);
+  const ArmModel* model_;
+  SafetyFilterOptions options_;
+  std::unique_ptr<Cache> cache_;
+};
+
+}  // namespace armada

@@ -1,0 +1,122 @@
+#include "armada/planning/safety_filter.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <stdexcept>
+#include <string>
+#include <unordered_map>
+
+#include "armada/collision/collision_checker.hpp"
+#include "armada/env/observation.hpp"
+
+namespace armada {
+
+void SafetyFilterOptions::validate() const {
+  if (!(std::isfinite(clearance) && clearance >= 0)) {
+    throw std::invalid_argument("expected a safety filter clearance >= 0 m, got " + std::to_string(clearance));
+  }
+  if (scales.empty()) throw std::invalid_argument("expected at least one safety filter scale");
+  double previous = 2.0;
+  for (double s : scales) {
+    if (!(s > 0 && s <= 1 && s < previous)) {
+      throw std::invalid_argument("expected safety filter scales in (0, 1], decreasing, got " + std::to_string(s));
+    }
+    previous = s;
+  }
+}
+
+struct SafetyFilter::Checkers {
+  std::unique_ptr<CollisionChecker> contact, clear;
+};
+
+// Keyed by the raw bytes of a sequence's base poses (exactly what the arm observes).
+struct SafetyFilter::Cache {
+  std::unordered_map<std::string, Checkers> teams;
+};
+
+SafetyFilter::SafetyFilter(const ArmModel& model, const SafetyFilterOptions& options)
+    : model_(&model), options_(options), cache_(std::make_unique<Cache>()) {
+  options_.validate();
+  // An unknown or missing backend throws here, not at the first arm.
+  make_collision_checker(Team(model, {Pose((Pose() << 0, 0, 0, 0, 0, 0, 1).finished())}), options_.backend);
+}
+
+SafetyFilter::~SafetyFilter() = default;
+SafetyFilter::SafetyFilter(SafetyFilter&&) noexcept = default;
+SafetyFilter& SafetyFilter::operator=(SafetyFilter&&) noexcept = default;
+
+int SafetyFilter::cached_teams() const { return static_cast<int>(cache_->teams.size()); }
+
+SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int length) {
+  std::string key(static_cast<size_t>(length) * 7 * sizeof(float), '\0');
+  for (int j = 0; j < length; ++j) {
+    std::memcpy(&key[static_cast<size_t>(j) * 7 * sizeof(float)], sequence + static_cast<size_t>(j) * obs::kElementSize + obs::kBase,
+                7 * sizeof(float));
+  }
+  auto it = cache_->teams.find(key);
+  if (it != cache_->teams.end()) return it->second;
+  std::vector<Pose> bases(length);
+  for (int j = 0; j < length; ++j) {
+    for (int k = 0; k < 7; ++k) bases[j][k] = sequence[static_cast<size_t>(j) * obs::kElementSize + obs::kBase + k];
+  }
+  const Team team(*model_, bases);  // throws for a bad pose; the checkers keep copies
+  Checkers c;
+  c.contact = make_collision_checker(team, options_.backend);
+  if (options_.clearance > 0) c.clear = make_clearance_checker(team, options_.clearance, options_.backend);
+  if (static_cast<int>(cache_->teams.size()) >= cache_capacity()) cache_->teams.clear();
+  return cache_->teams.emplace(std::move(key), std::move(c)).first->second;
+}
+
+void SafetyFilter::filter(const float* observations, const std::int32_t* lengths, int count, int seq_capacity,
+                          double* actions, double* applied) {
+  // Every team first, so that a bad pose or joint throws before any action is changed.
+  for (int a = 0; a < count; ++a) {
+    const float* seq = observations + static_cast<size_t>(a) * seq_capacity * obs::kElementSize;
+    for (int j = 0; j < lengths[a]; ++j) {
+      const float* el = seq + static_cast<size_t>(j) * obs::kElementSize;
+      for (int k = 0; k < kDof; ++k) {
+        if (!std::isfinite(el[obs::kJoints + k])) {
+          throw std::invalid_argument("expected finite joint positions in the observation of arm " + std::to_string(a) +
+                                      ", element " + std::to_string(j));
+        }
+      }
+    }
+    if (lengths[a] > 0) checkers_for(seq, lengths[a]);
+  }
+  std::vector<char> colliding;
+  for (int a = 0; a < count; ++a) {
+    if (applied) applied[a] = 1.0;
+    const int len = lengths[a];
+    if (len <= 0) continue;
+    const float* seq = observations + static_cast<size_t>(a) * seq_capacity * obs::kElementSize;
+    Checkers& checkers = checkers_for(seq, len);
+    TeamConfiguration Q(len, kDof);
+    for (int j = 0; j < len; ++j) {
+      for (int k = 0; k < kDof; ++k) Q(j, k) = seq[static_cast<size_t>(j) * obs::kElementSize + obs::kJoints + k];
+    }
+    // The observing arm is the last element; its neighbours stay where they are now.
+    const int self = len - 1;
+    double* act = actions + static_cast<size_t>(a) * kDof;
+    const JointVector q = Q.row(self).transpose();
+    const auto passes = [&](CollisionChecker& checker, double s) {
+      for (int k = 0; k < kDof; ++k) Q(self, k) = q[k] + s * act[k];
+      checker.colliding_arms(Q, colliding);
+      return !colliding[self];
+    };
+    double chosen = 0.0;
+    for (CollisionChecker* checker : {checkers.clear.get(), checkers.contact.get()}) {
+      if (!checker) continue;
+      for (double s : options_.scales) {
+        if (passes(*checker, s)) {
+          chosen = s;
+          break;
+        }
+      }
+      if (chosen > 0) break;
+    }
+    for (int k = 0; k < kDof; ++k) act[k] *= chosen;
+    if (applied) applied[a] = chosen;
+  }
+}
+
+}  // namespace armada

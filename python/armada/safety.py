@@ -1,0 +1,81 @@
+"""A decentralized safety filter for any planner's actions (C++: planning/safety_filter.hpp).
+
+Each arm, from its own observation alone, scales its action by the first of a few factors whose
+commanded configuration (its joints plus the scaled action) keeps ``clearance`` metres from its
+neighbours at their current joints and is free of self and ground contact; where no factor keeps
+the clearance (the arm is already that close) the first one free of contact is taken, and where
+none is, the arm holds still. It needs no communication: an arm's sequence already holds its
+neighbours' joints and base poses.
+
+    shielded = armada.Shielded(armada.pretrained_policy())     # any object with act(obs)
+    armada.evaluate(shielded, tasks)                          # or armada evaluate --safety 0.01
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+
+
+class SafetyFilter:
+    """Scales each arm's action down where it would bring the arm within ``clearance`` (m) of a
+    neighbour, or into contact with itself, a neighbour or the ground.
+
+    Args:
+        clearance: separation (m) kept from neighbours at their current joints; 0 checks contact only.
+        scales: factors tried in order, each in (0, 1], decreasing; an arm whose every factor fails holds still.
+        backend: collision backend of the checks ("native": the exact geometry).
+    """
+
+    def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native"):
+        self.options = _core.SafetyFilterOptions()
+        self.options.clearance = float(clearance)
+        self.options.scales = [float(s) for s in scales]
+        self.options.backend = str(backend)
+        self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend
+
+    def filter(self, observation: dict, actions) -> tuple[np.ndarray, np.ndarray]:
+        """(filtered actions (..., 6), applied factors (...)) for observations {"sequence": (..., S,
+        107), "length": (...)} and actions (..., 6), shaped as :class:`armada.VecEnv` (E, A, ...),
+        :class:`armada.MultiArmEnv` (A, ...) or one PettingZoo agent ((S, 107), length (1,),
+        action (6,)) give them."""
+        seq = np.asarray(observation["sequence"])
+        length = np.asarray(observation["length"])
+        if seq.ndim == 2:  # one PettingZoo agent
+            out, applied = self.core.filter(seq[None], length.reshape(1), np.asarray(actions)[None])
+            return out[0], applied[0]
+        return self.core.filter(seq, length, actions)
+
+
+class Shielded:
+    """A planner whose actions pass through a :class:`SafetyFilter`: ``act(obs)`` as the planner's,
+    so it runs wherever that does (:func:`armada.evaluate`, :func:`armada.run_episodes`, envs).
+
+    Args:
+        planner: an object with ``act(observation) -> actions`` (an :class:`armada.Policy`, the
+            shipped policies, :class:`armada.JacobianBaseline`).
+        safety: a :class:`SafetyFilter`, or a clearance (m) for one with the default factors.
+
+    ``arm_steps`` and ``scaled`` count the arm actions filtered and those scaled down (factor < 1).
+    """
+
+    uses_env = False
+
+    def __init__(self, planner, safety: SafetyFilter | float = 0.01):
+        if not hasattr(planner, "act"):
+            raise TypeError(f"expected a planner with act(observation), got {type(planner).__name__}")
+        self.planner = planner
+        self.safety = safety if isinstance(safety, SafetyFilter) else SafetyFilter(clearance=float(safety))
+        self.label = f"{getattr(planner, 'label', type(planner).__name__)} + safety filter " \
+                     f"({self.safety.options.clearance * 100:g} cm)"
+        self.arm_steps = 0
+        self.scaled = 0
+
+    def act(self, observation: dict) -> np.ndarray:
+        """The planner's actions for ``observation``, filtered."""
+        out, applied = self.safety.filter(observation, self.planner.act(observation))
+        active = np.asarray(observation["length"]).reshape(applied.shape) > 0
+        self.arm_steps += int(active.sum())
+        self.scaled += int((active & (applied < 1)).sum())
+        return out
