@@ -1,8 +1,9 @@
 // Bindings of armada/learn's libtorch-free part: the policy's Eigen forward pass and its file
 // format (the libtorch kernels live in the separate module armada._learn).
-#include <cmath>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <cmath>
 #include <sstream>
 
 #include "armada/env/task_source.hpp"
@@ -136,7 +137,8 @@ void init_learn(py::module_& m) {
         DoubleArray a = DoubleArray::ensure(actions), r = DoubleArray::ensure(rewards);
         py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast> t =
             py::array_t<std::uint8_t, py::array::c_style | py::array::forcecast>::ensure(terminal);
-        if (!o || !n || o.ndim() < 2 || o.shape(o.ndim() - 1) != 107 || n.size() != o.size()) {
+        if (!o || !n || o.ndim() < 2 || o.shape(o.ndim() - 1) != 107 || n.ndim() != o.ndim() ||
+            !std::equal(o.shape(), o.shape() + o.ndim(), n.shape())) {
           throw py::value_error("expected observation dicts of equal shape (..., S, 107)");
         }
         const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * 107) : 0;
@@ -144,6 +146,13 @@ void init_learn(py::module_& m) {
         if (!l || !nl || l.size() != count || nl.size() != count || !a || a.size() != count * 6 || !r ||
             r.size() != count || !t || t.size() != count) {
           throw py::value_error("expected lengths, rewards and terminal flags per arm slot and actions (..., 6)");
+        }
+        for (py::ssize_t i = 0; i < count; ++i) {
+          if (l.data()[i] < 0 || l.data()[i] > S || nl.data()[i] < 0 || nl.data()[i] > S) {
+            throw py::value_error("expected sequence lengths in [0, " + std::to_string(S) + "], got " +
+                                  std::to_string(l.data()[i]) + " and " + std::to_string(nl.data()[i]) + " in slot " +
+                                  std::to_string(i));
+          }
         }
         py::gil_scoped_release release;
         return b.buffer.add_batch(o.data(), l.data(), static_cast<int>(count), static_cast<int>(S), a.data(), r.data(),

@@ -84,6 +84,16 @@ TEST(SequenceReplayBuffer, BatchAddSkipsEmptySlotsAndBadInputThrows) {
                           terminal.data()),
             1);
   EXPECT_EQ(buf.size(), 1);
+  // A length past the sequence capacity (2) would read past its slot's row: the batch is refused
+  // whole (the ASan build found the read through the Python binding).
+  std::vector<std::int32_t> too_long{1, 3, 1};
+  EXPECT_THROW(buf.add_batch(obs.data(), too_long.data(), 3, 2, actions.data(), rewards.data(), next.data(),
+                             next_len.data(), terminal.data()),
+               std::invalid_argument);
+  EXPECT_THROW(buf.add_batch(obs.data(), len.data(), 3, 2, actions.data(), rewards.data(), next.data(),
+                             too_long.data(), terminal.data()),
+               std::invalid_argument);
+  EXPECT_EQ(buf.size(), 1);
   EXPECT_THROW(SequenceReplayBuffer(0, 10), std::invalid_argument);
   SequenceReplayBuffer empty(4, 10, 3, 2);
   std::mt19937_64 rng(0);

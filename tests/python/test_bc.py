@@ -35,6 +35,16 @@ def test_replay_buffer_stores_env_steps_without_padding():
     empty = {"sequence": np.zeros((2, 0, 107), np.float32), "length": np.zeros(2, np.int32)}
     with pytest.raises(ValueError, match="at least one element"):
         buf.add_batch(empty, np.zeros((2, 6)), np.zeros(2), empty, np.zeros(2, np.uint8))
+    # Lengths past S read past a slot's row (the ASan build of the extension found it), and a next
+    # observation of another shape was read with this one's row stride: both are refused.
+    one = {"sequence": np.ones((2, 1, 107), np.float32), "length": np.array([1, 2], np.int32)}
+    n_before = len(buf)
+    with pytest.raises(ValueError, match=r"lengths in \[0, 1\]"):
+        buf.add_batch(one, np.zeros((2, 6)), np.zeros(2), {**one, "length": np.ones(2, np.int32)}, np.zeros(2, np.uint8))
+    other = {"sequence": np.ones((1, 2, 107), np.float32), "length": np.ones(1, np.int32)}
+    with pytest.raises(ValueError, match="equal shape"):
+        buf.add_batch({**one, "length": np.ones(2, np.int32)}, np.zeros((2, 6)), np.zeros(2), other, np.zeros(2, np.uint8))
+    assert len(buf) == n_before
 
 
 def test_recorded_demonstrations_replay_the_expert():

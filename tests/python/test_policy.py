@@ -170,3 +170,13 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
         armada.evaluate("birrt", armada.generate_tasks(2, arms=(2, 2), seed=1), safety=0.01, progress=False)
     r = armada.evaluate("baseline", armada.generate_tasks(4, arms=(2, 2), seed=1), safety=0.01, progress=False)
     assert "safety filter (1 cm)" in r.label
+
+
+def test_observation_parsers_take_empty_sequences():
+    # Sequences of length 0 (S = 0) divided by zero in the baseline's parser before it was shared
+    # with the safety filter: every arm has an empty sequence, so nothing moves.
+    obs = {"sequence": np.zeros((2, 3, 0, 107), np.float32), "length": np.zeros((2, 3), np.int32)}
+    np.testing.assert_array_equal(armada.JacobianBaseline().act(obs), np.zeros((2, 3, 6)))
+    out, applied = armada.SafetyFilter().filter(obs, np.ones((2, 3, 6)))
+    np.testing.assert_array_equal(out, np.ones((2, 3, 6)))
+    np.testing.assert_array_equal(applied, np.ones((2, 3)))

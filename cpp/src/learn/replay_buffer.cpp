@@ -74,6 +74,15 @@ void SequenceReplayBuffer::add(const float* obs, int len, const double* action, 
 int SequenceReplayBuffer::add_batch(const float* obs, const std::int32_t* lengths, int count, int seq_capacity,
                                     const double* actions, const double* rewards, const float* next_obs,
                                     const std::int32_t* next_lengths, const std::uint8_t* terminal) {
+  // Lengths past the sequence capacity would read past a slot's row: refuse the batch before
+  // adding any of it.
+  for (int a = 0; a < count; ++a) {
+    if (lengths[a] > seq_capacity || next_lengths[a] > seq_capacity) {
+      throw std::invalid_argument("replay buffer: expected sequence lengths <= " + std::to_string(seq_capacity) +
+                                  ", got " + std::to_string(std::max(lengths[a], next_lengths[a])) + " in slot " +
+                                  std::to_string(a));
+    }
+  }
   int added = 0;
   const size_t row = static_cast<size_t>(seq_capacity) * element_size_;
   for (int a = 0; a < count; ++a) {

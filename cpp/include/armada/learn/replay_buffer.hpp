@@ -29,7 +29,8 @@ class SequenceReplayBuffer {
   /// (count x seq_capacity x element_size) before the step with their lengths, actions (count x
   /// action_size), rewards (count), the observations after it, and terminal flags per slot. Slots
   /// whose length is 0 in either observation (no arm, or an env that was reset) are skipped.
-  /// Returns the number added.
+  /// Returns the number added. Throws std::invalid_argument, adding nothing, when a length
+  /// exceeds seq_capacity.
   int add_batch(const float* obs, const std::int32_t* lengths, int count, int seq_capacity, const double* actions,
                 const double* rewards, const float* next_obs, const std::int32_t* next_lengths,
                 const std::uint8_t* terminal);
