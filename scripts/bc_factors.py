@@ -61,6 +61,13 @@ RUNS = {
                                                      {"features": REL, "hidden": 256, "dagger_rounds": 4,
                                                       "shortcut": True, "attempts": 4, "arm_priority": 1.0,
                                                       "_dagger": True}),
+    "relative-dagger-safedagger": ("relative + DAgger with the clone behind the 1 cm safety filter",
+                                   {"features": REL, "dagger_rounds": 4, "dagger_safety": 0.01, "_dagger": True}),
+    "relative-dagger-shortcut-h256-best4-safedagger": ("relative + DAgger with the clone behind the 1 cm safety filter, "
+                                                       "shortest of 4 shortcut paths, LSTM 256",
+                                                       {"features": REL, "hidden": 256, "dagger_rounds": 4,
+                                                        "shortcut": True, "attempts": 4, "dagger_safety": 0.01,
+                                                        "_dagger": True}),
     "relative-dagger-shortcut-h256-best8": ("relative + DAgger, shortest of 8 shortcut paths, LSTM 256",
                                             {"features": REL, "hidden": 256, "dagger_rounds": 4, "shortcut": True,
                                              "attempts": 8, "_dagger": True}),
@@ -78,7 +85,7 @@ def arm_range(text: str) -> tuple[int, int]:
 
 def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, hidden: int, seed: int,
         threads: int, out: Path | None, buffer: int = 500_000, save: Path | None = None,
-        per_size: int = 0) -> dict:
+        per_size: int = 0, safety: float = 0.0) -> dict:
     import armada
     from armada import _learn
     from armada.bc import BCOptions, train_bc
@@ -109,7 +116,7 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
     row = {"run": name, "what": desc, "arms": arms, "train_tasks": n_train, "updates": opts.updates + opts.dagger_rounds *
            opts.dagger_updates, "hidden": opts.hidden, "features": list(opts.features),
            "dagger_rounds": opts.dagger_rounds, "buffer": opts.buffer, "attempts": opts.attempts,
-           "arm_priority": opts.arm_priority, "clearance": opts.clearance,
+           "arm_priority": opts.arm_priority, "clearance": opts.clearance, "dagger_safety": opts.dagger_safety,
            "transitions": report["demonstrations"]["transitions"],
            "dagger_demos": sum(d["stored"] for d in report["dagger"]),
            "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,
@@ -125,6 +132,12 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
                                  policy=policy, threads=threads, progress=False)
             row["per_size"][str(n)] = {"success": rn.success_rate(),
                                        "collided": float(rn.records["collided"].mean())}
+            if safety > 0:
+                rs = armada.evaluate("policy", armada.generate_tasks(per_size, arms=(n, n), seed=2000 + seed),
+                                     policy=policy, threads=threads, progress=False, safety=safety)
+                row["per_size"][str(n)].update(safety=safety, success_safety=rs.success_rate(),
+                                               collided_safety=float(rs.records["collided"].mean()),
+                                               truncated_safety=float(rs.records["truncated"].mean()))
     print(json.dumps(row))
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -160,6 +173,8 @@ def main(argv=None) -> None:
     p.add_argument("--buffer", type=int, default=500_000, help="replay buffer capacity (transitions)")
     p.add_argument("--per-size", type=int, default=0,
                    help="also evaluate on this many tasks of each team size (seed 2000 + seed)")
+    p.add_argument("--safety", type=float, default=0.0,
+                   help="with --per-size, also evaluate each size behind the safety filter of this clearance (m)")
     p.add_argument("--save", type=Path, default=None, help="directory to save each run's policy in")
     p.add_argument("--out", type=Path, default=None, help="JSON-lines file to append each run's row to")
     p.add_argument("--table", type=Path, default=None, help="print the rows of this file as markdown and exit")
@@ -171,12 +186,13 @@ def main(argv=None) -> None:
     if a.smoke:
         for name in ("relative", "relative-dagger"):
             run(name, "1-2", 40, 10, 40, 16, a.seed, a.threads, a.out)
+        run("relative-dagger-safedagger", "1-2", 40, 10, 40, 16, a.seed, a.threads, a.out, per_size=4, safety=0.01)
         return
     if not a.runs:
         p.error("name --runs (or --smoke / --table)")
     for name in a.runs:
         run(name, a.arms, a.train_tasks, a.test_tasks, a.updates, a.hidden, a.seed, a.threads, a.out, a.buffer, a.save,
-            a.per_size)
+            a.per_size, a.safety)
 
 
 if __name__ == "__main__":

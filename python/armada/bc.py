@@ -65,6 +65,10 @@ class BCOptions:
     """With ``attempts`` > 1 and > 0, the searches are ranked by a priority-weighted length
     (``BiRRTOptions.arm_priority``): the arms with the farthest to go move most directly and the
     others give way, the same convention for every task; 0: the shortest composite path."""
+    dagger_safety: float = 0.0
+    """With > 0, the DAgger rollouts run the clone behind a safety filter of this clearance (m;
+    :class:`armada.Shielded`), so that the states labelled are those the clone visits where it
+    will act behind the filter (its deadlocks among them); 0: the bare clone."""
     features: tuple = ()
     """Input features the network derives from each element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
@@ -202,6 +206,9 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
         first = (r * o.dagger_tasks) % len(tasks)
         idx = (first + np.arange(min(o.dagger_tasks, len(tasks)))) % len(tasks)
         policy = _core.Policy.from_arrays(trainer.arrays())
+        if o.dagger_safety > 0:
+            from .safety import Shielded
+            policy = Shielded(policy, o.dagger_safety)
         info = label_visited_states(policy, tasks.select(idx), buffer, o.dagger_states, o.threads, config,
                                     seed=o.seed + r, window=o.dagger_window, shortcut=o.shortcut,
                                     clearance=o.clearance, attempts=o.attempts, arm_priority=o.arm_priority)

@@ -149,12 +149,16 @@ def test_factor_study_script_smoke(tmp_path):
     out = tmp_path / "rows.jsonl"
     subprocess.run([sys.executable, str(script), "--smoke", "--out", str(out)], check=True, capture_output=True)
     rows = [json.loads(line) for line in out.read_text().splitlines()]
-    assert [r["run"] for r in rows] == ["relative", "relative-dagger"]
+    assert [r["run"] for r in rows] == ["relative", "relative-dagger", "relative-dagger-safedagger"]
     assert rows[1]["dagger_rounds"] == 4 and rows[1]["dagger_demos"] > 0 and rows[0]["dagger_demos"] == 0
     assert all(0.0 <= r["success"] <= 1.0 and r["test_tasks"] == 10 for r in rows)
+    # DAgger behind the safety filter, and each size evaluated with and without it.
+    assert rows[2]["dagger_safety"] == 0.01 and rows[1]["dagger_safety"] == 0.0
+    assert sorted(rows[2]["per_size"]) == ["1", "2"]
+    assert all(0.0 <= v["success_safety"] <= 1.0 and v["safety"] == 0.01 for v in rows[2]["per_size"].values())
     table = subprocess.run([sys.executable, str(script), "--table", str(out)], check=True, capture_output=True,
                            text=True).stdout
-    assert len(table.strip().splitlines()) == 4 and "relative-dagger" in table
+    assert len(table.strip().splitlines()) == 5 and "relative-dagger" in table
 
 
 def test_recent_visited_states_come_from_the_end_of_the_episode():
