@@ -17,6 +17,8 @@ namespace armada::bindings {
 
 namespace py = pybind11;
 using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
+using IntArray = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
 
 inline std::string shape_string(const py::array& a) {
   if (!a) return "something that is not an array of numbers";  // a failed ensure()

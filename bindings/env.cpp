@@ -39,15 +39,11 @@ std::vector<T> to_vector(const py::object& obj, const char* name, py::ssize_t wi
   return out;
 }
 
-}  // namespace
-
-namespace {
-
 // Per-arm observations (..., S, 107) with lengths (...), as the env lays them out: `count` arms
 // of `capacity` elements each.
 struct ArmObservations {
-  py::array_t<float, py::array::c_style | py::array::forcecast> sequences;
-  py::array_t<std::int32_t, py::array::c_style | py::array::forcecast> lengths;
+  FloatArray sequences;
+  IntArray lengths;
   int count = 0;
   int capacity = 0;
   // The shape (..., 6) of one action per arm.
@@ -59,8 +55,6 @@ struct ArmObservations {
 };
 
 ArmObservations arm_observations(const py::object& observations, const py::object& lengths) {
-  using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
-  using IntArray = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
   ArmObservations o;
   o.sequences = FloatArray::ensure(observations);
   o.lengths = IntArray::ensure(lengths);

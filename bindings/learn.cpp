@@ -18,9 +18,6 @@ namespace armada::bindings {
 
 namespace {
 
-using FloatArray = py::array_t<float, py::array::c_style | py::array::forcecast>;
-using IntArray = py::array_t<std::int32_t, py::array::c_style | py::array::forcecast>;
-
 // Reads a row-major float matrix (rows, cols) into an Eigen matrix.
 Eigen::MatrixXf matrix_of(const py::dict& arrays, const std::string& key, long rows, long cols) {
   if (!arrays.contains(key)) throw py::value_error("expected the array '" + key + "'");

@@ -63,13 +63,15 @@ SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int le
   Checkers c;
   c.contact = make_collision_checker(team, options_.backend);
   if (options_.clearance > 0) c.clear = make_clearance_checker(team, options_.clearance, options_.backend);
-  if (static_cast<int>(cache_->teams.size()) >= cache_capacity()) cache_->teams.clear();
   return cache_->teams.emplace(std::move(key), std::move(c)).first->second;
 }
 
 void SafetyFilter::filter(const float* observations, const std::int32_t* lengths, int count, int seq_capacity,
                           double* actions, double* applied) {
+  // Emptied here only, never while a call holds its entries (up to `count` new teams).
+  if (static_cast<int>(cache_->teams.size()) + count > cache_capacity()) cache_->teams.clear();
   // Every team first, so that a bad pose or joint throws before any action is changed.
+  std::vector<Checkers*> teams(count, nullptr);
   for (int a = 0; a < count; ++a) {
     const float* seq = observations + static_cast<size_t>(a) * seq_capacity * obs::kElementSize;
     for (int j = 0; j < lengths[a]; ++j) {
@@ -81,7 +83,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
         }
       }
     }
-    if (lengths[a] > 0) checkers_for(seq, lengths[a]);
+    if (lengths[a] > 0) teams[a] = &checkers_for(seq, lengths[a]);
   }
   std::vector<char> colliding;
   for (int a = 0; a < count; ++a) {
@@ -89,7 +91,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     const int len = lengths[a];
     if (len <= 0) continue;
     const float* seq = observations + static_cast<size_t>(a) * seq_capacity * obs::kElementSize;
-    Checkers& checkers = checkers_for(seq, len);
+    Checkers& checkers = *teams[a];
     TeamConfiguration Q(len, kDof);
     for (int j = 0; j < len; ++j) {
       for (int k = 0; k < kDof; ++k) Q(j, k) = seq[static_cast<size_t>(j) * obs::kElementSize + obs::kJoints + k];

@@ -54,7 +54,8 @@ class SafetyFilter {
 
   /// The options.
   const SafetyFilterOptions& options() const { return options_; }
-  /// Teams whose checkers are held (at most cache_capacity(); the cache is emptied when full).
+  /// Teams whose checkers are held: at most cache_capacity(), or one call's arms where those are
+  /// more (the cache is emptied before a call that could take it past that).
   int cached_teams() const;
   /// Most teams held.
   static constexpr int cache_capacity() { return 1024; }
