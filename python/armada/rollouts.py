@@ -95,6 +95,10 @@ class RolloutWorker:
             if state.get("level") is not None and self.env.curriculum_level is not None:
                 self.env.core.set_curriculum_level(int(state["level"]))
         self.policy = None
+        self.safety = None
+        if c.safety > 0:
+            from .safety import SafetyFilter
+            self.safety = SafetyFilter(c.safety)
         self._timings: dict = {}
         self._obs, _ = self.env.reset(seed=int(env_seed))
         self._fresh = np.zeros(c.num_envs, bool)
@@ -172,7 +176,13 @@ class RolloutWorker:
         actions = self._act(obs)
         self._time("act", t)
         t = time.perf_counter()
-        next_obs, _, term, trunc, info = env.step(actions)
+        if self.safety is not None:  # part of the env: the buffer keeps the actions before it
+            applied, _ = self.safety.filter(obs, actions)
+            self._time("safety", t)
+            t = time.perf_counter()
+        else:
+            applied = actions
+        next_obs, _, term, trunc, info = env.step(applied)
         self._time("env", t)
         # NEXT_STEP autoreset: an env that finished last step has just been reset, so its
         # "transition" joins two episodes and is not stored (length 0 slots are skipped).

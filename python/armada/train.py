@@ -143,6 +143,11 @@ class TrainConfig:
     the prefill, on failure, DAgger), a more canonical answer for the same start and goal."""
     expert_rewind: int = 40
     """Steps before a failed episode's end among which the "visited" start is drawn."""
+    safety: float = 0.0
+    """With > 0, a :class:`armada.SafetyFilter` of this clearance (m) is part of the env: the
+    rollouts' actions pass through it before the env steps, the replay buffer stores the actions
+    before it (so the critics learn what the filter does with them), and the evaluations run
+    behind it. The warm start's DAgger rounds run without it. 0: no filter."""
     expert_into: str = "auto"
     """Where the demonstrations planned on failure during SAC go: "replay" (the replay buffer, the
     paper's semantics, also beside a warm-start demonstration buffer), "demonstrations" (the
@@ -252,6 +257,8 @@ class TrainConfig:
             raise ValueError(f"expected expert_attempts >= 1, got {self.expert_attempts}")
         if not (math.isfinite(self.expert_clearance) and self.expert_clearance >= 0):
             raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
+        if not (math.isfinite(self.safety) and self.safety >= 0):
+            raise ValueError(f"expected safety >= 0 m, got {self.safety}")
         if self.bc_lr < 0:
             raise ValueError(f"expected bc_lr >= 0, got {self.bc_lr}")
         if self.mode not in ("static", "dynamic"):
@@ -695,7 +702,11 @@ class Trainer:
         c = self.config
         if self.eval_tasks is None:
             self.eval_tasks = generate_tasks(c.eval_tasks, arms=tuple(c.arms), mode=c.mode, seed=_EVAL_SEED)
-        result = run_episodes(self.policy, self.eval_tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
+        policy = self.policy
+        if c.safety > 0:
+            from .safety import Shielded
+            policy = Shielded(policy, c.safety)
+        result = run_episodes(policy, self.eval_tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
                               threads=c.env_threads)
         out = {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
         for n, rate in result["success_by_arms"].items():
@@ -861,11 +872,12 @@ class Trainer:
 
 
 #: Where a run's wall time goes (state["profile"], seconds summed over resumes): gradient updates,
-#: batch sampling, the policy's exploratory actions, env steps, replay insertion, expert planning
-#: and execution (on failure and the prefill), DAgger rounds, held-out evaluations, checkpoints
-#: and policy synchronisation; the rest of the wall time is the Python loop itself.
-PROFILE_PARTS = ("updates", "sampling", "act", "env", "buffer", "expert", "dagger", "eval", "checkpoint", "sync",
-                 "rollouts")
+#: batch sampling, the policy's exploratory actions, the safety filter (config safety), env steps,
+#: replay insertion, expert planning and execution (on failure and the prefill), DAgger rounds,
+#: held-out evaluations, checkpoints and policy synchronisation; the rest of the wall time is the
+#: Python loop itself.
+PROFILE_PARTS = ("updates", "sampling", "act", "safety", "env", "buffer", "expert", "dagger", "eval", "checkpoint",
+                 "sync", "rollouts")
 
 #: The files of a run that a fresh machine needs to continue it (the rest is rebuilt): paths
 #: relative to the run directory, the latest checkpoint's name standing for <latest>.

@@ -330,3 +330,36 @@ def test_plot_training_script_compares_runs(tmp_path):
     missing = subprocess.run([sys.executable, str(script), "--out", str(out), f"x={tmp_path / 'none'}"],
                              capture_output=True, text=True)
     assert missing.returncode != 0 and "neither a log CSV" in missing.stderr
+
+
+def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path):
+    """safety > 0: the env steps the filtered actions while the replay buffer keeps the actions
+    before the filter, the evaluations run behind it, and its time is profiled."""
+    from armada.rollouts import RolloutWorker
+    cfg = TrainConfig.from_dict({**TINY, "arms": [4, 4], "num_envs": 16, "safety": 0.01})
+    worker = RolloutWorker(cfg, env_seed=5)
+    policy = armada.Policy.from_arrays(learn.Sac(cfg.sac_options()).actor_arrays())
+    twin = armada.VecEnv(num_envs=16, config=cfg.env, arms=(4, 4), mode="static", max_arms=4)
+    obs, _ = twin.reset(seed=5)
+    plain = RolloutWorker(cfg.replace(safety=0.0), env_seed=5)  # the same stream, no filter
+    scaled = 0
+    for step in range(6):
+        out = worker.collect(1, policy)
+        if step == 0:  # the same observations and noise: the same raw actions
+            np.testing.assert_array_equal(out["actions"], plain.collect(1, policy)["actions"])
+        # The stored actions are the raw ones: the policy's mean plus the worker's noise ...
+        raw = out["actions"]
+        filtered, applied = armada.SafetyFilter(0.01).filter(obs, raw.reshape(16, 4, 6))
+        scaled += int((applied < 1).sum())
+        # ... and the env stepped them through the filter: the twin env, stepped with the
+        # filtered actions, reaches the worker's next observations.
+        obs, _, term, trunc, _ = twin.step(filtered)
+        np.testing.assert_array_equal(out["next_obs"], obs["sequence"].reshape(64, *obs["sequence"].shape[2:]))
+        if (term | trunc).any():
+            break  # the next step's transitions leave out the envs that reset
+    assert scaled > 0, "the test needs steps in which the filter scales actions down"
+    with pytest.raises(ValueError, match="safety"):
+        TrainConfig.from_dict({**TINY, "safety": -0.01})
+    summary = train(TrainConfig.from_dict({**TINY, "arms": [1, 2], "safety": 0.01}), out=tmp_path / "run",
+                    progress=False)
+    assert summary["profile"]["safety"]["seconds"] > 0
