@@ -305,6 +305,9 @@ void init_env(py::module_& m) {
                      "Separation (m) a commanded configuration keeps from every neighbour; 0: contact only.")
       .def_readwrite("scales", &SafetyFilterOptions::scales,
                      "Factors tried in order, each in (0, 1] and decreasing; 0 when none passes.")
+      .def_readwrite("reach", &SafetyFilterOptions::reach,
+                     "Fraction of the scaled action whose configuration is checked, in (0, 1] (1: the commanded "
+                     "joint target; about 0.215: where the env's step takes the arm).")
       .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
       .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
 

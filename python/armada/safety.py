@@ -26,12 +26,16 @@ class SafetyFilter:
         clearance: separation (m) kept from neighbours at their current joints; 0 checks contact only.
         scales: factors tried in order, each in (0, 1], decreasing; an arm whose every factor fails holds still.
         backend: collision backend of the checks ("native": the exact geometry).
+        reach: fraction of the scaled action whose configuration is checked, in (0, 1]: 1 (the
+            default) checks the commanded joint target, about 0.215 where the env's step takes the arm.
     """
 
-    def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native"):
+    def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",
+                 reach: float = 1.0):
         self.options = _core.SafetyFilterOptions()
         self.options.clearance = float(clearance)
         self.options.scales = [float(s) for s in scales]
+        self.options.reach = float(reach)
         self.options.backend = str(backend)
         self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend
 

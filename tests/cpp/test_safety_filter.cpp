@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "armada/collision/collision_checker.hpp"
@@ -42,11 +43,15 @@ bool arm_flagged(const MultiArmEnv& env, int i, const JointVector& commanded, do
 // Over random 2-4 arm tasks and random actions (many of which drive an arm into a neighbour),
 // every factor the filter applies is the first of its list that the world-frame reference
 // passes: the clearance test first, contact alone where no factor keeps the clearance, and 0
-// only where every factor collides.
-TEST(SafetyFilter, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
+// only where every factor collides. With reach < 1 the configuration checked is that fraction of
+// the scaled action along it.
+class SafetyFilterReach : public ::testing::TestWithParam<double> {};
+
+TEST_P(SafetyFilterReach, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
   SafetyFilterOptions options;
   options.clearance = 0.02;
   options.scales = {1.0, 0.5, 0.25};
+  options.reach = GetParam();
   SafetyFilter filter(ArmModel::ur5(), options);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -70,7 +75,7 @@ TEST(SafetyFilter, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
         double expected = 0.0;
         for (double clearance : {options.clearance, 0.0}) {
           for (double s : options.scales) {
-            const JointVector c = env.data().q.row(i).transpose() + s * a.row(i).transpose();
+            const JointVector c = env.data().q.row(i).transpose() + s * options.reach * a.row(i).transpose();
             if (!arm_flagged(env, i, c, clearance)) {
               expected = s;
               break;
@@ -92,6 +97,8 @@ TEST(SafetyFilter, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
   EXPECT_GT(filter.cached_teams(), 0);
   EXPECT_LE(filter.cached_teams(), SafetyFilter::cache_capacity());
 }
+
+INSTANTIATE_TEST_SUITE_P(CommandedAndStep, SafetyFilterReach, ::testing::Values(1.0, 0.43));
 
 TEST(SafetyFilter, KeepsASafeActionAndStopsOneIntoANeighbour) {
   // Two arms 0.8 m apart at home; some joint step of arm 0 swings it into arm 1.
@@ -136,6 +143,10 @@ TEST(SafetyFilter, EmptySlotsAndBadInputs) {
   EXPECT_THROW(SafetyFilter(ArmModel::ur5(), SafetyFilterOptions{0.01, {1.0, 0.0}, "native"}), std::invalid_argument);
   EXPECT_THROW(SafetyFilter(ArmModel::ur5(), SafetyFilterOptions{0.01, {1.0}, "no-such-backend"}),
                std::invalid_argument);
+  for (double reach : {0.0, -0.5, 1.5, std::nan("")}) {
+    EXPECT_THROW(SafetyFilter(ArmModel::ur5(), SafetyFilterOptions{0.01, {1.0}, "native", reach}), std::invalid_argument)
+        << reach;
+  }
   SafetyFilter filter(ArmModel::ur5(), SafetyFilterOptions{});
   std::vector<float> o(2 * 107, 0.0f);
   std::vector<std::int32_t> len{0, 0};

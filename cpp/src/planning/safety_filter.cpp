@@ -15,6 +15,9 @@ void SafetyFilterOptions::validate() const {
   if (!(std::isfinite(clearance) && clearance >= 0)) {
     throw std::invalid_argument("expected a safety filter clearance >= 0 m, got " + std::to_string(clearance));
   }
+  if (!(std::isfinite(reach) && reach > 0 && reach <= 1)) {
+    throw std::invalid_argument("expected a safety filter reach in (0, 1], got " + std::to_string(reach));
+  }
   if (scales.empty()) throw std::invalid_argument("expected at least one safety filter scale");
   double previous = 2.0;
   for (double s : scales) {
@@ -101,7 +104,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     double* act = actions + static_cast<size_t>(a) * kDof;
     const JointVector q = Q.row(self).transpose();
     const auto passes = [&](CollisionChecker& checker, double s) {
-      for (int k = 0; k < kDof; ++k) Q(self, k) = q[k] + s * act[k];
+      for (int k = 0; k < kDof; ++k) Q(self, k) = q[k] + s * options_.reach * act[k];
       checker.colliding_arms(Q, colliding);
       return !colliding[self];
     };

@@ -25,6 +25,11 @@ struct SafetyFilterOptions {
   std::vector<double> scales{1.0, 0.5, 0.25};
   /// Collision backend of the checks (collision/collision_checker.hpp).
   std::string backend = "native";
+  /// Fraction of the (scaled) action whose configuration is checked, in (0, 1]: 1 checks the
+  /// commanded joint target q + s * action; the env's step reaches about 0.215 of it (12 substeps
+  /// at Kp 0.02: 1 - 0.98^12), so smaller values check where the arm will be after the step, and
+  /// larger ones look that many steps further along the action.
+  double reach = 1.0;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
