@@ -161,7 +161,16 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     bad["sequence"][0, 0, 0, 103:107] = 0.0  # a zero quaternion is not a base pose
     with pytest.raises(ValueError, match="quaternion"):
         f.filter(bad, zero)
-    for kwargs in ({"clearance": -0.01}, {"scales": ()}, {"scales": (0.5, 1.0)}, {"backend": "nope"}):
+    # reach: the check at a fraction of the action. An action with the same direction and `reach`
+    # times its size, checked at reach 1, gets the same verdicts.
+    big = np.random.default_rng(3).uniform(-1, 1, zero.shape)
+    _, at_step = armada.SafetyFilter(clearance=0.01, reach=0.3).filter(obs, big)
+    _, shrunk = f.filter(obs, 0.3 * big)
+    np.testing.assert_array_equal(at_step, shrunk)
+    assert (f.filter(obs, big)[1] != at_step).any()  # and the whole action checked is another test
+    assert armada.SafetyFilter(clearance=0.01, reach=0.3).options.reach == 0.3
+    for kwargs in ({"clearance": -0.01}, {"scales": ()}, {"scales": (0.5, 1.0)}, {"backend": "nope"},
+                   {"reach": 0.0}, {"reach": 1.5}):
         with pytest.raises(ValueError):
             armada.SafetyFilter(**kwargs)
     with pytest.raises(TypeError, match="act"):
