@@ -257,7 +257,8 @@ def safety_filter(data) -> str:
     try:
         f = armada.SafetyFilter(clearance=data.draw(st.sampled_from([0.0, 0.01, 0.05, -1.0, float("nan")])),
                                 scales=data.draw(st.sampled_from([(1.0, 0.5), (1.0,), (), (0.5, 1.0), (1.0, 0.0)])),
-                                backend=data.draw(st.sampled_from(["native", "native", "capsules", "nope"])))
+                                backend=data.draw(st.sampled_from(["native", "native", "capsules", "nope"])),
+                                reach=data.draw(st.sampled_from([1.0, 1.0, 0.43, 0.0, 1.5, float("nan")])))
     except ValueError as e:
         assert str(e).strip(), "ValueError without a message"
         return "ValueError"
