@@ -414,6 +414,7 @@ class Trainer:
                           max_arms=int(c.arms[1]), threads=c.env_threads)
         self.expert_config = load_env_config(c.env)
         self.eval_tasks = None
+        self.eval_safety = None  # the evaluations' safety filter (config safety), kept with its checkers
         self._timing = False  # inside a _timed block
         self.state = {"updates": 0, "bc_steps": 0, "dagger_rounds": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
                       "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
@@ -704,8 +705,10 @@ class Trainer:
             self.eval_tasks = generate_tasks(c.eval_tasks, arms=tuple(c.arms), mode=c.mode, seed=_EVAL_SEED)
         policy = self.policy
         if c.safety > 0:
-            from .safety import Shielded
-            policy = Shielded(policy, c.safety)
+            from .safety import SafetyFilter, Shielded
+            if self.eval_safety is None:  # the held-out teams' checkers are built once, not every evaluation
+                self.eval_safety = SafetyFilter(c.safety)
+            policy = Shielded(policy, self.eval_safety)
         result = run_episodes(policy, self.eval_tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
                               threads=c.env_threads)
         out = {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
