@@ -215,13 +215,14 @@ void init_learn(py::module_& m) {
                      "of every env: LSTM over each arm's neighbour sequence, then an MLP with tanh layers.")
       .def_static("load", &Policy::load, py::arg("path"), "Loads a policy file (ARMADAPL format).")
       .def_static("random", [](int hidden, const std::vector<int>& mlp, std::uint64_t seed,
-                               const std::vector<std::string>& feature_names) {
+                               const std::vector<std::string>& feature_names, int components) {
         if (hidden < 1) throw py::value_error("expected hidden >= 1");
-        return Policy(PolicyWeights::random(hidden, mlp, seed, features::parse(feature_names)));
+        return Policy(PolicyWeights::random(hidden, mlp, seed, features::parse(feature_names), components));
       }, py::arg("hidden") = 256, py::arg("mlp") = std::vector<int>{128, 64}, py::arg("seed") = 0,
-         py::arg("features") = std::vector<std::string>{},
+         py::arg("features") = std::vector<std::string>{}, py::arg("components") = 1,
          "A policy with random weights (PyTorch's uniform initialisation), for tests and benchmarks; "
-         "``features`` names its input features (see armada.INPUT_FEATURES).")
+         "``features`` names its input features (see armada.INPUT_FEATURES); ``components`` > 1 gives "
+         "it a mixture head of that many Gaussians.")
       .def_static("from_arrays", [](const py::dict& arrays) {
         FloatArray ih = FloatArray::ensure(arrays.contains("lstm.weight_ih_l0") ? arrays["lstm.weight_ih_l0"]
                                                                                 : py::object(py::none()));
@@ -230,6 +231,7 @@ void init_learn(py::module_& m) {
         w.hidden = static_cast<int>(ih.shape(0) / 4);
         w.input_size = static_cast<int>(ih.shape(1));
         w.features = feature_bits_of(arrays);
+        w.components = components_of(arrays);
         const long H = w.hidden;
         w.weight_ih = matrix_of(arrays, "lstm.weight_ih_l0", 4 * H, w.input_size);
         w.weight_hh = matrix_of(arrays, "lstm.weight_hh_l0", 4 * H, H);
@@ -248,7 +250,8 @@ void init_learn(py::module_& m) {
         return Policy(std::move(w));
       }, py::arg("arrays"),
          "A policy from PyTorch-named arrays: lstm.{weight_ih,weight_hh,bias_ih,bias_hh}_l0 and "
-         "mlp.{k}.{weight,bias} for k = 0, 1, ..., and optionally 'features' (the input feature bits).")
+         "mlp.{k}.{weight,bias} for k = 0, 1, ..., and optionally 'features' (the input feature bits) and "
+         "'components' (the Gaussians of the action head; 1 when absent).")
       .def("arrays", [](const Policy& p) {
         const PolicyWeights& w = p.weights();
         py::dict d;
@@ -257,6 +260,7 @@ void init_learn(py::module_& m) {
         d["lstm.bias_ih_l0"] = array_of(w.bias_ih, true);
         d["lstm.bias_hh_l0"] = array_of(w.bias_hh, true);
         d["features"] = feature_bits_array(w.features);
+        d["components"] = components_array(w.components);
         for (size_t k = 0; k < w.mlp_weights.size(); ++k) {
           d[("mlp." + std::to_string(k) + ".weight").c_str()] = array_of(w.mlp_weights[k], false);
           d[("mlp." + std::to_string(k) + ".bias").c_str()] = array_of(w.mlp_biases[k], true);
@@ -272,7 +276,12 @@ void init_learn(py::module_& m) {
                              "Floats per observation element it reads (107, the env's).")
       .def_property_readonly("features", [](const Policy& p) { return features::names(p.weights().features); },
                              "Names of the input features the network derives from each element.")
-      .def_property_readonly("output_size", &Policy::output_size)
+      .def_property_readonly("output_size", &Policy::output_size,
+                             "Outputs per arm: 12 for the paper's head, 13 per component for a mixture head.")
+      .def_property_readonly("components", &Policy::components,
+                             "Gaussians in the action head: 1 (the paper's), or K > 1 for a mixture whose "
+                             "outputs are K means, K spreads and K logits; act() takes the likeliest "
+                             "component's mean.")
       .def("forward", [](Policy& p, const py::object& obs, const py::object& lengths) {
         auto [o, l] = observation_arrays(obs, lengths, p.element_size());
         const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.element_size()) : 0;
@@ -295,7 +304,7 @@ void init_learn(py::module_& m) {
         p.act(o.data(), l.data(), static_cast<int>(count), static_cast<int>(S), out.mutable_data());
         return out;
       }, py::arg("observations"), py::arg("lengths") = py::none(),
-         "Deterministic actions (..., 6) for every arm: an observation dict from VecEnv (-> (E, A, 6)) or "
+         "Deterministic actions (..., 6) for every arm (a mixture head: its likeliest component's mean): an observation dict from VecEnv (-> (E, A, 6)) or "
          "MultiArmEnv (-> (A, 6)), or observations (..., S, 107) and lengths.");
 }
 

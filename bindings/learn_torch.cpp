@@ -9,6 +9,7 @@
 
 #include "armada/learn/features.hpp"
 #include "armada/learn/networks.hpp"
+#include "armada/learn/policy.hpp"
 #include "armada/learn/sac.hpp"
 #include "feature_arrays.hpp"
 
@@ -92,9 +93,10 @@ torch::Tensor int_tensor(const py::dict& d, const char* key) {
 }
 
 // The actor's parameters by name, and its input feature bits under "features".
-py::dict named_arrays(armada::ActorImpl& module) {
+py::dict named_arrays(armada::ActorImpl& module, int components = 1) {
   py::dict d;
   d["features"] = armada::bindings::feature_bits_array(module.encoder->features);
+  d["components"] = armada::bindings::components_array(components);
   for (const auto& p : module.named_parameters()) {
     torch::Tensor v = p.value().detach().contiguous();
     std::vector<py::ssize_t> shape(v.sizes().begin(), v.sizes().end());
@@ -106,11 +108,30 @@ py::dict named_arrays(armada::ActorImpl& module) {
 }
 
 // Behaviour cloning of the actor's action mean (paper's "No RL (BC)" baseline and SAC's
-// optional warm start): mean-squared error to the expert's (clipped) actions, Adam.
+// optional warm start): mean-squared error to the expert's (clipped) actions, Adam. With a
+// mixture head (components > 1): the negative log-likelihood of the actions under the mixture.
 class BehaviourCloning {
  public:
   BehaviourCloning(int hidden, const std::vector<int>& widths, double lr, std::uint64_t seed,
-                   const std::vector<std::string>& feature_names) {
+                   const std::vector<std::string>& feature_names, int components, double min_variance,
+                   double max_variance)
+      : components_(components), min_variance_(min_variance), max_variance_(max_variance) {
+    if (hidden < 1 || widths.empty()) throw py::value_error("expected hidden >= 1 and at least one MLP width");
+    for (int w : widths) {
+      if (w < 1) throw py::value_error("expected positive MLP widths");
+    }
+    if (components < 1 || components > armada::kMaxComponents) {
+      throw py::value_error("expected 1 to " + std::to_string(armada::kMaxComponents) + " components");
+    }
+    if (components > 1 && widths.back() != 13 * components) {
+      throw py::value_error("a mixture head of " + std::to_string(components) + " components needs " +
+                            std::to_string(13 * components) + " outputs (the last width), got " +
+                            std::to_string(widths.back()));
+    }
+    if (components == 1 && widths.back() < 6) throw py::value_error("expected at least 6 outputs (the action mean)");
+    if (components > 1 && !(min_variance > 0 && max_variance >= min_variance)) {
+      throw py::value_error("expected 0 < min_variance <= max_variance");
+    }
     torch::manual_seed(seed);
     actor_ = armada::Actor(107, hidden, widths, armada::features::parse(feature_names));
     optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(), torch::optim::AdamOptions(lr));
@@ -128,17 +149,20 @@ class BehaviourCloning {
     auto seq = torch::from_blob(const_cast<float*>(s.data()), {s.shape(0), s.shape(1), s.shape(2)}, torch::kFloat32);
     auto len = torch::from_blob(const_cast<std::int32_t*>(l.data()), {l.shape(0)}, torch::kInt32);
     auto target = torch::from_blob(const_cast<float*>(a.data()), {a.shape(0), 6}, torch::kFloat32).clamp(-1, 1);
-    auto mean = actor_->forward(seq, len).slice(1, 0, 6);
-    auto loss = torch::mse_loss(mean, target);
+    auto out = actor_->forward(seq, len);
+    auto loss = components_ > 1 ? armada::mixture_nll(out, target, components_, min_variance_, max_variance_)
+                                : torch::mse_loss(out.slice(1, 0, 6), target);
     optimizer_->zero_grad();
     loss.backward();
     optimizer_->step();
     return loss.item<double>();
   }
 
-  py::dict arrays() { return named_arrays(*actor_); }
+  py::dict arrays() { return named_arrays(*actor_, components_); }
 
  private:
+  int components_ = 1;
+  double min_variance_ = 0, max_variance_ = 0;
   armada::Actor actor_{nullptr};
   std::unique_ptr<torch::optim::Adam> optimizer_;
 };
@@ -152,13 +176,18 @@ PYBIND11_MODULE(_learn, m) {
       .def("forward", &TorchActor::forward, py::arg("sequences"), py::arg("lengths"),
            "Outputs (N, 12) for sequences (N, S, 107) with lengths (N,) >= 1 (packed LSTM).");
   py::class_<BehaviourCloning>(m, "BehaviourCloning",
-                               "Behaviour cloning of the actor's action mean: MSE to expert actions, Adam.")
-      .def(py::init<int, const std::vector<int>&, double, std::uint64_t, const std::vector<std::string>&>(),
+                               "Behaviour cloning of the actor: MSE of its action mean to expert actions, or "
+                               "with a mixture head the actions' negative log-likelihood; Adam.")
+      .def(py::init<int, const std::vector<int>&, double, std::uint64_t, const std::vector<std::string>&, int,
+                    double, double>(),
            py::arg("hidden") = 256, py::arg("widths") = std::vector<int>{128, 64, 12}, py::arg("lr") = 1e-3,
-           py::arg("seed") = 0, py::arg("features") = std::vector<std::string>{},
-           "``features`` names the input features the network derives from each element (armada.INPUT_FEATURES).")
+           py::arg("seed") = 0, py::arg("features") = std::vector<std::string>{}, py::arg("components") = 1,
+           py::arg("min_variance") = 1e-4, py::arg("max_variance") = 0.1,
+           "``features`` names the input features the network derives from each element (armada.INPUT_FEATURES). "
+           "``components`` > 1 makes the head a mixture of that many Gaussians (the last width must then be "
+           "13 * components), fitted by likelihood with variances in [min_variance, max_variance].")
       .def("update", &BehaviourCloning::update, py::arg("sequences"), py::arg("lengths"), py::arg("actions"),
-           "One gradient step on a batch; returns the loss.")
+           "One gradient step on a batch; returns the loss (MSE, or the mixture's mean negative log-likelihood).")
       .def("arrays", &BehaviourCloning::arrays, "The actor's weights (armada.Policy.from_arrays names).");
   py::class_<armada::SacOptions>(m, "SacOptions", "Options of the SAC learner (defaults: the paper's).")
       .def(py::init<>())

@@ -68,6 +68,14 @@ RUNS = {
                                                        {"features": REL, "hidden": 256, "dagger_rounds": 4,
                                                         "shortcut": True, "attempts": 4, "dagger_safety": 0.01,
                                                         "_dagger": True}),
+    "relative-dagger-shortcut-h256-best4-mix4": ("relative + DAgger, shortest of 4 shortcut paths, LSTM 256, a mixture "
+                                                 "head of 4 Gaussians fitted by likelihood",
+                                                 {"features": REL, "hidden": 256, "dagger_rounds": 4,
+                                                  "shortcut": True, "attempts": 4, "components": 4, "_dagger": True}),
+    "relative-dagger-shortcut-h256-best4-mix8": ("relative + DAgger, shortest of 4 shortcut paths, LSTM 256, a mixture "
+                                                 "head of 8 Gaussians fitted by likelihood",
+                                                 {"features": REL, "hidden": 256, "dagger_rounds": 4,
+                                                  "shortcut": True, "attempts": 4, "components": 8, "_dagger": True}),
     "relative-dagger-shortcut-h256-best8": ("relative + DAgger, shortest of 8 shortcut paths, LSTM 256",
                                             {"features": REL, "hidden": 256, "dagger_rounds": 4, "shortcut": True,
                                              "attempts": 8, "_dagger": True}),
@@ -117,6 +125,7 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
            opts.dagger_updates, "hidden": opts.hidden, "features": list(opts.features),
            "dagger_rounds": opts.dagger_rounds, "buffer": opts.buffer, "attempts": opts.attempts,
            "arm_priority": opts.arm_priority, "clearance": opts.clearance, "dagger_safety": opts.dagger_safety,
+           "components": opts.components,
            "transitions": report["demonstrations"]["transitions"],
            "dagger_demos": sum(d["stored"] for d in report["dagger"]),
            "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,

@@ -72,6 +72,15 @@ class BCOptions:
     features: tuple = ()
     """Input features the network derives from each element (names from
     ``armada.INPUT_FEATURES``; empty: the paper's raw 107 floats)."""
+    components: int = 1
+    """Gaussians in the action head. 1: the paper's head, cloned by squared error (its mean
+    averages the expert's answers where they differ); K > 1: a mixture of K Gaussians fitted by
+    likelihood, whose policy acts on its likeliest component's mean, so that two ways around a
+    neighbour stay two answers. The last of ``widths`` is then replaced by 13 K."""
+    min_variance: float = 1e-4
+    """With ``components`` > 1: the least variance of a component (rad^2)."""
+    max_variance: float = 0.1
+    """With ``components`` > 1: the largest variance of a component (rad^2)."""
 
 
 def plan_demonstrations(source, keys, config: "_core.EnvConfig", threads: int = 2, shortcut: bool = False,
@@ -172,13 +181,19 @@ def train_bc(tasks: TaskSet, options: BCOptions | None = None, config=None, prog
     except ImportError as e:
         raise ImportError("behaviour cloning needs armada._learn (build with libtorch-dev installed)") from e
     o = options or BCOptions()
+    if not 1 <= int(o.components) <= 64:
+        raise ValueError(f"components must be in [1, 64], got {o.components}")
     buffer = _core.ReplayBuffer(o.buffer, seed=o.seed)
     stats = collect_demonstrations(tasks, buffer, threads=o.threads, config=config, progress=progress,
                                    shortcut=o.shortcut, clearance=o.clearance, attempts=o.attempts,
                                    arm_priority=o.arm_priority)
     if len(buffer) == 0:
         raise RuntimeError("no demonstrations: no task was solved")
-    trainer = _learn.BehaviourCloning(o.hidden, list(o.widths), o.lr, o.seed, list(o.features))
+    widths = list(o.widths)
+    if o.components > 1:
+        widths[-1] = 13 * int(o.components)
+    trainer = _learn.BehaviourCloning(o.hidden, widths, o.lr, o.seed, list(o.features), int(o.components),
+                                      float(o.min_variance), float(o.max_variance))
     log, rounds = [], []
     t0 = time.perf_counter()
     total = o.updates + o.dagger_rounds * o.dagger_updates

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <random>
 #include <stdexcept>
@@ -75,5 +76,70 @@ TEST(Policy, FilesRoundTripAndCorruptionIsRejected) {
   EXPECT_THROW(load_policy_weights(path), std::invalid_argument);
   PolicyWeights bad = w;
   bad.mlp_weights[0].resize(8, 3);
+  EXPECT_THROW(Policy{bad}, std::invalid_argument);
+}
+
+TEST(Policy, AMixtureHeadActsOnItsLikeliestComponentsMean) {
+  const int K = 3;
+  PolicyWeights w = PolicyWeights::random(24, {16}, 5, 0, K);
+  ASSERT_EQ(w.mlp_biases.back().size(), 13 * K);
+  const int count = 4, S = 3, I = w.input_size;
+  std::vector<float> obs(static_cast<size_t>(count) * S * I);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (float& x : obs) x = u(rng);
+  std::vector<std::int32_t> len{3, 1, 2, 3};
+  for (int winner = 0; winner < K; ++winner) {
+    // The last layer's logit biases decide: the winner's saturates at +1, the others' at -1.
+    for (int k = 0; k < K; ++k) w.mlp_biases.back()[12 * K + k] = k == winner ? 50.0f : -50.0f;
+    Policy policy(w);
+    EXPECT_EQ(policy.components(), K);
+    std::vector<float> out(static_cast<size_t>(count) * 13 * K);
+    policy.forward(obs.data(), len.data(), count, S, out.data());
+    std::vector<double> actions(count * 6);
+    policy.act(obs.data(), len.data(), count, S, actions.data());
+    for (int a = 0; a < count; ++a) {
+      for (int j = 0; j < 6; ++j) {
+        EXPECT_FLOAT_EQ(static_cast<float>(actions[a * 6 + j]), out[a * 13 * K + 6 * winner + j])
+            << "winner " << winner << " arm " << a << " joint " << j;
+      }
+    }
+  }
+  // The component means differ, so acting on another component would have shown above.
+  Policy policy(w);
+  std::vector<float> out(static_cast<size_t>(count) * 13 * K);
+  policy.forward(obs.data(), len.data(), count, S, out.data());
+  EXPECT_GT(std::abs(out[0] - out[6]), 1e-4f);
+}
+
+TEST(Policy, MixtureFilesKeepTheirComponentsAndBadHeadsAreRefused) {
+  const std::string path = ::testing::TempDir() + "/armada_policy_mixture.policy";
+  auto version_of = [&](const std::string& p) {
+    std::ifstream f(p, std::ios::binary);
+    char bytes[12];
+    f.read(bytes, 12);
+    std::uint32_t v;
+    std::memcpy(&v, bytes + 8, 4);
+    return v;
+  };
+  const PolicyWeights mix = PolicyWeights::random(16, {8}, 6, 0, 5);
+  save_policy_weights(mix, path);
+  EXPECT_EQ(version_of(path), 3u);
+  const PolicyWeights back = load_policy_weights(path);
+  EXPECT_EQ(back.components, 5);
+  EXPECT_EQ(back.mlp_weights.back(), mix.mlp_weights.back());
+  EXPECT_EQ(Policy(back).output_size(), 65);
+  // A one-Gaussian head keeps the version 2 format.
+  save_policy_weights(PolicyWeights::random(16, {8}, 6), path);
+  EXPECT_EQ(version_of(path), 2u);
+  EXPECT_EQ(load_policy_weights(path).components, 1);
+  std::remove(path.c_str());
+
+  EXPECT_THROW(PolicyWeights::random(16, {8}, 6, 0, 0), std::invalid_argument);
+  EXPECT_THROW(PolicyWeights::random(16, {8}, 6, 0, kMaxComponents + 1), std::invalid_argument);
+  PolicyWeights bad = mix;
+  bad.components = 4;  // 65 outputs are not a 4-component head's 52
+  EXPECT_THROW(Policy{bad}, std::invalid_argument);
+  bad.components = 0;
   EXPECT_THROW(Policy{bad}, std::invalid_argument);
 }

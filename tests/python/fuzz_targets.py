@@ -138,6 +138,9 @@ class _Files:
             elif kind == "policy":
                 path = os.path.join(d, "x.armadapl")
                 armada.Policy.random(hidden=8, mlp=[8, 12], seed=0).save(path)
+            elif kind == "policy_mixture":  # version 3: a mixture head
+                path = os.path.join(d, "x.armadapl")
+                armada.Policy.random(hidden=8, mlp=[8], seed=0, components=3).save(path)
             elif kind == "replay":
                 path = os.path.join(d, "x.bin")
                 buf = armada._core.ReplayBuffer(100, seed=0)
@@ -171,7 +174,7 @@ def taskset_load(data) -> str:
 
 
 def policy_load(data) -> str:
-    return _load_mutated(data, "policy", armada.Policy.load)
+    return _load_mutated(data, data.draw(st.sampled_from(["policy", "policy_mixture"])), armada.Policy.load)
 
 
 def replay_load(data) -> str:
@@ -216,7 +219,8 @@ def path_to_actions(data) -> str:
 
 
 def policy_forward(data) -> str:
-    policy = armada.Policy.random(hidden=8, mlp=[8, 12], seed=0)
+    mixture = data.draw(st.booleans())
+    policy = armada.Policy.random(hidden=8, mlp=[8] if mixture else [8, 12], seed=0, components=3 if mixture else 1)
     shapes = st.one_of(st.tuples(st.integers(0, 3), st.integers(0, 4), st.sampled_from([107, 106, 108])),
                        hnp.array_shapes(min_dims=0, max_dims=4, max_side=5))
     obs = data.draw(arrays(shapes))
@@ -225,7 +229,8 @@ def policy_forward(data) -> str:
         lengths = data.draw(hnp.arrays(np.int32, obs.shape[:-2], elements=st.integers(0 if S == 0 else 1, max(S, 1))))
     else:
         lengths = data.draw(arrays(hnp.array_shapes(min_dims=0, max_dims=2, max_side=4)))
-    return rejected_properly(lambda: policy.forward(obs, lengths))
+    act = data.draw(st.booleans())
+    return rejected_properly(lambda: policy.act(obs, lengths) if act else policy.forward(obs, lengths))
 
 
 _SAFETY_OBS = None

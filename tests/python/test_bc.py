@@ -79,6 +79,75 @@ def test_behaviour_cloning_fits_a_batch_and_exports_to_the_eigen_policy():
                                actor.forward(batch["obs"], batch["length"]), atol=1e-5)
 
 
+def _two_answer_batch(rng, n=256):
+    """One observation, two expert answers: joint 0 moves +0.3 or -0.3 rad (as two ways round a
+    neighbour would), joint 1 always 0.1."""
+    obs = np.zeros((n, 1, 107), np.float32)
+    obs[:, 0] = np.random.default_rng(0).normal(size=107).astype(np.float32) * 0.1
+    actions = np.zeros((n, 6), np.float32)
+    actions[:, 0] = np.where(rng.random(n) < 0.5, 0.3, -0.3)
+    actions[:, 1] = 0.1
+    return obs, np.ones(n, np.int32), actions
+
+
+def test_a_mixture_clone_keeps_two_answers_where_the_squared_error_averages_them(tmp_path):
+    learn.set_num_threads(1)
+    rng = np.random.default_rng(1)
+    acted = {}
+    for k in (1, 4):
+        bc = learn.BehaviourCloning(hidden=32, widths=[64, 12 if k == 1 else 13 * k], lr=3e-3, seed=0, components=k)
+        for _ in range(400):
+            bc.update(*_two_answer_batch(rng))
+        policy = armada.Policy.from_arrays(bc.arrays())
+        assert policy.components == k and policy.output_size == (12 if k == 1 else 52)
+        obs, length, _ = _two_answer_batch(rng, 4)
+        acted[k] = policy.act(obs, length)
+        # The file keeps the head.
+        policy.save(str(tmp_path / f"k{k}.armadapl"))
+        back = armada.Policy.load(str(tmp_path / f"k{k}.armadapl"))
+        assert back.components == k
+        np.testing.assert_array_equal(back.act(obs, length), acted[k])
+    assert abs(acted[1][0, 0]) < 0.1  # the mean of +0.3 and -0.3: neither answer
+    assert abs(abs(acted[4][0, 0]) - 0.3) < 0.03  # one of the two answers
+    np.testing.assert_allclose(acted[4][:, 1], 0.1, atol=0.02)
+
+
+def test_the_mixture_loss_is_the_actions_negative_log_likelihood():
+    learn.set_num_threads(1)
+    k, lo, hi = 3, 1e-3, 0.2
+    bc = learn.BehaviourCloning(hidden=16, widths=[16, 13 * k], lr=1e-3, seed=2, components=k, min_variance=lo,
+                                max_variance=hi)
+    obs, length, actions = _two_answer_batch(np.random.default_rng(3), 32)
+    out = learn.TorchActor(bc.arrays()).forward(obs, length).astype(np.float64)
+    mean = out[:, :6 * k].reshape(-1, k, 6)
+    var = lo + (hi - lo) * 0.5 * (out[:, 6 * k:12 * k].reshape(-1, k, 6) + 1)
+    logits = 10.0 * out[:, 12 * k:]
+    log_w = logits - np.log(np.exp(logits).sum(1, keepdims=True))
+    log_density = (-0.5 * ((actions[:, None] - mean) ** 2 / var + np.log(var) + np.log(2 * np.pi))).sum(2)
+    expected = -np.log(np.exp(log_w + log_density).sum(1)).mean()
+    assert bc.update(obs, length, actions) == pytest.approx(expected, rel=1e-4)
+
+
+def test_bad_mixture_heads_are_refused():
+    with pytest.raises(ValueError, match="52 outputs"):
+        learn.BehaviourCloning(hidden=8, widths=[8, 12], components=4)
+    with pytest.raises(ValueError, match="components"):
+        learn.BehaviourCloning(hidden=8, widths=[8, 12], components=0)
+    with pytest.raises(ValueError, match="variance"):
+        learn.BehaviourCloning(hidden=8, widths=[8, 26], components=2, min_variance=0.0)
+    from armada.bc import BCOptions, train_bc
+    with pytest.raises(ValueError, match="components"):
+        train_bc(armada.generate_tasks(2, arms=1, seed=0), BCOptions(components=0), progress=False)
+    arrays = armada.Policy.random(hidden=8, mlp=[8], components=2).arrays()
+    arrays["components"] = np.array([3])
+    with pytest.raises(ValueError, match="mixture head of 3 components"):
+        armada.Policy.from_arrays(arrays)
+    options = learn.SacOptions()
+    options.actor_widths = [32, 26]
+    with pytest.raises(ValueError, match="last actor width 12"):
+        learn.Sac(options)
+
+
 def test_sac_update_learns_on_a_fixed_batch_and_exports_the_actor():
     learn.set_num_threads(1)
     tasks = armada.generate_tasks(8, arms=(1, 2), seed=6)

@@ -18,6 +18,7 @@ namespace {
 
 constexpr char kMagic[8] = {'A', 'R', 'M', 'A', 'D', 'A', 'P', 'L'};
 constexpr std::uint32_t kVersion = 2;
+constexpr std::uint32_t kMixtureVersion = 3;  // adds the head's components to version 2's header
 
 [[noreturn]] void fail(const std::string& what) { throw std::invalid_argument("policy: " + what); }
 
@@ -36,9 +37,18 @@ void for_each_array(W& w, F&& f) {
 
 }  // namespace
 
+int PolicyWeights::head_outputs(int components) {
+  if (components < 1 || components > kMaxComponents) {
+    fail("expected 1 to " + std::to_string(kMaxComponents) + " components in the action head, got " +
+         std::to_string(components));
+  }
+  return components == 1 ? 12 : 13 * components;
+}
+
 PolicyWeights PolicyWeights::random(int hidden, const std::vector<int>& mlp, std::uint64_t seed,
-                                    std::uint32_t features) {
+                                    std::uint32_t features, int components) {
   PolicyWeights w;
+  w.components = components;
   w.hidden = hidden;
   w.features = features;
   w.input_size = obs::kElementSize + features::extra_size(features);
@@ -58,7 +68,7 @@ PolicyWeights PolicyWeights::random(int hidden, const std::vector<int>& mlp, std
   fill(w.bias_hh.data(), w.bias_hh.size(), hidden);
   int in = hidden;
   std::vector<int> widths = mlp;
-  widths.push_back(12);
+  widths.push_back(head_outputs(components));
   for (int out : widths) {
     w.mlp_weights.emplace_back(out, in);
     w.mlp_biases.emplace_back(out);
@@ -88,7 +98,14 @@ void PolicyWeights::validate() const {
     }
     in = mlp_weights[k].rows();
   }
-  if (in < 6) fail("expected at least 6 outputs (the action mean)");
+  if (components < 1 || components > kMaxComponents) {
+    fail("expected 1 to " + std::to_string(kMaxComponents) + " components in the action head");
+  }
+  if (components == 1 && in < 6) fail("expected at least 6 outputs (the action mean)");
+  if (components > 1 && in != 13L * components) {
+    fail("a mixture head of " + std::to_string(components) + " components has " + std::to_string(13 * components) +
+         " outputs, got " + std::to_string(in));
+  }
 }
 
 int PolicyWeights::element_size() const {
@@ -121,12 +138,17 @@ PolicyWeights load_policy_weights(const std::string& path) {
   }
   std::uint32_t version, input, hidden, layers;
   take(&version, 4);
-  if (version != 1 && version != kVersion) fail("unsupported policy file version " + std::to_string(version));
+  if (version < 1 || version > kMixtureVersion) fail("unsupported policy file version " + std::to_string(version));
   take(&input, 4);
   take(&hidden, 4);
   take(&layers, 4);
   std::uint32_t feature_bits = 0;
   if (version >= 2) take(&feature_bits, 4);
+  std::uint32_t components = 1;
+  if (version >= 3) take(&components, 4);
+  if (components == 0 || components > static_cast<std::uint32_t>(kMaxComponents)) {
+    fail(path + " has an implausible number of head components");
+  }
   if (input == 0 || hidden == 0 || layers == 0 || layers > 64 || hidden > 65536 || input > 65536) {
     fail(path + " has implausible sizes");
   }
@@ -146,6 +168,7 @@ PolicyWeights load_policy_weights(const std::string& path) {
   PolicyWeights w;
   w.input_size = static_cast<int>(input);
   w.features = feature_bits;
+  w.components = static_cast<int>(components);
   w.hidden = static_cast<int>(hidden);
   w.weight_ih.resize(4 * hidden, input);
   w.weight_hh.resize(4 * hidden, hidden);
@@ -179,10 +202,16 @@ void save_policy_weights(const PolicyWeights& w, const std::string& path) {
     bytes.insert(bytes.end(), c, c + n);
   };
   put(kMagic, 8);
-  const std::uint32_t header[5] = {kVersion, static_cast<std::uint32_t>(w.input_size),
+  // A single-Gaussian head keeps version 2, so that such files stay readable by earlier builds.
+  const bool mixture = w.components > 1;
+  const std::uint32_t header[5] = {mixture ? kMixtureVersion : kVersion, static_cast<std::uint32_t>(w.input_size),
                                    static_cast<std::uint32_t>(w.hidden),
                                    static_cast<std::uint32_t>(w.mlp_weights.size()), w.features};
   put(header, sizeof(header));
+  if (mixture) {
+    const auto components = static_cast<std::uint32_t>(w.components);
+    put(&components, 4);
+  }
   for (const auto& m : w.mlp_weights) {
     const std::uint32_t shape[2] = {static_cast<std::uint32_t>(m.rows()), static_cast<std::uint32_t>(m.cols())};
     put(shape, sizeof(shape));
@@ -325,8 +354,15 @@ void Policy::act(const float* observations, const std::int32_t* lengths, int cou
                  double* actions) {
   out_.resize(count, output_size());
   forward(observations, lengths, count, seq_capacity, out_.data());
+  const int K = w_.components;
   for (int a = 0; a < count; ++a) {
-    for (int k = 0; k < 6; ++k) actions[a * 6 + k] = out_(a, k);
+    // A mixture acts on its most likely component's mean (logits follow the means and spreads;
+    // the scale does not change which is largest). The first such component wins ties.
+    int best = 0;
+    for (int k = 1; k < K; ++k) {
+      if (out_(a, 12 * K + k) > out_(a, 12 * K + best)) best = k;
+    }
+    for (int j = 0; j < 6; ++j) actions[a * 6 + j] = out_(a, 6 * best + j);
   }
 }
 

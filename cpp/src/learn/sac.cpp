@@ -37,6 +37,9 @@ torch::Tensor CriticImpl::forward(const torch::Tensor& sequences, const torch::T
 }
 
 Sac::Sac(const SacOptions& o) : options_(o) {
+  if (o.actor_widths.empty() || o.actor_widths.back() != 12) {
+    throw std::invalid_argument("sac: expected the last actor width 12 (6 means, 6 variances; SAC has no mixture head)");
+  }
   torch::manual_seed(static_cast<std::uint64_t>(o.seed));
   actor_ = Actor(107, o.hidden, o.actor_widths, o.features);
   q1_ = Critic(107, o.hidden, o.critic_widths, o.critic_layer_norm, o.features);

@@ -45,4 +45,12 @@ struct ActorImpl : torch::nn::Module {
 };
 TORCH_MODULE(Actor);
 
+/// Mean negative log-likelihood of `actions` (N, 6) under the mixture heads `outputs`
+/// (N, 13 K; the layout of learn/policy.hpp's PolicyWeights: K means, K spreads mapped onto
+/// variances in [min_variance, max_variance], K logits scaled by kMixtureLogitScale). Cloning
+/// by likelihood lets the head keep several answers for one observation where a squared error
+/// averages them. Throws std::invalid_argument for bad shapes or variances.
+torch::Tensor mixture_nll(const torch::Tensor& outputs, const torch::Tensor& actions, int components,
+                          double min_variance, double max_variance);
+
 }  // namespace armada

@@ -18,6 +18,11 @@ namespace armada {
 /// weight_hh (4H x H), both biases (4H); layer k of the MLP maps x to tanh(W_k x + b_k).
 /// With input features (learn/features.hpp), each element is extended by its features before
 /// the LSTM, whose input is then 107 + features::extra_size(features) floats.
+///
+/// A mixture head (`components` = K > 1) outputs K Gaussians instead of one: 13 K outputs, the
+/// K means (6 each, component-major) first, then the K spreads (6 each), then K mixture logits
+/// (each kMixtureLogitScale times its tanh output). The deterministic action is the mean of the
+/// component with the largest logit: one of the answers the network holds, never their average.
 struct PolicyWeights {
   /// LSTM input floats: the element's, plus its features'.
   int input_size = 107;
@@ -35,21 +40,34 @@ struct PolicyWeights {
   std::vector<Eigen::MatrixXf> mlp_weights;
   /// MLP biases.
   std::vector<Eigen::VectorXf> mlp_biases;
+  /// Gaussians in the action head: 1 (the paper's: 12 outputs, the first 6 the mean) or K > 1
+  /// (a mixture: 13 K outputs, see above).
+  int components = 1;
 
   /// Random weights (uniform in +-1/sqrt(fan_in), as PyTorch initialises), for tests and
-  /// benchmarks. `mlp` lists the hidden MLP widths; the output has 12 units; `features` are
-  /// the input feature bits.
+  /// benchmarks. `mlp` lists the hidden MLP widths; the output has head_outputs(components) units
+  /// (12 for the paper's head); `features` are the input feature bits.
   static PolicyWeights random(int hidden, const std::vector<int>& mlp, std::uint64_t seed,
-                              std::uint32_t features = 0);
+                              std::uint32_t features = 0, int components = 1);
+  /// Outputs of an action head of `components` Gaussians: 12 for one, 13 per component for a
+  /// mixture. Throws std::invalid_argument for components < 1 or > kMaxComponents.
+  static int head_outputs(int components);
   /// Throws std::invalid_argument when the shapes do not chain.
   void validate() const;
   /// Floats per observation element (input_size less the features').
   int element_size() const;
 };
 
+/// The scale of a mixture head's logits: logit = kMixtureLogitScale * tanh(output), so that
+/// mixture weights can differ by up to e^(2 * kMixtureLogitScale).
+constexpr float kMixtureLogitScale = 10.0f;
+/// The most Gaussians an action head may hold.
+constexpr int kMaxComponents = 64;
+
 /// Reads and writes policy files. Format (little endian): the 8 bytes "ARMADAPL", uint32
-/// version (2), uint32 input_size, uint32 hidden, uint32 number of MLP layers, uint32 feature
-/// bits (absent in version 1 files, which have none; both versions load), then per layer
+/// version (2, or 3 for a mixture head), uint32 input_size, uint32 hidden, uint32 number of MLP
+/// layers, uint32 feature bits (absent in version 1 files, which have none), uint32 components
+/// (version 3 only; 1 in earlier versions; every version loads), then per layer
 /// uint32 (rows, cols); then float32 arrays in this order: weight_ih, weight_hh, bias_ih,
 /// bias_hh, and each MLP layer's weight then bias (row-major); then a uint32 CRC-32 of every
 /// byte before it.
@@ -70,10 +88,13 @@ class Policy {
   /// element_size()] for k < lengths[a] (the env's layout, see env/observation.hpp); writes
   /// outputs[a * output_size() + j]. Arms with length 0 get zero outputs.
   void forward(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, float* outputs);
-  /// Deterministic actions (count x 6, rad): the first 6 outputs of forward.
+  /// Deterministic actions (count x 6, rad): the first 6 outputs of forward, or with a mixture
+  /// head the mean of the component with the largest logit.
   void act(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, double* actions);
 
-  /// Outputs per arm (12 for the paper's network).
+  /// Gaussians in the action head (1: the paper's).
+  int components() const { return w_.components; }
+  /// Outputs per arm (12 for the paper's network, 13 per component for a mixture head).
   int output_size() const { return static_cast<int>(w_.mlp_biases.back().size()); }
   /// The weights.
   const PolicyWeights& weights() const { return w_; }
