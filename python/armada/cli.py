@@ -328,7 +328,8 @@ def _evaluate(args) -> int:
     try:
         result = evaluate(args.planner, args.tasks, policy=args.policy, out=args.out, threads=args.threads,
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
-                          progress=not args.quiet, ray_address=args.ray, safety=args.safety)
+                          progress=not args.quiet, ray_address=args.ray, safety=args.safety,
+                          safety_reach=args.safety_reach)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -412,6 +413,9 @@ def main(argv=None) -> int:
     ev.add_argument("--safety", type=float, default=None, metavar="CLEARANCE",
                     help="pass the planner's actions through the safety filter with this clearance in m "
                          "(armada.SafetyFilter; policy and baseline)")
+    ev.add_argument("--safety-reach", type=float, default=1.0, metavar="FRACTION",
+                    help="with --safety: the fraction of each action whose configuration the filter checks, "
+                         "in (0, 1] (1: the commanded target; the env's step covers about 0.215)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")

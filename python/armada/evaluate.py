@@ -238,32 +238,36 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
-def _shielded(runner, planner, safety):
-    """``runner`` behind a safety filter of clearance ``safety`` (m; None: as it is)."""
+def _shielded(runner, planner, safety, reach: float = 1.0):
+    """``runner`` behind a safety filter of clearance ``safety`` (m; None: as it is) that checks
+    the fraction ``reach`` of each action (:class:`armada.SafetyFilter`)."""
     if safety is None:
+        if float(reach) != 1.0:
+            raise ValueError("safety_reach needs a safety filter: give its clearance (safety=, --safety) too")
         return runner
     if planner == "birrt" or getattr(runner, "uses_env", False):
         raise ValueError("the safety filter takes a planner that acts on observations (a policy, the baseline), "
                          f"not {planner if isinstance(planner, str) else type(planner).__name__}")
-    from .safety import Shielded
-    return Shielded(runner, float(safety))
+    from .safety import SafetyFilter, Shielded
+    return Shielded(runner, SafetyFilter(clearance=float(safety), reach=float(reach)))
 
 
-def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety, indices: np.ndarray, threads: int,
-                  num_envs: int, seed: int) -> dict:
+def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety, reach: float, indices: np.ndarray,
+                  threads: int, num_envs: int, seed: int) -> dict:
     """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name,
     ``policy`` (None: the shipped policies, or a Policy's arrays), the safety filter's clearance
-    and the evaluation's seed."""
+    and reach, and the evaluation's seed."""
     if isinstance(policy, dict):
         policy = _core.Policy.from_arrays(policy)
     runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed)
-    runner = _shielded(runner, planner, safety)
+    runner = _shielded(runner, planner, safety, reach)
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
 
 
 def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
              chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
-             ray_address: str | None = None, safety: float | None = None) -> EvaluationResult:
+             ray_address: str | None = None, safety: float | None = None,
+             safety_reach: float = 1.0) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
@@ -275,7 +279,8 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     cluster, or an address; see :mod:`armada.distributed`) the chunks run as Ray tasks of
     ``threads`` CPUs each; the records are those of the local run (compute times aside). With
     ``safety`` (m) the planner's actions pass through a :class:`armada.SafetyFilter` of that
-    clearance (:class:`armada.Shielded`; "policy" and "baseline" only)."""
+    clearance (:class:`armada.Shielded`; "policy" and "baseline" only), checking the fraction
+    ``safety_reach`` of each action (``SafetyFilter(reach=)``; 1: the commanded target)."""
     if tasks is None:
         raise ValueError("expected a task set to evaluate")
     ts = _load_tasks(tasks)
@@ -284,14 +289,17 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     if chunk < 1 or threads < 1 or num_envs < 1:
         raise ValueError("expected chunk, threads and num_envs >= 1")
     runner, default_label = _make_planner(planner, policy, ts.dynamic, seed)
+    runner = _shielded(runner, planner, safety, safety_reach)
     if safety is not None:
-        runner = _shielded(runner, planner, safety)
-        default_label = f"{default_label} + safety filter ({float(safety) * 100:g} cm)"
+        reach = f", reach {float(safety_reach):g}" if float(safety_reach) != 1.0 else ""
+        default_label = f"{default_label} + safety filter ({float(safety) * 100:g} cm{reach})"
     label = label or default_label
     meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
             if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
     if safety is not None:
         meta["safety"] = float(safety)
+        if float(safety_reach) != 1.0:  # absent at the default, so earlier evaluations' manifests still match
+            meta["safety_reach"] = float(safety_reach)
     chunks_dir = None
     if out is not None:
         chunks_dir = Path(out) / "chunks"
@@ -345,7 +353,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         base = runner.planner if safety is not None else runner
         spec = base.arrays() if planner == "policy" and policy is not None else None
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
-                   shared=[(0, planner), (1, spec), (2, ts), (3, seed), (4, safety)])
+                   shared=[(0, planner), (1, spec), (2, ts), (3, seed), (4, safety), (5, float(safety_reach))])
     if bar is not None:
         bar.close()
     records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -179,6 +179,20 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
         armada.evaluate("birrt", armada.generate_tasks(2, arms=(2, 2), seed=1), safety=0.01, progress=False)
     r = armada.evaluate("baseline", armada.generate_tasks(4, arms=(2, 2), seed=1), safety=0.01, progress=False)
     assert "safety filter (1 cm)" in r.label
+    # The reach reaches the filter: the same episodes as a Shielded planner with that filter.
+    tasks = armada.generate_tasks(12, arms=(3, 3), seed=4)
+    short = armada.evaluate("baseline", tasks, safety=0.01, safety_reach=0.2, progress=False, threads=1)
+    assert "reach 0.2" in short.label and short.meta["safety_reach"] == 0.2
+    by_hand = armada.run_episodes(armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, reach=0.2)),
+                                  tasks, threads=1)
+    np.testing.assert_array_equal(short.records["steps"], by_hand["steps"])
+    np.testing.assert_array_equal(short.records["success"], by_hand["success"])
+    at_target = armada.evaluate("baseline", tasks, safety=0.01, progress=False, threads=1)
+    assert (at_target.records["steps"] != short.records["steps"]).any()  # these tasks tell the reaches apart
+    with pytest.raises(ValueError, match="safety_reach needs"):
+        armada.evaluate("baseline", tasks, safety_reach=0.5, progress=False)
+    with pytest.raises(ValueError):
+        armada.evaluate("baseline", tasks, safety=0.01, safety_reach=0.0, progress=False)
 
 
 def test_observation_parsers_take_empty_sequences():

@@ -69,7 +69,8 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
         "armada " + " ".join(gen + ["--out", "ray-tasks", "--ray"]),
         "armada " + " ".join(plan + ["--tasks", "ray-tasks", "--out", "ray-experts", "--ray"]),
         "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval", "--ray"]),
-        "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval-safe", "--safety", "0.01", "--ray"]),
+        "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval-safe", "--safety", "0.01", "--safety-reach", "0.43",
+                                 "--ray"]),
     ]), tmp_path)
     assert "generate-tasks (ray)" in r.stderr and "chunk" in r.stderr, "the bar counts chunks on Ray"
     assert cli.main(gen + ["--out", str(tmp_path / "tasks")]) == 0
@@ -82,10 +83,11 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
     remote = armada.EvaluationResult.load(str(tmp_path / "ray-eval"))
     for name in ("success", "collided", "truncated", "steps"):
         np.testing.assert_array_equal(remote.records[name], local.records[name], err_msg=name)
-    # The safety filter travels to the workers as its clearance.
-    local = armada.evaluate("baseline", str(tmp_path / "tasks"), chunk=20, threads=1, progress=False, safety=0.01)
+    # The safety filter travels to the workers as its clearance and reach.
+    local = armada.evaluate("baseline", str(tmp_path / "tasks"), chunk=20, threads=1, progress=False, safety=0.01,
+                            safety_reach=0.43)
     remote = armada.EvaluationResult.load(str(tmp_path / "ray-eval-safe"))
-    assert "safety filter (1 cm)" in remote.label
+    assert "safety filter (1 cm, reach 0.43)" in remote.label
     for name in ("success", "collided", "truncated", "steps"):
         np.testing.assert_array_equal(remote.records[name], local.records[name], err_msg=name)
 
