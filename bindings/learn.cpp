@@ -282,6 +282,13 @@ void init_learn(py::module_& m) {
                              "Gaussians in the action head: 1 (the paper's), or K > 1 for a mixture whose "
                              "outputs are K means, K spreads and K logits; act() takes the likeliest "
                              "component's mean.")
+      .def("set_sampling", &Policy::set_sampling, py::arg("temperature"), py::arg("seed") = 0,
+           "Sets act()'s sampling temperature and reseeds its random stream. 0 (the default): deterministic, "
+           "the likeliest component's mean. T > 0 with a mixture head: each arm draws its component with "
+           "probabilities softmax(logit / T) and acts on its mean, so that arms facing the same choice do not "
+           "all make the same one. A single-Gaussian head always acts on its mean. Not carried by arrays() or "
+           "files: a runtime setting.")
+      .def_property_readonly("temperature", &Policy::temperature, "act()'s sampling temperature (0: deterministic).")
       .def("forward", [](Policy& p, const py::object& obs, const py::object& lengths) {
         auto [o, l] = observation_arrays(obs, lengths, p.element_size());
         const py::ssize_t S = o.shape(o.ndim() - 2), count = S ? o.size() / (S * p.element_size()) : 0;

@@ -72,6 +72,10 @@ RUNS = {
                                                  "head of 4 Gaussians fitted by likelihood",
                                                  {"features": REL, "hidden": 256, "dagger_rounds": 4,
                                                   "shortcut": True, "attempts": 4, "components": 4, "_dagger": True}),
+    "relative-dagger-shortcut-h256-best4-mix2": ("relative + DAgger, shortest of 4 shortcut paths, LSTM 256, a mixture "
+                                                 "head of 2 Gaussians fitted by likelihood",
+                                                 {"features": REL, "hidden": 256, "dagger_rounds": 4,
+                                                  "shortcut": True, "attempts": 4, "components": 2, "_dagger": True}),
     "relative-dagger-shortcut-h256-best4-mix8": ("relative + DAgger, shortest of 4 shortcut paths, LSTM 256, a mixture "
                                                  "head of 8 Gaussians fitted by likelihood",
                                                  {"features": REL, "hidden": 256, "dagger_rounds": 4,

@@ -326,7 +326,16 @@ def _train(args) -> int:
 def _evaluate(args) -> int:
     from armada.evaluate import EvaluationResult, evaluate
     try:
-        result = evaluate(args.planner, args.tasks, policy=args.policy, out=args.out, threads=args.threads,
+        policy = args.policy
+        if args.temperature:
+            if args.planner != "policy" or policy is None:
+                raise ValueError("--temperature takes --planner policy and a --policy file (a mixture head)")
+            import armada
+            policy = armada.Policy.load(policy)
+            if policy.components < 2:
+                raise ValueError(f"--temperature samples a mixture head's components; {args.policy} has one Gaussian")
+            policy.set_sampling(args.temperature, 0)
+        result = evaluate(args.planner, args.tasks, policy=policy, out=args.out, threads=args.threads,
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
                           progress=not args.quiet, ray_address=args.ray, safety=args.safety,
                           safety_reach=args.safety_reach)
@@ -413,6 +422,9 @@ def main(argv=None) -> int:
     ev.add_argument("--safety", type=float, default=None, metavar="CLEARANCE",
                     help="pass the planner's actions through the safety filter with this clearance in m "
                          "(armada.SafetyFilter; policy and baseline)")
+    ev.add_argument("--temperature", type=float, default=0.0, metavar="T",
+                    help="with a mixture-head --policy: each arm draws its component at this temperature "
+                         "(Policy.set_sampling; 0: the likeliest, deterministic)")
     ev.add_argument("--safety-reach", type=float, default=1.0, metavar="FRACTION",
                     help="with --safety: the fraction of each action whose configuration the filter checks, "
                          "in (0, 1] (1: the commanded target; the env's step covers about 0.215)")

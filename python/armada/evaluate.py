@@ -233,6 +233,11 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
         return {"success": success, "collided": raw["success"] & raw["collided"],
                 "truncated": raw["success"] & ~raw["reached"] & ~raw["collided"], "steps": raw["steps"],
                 "compute_time": raw["seconds"]}
+    sampler = getattr(runner, "planner", runner)  # a Shielded planner's own
+    if isinstance(sampler, _core.Policy) and sampler.temperature > 0:
+        # A sampling policy restarts its stream at each chunk's seed: a rerun, a resumed chunk
+        # and a Ray worker draw the same components.
+        sampler.set_sampling(sampler.temperature, int(seed))
     from .baselines import run_episodes
     r = run_episodes(runner, sub, num_envs=num_envs, threads=threads)
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
@@ -258,7 +263,10 @@ def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety, reach
     ``policy`` (None: the shipped policies, or a Policy's arrays), the safety filter's clearance
     and reach, and the evaluation's seed."""
     if isinstance(policy, dict):
+        policy = dict(policy)
+        temperature = float(policy.pop("temperature", 0.0))
         policy = _core.Policy.from_arrays(policy)
+        policy.set_sampling(temperature, 0)
     runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed)
     runner = _shielded(runner, planner, safety, reach)
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
@@ -280,7 +288,9 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     ``threads`` CPUs each; the records are those of the local run (compute times aside). With
     ``safety`` (m) the planner's actions pass through a :class:`armada.SafetyFilter` of that
     clearance (:class:`armada.Shielded`; "policy" and "baseline" only), checking the fraction
-    ``safety_reach`` of each action (``SafetyFilter(reach=)``; 1: the commanded target)."""
+    ``safety_reach`` of each action (``SafetyFilter(reach=)``; 1: the commanded target). A policy
+    that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
+    so that reruns, resumed chunks and Ray workers draw the same."""
     if tasks is None:
         raise ValueError("expected a task set to evaluate")
     ts = _load_tasks(tasks)
@@ -289,6 +299,9 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     if chunk < 1 or threads < 1 or num_envs < 1:
         raise ValueError("expected chunk, threads and num_envs >= 1")
     runner, default_label = _make_planner(planner, policy, ts.dynamic, seed)
+    temperature = runner.temperature if isinstance(runner, _core.Policy) else 0.0
+    if temperature > 0:
+        default_label = f"{default_label}, sampled at T {temperature:g}"
     runner = _shielded(runner, planner, safety, safety_reach)
     if safety is not None:
         reach = f", reach {float(safety_reach):g}" if float(safety_reach) != 1.0 else ""
@@ -296,6 +309,8 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     label = label or default_label
     meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
             if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
+    if temperature > 0:  # absent when deterministic, so earlier evaluations' manifests still match
+        meta["temperature"] = float(temperature)
     if safety is not None:
         meta["safety"] = float(safety)
         if float(safety_reach) != 1.0:  # absent at the default, so earlier evaluations' manifests still match
@@ -352,6 +367,8 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         # is the policy _make_planner loaded or was given.
         base = runner.planner if safety is not None else runner
         spec = base.arrays() if planner == "policy" and policy is not None else None
+        if spec is not None and base.temperature > 0:
+            spec["temperature"] = base.temperature  # a runtime setting, not in the arrays
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
                    shared=[(0, planner), (1, spec), (2, ts), (3, seed), (4, safety), (5, float(safety_reach))])
     if bar is not None:

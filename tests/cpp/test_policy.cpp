@@ -143,3 +143,63 @@ TEST(Policy, MixtureFilesKeepTheirComponentsAndBadHeadsAreRefused) {
   bad.components = 0;
   EXPECT_THROW(Policy{bad}, std::invalid_argument);
 }
+
+TEST(Policy, SamplingDrawsMixtureComponentsByTheirWeights) {
+  const int K = 3;
+  PolicyWeights w = PolicyWeights::random(8, {8}, 7, 0, K);
+  // Logit outputs independent of the input: tanh(bias) for zero weights.
+  const float logits[K] = {0.10f, 0.0f, -0.05f};  // after the scale: 1.0, 0.0, -0.5
+  for (int k = 0; k < K; ++k) {
+    w.mlp_weights.back().row(12 * K + k).setZero();
+    w.mlp_biases.back()[12 * K + k] = std::atanh(logits[k]);
+  }
+  Policy policy(w);
+  const int count = 6000, S = 1, I = w.input_size;
+  std::vector<float> obs(static_cast<size_t>(count) * S * I, 0.1f);
+  std::vector<std::int32_t> len(count, 1);
+  std::vector<float> out(static_cast<size_t>(count) * 13 * K);
+  policy.forward(obs.data(), len.data(), count, S, out.data());
+  std::vector<double> actions(count * 6);
+  auto component_of = [&](int a) {
+    for (int k = 0; k < K; ++k) {
+      if (static_cast<float>(actions[a * 6]) == out[a * 13 * K + 6 * k]) return k;
+    }
+    return -1;
+  };
+  ASSERT_EQ(policy.temperature(), 0.0);
+  policy.act(obs.data(), len.data(), count, S, actions.data());
+  EXPECT_EQ(component_of(0), 0);  // deterministic: the largest logit
+
+  for (double T : {1.0, 2.0}) {
+    policy.set_sampling(T, 11);
+    policy.act(obs.data(), len.data(), count, S, actions.data());
+    std::vector<int> hits(K, 0);
+    for (int a = 0; a < count; ++a) {
+      const int k = component_of(a);
+      ASSERT_GE(k, 0) << "arm " << a << " acted on no component's mean";
+      ++hits[k];
+    }
+    double z = 0;
+    for (int k = 0; k < K; ++k) z += std::exp(kMixtureLogitScale * logits[k] / T);
+    for (int k = 0; k < K; ++k) {
+      const double p = std::exp(kMixtureLogitScale * logits[k] / T) / z;
+      const double sd = std::sqrt(p * (1 - p) / count);
+      EXPECT_NEAR(hits[k] / static_cast<double>(count), p, 4 * sd) << "T " << T << " component " << k;
+    }
+  }
+  // The same seed draws the same components.
+  std::vector<double> again(count * 6);
+  policy.set_sampling(2.0, 11);
+  policy.act(obs.data(), len.data(), count, S, again.data());
+  EXPECT_EQ(again, actions);
+  EXPECT_THROW(policy.set_sampling(-1.0, 0), std::invalid_argument);
+  EXPECT_THROW(policy.set_sampling(std::nan(""), 0), std::invalid_argument);
+
+  // A single-Gaussian head acts on its mean at any temperature.
+  Policy single(PolicyWeights::random(8, {8}, 7));
+  std::vector<float> out1(static_cast<size_t>(count) * 12);
+  single.forward(obs.data(), len.data(), 4, S, out1.data());
+  single.set_sampling(1.0, 3);
+  single.act(obs.data(), len.data(), 4, S, actions.data());
+  for (int j = 0; j < 6; ++j) EXPECT_FLOAT_EQ(static_cast<float>(actions[j]), out1[j]);
+}

@@ -257,3 +257,35 @@ def test_failure_modes_script_accounts_for_every_episode():
     assert sum(r["collisions"].values()) == round(r["collided"] * 12) > 0
     with pytest.raises(ValueError, match="one team size"):
         mod.failure_modes(armada.Policy.random(hidden=16), armada.generate_tasks(4, arms=(1, 2), seed=1))
+
+
+def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path):
+    from armada.evaluate import _remote_chunk
+    p = armada.Policy.random(hidden=16, mlp=[16], seed=1, components=3)
+    tasks = armada.generate_tasks(12, arms=(2, 2), seed=3)
+    det = armada.evaluate("policy", tasks, policy=p, progress=False, threads=1)
+    assert p.temperature == 0
+    p.set_sampling(1.0, 0)
+    a = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1)
+    b = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1)
+    assert "sampled at T 1" in a.label and a.meta["temperature"] == 1.0 and "temperature" not in det.meta
+    assert (a.records["steps"] != det.records["steps"]).any()  # the draws change the episodes
+    np.testing.assert_array_equal(a.records["steps"], b.records["steps"])  # each chunk restarts at its seed
+    # A Ray worker gets the temperature with the arrays and draws the same (chunk 1: tasks 4-7, seed 4).
+    spec = dict(p.arrays(), temperature=1.0)
+    remote = _remote_chunk("policy", spec, tasks, 0, None, 1.0, np.arange(4, 8), 1, 16, 4)
+    np.testing.assert_array_equal(remote["steps"], a.records["steps"][4:8])
+    with pytest.raises(ValueError, match="temperature"):
+        p.set_sampling(-0.5)
+    # The CLI samples only a mixture head.
+    from armada import cli
+    tasks.save(str(tmp_path / "t.tasks"))
+    armada.Policy.random(hidden=8, mlp=[8]).save(str(tmp_path / "one.armadapl"))
+    p.save(str(tmp_path / "mix.armadapl"))
+    common = ["evaluate", "--tasks", str(tmp_path / "t.tasks"), "--quiet", "--threads", "1"]
+    assert cli.main(common + ["--policy", str(tmp_path / "one.armadapl"), "--temperature", "1",
+                              "--out", str(tmp_path / "e1")]) == 2
+    assert cli.main(common + ["--policy", str(tmp_path / "mix.armadapl"), "--temperature", "1", "--chunk", "4",
+                              "--out", str(tmp_path / "e2")]) == 0
+    np.testing.assert_array_equal(armada.EvaluationResult.load(str(tmp_path / "e2")).records["steps"],
+                                  a.records["steps"])

@@ -355,6 +355,7 @@ void Policy::act(const float* observations, const std::int32_t* lengths, int cou
   out_.resize(count, output_size());
   forward(observations, lengths, count, seq_capacity, out_.data());
   const int K = w_.components;
+  std::vector<double> weight(static_cast<size_t>(K));
   for (int a = 0; a < count; ++a) {
     // A mixture acts on its most likely component's mean (logits follow the means and spreads;
     // the scale does not change which is largest). The first such component wins ties.
@@ -362,8 +363,34 @@ void Policy::act(const float* observations, const std::int32_t* lengths, int cou
     for (int k = 1; k < K; ++k) {
       if (out_(a, 12 * K + k) > out_(a, 12 * K + best)) best = k;
     }
+    if (temperature_ > 0 && K > 1 && lengths[a] > 0) {
+      // Draw the component: weights exp((logit_k - logit_best) / T), the largest 1.
+      double total = 0;
+      for (int k = 0; k < K; ++k) {
+        weight[k] = std::exp(kMixtureLogitScale * (out_(a, 12 * K + k) - out_(a, 12 * K + best)) / temperature_);
+        total += weight[k];
+      }
+      double u = std::uniform_real_distribution<double>(0.0, total)(rng_);
+      int pick = K - 1;
+      for (int k = 0; k < K; ++k) {
+        if (u < weight[k]) {
+          pick = k;
+          break;
+        }
+        u -= weight[k];
+      }
+      best = pick;
+    }
     for (int j = 0; j < 6; ++j) actions[a * 6 + j] = out_(a, 6 * best + j);
   }
+}
+
+void Policy::set_sampling(double temperature, std::uint64_t seed) {
+  if (!(temperature >= 0) || !std::isfinite(temperature)) {
+    throw std::invalid_argument("policy: expected a finite sampling temperature >= 0");
+  }
+  temperature_ = temperature;
+  rng_.seed(seed);
 }
 
 }  // namespace armada

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -88,9 +89,18 @@ class Policy {
   /// element_size()] for k < lengths[a] (the env's layout, see env/observation.hpp); writes
   /// outputs[a * output_size() + j]. Arms with length 0 get zero outputs.
   void forward(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, float* outputs);
-  /// Deterministic actions (count x 6, rad): the first 6 outputs of forward, or with a mixture
-  /// head the mean of the component with the largest logit.
+  /// Actions (count x 6, rad): the first 6 outputs of forward, or with a mixture head the mean
+  /// of the component with the largest logit. With a sampling temperature T > 0 (set_sampling)
+  /// a mixture head instead draws each arm's component, with probabilities softmax(logit / T),
+  /// and takes its mean: the arms of a team that face the same choice no longer all make the
+  /// same one, which breaks deadlocks. A single-Gaussian head always acts on its mean.
   void act(const float* observations, const std::int32_t* lengths, int count, int seq_capacity, double* actions);
+  /// Sets the sampling temperature of act (0: deterministic, the default; > 0: draw mixture
+  /// components) and reseeds its random stream. Throws std::invalid_argument for a negative or
+  /// non-finite temperature.
+  void set_sampling(double temperature, std::uint64_t seed);
+  /// The sampling temperature (0: deterministic).
+  double temperature() const { return temperature_; }
 
   /// Gaussians in the action head (1: the paper's).
   int components() const { return w_.components; }
@@ -111,6 +121,8 @@ class Policy {
   Eigen::VectorXf bias_;  // bias_ih + bias_hh
   RowMatrix x_, xproj_, h_, c_, gates_, layer_a_, layer_b_, out_;
   std::vector<int> order_;
+  double temperature_ = 0;
+  std::mt19937_64 rng_{0};
 };
 
 }  // namespace armada
