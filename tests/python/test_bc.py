@@ -289,3 +289,21 @@ def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path)
                               "--out", str(tmp_path / "e2")]) == 0
     np.testing.assert_array_equal(armada.EvaluationResult.load(str(tmp_path / "e2")).records["steps"],
                                   a.records["steps"])
+
+
+def test_team_gap_script_replays_the_expert_and_runs_the_policy_among_it(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).resolve().parents[2] / "scripts" / "team_gap.py"
+    out = tmp_path / "gap.jsonl"
+    subprocess.run([sys.executable, str(script), "--arms", "2-3", "--tasks", "6", "--attempts", "1", "--out", str(out)],
+                   check=True, capture_output=True)
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["arms"] for r in rows] == [2, 3]
+    for r in rows:
+        # Replaying a demonstration that reached its targets reaches them again: the harness
+        # steps the env exactly as the demonstration was recorded.
+        assert r["demonstrated"] >= 1 and r["expert"] == 1.0 and r["expert_collided"] == 0.0
+        assert 0.0 <= r["one"] <= 1.0 and 0.0 <= r["team"] <= 1.0
