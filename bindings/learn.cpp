@@ -93,6 +93,8 @@ struct PyReplayBuffer {
 
 void init_learn(py::module_& m) {
   m.attr("INPUT_FEATURES") = features::names(features::kAll);
+  // A mixture head's logit = MIXTURE_LOGIT_SCALE * tanh(output) (learn/policy.hpp).
+  m.attr("MIXTURE_LOGIT_SCALE") = kMixtureLogitScale;
   py::class_<PyReplayBuffer>(m, "ReplayBuffer",
                              "Transitions of variable-length neighbour sequences kept in C++ without padding; "
                              "the oldest are evicted when full.")

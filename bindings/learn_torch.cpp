@@ -202,6 +202,8 @@ PYBIND11_MODULE(_learn, m) {
       .def_readwrite("alpha", &armada::SacOptions::alpha)
       .def_readwrite("min_variance", &armada::SacOptions::min_variance)
       .def_readwrite("max_variance", &armada::SacOptions::max_variance)
+      .def_readwrite("components", &armada::SacOptions::components,
+                     "Gaussians in the actor's head (1: the paper's; K > 1: a mixture, whose last actor width is 13 K).")
       .def_readwrite("bc_weight", &armada::SacOptions::bc_weight)
       .def_readwrite("bc_normalize_q", &armada::SacOptions::bc_normalize_q)
       .def_property("features",
@@ -256,7 +258,7 @@ PYBIND11_MODULE(_learn, m) {
         py::gil_scoped_release release;
         sac.load(path);
       }, py::arg("path"), "Restores a save(); the options must give networks of the same sizes.")
-      .def("actor_arrays", [](armada::Sac& sac) { return named_arrays(*sac.actor()); },
+      .def("actor_arrays", [](armada::Sac& sac) { return named_arrays(*sac.actor(), sac.options().components); },
            "The actor's weights (armada.Policy.from_arrays names).")
       .def_property_readonly("updates", &armada::Sac::updates);
   m.def("set_num_threads", [](int n) { torch::set_num_threads(n); }, py::arg("threads"),

@@ -164,9 +164,20 @@ class RolloutWorker:
 
     def _act(self, obs: dict) -> np.ndarray:
         c = self.config
-        out = self.policy.forward(obs)
-        mean = out[..., :6].astype(np.float64)
-        var = c.min_variance + (c.max_variance - c.min_variance) * 0.5 * (out[..., 6:].astype(np.float64) + 1.0)
+        out = self.policy.forward(obs).astype(np.float64)
+        K = int(getattr(c, "components", 1))
+        if K > 1:
+            # A mixture head: each arm draws its component by the mixture weights, then samples it.
+            logits = _core.MIXTURE_LOGIT_SCALE * out[..., 12 * K:]
+            weight = np.exp(logits - logits.max(-1, keepdims=True))
+            cumulative = np.cumsum(weight / weight.sum(-1, keepdims=True), -1)
+            pick = np.minimum((cumulative < self.rng.random(cumulative.shape[:-1] + (1,))).sum(-1), K - 1)
+            take = pick[..., None, None].repeat(6, -1)
+            mean = np.take_along_axis(out[..., :6 * K].reshape(out.shape[:-1] + (K, 6)), take, -2)[..., 0, :]
+            spread = np.take_along_axis(out[..., 6 * K:12 * K].reshape(out.shape[:-1] + (K, 6)), take, -2)[..., 0, :]
+        else:
+            mean, spread = out[..., :6], out[..., 6:12]
+        var = c.min_variance + (c.max_variance - c.min_variance) * 0.5 * (spread + 1.0)
         return mean + np.sqrt(var) * self.rng.standard_normal(mean.shape)
 
     def _step(self, parts: dict, out: dict) -> None:

@@ -42,6 +42,7 @@ import csv
 import dataclasses
 import json
 import math
+import numbers
 import os
 import shutil
 import time
@@ -58,7 +59,7 @@ from .envs._common import config_dir
 
 _SAC_FIELDS = ("hidden", "actor_widths", "critic_widths", "critic_layer_norm", "actor_lr", "critic_lr", "gamma",
                "tau", "alpha", "min_variance", "max_variance", "bc_weight", "bc_normalize_q",
-               "features")
+               "features", "components")
 
 
 @dataclass
@@ -85,7 +86,16 @@ class TrainConfig:
     hidden: int = 256
     """LSTM hidden units of actor and critics."""
     actor_widths: list = field(default_factory=lambda: [128, 64, 12])
-    """Actor MLP widths (the last is 12: 6 means, 6 variance parameters)."""
+    """Actor MLP widths (the last is 12: 6 means, 6 variance parameters; with ``components`` > 1
+    the actor's last layer gets 13 per component instead)."""
+    components: int = 1
+    """Gaussians in the actor's head: 1, the paper's; K > 1, a mixture (``armada.Policy.components``).
+    Cloning then fits the demonstrations' likelihood, SAC takes the expectation of its loss over
+    the components, and the rollouts draw a component before the Gaussian noise. Set
+    ``min_variance`` to about 1e-4 with it: the likelihood of a 1e-8 variance is too sharp."""
+    eval_temperature: float = 0.0
+    """With a mixture head and > 0, the evaluations draw each arm's component at this temperature
+    (``Policy.set_sampling``); 0: the likeliest component, deterministic."""
     critic_widths: list = field(default_factory=lambda: [128, 64])
     """Critic hidden MLP widths."""
     critic_layer_norm: bool = False
@@ -221,9 +231,31 @@ class TrainConfig:
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"unknown training options {unknown}; expected some of {sorted(names)}")
-        config = cls(**data)
+        config = cls(**{k: cls._typed(k, v) for k, v in data.items()})
         config.validate()
         return config
+
+    @classmethod
+    def _typed(cls, name: str, value):
+        """``value`` as the option's type: numbers from numeric strings (YAML 1.1 reads ``1e-4``
+        as a string), ints as floats; ValueError naming the option otherwise."""
+        default = next(f for f in dataclasses.fields(cls) if f.name == name)
+        kind = type(default.default_factory() if default.default is dataclasses.MISSING else default.default)
+        if kind is float and not isinstance(value, bool):
+            try:
+                return float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"expected {name} to be a number, got {value!r}") from None
+        if kind is int and not isinstance(value, bool):
+            if isinstance(value, numbers.Integral):
+                return int(value)
+            if isinstance(value, str):
+                try:
+                    return int(value)
+                except ValueError:
+                    pass
+            raise ValueError(f"expected {name} to be an integer, got {value!r}")
+        return value
 
     def replace(self, **changes) -> "TrainConfig":
         """A copy with some options changed (validated)."""
@@ -279,6 +311,10 @@ class TrainConfig:
             raise ValueError(f"expected 0 < min_variance < max_variance, got {self.min_variance}, {self.max_variance}")
         if self.actor_widths[-1] != 12:
             raise ValueError(f"expected the last actor width 12 (6 means, 6 variances), got {self.actor_widths[-1]}")
+        if not 1 <= int(self.components) <= 64:
+            raise ValueError(f"expected components in [1, 64], got {self.components}")
+        if self.eval_temperature < 0 or (self.eval_temperature > 0 and self.components < 2):
+            raise ValueError("eval_temperature must be >= 0, and > 0 only with a mixture head (components > 1)")
         for name in ("actor_lr", "critic_lr", "tau", "gamma"):
             if not 0 < float(getattr(self, name)) <= 1:
                 raise ValueError(f"expected {name} in (0, 1], got {getattr(self, name)}")
@@ -295,6 +331,8 @@ class TrainConfig:
         o = _learn.SacOptions()
         for name in _SAC_FIELDS:
             setattr(o, name, getattr(self, name))
+        if self.components > 1:
+            o.actor_widths = list(self.actor_widths[:-1]) + [13 * int(self.components)]
         o.seed = int(self.seed)
         return o
 
@@ -704,6 +742,9 @@ class Trainer:
         if self.eval_tasks is None:
             self.eval_tasks = generate_tasks(c.eval_tasks, arms=tuple(c.arms), mode=c.mode, seed=_EVAL_SEED)
         policy = self.policy
+        if c.eval_temperature > 0:  # a copy, so that the rollouts' and DAgger's policy stays deterministic
+            policy = _core.Policy.from_arrays(policy.arrays())
+            policy.set_sampling(c.eval_temperature, _EVAL_SEED)
         if c.safety > 0:
             from .safety import SafetyFilter, Shielded
             if self.eval_safety is None:  # the held-out teams' checkers are built once, not every evaluation

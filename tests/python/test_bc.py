@@ -121,7 +121,7 @@ def test_the_mixture_loss_is_the_actions_negative_log_likelihood():
     out = learn.TorchActor(bc.arrays()).forward(obs, length).astype(np.float64)
     mean = out[:, :6 * k].reshape(-1, k, 6)
     var = lo + (hi - lo) * 0.5 * (out[:, 6 * k:12 * k].reshape(-1, k, 6) + 1)
-    logits = 10.0 * out[:, 12 * k:]
+    logits = _core.MIXTURE_LOGIT_SCALE * out[:, 12 * k:]
     log_w = logits - np.log(np.exp(logits).sum(1, keepdims=True))
     log_density = (-0.5 * ((actions[:, None] - mean) ** 2 / var + np.log(var) + np.log(2 * np.pi))).sum(2)
     expected = -np.log(np.exp(log_w + log_density).sum(1)).mean()
@@ -182,6 +182,47 @@ def test_sac_update_learns_on_a_fixed_batch_and_exports_the_actor():
     policy = armada.Policy.from_arrays(sac.actor_arrays())
     actions = policy.act(batch["obs"], batch["length"])
     assert actions.shape == (128, 6) and np.abs(actions).max() <= 1.0
+
+
+def test_sac_with_a_mixture_actor_learns_through_the_mixture_weights():
+    learn.set_num_threads(1)
+    tasks = armada.generate_tasks(8, arms=(1, 2), seed=6)
+    buf = _core.ReplayBuffer(10000, seed=3)
+    from armada.bc import collect_demonstrations
+    collect_demonstrations(tasks, buf, threads=1)
+    k = 3
+    options = learn.SacOptions()
+    options.hidden, options.actor_widths, options.critic_widths = 32, [32, 13 * k], [32]
+    options.components, options.min_variance, options.tau = k, 1e-4, 0.05
+    sac = learn.Sac(options)
+    batch = buf.sample(128)
+    logits = slice(12 * k, 13 * k)
+    before = sac.actor_arrays()
+    first = sac.update(batch)
+    for _ in range(40):
+        stats = sac.update(batch)
+    assert stats["critic_loss"] < first["critic_loss"] and np.isfinite(stats["actor_loss"])
+    after = sac.actor_arrays()
+    # The actor's loss reaches the mixture logits' weights.
+    assert np.abs(after["mlp.1.weight"][logits] - before["mlp.1.weight"][logits]).max() > 1e-4
+    policy = armada.Policy.from_arrays(after)
+    assert policy.components == k and policy.output_size == 13 * k
+    np.testing.assert_allclose(policy.forward(batch["obs"], batch["length"]),
+                               learn.TorchActor(after).forward(batch["obs"], batch["length"]), atol=1e-5)
+    # Cloning terms are the likelihood's: bc_update and the bc_weight term both fit the actions.
+    options.bc_weight = 1.0
+    anchored = learn.Sac(options)
+    flagged = {**batch, "demonstration": np.ones(128, np.float32)}
+    first_bc = anchored.update(flagged)["bc_loss"]
+    for _ in range(40):
+        last_bc = anchored.update(flagged)["bc_loss"]
+    assert last_bc < first_bc - 1.0  # a negative log-likelihood: it falls below 0 as the fit sharpens
+    cloned = learn.Sac(options)
+    losses = [cloned.bc_update(batch) for _ in range(40)]
+    assert losses[-1] < losses[0] - 1.0
+    options.actor_widths = [32, 12]
+    with pytest.raises(ValueError, match="last actor width 39"):
+        learn.Sac(options)
 
 
 def test_behaviour_cloning_with_features_and_dagger_labels_visited_states():

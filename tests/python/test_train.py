@@ -156,6 +156,23 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 1000 and len(fig.axes) == 2
 
 
+def test_training_with_a_mixture_actor_writes_a_mixture_policy(tmp_path):
+    run = tmp_path / "mix"
+    cfg = TrainConfig.from_dict({**TINY, "components": 3, "min_variance": 1e-4, "eval_temperature": 1.0,
+                                 "total_updates": 20})
+    assert cfg.sac_options().actor_widths == [16, 39]
+    summary = train(cfg, out=run, progress=False)
+    assert summary["updates"] == 20
+    policy = armada.Policy.load(str(run / "policy.armadapl"))
+    assert policy.components == 3 and policy.temperature == 0  # the sampling is the evaluation's, not the file's
+    log = load_log(run)
+    bc = (log["phase"] == "bc") & np.isnan(log["eval_success"])
+    assert log["bc_loss"][bc][-1] < log["bc_loss"][bc][0]  # the likelihood fit
+    for bad in ({"components": 0}, {"eval_temperature": 1.0}, {"components": 2, "eval_temperature": -1.0}):
+        with pytest.raises(ValueError):
+            TrainConfig.from_dict({**TINY, **bad})
+
+
 @pytest.mark.parametrize("into", ["replay", "demonstrations"])
 def test_on_failure_demonstrations_go_where_expert_into_says(tmp_path, into):
     # "replay": the paper's semantics beside a warm-start demonstration buffer, which then holds
@@ -363,3 +380,14 @@ def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path):
     summary = train(TrainConfig.from_dict({**TINY, "arms": [1, 2], "safety": 0.01}), out=tmp_path / "run",
                     progress=False)
     assert summary["profile"]["safety"]["seconds"] > 0
+
+
+def test_options_take_numbers_written_as_strings_and_name_bad_types():
+    # YAML 1.1 reads 1e-4 as a string: `--set min_variance=1e-4` failed with a TypeError.
+    cfg = TrainConfig.from_dict({**TINY, "min_variance": "1e-4", "components": "2", "batch": np.int64(16)})
+    assert (cfg.min_variance, cfg.components, cfg.batch) == (1e-4, 2, 16)
+    assert type(cfg.batch) is int and type(cfg.min_variance) is float
+    with pytest.raises(ValueError, match="min_variance to be a number"):
+        TrainConfig.from_dict({**TINY, "min_variance": "small"})
+    with pytest.raises(ValueError, match="batch to be an integer"):
+        TrainConfig.from_dict({**TINY, "batch": 2.5})

@@ -53,24 +53,39 @@ torch::Tensor ActorImpl::forward(const torch::Tensor& sequences, const torch::Te
   return x;
 }
 
-torch::Tensor mixture_nll(const torch::Tensor& outputs, const torch::Tensor& actions, int components,
-                          double min_variance, double max_variance) {
+MixtureParts mixture_parts(const torch::Tensor& outputs, int components, double min_variance, double max_variance) {
   const int K = components;
-  if (K < 1 || K > kMaxComponents) throw std::invalid_argument("mixture_nll: expected 1 to 64 components");
+  if (K < 1 || K > kMaxComponents) throw std::invalid_argument("mixture: expected 1 to 64 components");
   if (!(min_variance > 0) || !(max_variance >= min_variance)) {
-    throw std::invalid_argument("mixture_nll: expected 0 < min_variance <= max_variance");
+    throw std::invalid_argument("mixture: expected 0 < min_variance <= max_variance");
   }
-  if (outputs.dim() != 2 || outputs.size(1) != 13 * K || actions.dim() != 2 || actions.size(1) != 6 ||
-      actions.size(0) != outputs.size(0)) {
-    throw std::invalid_argument("mixture_nll: expected outputs (N, " + std::to_string(13 * K) + ") and actions (N, 6)");
+  if (outputs.dim() != 2 || outputs.size(1) != 13 * K) {
+    throw std::invalid_argument("mixture: expected outputs (N, " + std::to_string(13 * K) + ")");
   }
   const int64_t N = outputs.size(0);
-  torch::Tensor mean = outputs.slice(1, 0, 6 * K).view({N, K, 6});
-  torch::Tensor var = min_variance + (max_variance - min_variance) * 0.5 * (outputs.slice(1, 6 * K, 12 * K).view({N, K, 6}) + 1.0);
-  torch::Tensor log_weight = torch::log_softmax(kMixtureLogitScale * outputs.slice(1, 12 * K, 13 * K), 1);
-  torch::Tensor diff = actions.unsqueeze(1) - mean;  // (N, K, 6)
-  torch::Tensor log_density = (-0.5 * (diff.pow(2) / var + var.log() + std::log(2 * M_PI))).sum(2);  // (N, K)
-  return -torch::logsumexp(log_weight + log_density, 1).mean();
+  MixtureParts m;
+  m.mean = outputs.slice(1, 0, 6 * K).reshape({N, K, 6});
+  m.var = min_variance + (max_variance - min_variance) * 0.5 * (outputs.slice(1, 6 * K, 12 * K).reshape({N, K, 6}) + 1.0);
+  m.log_weight = torch::log_softmax(kMixtureLogitScale * outputs.slice(1, 12 * K, 13 * K), 1);
+  return m;
+}
+
+torch::Tensor mixture_log_density(const MixtureParts& m, const torch::Tensor& actions) {
+  // (N, M, 1, 6) against (N, 1, K, 6): every action under every component.
+  torch::Tensor diff = actions.unsqueeze(2) - m.mean.unsqueeze(1);
+  torch::Tensor var = m.var.unsqueeze(1);
+  torch::Tensor log_density = (-0.5 * (diff.pow(2) / var + var.log() + std::log(2 * M_PI))).sum(3);  // (N, M, K)
+  return torch::logsumexp(log_density + m.log_weight.unsqueeze(1), 2);
+}
+
+torch::Tensor mixture_nll(const torch::Tensor& outputs, const torch::Tensor& actions, int components,
+                          double min_variance, double max_variance) {
+  if (actions.dim() != 2 || actions.size(1) != 6 || outputs.dim() != 2 || actions.size(0) != outputs.size(0)) {
+    throw std::invalid_argument("mixture_nll: expected outputs (N, " + std::to_string(13 * components) +
+                                ") and actions (N, 6)");
+  }
+  const MixtureParts m = mixture_parts(outputs, components, min_variance, max_variance);
+  return -mixture_log_density(m, actions.unsqueeze(1)).mean();
 }
 
 }  // namespace armada

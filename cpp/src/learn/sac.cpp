@@ -37,8 +37,17 @@ torch::Tensor CriticImpl::forward(const torch::Tensor& sequences, const torch::T
 }
 
 Sac::Sac(const SacOptions& o) : options_(o) {
-  if (o.actor_widths.empty() || o.actor_widths.back() != 12) {
-    throw std::invalid_argument("sac: expected the last actor width 12 (6 means, 6 variances; SAC has no mixture head)");
+  if (o.components < 1 || o.components > kMaxComponents) {
+    throw std::invalid_argument("sac: expected 1 to " + std::to_string(kMaxComponents) + " components");
+  }
+  const int outputs = PolicyWeights::head_outputs(o.components);
+  if (o.actor_widths.empty() || o.actor_widths.back() != outputs) {
+    throw std::invalid_argument("sac: expected the last actor width " + std::to_string(outputs) +
+                                (o.components == 1 ? " (6 means, 6 variances)"
+                                                   : " (13 per component of the mixture head)"));
+  }
+  if (!(o.min_variance > 0) || !(o.max_variance >= o.min_variance)) {
+    throw std::invalid_argument("sac: expected 0 < min_variance <= max_variance");
   }
   torch::manual_seed(static_cast<std::uint64_t>(o.seed));
   actor_ = Actor(107, o.hidden, o.actor_widths, o.features);
@@ -67,7 +76,18 @@ std::pair<torch::Tensor, torch::Tensor> Sac::split(const torch::Tensor& out) con
 }
 
 std::pair<torch::Tensor, torch::Tensor> Sac::distribution(const torch::Tensor& obs, const torch::Tensor& lengths) {
-  return split(actor_->forward(obs, lengths));
+  torch::Tensor out = actor_->forward(obs, lengths);
+  if (options_.components == 1) return split(out);
+  const MixtureParts m = mixture_parts(out, options_.components, options_.min_variance, options_.max_variance);
+  torch::Tensor best = m.log_weight.argmax(1).view({-1, 1, 1}).expand({-1, 1, 6});
+  return {m.mean.gather(1, best).squeeze(1), m.var.gather(1, best).squeeze(1)};
+}
+
+torch::Tensor Sac::cloning_loss(const torch::Tensor& outputs, const torch::Tensor& actions) const {
+  const torch::Tensor target = actions.clamp(-1, 1);
+  if (options_.components == 1) return (outputs.slice(1, 0, 6) - target).pow(2).mean(1);
+  const MixtureParts m = mixture_parts(outputs, options_.components, options_.min_variance, options_.max_variance);
+  return -mixture_log_density(m, target.unsqueeze(1)).squeeze(1);
 }
 
 namespace {
@@ -80,6 +100,23 @@ std::pair<torch::Tensor, torch::Tensor> sample(const torch::Tensor& mean, const 
 }
 }  // namespace
 
+std::pair<torch::Tensor, torch::Tensor> Sac::draw(const torch::Tensor& obs, const torch::Tensor& lengths) {
+  torch::Tensor out = actor_->forward(obs, lengths);
+  if (options_.components == 1) {
+    auto [mean, var] = split(out);
+    return sample(mean, var);
+  }
+  const MixtureParts m = mixture_parts(out, options_.components, options_.min_variance, options_.max_variance);
+  torch::Tensor pick;
+  {
+    torch::NoGradGuard no_grad;
+    pick = torch::multinomial(m.log_weight.exp(), 1).view({-1, 1, 1}).expand({-1, 1, 6});
+  }
+  torch::Tensor mean = m.mean.gather(1, pick).squeeze(1), var = m.var.gather(1, pick).squeeze(1);
+  torch::Tensor action = mean + var.sqrt() * torch::randn_like(mean);
+  return {action, mixture_log_density(m, action.unsqueeze(1)).squeeze(1)};
+}
+
 SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions,
                      const torch::Tensor& rewards, const torch::Tensor& next_obs, const torch::Tensor& next_lengths,
                      const torch::Tensor& terminal, const torch::Tensor& demonstration, bool update_actor) {
@@ -89,8 +126,7 @@ SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, con
   torch::Tensor target;
   {
     torch::NoGradGuard no_grad;
-    auto [mean, var] = distribution(next_obs, next_lengths);
-    auto [next_action, next_log_prob] = sample(mean, var);
+    auto [next_action, next_log_prob] = draw(next_obs, next_lengths);
     torch::Tensor q_next = torch::min(q1_target_->forward(next_obs, next_lengths, next_action),
                                       q2_target_->forward(next_obs, next_lengths, next_action));
     target = rewards + o.gamma * (1.0 - terminal) * (q_next - o.alpha * next_log_prob);
@@ -106,15 +142,37 @@ SacStats Sac::update(const torch::Tensor& obs, const torch::Tensor& lengths, con
   // critics' LSTMs (their encodings are detached) and none into the critics' weights (only the
   // actor's optimiser steps; the critics' gradients are cleared before their next step).
   if (update_actor) {
-    auto [mean, var] = distribution(obs, lengths);
-    auto [action, log_prob] = sample(mean, var);
-    torch::Tensor q_new = torch::min(q1_->head(enc1.detach(), action), q2_->head(enc2.detach(), action));
-    torch::Tensor actor_loss = (o.alpha * log_prob - q_new).mean();
-    if (o.bc_normalize_q) actor_loss = actor_loss / q_new.abs().mean().detach().clamp_min(1e-3);
+    torch::Tensor out = actor_->forward(obs, lengths);
+    torch::Tensor actor_loss, log_prob, q_scale;
+    if (o.components == 1) {
+      auto [mean, var] = split(out);
+      auto [action, lp] = sample(mean, var);
+      torch::Tensor q_new = torch::min(q1_->head(enc1.detach(), action), q2_->head(enc2.detach(), action));
+      actor_loss = (o.alpha * lp - q_new).mean();
+      log_prob = lp;
+      q_scale = q_new.abs().mean().detach();
+    } else {
+      // Every component's reparametrised action, weighted by the component's probability: the
+      // expectation over the mixture, differentiable in the weights as well as the components.
+      const int K = o.components;
+      const int64_t B = out.size(0);
+      const MixtureParts m = mixture_parts(out, K, o.min_variance, o.max_variance);
+      torch::Tensor actions_k = m.mean + m.var.sqrt() * torch::randn_like(m.mean);  // (B, K, 6)
+      torch::Tensor lp = mixture_log_density(m, actions_k);                           // (B, K)
+      torch::Tensor flat = actions_k.reshape({B * K, 6});
+      torch::Tensor q_new = torch::min(q1_->head(enc1.detach().repeat_interleave(K, 0), flat),
+                                       q2_->head(enc2.detach().repeat_interleave(K, 0), flat))
+                                .view({B, K});
+      torch::Tensor weight = m.log_weight.exp();
+      actor_loss = (weight * (o.alpha * lp - q_new)).sum(1).mean();
+      log_prob = (weight * lp).sum(1);
+      q_scale = (weight * q_new).sum(1).abs().mean().detach();
+    }
+    if (o.bc_normalize_q) actor_loss = actor_loss / q_scale.clamp_min(1e-3);
     if (o.bc_weight > 0 && demonstration.defined()) {
       torch::Tensor count = demonstration.sum();
       if (count.item<double>() > 0) {
-        torch::Tensor bc = ((mean - actions.clamp(-1, 1)).pow(2).mean(1) * demonstration).sum() / count;
+        torch::Tensor bc = (cloning_loss(out, actions) * demonstration).sum() / count;
         actor_loss = actor_loss + o.bc_weight * bc;
         stats.bc_loss = bc.item<double>();
       }
@@ -182,6 +240,7 @@ PolicyWeights Sac::policy_weights() const {
   w.hidden = static_cast<int>(w.weight_hh.cols());
   w.input_size = static_cast<int>(w.weight_ih.cols());
   w.features = actor_->encoder->features;
+  w.components = options_.components;
   for (int k = 0; params.find("mlp." + std::to_string(k) + ".weight"); ++k) {
     w.mlp_weights.push_back(get("mlp." + std::to_string(k) + ".weight"));
     w.mlp_biases.push_back(get("mlp." + std::to_string(k) + ".bias"));
@@ -191,8 +250,7 @@ PolicyWeights Sac::policy_weights() const {
 }
 
 double Sac::bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions) {
-  torch::Tensor mean = distribution(obs, lengths).first;
-  torch::Tensor loss = torch::mse_loss(mean, actions.clamp(-1, 1));
+  torch::Tensor loss = cloning_loss(actor_->forward(obs, lengths), actions).mean();
   actor_opt_->zero_grad();
   loss.backward();
   actor_opt_->step();

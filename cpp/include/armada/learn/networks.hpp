@@ -53,4 +53,14 @@ TORCH_MODULE(Actor);
 torch::Tensor mixture_nll(const torch::Tensor& outputs, const torch::Tensor& actions, int components,
                           double min_variance, double max_variance);
 
+/// A mixture head's outputs (N, 13 K) split into component means (N, K, 6), variances (N, K, 6)
+/// in [min_variance, max_variance] and log mixture weights (N, K).
+struct MixtureParts {
+  torch::Tensor mean, var, log_weight;
+};
+/// See MixtureParts; throws std::invalid_argument for bad shapes or variances.
+MixtureParts mixture_parts(const torch::Tensor& outputs, int components, double min_variance, double max_variance);
+/// Log-densities (N, M) of actions (N, M, 6) under each row's mixture.
+torch::Tensor mixture_log_density(const MixtureParts& mixture, const torch::Tensor& actions);
+
 }  // namespace armada

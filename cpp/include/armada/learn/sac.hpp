@@ -41,8 +41,15 @@ TORCH_MODULE(Critic);
 struct SacOptions {
   /// LSTM hidden units of the actor and the critics.
   int hidden = 256;
-  /// Actor MLP widths (the last is 12: 6 means, 6 variance parameters).
+  /// Actor MLP widths (the last is 12: 6 means, 6 variance parameters; 13 components with a
+  /// mixture head).
   std::vector<int> actor_widths{128, 64, 12};
+  /// Gaussians in the actor's head (learn/policy.hpp): 1, the paper's; K > 1, a mixture. A
+  /// mixture actor's targets draw a component and sample it; its loss is the expectation over
+  /// components of alpha log pi(a_k) - Q(s, a_k), each a_k reparametrised within its component,
+  /// so that the gradient reaches the mixture weights too; its cloning terms are the
+  /// demonstrated actions' negative log-likelihood.
+  int components = 1;
   /// Critic hidden MLP widths (the output layer of 1 is added).
   std::vector<int> critic_widths{128, 64};
   /// LayerNorm after each critic hidden layer (RLPD).
@@ -108,7 +115,8 @@ class Sac {
   /// buffer is empty or batch < 1.
   SacStats update(const SequenceReplayBuffer& buffer, int batch, std::mt19937_64& rng, bool update_actor = true);
   /// One behaviour-cloning step of the actor (its own optimiser): mean-squared error between the
-  /// action mean and `actions` (B, 6), clipped to [-1, 1]. Returns the loss.
+  /// action mean and `actions` (B, 6), clipped to [-1, 1] (a mixture actor: their negative
+  /// log-likelihood). Returns the loss.
   double bc_update(const torch::Tensor& obs, const torch::Tensor& lengths, const torch::Tensor& actions);
   /// Sets the learning rate of the actor's optimiser (as between a warm start and SAC).
   void set_actor_learning_rate(double lr);
@@ -118,7 +126,8 @@ class Sac {
   /// Restores what save() wrote. Throws std::invalid_argument when the file is missing or its
   /// networks do not have this learner's sizes.
   void load(const std::string& path);
-  /// Action mean (N, 6) and variance (N, 6) of the actor for sequences.
+  /// Action mean (N, 6) and variance (N, 6) of the actor for sequences (a mixture actor: those
+  /// of each row's likeliest component).
   std::pair<torch::Tensor, torch::Tensor> distribution(const torch::Tensor& obs, const torch::Tensor& lengths);
   /// The actor (named like armada.Policy's arrays).
   Actor& actor() { return actor_; }
@@ -132,6 +141,11 @@ class Sac {
 
  private:
   std::pair<torch::Tensor, torch::Tensor> split(const torch::Tensor& out) const;
+  // Reparametrised actions (B, 6) drawn from the actor's distribution for sequences, with their
+  // log-probabilities (B,); for a mixture, the component is drawn first (no gradient).
+  std::pair<torch::Tensor, torch::Tensor> draw(const torch::Tensor& obs, const torch::Tensor& lengths);
+  // The cloning loss per row (B,): squared error of the mean, or the mixture's negative log-likelihood.
+  torch::Tensor cloning_loss(const torch::Tensor& outputs, const torch::Tensor& actions) const;
   SacOptions options_;
   Actor actor_{nullptr};
   Critic q1_{nullptr}, q2_{nullptr}, q1_target_{nullptr}, q2_target_{nullptr};
