@@ -148,6 +148,17 @@ def test_bad_mixture_heads_are_refused():
         learn.Sac(options)
 
 
+def _bc_term_fit(options, batch, updates):
+    """A learner with ``options`` updated ``updates`` more times on ``batch``, every row flagged as
+    a demonstration: (learner, flagged batch, first bc_loss, last bc_loss)."""
+    sac = learn.Sac(options)
+    flagged = {**batch, "demonstration": np.ones(len(batch["length"]), np.float32)}
+    first = last = sac.update(flagged)["bc_loss"]
+    for _ in range(updates):
+        last = sac.update(flagged)["bc_loss"]
+    return sac, flagged, first, last
+
+
 def test_sac_update_learns_on_a_fixed_batch_and_exports_the_actor():
     learn.set_num_threads(1)
     tasks = armada.generate_tasks(8, arms=(1, 2), seed=6)
@@ -168,11 +179,7 @@ def test_sac_update_learns_on_a_fixed_batch_and_exports_the_actor():
     assert stats["bc_loss"] == 0.0  # no bc_weight, no demonstration flags
     # The behaviour-cloning term pulls the action mean toward the demonstrations' actions.
     options.bc_weight = 10.0
-    anchored = learn.Sac(options)
-    flagged = {**batch, "demonstration": np.ones(128, np.float32)}
-    first_bc = anchored.update(flagged)["bc_loss"]
-    for _ in range(60):
-        last_bc = anchored.update(flagged)["bc_loss"]
+    anchored, flagged, first_bc, last_bc = _bc_term_fit(options, batch, 60)
     assert 0 < last_bc < 0.5 * first_bc
     # Critic-only updates leave the actor alone.
     before = anchored.actor_arrays()
@@ -211,11 +218,7 @@ def test_sac_with_a_mixture_actor_learns_through_the_mixture_weights():
                                learn.TorchActor(after).forward(batch["obs"], batch["length"]), atol=1e-5)
     # Cloning terms are the likelihood's: bc_update and the bc_weight term both fit the actions.
     options.bc_weight = 1.0
-    anchored = learn.Sac(options)
-    flagged = {**batch, "demonstration": np.ones(128, np.float32)}
-    first_bc = anchored.update(flagged)["bc_loss"]
-    for _ in range(40):
-        last_bc = anchored.update(flagged)["bc_loss"]
+    _, _, first_bc, last_bc = _bc_term_fit(options, batch, 40)
     assert last_bc < first_bc - 1.0  # a negative log-likelihood: it falls below 0 as the fit sharpens
     cloned = learn.Sac(options)
     losses = [cloned.bc_update(batch) for _ in range(40)]
