@@ -120,13 +120,10 @@ class BehaviourCloning {
     for (int w : widths) {
       if (w < 1) throw py::value_error("expected positive MLP widths");
     }
-    if (components < 1 || components > armada::kMaxComponents) {
-      throw py::value_error("expected 1 to " + std::to_string(armada::kMaxComponents) + " components");
-    }
-    if (components > 1 && widths.back() != 13 * components) {
+    const int outputs = armada::PolicyWeights::head_outputs(components);  // throws for a bad component count
+    if (components > 1 && widths.back() != outputs) {
       throw py::value_error("a mixture head of " + std::to_string(components) + " components needs " +
-                            std::to_string(13 * components) + " outputs (the last width), got " +
-                            std::to_string(widths.back()));
+                            std::to_string(outputs) + " outputs (the last width), got " + std::to_string(widths.back()));
     }
     if (components == 1 && widths.back() < 6) throw py::value_error("expected at least 6 outputs (the action mean)");
     if (components > 1 && !(min_variance > 0 && max_variance >= min_variance)) {

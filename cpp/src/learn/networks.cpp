@@ -55,7 +55,9 @@ torch::Tensor ActorImpl::forward(const torch::Tensor& sequences, const torch::Te
 
 MixtureParts mixture_parts(const torch::Tensor& outputs, int components, double min_variance, double max_variance) {
   const int K = components;
-  if (K < 1 || K > kMaxComponents) throw std::invalid_argument("mixture: expected 1 to 64 components");
+  if (K < 1 || K > kMaxComponents) {
+    throw std::invalid_argument("mixture: expected 1 to " + std::to_string(kMaxComponents) + " components");
+  }
   if (!(min_variance > 0) || !(max_variance >= min_variance)) {
     throw std::invalid_argument("mixture: expected 0 < min_variance <= max_variance");
   }

@@ -355,7 +355,7 @@ void Policy::act(const float* observations, const std::int32_t* lengths, int cou
   out_.resize(count, output_size());
   forward(observations, lengths, count, seq_capacity, out_.data());
   const int K = w_.components;
-  std::vector<double> weight(static_cast<size_t>(K));
+  if (temperature_ > 0 && K > 1) weight_.resize(static_cast<size_t>(K));  // only a sampling mixture draws
   for (int a = 0; a < count; ++a) {
     // A mixture acts on its most likely component's mean (logits follow the means and spreads;
     // the scale does not change which is largest). The first such component wins ties.
@@ -367,17 +367,17 @@ void Policy::act(const float* observations, const std::int32_t* lengths, int cou
       // Draw the component: weights exp((logit_k - logit_best) / T), the largest 1.
       double total = 0;
       for (int k = 0; k < K; ++k) {
-        weight[k] = std::exp(kMixtureLogitScale * (out_(a, 12 * K + k) - out_(a, 12 * K + best)) / temperature_);
-        total += weight[k];
+        weight_[k] = std::exp(kMixtureLogitScale * (out_(a, 12 * K + k) - out_(a, 12 * K + best)) / temperature_);
+        total += weight_[k];
       }
       double u = std::uniform_real_distribution<double>(0.0, total)(rng_);
       int pick = K - 1;
       for (int k = 0; k < K; ++k) {
-        if (u < weight[k]) {
+        if (u < weight_[k]) {
           pick = k;
           break;
         }
-        u -= weight[k];
+        u -= weight_[k];
       }
       best = pick;
     }

@@ -37,10 +37,7 @@ torch::Tensor CriticImpl::forward(const torch::Tensor& sequences, const torch::T
 }
 
 Sac::Sac(const SacOptions& o) : options_(o) {
-  if (o.components < 1 || o.components > kMaxComponents) {
-    throw std::invalid_argument("sac: expected 1 to " + std::to_string(kMaxComponents) + " components");
-  }
-  const int outputs = PolicyWeights::head_outputs(o.components);
+  const int outputs = PolicyWeights::head_outputs(o.components);  // throws for a bad component count
   if (o.actor_widths.empty() || o.actor_widths.back() != outputs) {
     throw std::invalid_argument("sac: expected the last actor width " + std::to_string(outputs) +
                                 (o.components == 1 ? " (6 means, 6 variances)"

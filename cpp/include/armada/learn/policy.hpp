@@ -123,6 +123,7 @@ class Policy {
   std::vector<int> order_;
   double temperature_ = 0;
   std::mt19937_64 rng_{0};
+  std::vector<double> weight_;  // a sampling mixture's component weights of one arm
 };
 
 }  // namespace armada
