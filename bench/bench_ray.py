@@ -135,7 +135,7 @@ def run(a) -> dict:
         for label, fn, jobs, shared in (
                 ("plan-experts", _plan_chunk, plan_jobs, [(0, tasks)]),
                 ("evaluate (baseline)", _remote_chunk, eval_jobs,
-                 [(0, "baseline"), (1, None), (2, tasks), (3, 0), (4, None), (5, 1.0)])):
+                 [(0, "baseline"), (1, None), (2, tasks), (3, 0), (4, None)])):
             row = _measure(label, fn, jobs, shared, address)
             row.update(where=where, tasks_per_chunk=a.chunk)
             rows.append(row)

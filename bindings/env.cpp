@@ -308,6 +308,12 @@ void init_env(py::module_& m) {
       .def_readwrite("reach", &SafetyFilterOptions::reach,
                      "Fraction of the scaled action whose configuration is checked, in (0, 1] (1: the commanded "
                      "joint target; about 0.215: where the env's step takes the arm).")
+      .def_readwrite("lead", &SafetyFilterOptions::lead,
+                     "Steps of each neighbour's latest motion to extrapolate, >= 0: with L > 0 the check also "
+                     "passes against the neighbours at q(t) + L (q(t) - q(t-1)); 0: their current joints only.")
+      .def_readwrite("resolution", &SafetyFilterOptions::resolution,
+                     "Spacing (rad) of the checks along the segment to the checked configuration, >= 0; "
+                     "0: the end only.")
       .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
       .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
 

@@ -338,7 +338,8 @@ def _evaluate(args) -> int:
         result = evaluate(args.planner, args.tasks, policy=policy, out=args.out, threads=args.threads,
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
                           progress=not args.quiet, ray_address=args.ray, safety=args.safety,
-                          safety_reach=args.safety_reach)
+                          safety_reach=args.safety_reach, safety_lead=args.safety_lead,
+                          safety_resolution=args.safety_resolution)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -428,6 +429,12 @@ def main(argv=None) -> int:
     ev.add_argument("--safety-reach", type=float, default=1.0, metavar="FRACTION",
                     help="with --safety: the fraction of each action whose configuration the filter checks, "
                          "in (0, 1] (1: the commanded target; the env's step covers about 0.215)")
+    ev.add_argument("--safety-lead", type=float, default=0.0, metavar="STEPS",
+                    help="with --safety: also keep clear of the neighbours where this many of their latest steps "
+                         "take them (0: where they are)")
+    ev.add_argument("--safety-resolution", type=float, default=0.0, metavar="RAD",
+                    help="with --safety: also check the way to the checked configuration, at most this far apart "
+                         "in every joint (0: its end only)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")

@@ -243,39 +243,59 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
-def _shielded(runner, planner, safety, reach: float = 1.0):
-    """``runner`` behind a safety filter of clearance ``safety`` (m; None: as it is) that checks
-    the fraction ``reach`` of each action (:class:`armada.SafetyFilter`)."""
+#: The safety filter's options that evaluate takes beside its clearance, with their defaults.
+SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0}
+
+
+def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0) -> dict | None:
+    """The safety filter's options as a dict (clearance, reach, lead, resolution), or None for no
+    filter (``safety`` None); ValueError for a filter option given without a clearance."""
+    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution)}
     if safety is None:
-        if float(reach) != 1.0:
-            raise ValueError("safety_reach needs a safety filter: give its clearance (safety=, --safety) too")
+        given = [k for k, v in extra.items() if v != SAFETY_DEFAULTS[k]]
+        if given:
+            raise ValueError(f"safety_{given[0]} needs a safety filter: give its clearance (safety=, --safety) too")
+        return None
+    return {"clearance": float(safety), **extra}
+
+
+def _shielded(runner, planner, spec: dict | None):
+    """``runner`` behind a safety filter of the options ``spec`` (:func:`_safety_spec`; None: as it
+    is; :class:`armada.SafetyFilter`)."""
+    if spec is None:
         return runner
     if planner == "birrt" or getattr(runner, "uses_env", False):
         raise ValueError("the safety filter takes a planner that acts on observations (a policy, the baseline), "
                          f"not {planner if isinstance(planner, str) else type(planner).__name__}")
     from .safety import SafetyFilter, Shielded
-    return Shielded(runner, SafetyFilter(clearance=float(safety), reach=float(reach)))
+    return Shielded(runner, SafetyFilter(**spec))
 
 
-def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety, reach: float, indices: np.ndarray,
+def _safety_label(spec: dict) -> str:
+    """" + safety filter (1 cm, reach 0.5, ...)": the clearance, and the options off their defaults."""
+    extra = "".join(f", {k} {spec[k]:g}" for k in SAFETY_DEFAULTS if spec[k] != SAFETY_DEFAULTS[k])
+    return f" + safety filter ({spec['clearance'] * 100:g} cm{extra})"
+
+
+def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety: dict | None, indices: np.ndarray,
                   threads: int, num_envs: int, seed: int) -> dict:
     """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name,
-    ``policy`` (None: the shipped policies, or a Policy's arrays), the safety filter's clearance
-    and reach, and the evaluation's seed."""
+    ``policy`` (None: the shipped policies, or a Policy's arrays), the safety filter's options
+    (:func:`_safety_spec`) and the evaluation's seed."""
     if isinstance(policy, dict):
         policy = dict(policy)
         temperature = float(policy.pop("temperature", 0.0))
         policy = _core.Policy.from_arrays(policy)
         policy.set_sampling(temperature, 0)
     runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed)
-    runner = _shielded(runner, planner, safety, reach)
+    runner = _shielded(runner, planner, safety)
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
 
 
 def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
              chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
              ray_address: str | None = None, safety: float | None = None,
-             safety_reach: float = 1.0) -> EvaluationResult:
+             safety_reach: float = 1.0, safety_lead: float = 0.0, safety_resolution: float = 0.0) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
@@ -288,7 +308,10 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     ``threads`` CPUs each; the records are those of the local run (compute times aside). With
     ``safety`` (m) the planner's actions pass through a :class:`armada.SafetyFilter` of that
     clearance (:class:`armada.Shielded`; "policy" and "baseline" only), checking the fraction
-    ``safety_reach`` of each action (``SafetyFilter(reach=)``; 1: the commanded target). A policy
+    ``safety_reach`` of each action (``SafetyFilter(reach=)``; 1: the commanded target), against
+    the neighbours where they are and, with ``safety_lead`` L > 0, where L of their latest steps
+    take them (``SafetyFilter(lead=)``), along the way at ``safety_resolution`` rad with > 0
+    (``SafetyFilter(resolution=)``; 0: the end only). A policy
     that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
     so that reruns, resumed chunks and Ray workers draw the same."""
     if tasks is None:
@@ -302,19 +325,20 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     temperature = runner.temperature if isinstance(runner, _core.Policy) else 0.0
     if temperature > 0:
         default_label = f"{default_label}, sampled at T {temperature:g}"
-    runner = _shielded(runner, planner, safety, safety_reach)
-    if safety is not None:
-        reach = f", reach {float(safety_reach):g}" if float(safety_reach) != 1.0 else ""
-        default_label = f"{default_label} + safety filter ({float(safety) * 100:g} cm{reach})"
+    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution)
+    runner = _shielded(runner, planner, spec)
+    if spec is not None:
+        default_label += _safety_label(spec)
     label = label or default_label
     meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
             if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
     if temperature > 0:  # absent when deterministic, so earlier evaluations' manifests still match
         meta["temperature"] = float(temperature)
-    if safety is not None:
-        meta["safety"] = float(safety)
-        if float(safety_reach) != 1.0:  # absent at the default, so earlier evaluations' manifests still match
-            meta["safety_reach"] = float(safety_reach)
+    if spec is not None:
+        meta["safety"] = spec["clearance"]
+        for k, default in SAFETY_DEFAULTS.items():
+            if spec[k] != default:  # absent at the default, so earlier evaluations' manifests still match
+                meta[f"safety_{k}"] = spec[k]
     chunks_dir = None
     if out is not None:
         chunks_dir = Path(out) / "chunks"
@@ -365,12 +389,12 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
             raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
         # The policy travels as its arrays (a path may not exist on the workers' machines); runner
         # is the policy _make_planner loaded or was given.
-        base = runner.planner if safety is not None else runner
-        spec = base.arrays() if planner == "policy" and policy is not None else None
-        if spec is not None and base.temperature > 0:
-            spec["temperature"] = base.temperature  # a runtime setting, not in the arrays
+        base = runner.planner if spec is not None else runner
+        arrays = base.arrays() if planner == "policy" and policy is not None else None
+        if arrays is not None and base.temperature > 0:
+            arrays["temperature"] = base.temperature  # a runtime setting, not in the arrays
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
-                   shared=[(0, planner), (1, spec), (2, ts), (3, seed), (4, safety), (5, float(safety_reach))])
+                   shared=[(0, planner), (1, arrays), (2, ts), (3, seed), (4, spec)])
     if bar is not None:
         bar.close()
     records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -28,14 +28,24 @@ class SafetyFilter:
         backend: collision backend of the checks ("native": the exact geometry).
         reach: fraction of the scaled action whose configuration is checked, in (0, 1]: 1 (the
             default) checks the commanded joint target, about 0.215 where the env's step takes the arm.
+        lead: steps of each neighbour's latest motion to extrapolate, >= 0: with ``lead`` L > 0 the
+            action must also keep clear of the neighbours at q(t) + L (q(t) - q(t-1)), where they are
+            headed (falling back to their current joints alone where no factor passes both); 0 (the
+            default): their current joints only.
+        resolution: spacing (rad) of the checks along the way, >= 0: with r > 0 the configurations
+            between the arm's joints and the checked one are checked too, at most r apart in every
+            joint (the env's step moves the arm along that segment); 0 (the default): the end only.
     """
 
     def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",
-                 reach: float = 1.0):
+                 reach: float = 1.0, lead: float = 0.0,
+                 resolution: float = 0.0):
         self.options = _core.SafetyFilterOptions()
         self.options.clearance = float(clearance)
         self.options.scales = [float(s) for s in scales]
         self.options.reach = float(reach)
+        self.options.lead = float(lead)
+        self.options.resolution = float(resolution)
         self.options.backend = str(backend)
         self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend
 

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -15,9 +16,10 @@ using namespace armada;
 namespace {
 
 // Arm i's commanded configuration (its joints plus `action`) with its observed neighbours at
-// their current joints, checked in the world frame: the reference for the filter, which checks
-// the same team in the arm's own base frame from the observation alone.
-bool arm_flagged(const MultiArmEnv& env, int i, const JointVector& commanded, double clearance) {
+// their current joints (or, with `lead`, extrapolated by that many of their latest steps),
+// checked in the world frame: the reference for the filter, which checks the same team in the
+// arm's own base frame from the observation alone.
+bool arm_flagged(const MultiArmEnv& env, int i, const JointVector& commanded, double clearance, double lead = 0.0) {
   const EnvData& d = env.data();
   const int len = d.sequence_length[i];
   std::vector<Pose> bases;
@@ -28,7 +30,9 @@ bool arm_flagged(const MultiArmEnv& env, int i, const JointVector& commanded, do
     if (j == i) {
       Q.row(k) = commanded.transpose();
     } else {
-      Q.row(k) = d.q.row(j);
+      // q(t-1) as the observation holds it (floats).
+      const JointVector prev = d.q_prev.row(j).transpose().cast<float>().cast<double>();
+      Q.row(k) = d.q.row(j) + lead * (d.q.row(j) - prev.transpose());
     }
   }
   const Team team(ArmModel::ur5(), bases);
@@ -38,28 +42,57 @@ bool arm_flagged(const MultiArmEnv& env, int i, const JointVector& commanded, do
   return flags[len - 1] != 0;
 }
 
+// The reference's verdict on arm i's segment q -> q + length * action: the end, and with a
+// resolution the interior at most that far apart in every joint.
+bool segment_flagged(const MultiArmEnv& env, int i, const JointVector& action, double length, double clearance,
+                     double lead, double resolution) {
+  const JointVector q = env.data().q.row(i).transpose();
+  int steps = 1;
+  if (resolution > 0) steps = std::max(1, static_cast<int>(std::ceil((length * action).cwiseAbs().maxCoeff() / resolution)));
+  for (int k = 1; k <= steps; ++k) {
+    if (arm_flagged(env, i, q + (length * k / steps) * action, clearance, lead)) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
-// Over random 2-4 arm tasks and random actions (many of which drive an arm into a neighbour),
-// every factor the filter applies is the first of its list that the world-frame reference
-// passes: the clearance test first, contact alone where no factor keeps the clearance, and 0
-// only where every factor collides. With reach < 1 the configuration checked is that fraction of
-// the scaled action along it.
-class SafetyFilterReach : public ::testing::TestWithParam<double> {};
+// Over random 2-4 arm tasks, stepped a few times so that the arms are moving, and random
+// actions (many of which drive an arm into a neighbour), every factor the filter applies is the
+// first of its list that the world-frame reference passes: the clearance test first, contact
+// alone where no factor keeps the clearance, and 0 only where every factor collides. With reach
+// < 1 the configuration checked is that fraction of the scaled action along it; with a lead the
+// neighbours are checked at where their latest step takes them too (falling back to where they
+// are), and with a resolution the segment's interior is checked too.
+struct FilterCase {
+  double reach, lead, resolution;
+};
 
-TEST_P(SafetyFilterReach, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
+class SafetyFilterCases : public ::testing::TestWithParam<FilterCase> {};
+
+TEST_P(SafetyFilterCases, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
   SafetyFilterOptions options;
   options.clearance = 0.02;
   options.scales = {1.0, 0.5, 0.25};
-  options.reach = GetParam();
+  options.reach = GetParam().reach;
+  options.lead = GetParam().lead;
+  options.resolution = GetParam().resolution;
   SafetyFilter filter(ArmModel::ur5(), options);
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
-  int scaled = 0, stopped = 0, total = 0;
-  for (int t = 0; t < 24; ++t) {
+  int scaled = 0, stopped = 0, total = 0, differs_from_plain = 0;
+  for (int t = 0; t < 36; ++t) {
     const int n = 2 + t % 3;
     MultiArmEnv env;
     env.reset(sample_task(ArmModel::ur5(), n, false, 100 + t));
+    // A few steps toward random targets, so that q(t-1) differs from q(t).
+    for (int k = 0; k < 2 + t % 2 && !env.data().done; ++k) {
+      TeamConfiguration step(n, kDof);
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < kDof; ++j) step(i, j) = u(rng);
+      env.step(step);
+    }
+    if (env.data().done) continue;
     std::vector<float> o;
     std::vector<std::int32_t> len;
     env.observe(o, len);
@@ -72,33 +105,47 @@ TEST_P(SafetyFilterReach, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
       filter.filter(o.data(), len.data(), n, n, filtered.data(), applied.data());
       for (int i = 0; i < n; ++i) {
         ++total;
-        double expected = 0.0;
-        for (double clearance : {options.clearance, 0.0}) {
-          for (double s : options.scales) {
-            const JointVector c = env.data().q.row(i).transpose() + s * options.reach * a.row(i).transpose();
-            if (!arm_flagged(env, i, c, clearance)) {
-              expected = s;
-              break;
+        const JointVector ai = a.row(i).transpose();
+        const auto first_passing = [&](bool ahead_too, double resolution) {
+          for (double clearance : {options.clearance, 0.0}) {
+            for (double s : options.scales) {
+              const double length = s * options.reach;
+              if (segment_flagged(env, i, ai, length, clearance, 0.0, resolution)) continue;
+              if (ahead_too && segment_flagged(env, i, ai, length, clearance, options.lead, resolution)) continue;
+              return s;
             }
           }
-          if (expected > 0) break;
-        }
+          return 0.0;
+        };
+        double expected = 0.0;
+        if (options.lead > 0 && len[i] > 1) expected = first_passing(true, options.resolution);
+        if (expected == 0.0) expected = first_passing(false, options.resolution);
         EXPECT_EQ(applied[i], expected) << "task " << t << " arm " << i;
         for (int k = 0; k < kDof; ++k) EXPECT_DOUBLE_EQ(filtered(i, k), expected * a(i, k));
         scaled += applied[i] < 1;
         stopped += applied[i] == 0;
+        differs_from_plain += applied[i] != first_passing(false, 0.0);
       }
     }
   }
-  // The draws exercise every branch: untouched, scaled and stopped arms.
+  // The draws exercise every branch: untouched, scaled and stopped arms; a lead or a resolution
+  // changes some factors.
   EXPECT_GT(scaled, total / 20);
   EXPECT_GT(stopped, 0);
   EXPECT_LT(scaled, total);
+  if (options.lead > 0 || options.resolution > 0) {
+    EXPECT_GT(differs_from_plain, 0);
+  } else {
+    EXPECT_EQ(differs_from_plain, 0);
+  }
   EXPECT_GT(filter.cached_teams(), 0);
   EXPECT_LE(filter.cached_teams(), SafetyFilter::cache_capacity());
 }
 
-INSTANTIATE_TEST_SUITE_P(CommandedAndStep, SafetyFilterReach, ::testing::Values(1.0, 0.43));
+INSTANTIATE_TEST_SUITE_P(ReachLeadResolution, SafetyFilterCases,
+                         ::testing::Values(FilterCase{1.0, 0.0, 0.0}, FilterCase{0.43, 0.0, 0.0},
+                                           FilterCase{1.0, 3.0, 0.0}, FilterCase{1.0, 0.0, 0.05},
+                                           FilterCase{0.5, 4.0, 0.05}));
 
 TEST(SafetyFilter, KeepsASafeActionAndStopsOneIntoANeighbour) {
   // Two arms 0.8 m apart at home; some joint step of arm 0 swings it into arm 1.
@@ -146,6 +193,14 @@ TEST(SafetyFilter, EmptySlotsAndBadInputs) {
   for (double reach : {0.0, -0.5, 1.5, std::nan("")}) {
     EXPECT_THROW(SafetyFilter(ArmModel::ur5(), SafetyFilterOptions{0.01, {1.0}, "native", reach}), std::invalid_argument)
         << reach;
+  }
+  for (double bad : {-1.0, std::nan("")}) {
+    SafetyFilterOptions lead;
+    lead.lead = bad;
+    EXPECT_THROW(SafetyFilter(ArmModel::ur5(), lead), std::invalid_argument) << bad;
+    SafetyFilterOptions resolution;
+    resolution.resolution = bad;
+    EXPECT_THROW(SafetyFilter(ArmModel::ur5(), resolution), std::invalid_argument) << bad;
   }
   SafetyFilter filter(ArmModel::ur5(), SafetyFilterOptions{});
   std::vector<float> o(2 * 107, 0.0f);

@@ -317,7 +317,7 @@ def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path)
     np.testing.assert_array_equal(a.records["steps"], b.records["steps"])  # each chunk restarts at its seed
     # A Ray worker gets the temperature with the arrays and draws the same (chunk 1: tasks 4-7, seed 4).
     spec = dict(p.arrays(), temperature=1.0)
-    remote = _remote_chunk("policy", spec, tasks, 0, None, 1.0, np.arange(4, 8), 1, 16, 4)
+    remote = _remote_chunk("policy", spec, tasks, 0, None, np.arange(4, 8), 1, 16, 4)
     np.testing.assert_array_equal(remote["steps"], a.records["steps"][4:8])
     with pytest.raises(ValueError, match="temperature"):
         p.set_sampling(-0.5)

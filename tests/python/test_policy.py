@@ -170,7 +170,7 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     assert (f.filter(obs, big)[1] != at_step).any()  # and the whole action checked is another test
     assert armada.SafetyFilter(clearance=0.01, reach=0.3).options.reach == 0.3
     for kwargs in ({"clearance": -0.01}, {"scales": ()}, {"scales": (0.5, 1.0)}, {"backend": "nope"},
-                   {"reach": 0.0}, {"reach": 1.5}):
+                   {"reach": 0.0}, {"reach": 1.5}, {"lead": -1.0}, {"resolution": -0.05}, {"lead": float("nan")}):
         with pytest.raises(ValueError):
             armada.SafetyFilter(**kwargs)
     with pytest.raises(TypeError, match="act"):
@@ -189,8 +189,20 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     np.testing.assert_array_equal(short.records["success"], by_hand["success"])
     at_target = armada.evaluate("baseline", tasks, safety=0.01, progress=False, threads=1)
     assert (at_target.records["steps"] != short.records["steps"]).any()  # these tasks tell the reaches apart
-    with pytest.raises(ValueError, match="safety_reach needs"):
-        armada.evaluate("baseline", tasks, safety_reach=0.5, progress=False)
+    # So do the lead and the resolution: arms that move, checked along the way.
+    ahead = armada.evaluate("baseline", tasks, safety=0.01, safety_lead=3, safety_resolution=0.05, progress=False,
+                            threads=1)
+    assert "lead 3, resolution 0.05" in ahead.label
+    assert ahead.meta["safety_lead"] == 3 and ahead.meta["safety_resolution"] == 0.05
+    assert "safety_lead" not in at_target.meta and "safety_resolution" not in at_target.meta
+    assert (ahead.records["steps"] != at_target.records["steps"]).any()  # and these tasks tell them apart
+    by_hand = armada.run_episodes(armada.Shielded(armada.JacobianBaseline(),
+                                                  armada.SafetyFilter(0.01, lead=3, resolution=0.05)), tasks, threads=1)
+    np.testing.assert_array_equal(ahead.records["steps"], by_hand["steps"])
+    np.testing.assert_array_equal(ahead.records["success"], by_hand["success"])
+    for name, value in (("reach", 0.5), ("lead", 2.0), ("resolution", 0.05)):
+        with pytest.raises(ValueError, match=f"safety_{name} needs"):
+            armada.evaluate("baseline", tasks, progress=False, **{f"safety_{name}": value})
     with pytest.raises(ValueError):
         armada.evaluate("baseline", tasks, safety=0.01, safety_reach=0.0, progress=False)
 

@@ -1,5 +1,6 @@
 #include "armada/planning/safety_filter.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -17,6 +18,12 @@ void SafetyFilterOptions::validate() const {
   }
   if (!(std::isfinite(reach) && reach > 0 && reach <= 1)) {
     throw std::invalid_argument("expected a safety filter reach in (0, 1], got " + std::to_string(reach));
+  }
+  if (!(std::isfinite(lead) && lead >= 0)) {
+    throw std::invalid_argument("expected a safety filter lead >= 0 steps, got " + std::to_string(lead));
+  }
+  if (!(std::isfinite(resolution) && resolution >= 0)) {
+    throw std::invalid_argument("expected a safety filter resolution >= 0 rad, got " + std::to_string(resolution));
   }
   if (scales.empty()) throw std::invalid_argument("expected at least one safety filter scale");
   double previous = 2.0;
@@ -99,23 +106,59 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     for (int j = 0; j < len; ++j) {
       for (int k = 0; k < kDof; ++k) Q(j, k) = seq[static_cast<size_t>(j) * obs::kElementSize + obs::kJoints + k];
     }
-    // The observing arm is the last element; its neighbours stay where they are now.
+    // The observing arm is the last element; its neighbours stay where they are now, or (with a
+    // lead) also go on as their last step went.
     const int self = len - 1;
+    const bool predicts = options_.lead > 0 && len > 1;
+    TeamConfiguration ahead;
+    if (predicts) {
+      ahead = Q;
+      for (int j = 0; j < self; ++j) {
+        for (int k = 0; k < kDof; ++k) {
+          const float prev = seq[static_cast<size_t>(j) * obs::kElementSize + obs::kJointsPrev + k];
+          ahead(j, k) += options_.lead * (Q(j, k) - static_cast<double>(prev));
+        }
+      }
+    }
     double* act = actions + static_cast<size_t>(a) * kDof;
     const JointVector q = Q.row(self).transpose();
-    const auto passes = [&](CollisionChecker& checker, double s) {
-      for (int k = 0; k < kDof; ++k) Q(self, k) = q[k] + s * options_.reach * act[k];
-      checker.colliding_arms(Q, colliding);
-      return !colliding[self];
+    // The end of the checked segment first, then (with a resolution) its interior; never the
+    // start, the arm's joints now.
+    const auto passes_at = [&](CollisionChecker& checker, TeamConfiguration& team, double s) {
+      const double length = s * options_.reach;
+      int steps = 1;
+      if (options_.resolution > 0) {
+        double widest = 0;
+        for (int k = 0; k < kDof; ++k) widest = std::max(widest, std::abs(length * act[k]));
+        steps = std::max(1, static_cast<int>(std::ceil(widest / options_.resolution)));
+      }
+      const auto clear_at = [&](int i) {
+        const double f = length * i / steps;
+        for (int k = 0; k < kDof; ++k) team(self, k) = q[k] + f * act[k];
+        checker.colliding_arms(team, colliding);
+        return !colliding[self];
+      };
+      if (!clear_at(steps)) return false;
+      for (int i = 1; i < steps; ++i) {
+        if (!clear_at(i)) return false;
+      }
+      return true;
+    };
+    const auto passes = [&](CollisionChecker& checker, double s, bool ahead_too) {
+      return passes_at(checker, Q, s) && (!ahead_too || passes_at(checker, ahead, s));
     };
     double chosen = 0.0;
-    for (CollisionChecker* checker : {checkers.clear.get(), checkers.contact.get()}) {
-      if (!checker) continue;
-      for (double s : options_.scales) {
-        if (passes(*checker, s)) {
-          chosen = s;
-          break;
+    for (const bool ahead_too : {true, false}) {
+      if (ahead_too && !predicts) continue;
+      for (CollisionChecker* checker : {checkers.clear.get(), checkers.contact.get()}) {
+        if (!checker) continue;
+        for (double s : options_.scales) {
+          if (passes(*checker, s, ahead_too)) {
+            chosen = s;
+            break;
+          }
         }
+        if (chosen > 0) break;
       }
       if (chosen > 0) break;
     }

@@ -1,7 +1,8 @@
 // A decentralized safety filter on the actions of any planner: each arm, from its own
 // observation alone (its neighbours' joints and base poses are in its sequence), scales its
 // action down to the largest of a few factors whose commanded configuration keeps it clear of its
-// neighbours at their current configurations, and of itself and the ground.
+// neighbours at their current configurations (and, with a lead, where their last step takes them
+// next), and of itself and the ground.
 #pragma once
 
 #include <cstdint>
@@ -30,6 +31,17 @@ struct SafetyFilterOptions {
   /// at Kp 0.02: 1 - 0.98^12), so smaller values check where the arm will be after the step, and
   /// larger ones look that many steps further along the action.
   double reach = 1.0;
+  /// Steps of each neighbour's latest motion to extrapolate, >= 0: with lead L > 0 the commanded
+  /// configuration must also pass against the neighbours at q(t) + L (q(t) - q(t-1)), where they
+  /// are headed, not only where they are (both arms of a pair check against the other's current
+  /// joints, so both can step into the same gap). Where no factor passes against both, the checks
+  /// fall back to the current joints alone, as with lead 0 (the default, no extrapolation).
+  double lead = 0.0;
+  /// Spacing (rad) of the checks along the way, >= 0: with r > 0 the configurations between the
+  /// arm's joints and the checked one are checked too, at most r apart in every joint (the env's
+  /// step moves an arm along that straight joint-space segment, so an action whose end is clear
+  /// can still pass through a neighbour); 0 (the default) checks the end only.
+  double resolution = 0.0;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
