@@ -314,6 +314,13 @@ void init_env(py::module_& m) {
       .def_readwrite("resolution", &SafetyFilterOptions::resolution,
                      "Spacing (rad) of the checks along the segment to the checked configuration, >= 0; "
                      "0: the end only.")
+      .def_readwrite("yield_step", &SafetyFilterOptions::yield_step,
+                     "Yielding (rad, >= 0; 0: off): an arm near a stuck neighbour (stopped since t-1, not at its "
+                     "target and farther from it than the arm) steps this far up the gradient of their separation.")
+      .def_readwrite("yield_distance", &SafetyFilterOptions::yield_distance,
+                     "Separation (m) from a stuck neighbour within which an arm yields (> 0).")
+      .def_readwrite("yield_tolerance", &SafetyFilterOptions::yield_tolerance,
+                     "Distance (m) of a neighbour's end effector from its target beyond which it may be yielded to.")
       .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
       .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
 
@@ -324,6 +331,7 @@ void init_env(py::module_& m) {
            py::arg("options") = SafetyFilterOptions{}, "A filter for UR5 arms; ValueError for bad options.")
       .def_property_readonly("options", &SafetyFilter::options, "The options (a copy).")
       .def_property_readonly("cached_teams", &SafetyFilter::cached_teams, "Teams whose checkers are held.")
+      .def_property_readonly("yields", &SafetyFilter::yields, "Arm actions replaced by a yielding step so far.")
       .def("filter", [](SafetyFilter& f, const py::object& observations, const py::object& lengths,
                         const py::object& actions) {
         const ArmObservations o = arm_observations(observations, lengths);

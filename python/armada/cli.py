@@ -339,7 +339,7 @@ def _evaluate(args) -> int:
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
                           progress=not args.quiet, ray_address=args.ray, safety=args.safety,
                           safety_reach=args.safety_reach, safety_lead=args.safety_lead,
-                          safety_resolution=args.safety_resolution)
+                          safety_resolution=args.safety_resolution, safety_yield=args.safety_yield)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -435,6 +435,9 @@ def main(argv=None) -> int:
     ev.add_argument("--safety-resolution", type=float, default=0.0, metavar="RAD",
                     help="with --safety: also check the way to the checked configuration, at most this far apart "
                          "in every joint (0: its end only)")
+    ev.add_argument("--safety-yield", type=float, default=0.0, metavar="RAD",
+                    help="with --safety: an arm near a stuck neighbour (stopped, short of its target, farther from "
+                         "it than the arm) steps this far away from it (0: no yielding)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")

@@ -244,17 +244,20 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
 
 
 #: The safety filter's options that evaluate takes beside its clearance, with their defaults.
-SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0}
+SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield_step": 0.0}
 
 
-def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0) -> dict | None:
-    """The safety filter's options as a dict (clearance, reach, lead, resolution), or None for no
-    filter (``safety`` None); ValueError for a filter option given without a clearance."""
-    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution)}
+def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0,
+                 yield_step: float = 0.0) -> dict | None:
+    """The safety filter's options as a dict (clearance, reach, lead, resolution, yield_step), or
+    None for no filter (``safety`` None); ValueError for a filter option given without a clearance."""
+    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution),
+             "yield_step": float(yield_step)}
     if safety is None:
         given = [k for k, v in extra.items() if v != SAFETY_DEFAULTS[k]]
         if given:
-            raise ValueError(f"safety_{given[0]} needs a safety filter: give its clearance (safety=, --safety) too")
+            name = "yield" if given[0] == "yield_step" else given[0]
+            raise ValueError(f"safety_{name} needs a safety filter: give its clearance (safety=, --safety) too")
         return None
     return {"clearance": float(safety), **extra}
 
@@ -273,7 +276,7 @@ def _shielded(runner, planner, spec: dict | None):
 
 def _safety_label(spec: dict) -> str:
     """" + safety filter (1 cm, reach 0.5, ...)": the clearance, and the options off their defaults."""
-    extra = "".join(f", {k} {spec[k]:g}" for k in SAFETY_DEFAULTS if spec[k] != SAFETY_DEFAULTS[k])
+    extra = "".join(f", {k.replace('_step', '')} {spec[k]:g}" for k in SAFETY_DEFAULTS if spec[k] != SAFETY_DEFAULTS[k])
     return f" + safety filter ({spec['clearance'] * 100:g} cm{extra})"
 
 
@@ -295,7 +298,8 @@ def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety: dict 
 def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
              chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
              ray_address: str | None = None, safety: float | None = None,
-             safety_reach: float = 1.0, safety_lead: float = 0.0, safety_resolution: float = 0.0) -> EvaluationResult:
+             safety_reach: float = 1.0, safety_lead: float = 0.0, safety_resolution: float = 0.0,
+             safety_yield: float = 0.0) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
@@ -311,7 +315,8 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     ``safety_reach`` of each action (``SafetyFilter(reach=)``; 1: the commanded target), against
     the neighbours where they are and, with ``safety_lead`` L > 0, where L of their latest steps
     take them (``SafetyFilter(lead=)``), along the way at ``safety_resolution`` rad with > 0
-    (``SafetyFilter(resolution=)``; 0: the end only). A policy
+    (``SafetyFilter(resolution=)``; 0: the end only), and with ``safety_yield`` y > 0 an arm near a
+    stuck neighbour steps y rad away from it (``SafetyFilter(yield_step=)``). A policy
     that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
     so that reruns, resumed chunks and Ray workers draw the same."""
     if tasks is None:
@@ -325,7 +330,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     temperature = runner.temperature if isinstance(runner, _core.Policy) else 0.0
     if temperature > 0:
         default_label = f"{default_label}, sampled at T {temperature:g}"
-    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution)
+    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution, safety_yield)
     runner = _shielded(runner, planner, spec)
     if spec is not None:
         default_label += _safety_label(spec)
@@ -338,7 +343,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         meta["safety"] = spec["clearance"]
         for k, default in SAFETY_DEFAULTS.items():
             if spec[k] != default:  # absent at the default, so earlier evaluations' manifests still match
-                meta[f"safety_{k}"] = spec[k]
+                meta[f"safety_{k.replace('_step', '')}"] = spec[k]
     chunks_dir = None
     if out is not None:
         chunks_dir = Path(out) / "chunks"

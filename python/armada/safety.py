@@ -35,17 +35,27 @@ class SafetyFilter:
         resolution: spacing (rad) of the checks along the way, >= 0: with r > 0 the configurations
             between the arm's joints and the checked one are checked too, at most r apart in every
             joint (the env's step moves the arm along that segment); 0 (the default): the end only.
+        yield_step: yielding (rad, >= 0; 0, the default: off): an arm within ``yield_distance`` (m)
+            of a stuck neighbour (its joints stopped since t-1, its end effector ``yield_tolerance``
+            (m) or more from its target and farther from it than the arm's own) replaces its action
+            by a step this large (in its largest joint) up the gradient of their separation, then
+            filters that step. Of two arms only the one nearer its target yields, from its own
+            observation alone, so deadlocks where each arm waits on another can clear.
     """
 
     def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",
                  reach: float = 1.0, lead: float = 0.0,
-                 resolution: float = 0.0):
+                 resolution: float = 0.0, yield_step: float = 0.0, yield_distance: float = 0.05,
+                 yield_tolerance: float = 0.02):
         self.options = _core.SafetyFilterOptions()
         self.options.clearance = float(clearance)
         self.options.scales = [float(s) for s in scales]
         self.options.reach = float(reach)
         self.options.lead = float(lead)
         self.options.resolution = float(resolution)
+        self.options.yield_step = float(yield_step)
+        self.options.yield_distance = float(yield_distance)
+        self.options.yield_tolerance = float(yield_tolerance)
         self.options.backend = str(backend)
         self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <random>
 
 #include "armada/collision/collision_checker.hpp"
@@ -53,6 +54,15 @@ bool segment_flagged(const MultiArmEnv& env, int i, const JointVector& action, d
     if (arm_flagged(env, i, q + (length * k / steps) * action, clearance, lead)) return true;
   }
   return false;
+}
+
+// Each value of the option `field` is refused at construction.
+void expect_refused(double SafetyFilterOptions::*field, std::initializer_list<double> values) {
+  for (double bad : values) {
+    SafetyFilterOptions options;
+    options.*field = bad;
+    EXPECT_THROW(SafetyFilter(ArmModel::ur5(), options), std::invalid_argument) << bad;
+  }
 }
 
 }  // namespace
@@ -194,14 +204,8 @@ TEST(SafetyFilter, EmptySlotsAndBadInputs) {
     EXPECT_THROW(SafetyFilter(ArmModel::ur5(), SafetyFilterOptions{0.01, {1.0}, "native", reach}), std::invalid_argument)
         << reach;
   }
-  for (double bad : {-1.0, std::nan("")}) {
-    SafetyFilterOptions lead;
-    lead.lead = bad;
-    EXPECT_THROW(SafetyFilter(ArmModel::ur5(), lead), std::invalid_argument) << bad;
-    SafetyFilterOptions resolution;
-    resolution.resolution = bad;
-    EXPECT_THROW(SafetyFilter(ArmModel::ur5(), resolution), std::invalid_argument) << bad;
-  }
+  expect_refused(&SafetyFilterOptions::lead, {-1.0, std::nan("")});
+  expect_refused(&SafetyFilterOptions::resolution, {-1.0, std::nan("")});
   SafetyFilter filter(ArmModel::ur5(), SafetyFilterOptions{});
   std::vector<float> o(2 * 107, 0.0f);
   std::vector<std::int32_t> len{0, 0};
@@ -213,4 +217,77 @@ TEST(SafetyFilter, EmptySlotsAndBadInputs) {
   std::vector<std::int32_t> one{1, 1};
   EXPECT_THROW(filter.filter(o.data(), one.data(), 2, 1, a.data(), applied.data()), std::invalid_argument);
   for (double x : a) EXPECT_EQ(x, 0.3);
+}
+
+// Yielding: arm 0 sits at its target beside arm 1, which is stopped far from its own target.
+// Arm 0 (nearer its target) makes way, stepping up the gradient of their separation; arm 1 does
+// not yield to an arm that has arrived, and nothing yields with yield_step 0, to a moving
+// neighbour, or beyond yield_distance.
+TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
+  using armada::test::base_at;
+  using armada::test::make_task;
+  const std::vector<Pose> bases{base_at(0, 0), base_at(0.7, 0)};
+  const Team team(ArmModel::ur5(), bases);
+  auto contact = make_collision_checker(team);
+  auto alone0 = make_collision_checker(Team(ArmModel::ur5(), {bases[0]}));
+  auto alone1 = make_collision_checker(Team(ArmModel::ur5(), {bases[1]}));
+  // The two-arm team's smallest separation, where it is the arms' from each other (-1 if not).
+  const auto arms_gap = [&](const TeamConfiguration& Q) {
+    const double d = contact->min_distance(Q);
+    return d < alone0->min_distance(Q.topRows(1)) && d < alone1->min_distance(Q.bottomRows(1)) ? d : -1.0;
+  };
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-3.0, 3.0);
+  TeamConfiguration start(2, kDof);
+  double gap = -1;
+  for (int t = 0; t < 200000 && !(gap > 0.005 && gap < 0.04); ++t) {
+    for (int i = 0; i < 2; ++i)
+      for (int k = 0; k < kDof; ++k) start(i, k) = u(rng);
+    gap = arms_gap(start);
+  }
+  ASSERT_TRUE(gap > 0.005 && gap < 0.04) << "no start with the arms 0.5-4 cm apart";
+  TeamConfiguration goal = start;
+  goal(1, 0) += 1.5;  // arm 1's target: far from where it is
+  MultiArmEnv env;
+  env.reset(make_task(bases, start, goal));
+  std::vector<float> o;
+  std::vector<std::int32_t> len;
+  env.observe(o, len);
+  ASSERT_EQ(len[0], 2);
+  SafetyFilterOptions options;
+  options.yield_step = 0.5;
+  SafetyFilter filter(ArmModel::ur5(), options);
+  TeamConfiguration a = TeamConfiguration::Zero(2, kDof);
+  std::vector<double> applied(2);
+  filter.filter(o.data(), len.data(), 2, 2, a.data(), applied.data());
+  EXPECT_EQ(filter.yields(), 1);
+  EXPECT_EQ(a.row(1).cwiseAbs().maxCoeff(), 0.0);  // arm 1 waits on an arm that has arrived: no yield
+  const double widest = a.row(0).cwiseAbs().maxCoeff();
+  EXPECT_GT(applied[0], 0.0);
+  EXPECT_NEAR(widest, applied[0] * options.yield_step, 1e-12);
+  // The step opens the gap.
+  TeamConfiguration moved = start;
+  moved.row(0) += 0.2 * a.row(0) / widest;
+  EXPECT_GT(contact->min_distance(moved), gap);
+  EXPECT_GT(arms_gap(moved) < 0 ? 1.0 : arms_gap(moved), gap);
+  // No yield when off, when the neighbour moves, or beyond yield_distance.
+  SafetyFilter off(ArmModel::ur5(), SafetyFilterOptions{});
+  TeamConfiguration b = TeamConfiguration::Zero(2, kDof);
+  off.filter(o.data(), len.data(), 2, 2, b.data(), applied.data());
+  EXPECT_EQ(b.cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(off.yields(), 0);
+  std::vector<float> moving = o;
+  moving[obs::kJointsPrev] += 0.01f;  // arm 0's sequence: element 0 is arm 1, which now moved
+  b.setZero();
+  filter.filter(moving.data(), len.data(), 1, 2, b.data(), applied.data());
+  EXPECT_EQ(b.row(0).cwiseAbs().maxCoeff(), 0.0);
+  SafetyFilterOptions near = options;
+  near.yield_distance = 0.5 * gap;
+  SafetyFilter short_reach(ArmModel::ur5(), near);
+  b.setZero();
+  short_reach.filter(o.data(), len.data(), 2, 2, b.data(), applied.data());
+  EXPECT_EQ(short_reach.yields(), 0);
+  expect_refused(&SafetyFilterOptions::yield_step, {-0.1, std::nan("")});
+  expect_refused(&SafetyFilterOptions::yield_distance, {0.0, -0.1, std::nan("")});
+  expect_refused(&SafetyFilterOptions::yield_tolerance, {0.0, -0.1, std::nan("")});
 }

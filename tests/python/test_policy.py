@@ -170,7 +170,8 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     assert (f.filter(obs, big)[1] != at_step).any()  # and the whole action checked is another test
     assert armada.SafetyFilter(clearance=0.01, reach=0.3).options.reach == 0.3
     for kwargs in ({"clearance": -0.01}, {"scales": ()}, {"scales": (0.5, 1.0)}, {"backend": "nope"},
-                   {"reach": 0.0}, {"reach": 1.5}, {"lead": -1.0}, {"resolution": -0.05}, {"lead": float("nan")}):
+                   {"reach": 0.0}, {"reach": 1.5}, {"lead": -1.0}, {"resolution": -0.05}, {"lead": float("nan")},
+                   {"yield_step": -1.0}, {"yield_distance": 0.0}, {"yield_tolerance": -0.02}):
         with pytest.raises(ValueError):
             armada.SafetyFilter(**kwargs)
     with pytest.raises(TypeError, match="act"):
@@ -200,7 +201,14 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
                                                   armada.SafetyFilter(0.01, lead=3, resolution=0.05)), tasks, threads=1)
     np.testing.assert_array_equal(ahead.records["steps"], by_hand["steps"])
     np.testing.assert_array_equal(ahead.records["success"], by_hand["success"])
-    for name, value in (("reach", 0.5), ("lead", 2.0), ("resolution", 0.05)):
+    # Yielding: arms make way for stuck neighbours (the C++ suite checks the rule itself).
+    yielding = armada.evaluate("baseline", tasks, safety=0.01, safety_yield=1.0, progress=False, threads=1)
+    assert "yield 1" in yielding.label and yielding.meta["safety_yield"] == 1.0
+    shielded = armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, yield_step=1.0))
+    by_hand = armada.run_episodes(shielded, tasks, threads=1)
+    np.testing.assert_array_equal(yielding.records["steps"], by_hand["steps"])
+    assert shielded.safety.core.yields > 0
+    for name, value in (("reach", 0.5), ("lead", 2.0), ("resolution", 0.05), ("yield", 1.0)):
         with pytest.raises(ValueError, match=f"safety_{name} needs"):
             armada.evaluate("baseline", tasks, progress=False, **{f"safety_{name}": value})
     with pytest.raises(ValueError):

@@ -25,6 +25,16 @@ void SafetyFilterOptions::validate() const {
   if (!(std::isfinite(resolution) && resolution >= 0)) {
     throw std::invalid_argument("expected a safety filter resolution >= 0 rad, got " + std::to_string(resolution));
   }
+  if (!(std::isfinite(yield_step) && yield_step >= 0)) {
+    throw std::invalid_argument("expected a safety filter yield_step >= 0 rad, got " + std::to_string(yield_step));
+  }
+  if (!(std::isfinite(yield_distance) && yield_distance > 0)) {
+    throw std::invalid_argument("expected a safety filter yield_distance > 0 m, got " + std::to_string(yield_distance));
+  }
+  if (!(std::isfinite(yield_tolerance) && yield_tolerance > 0)) {
+    throw std::invalid_argument("expected a safety filter yield_tolerance > 0 m, got " +
+                                std::to_string(yield_tolerance));
+  }
   if (scales.empty()) throw std::invalid_argument("expected at least one safety filter scale");
   double previous = 2.0;
   for (double s : scales) {
@@ -42,6 +52,7 @@ struct SafetyFilter::Checkers {
 // Keyed by the raw bytes of a sequence's base poses (exactly what the arm observes).
 struct SafetyFilter::Cache {
   std::unordered_map<std::string, Checkers> teams;
+  std::unordered_map<std::string, std::unique_ptr<CollisionChecker>> pairs;  // yielding's two-arm teams
 };
 
 SafetyFilter::SafetyFilter(const ArmModel& model, const SafetyFilterOptions& options)
@@ -56,6 +67,96 @@ SafetyFilter::SafetyFilter(SafetyFilter&&) noexcept = default;
 SafetyFilter& SafetyFilter::operator=(SafetyFilter&&) noexcept = default;
 
 int SafetyFilter::cached_teams() const { return static_cast<int>(cache_->teams.size()); }
+
+namespace {
+
+const float* element(const float* sequence, int j) { return sequence + static_cast<size_t>(j) * obs::kElementSize; }
+
+Pose base_of(const float* sequence, int j) {
+  Pose p;
+  for (int k = 0; k < 7; ++k) p[k] = element(sequence, j)[obs::kBase + k];
+  return p;
+}
+
+// Distance (m) of an element's end effector from its target, at t.
+double target_error(const float* el) {
+  double d2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double d = static_cast<double>(el[obs::kEndEffector + k]) - el[obs::kTarget + k];
+    d2 += d * d;
+  }
+  return std::sqrt(d2);
+}
+
+bool stopped(const float* el) {
+  for (int k = 0; k < kDof; ++k) {
+    if (std::abs(static_cast<double>(el[obs::kJoints + k]) - el[obs::kJointsPrev + k]) > SafetyFilter::kStoppedJoint) {
+      return false;
+    }
+  }
+  return true;
+}
+
+}  // namespace
+
+// The checker of arm `self`'s team with arm `neighbour` (two arms), or of `self` alone with
+// neighbour < 0, both in the sequence's frame.
+CollisionChecker& SafetyFilter::pair_checker(const float* sequence, int neighbour, int self) {
+  const int arms = neighbour < 0 ? 1 : 2;
+  std::string key(static_cast<size_t>(arms) * 7 * sizeof(float), '\0');
+  std::memcpy(&key[0], element(sequence, self) + obs::kBase, 7 * sizeof(float));
+  if (neighbour >= 0) std::memcpy(&key[7 * sizeof(float)], element(sequence, neighbour) + obs::kBase, 7 * sizeof(float));
+  auto it = cache_->pairs.find(key);
+  if (it != cache_->pairs.end()) return *it->second;
+  std::vector<Pose> bases{base_of(sequence, self)};
+  if (neighbour >= 0) bases.push_back(base_of(sequence, neighbour));
+  const Team team(*model_, bases);
+  return *cache_->pairs.emplace(std::move(key), make_collision_checker(team, options_.backend)).first->second;
+}
+
+// The yielding action of the arm whose sequence this is (its element last), written to `action`;
+// false (nothing written) where it has no stuck neighbour to make way for.
+bool SafetyFilter::yielding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action) {
+  const int self = length - 1;
+  const double own_error = target_error(element(sequence, self));
+  TeamConfiguration alone(1, kDof), pair(2, kDof), best_pair(2, kDof);
+  alone.row(0) = Q.row(self);
+  double own_gap = -1;  // the arm's own self and ground separation, computed once it is needed
+  CollisionChecker* nearest = nullptr;
+  double best = options_.yield_distance;
+  for (int j = 0; j < self; ++j) {
+    const float* el = element(sequence, j);
+    const double error = target_error(el);
+    if (!stopped(el) || error < options_.yield_tolerance || !(own_error < error)) continue;
+    CollisionChecker& checker = pair_checker(sequence, j, self);
+    pair.row(0) = Q.row(self);
+    pair.row(1) = Q.row(j);
+    const double d = checker.min_distance(pair);
+    if (d > best) continue;
+    // The two-arm team's smallest separation is the arms' only where it is below each arm's own
+    // (self and ground) separation.
+    if (own_gap < 0) own_gap = pair_checker(sequence, -1, self).min_distance(alone);
+    TeamConfiguration other(1, kDof);
+    other.row(0) = Q.row(j);
+    if (!(d < own_gap) || !(d < pair_checker(sequence, -1, j).min_distance(other))) continue;
+    best = d;
+    best_pair = pair;
+    nearest = &checker;
+  }
+  if (!nearest) return false;
+  // Forward differences of the separation in each of the arm's joints.
+  constexpr double kDelta = 0.02;
+  JointVector gradient;
+  for (int k = 0; k < kDof; ++k) {
+    TeamConfiguration moved = best_pair;
+    moved(0, k) += kDelta;
+    gradient[k] = (nearest->min_distance(moved) - best) / kDelta;
+  }
+  const double widest = gradient.cwiseAbs().maxCoeff();
+  if (!(widest > 1e-9) || !std::isfinite(widest)) return false;
+  for (int k = 0; k < kDof; ++k) action[k] = options_.yield_step * gradient[k] / widest;
+  return true;
+}
 
 SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int length) {
   std::string key(static_cast<size_t>(length) * 7 * sizeof(float), '\0');
@@ -80,6 +181,8 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
                           double* actions, double* applied) {
   // Emptied here only, never while a call holds its entries (up to `count` new teams).
   if (static_cast<int>(cache_->teams.size()) + count > cache_capacity()) cache_->teams.clear();
+  // Pair checkers are held only while one arm's yield_step runs, so any size may be emptied here.
+  if (static_cast<int>(cache_->pairs.size()) > 4 * cache_capacity()) cache_->pairs.clear();
   // Every team first, so that a bad pose or joint throws before any action is changed.
   std::vector<Checkers*> teams(count, nullptr);
   for (int a = 0; a < count; ++a) {
@@ -121,6 +224,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       }
     }
     double* act = actions + static_cast<size_t>(a) * kDof;
+    if (options_.yield_step > 0 && len > 1 && yielding_action(seq, len, Q, act)) ++yields_;
     const JointVector q = Q.row(self).transpose();
     // The end of the checked segment first, then (with a resolution) its interior; never the
     // start, the arm's joints now.

@@ -10,9 +10,12 @@
 #include <string>
 #include <vector>
 
+#include "armada/collision/team.hpp"
 #include "armada/robot/arm_model.hpp"
 
 namespace armada {
+
+class CollisionChecker;
 
 /// Options of the safety filter.
 struct SafetyFilterOptions {
@@ -42,6 +45,23 @@ struct SafetyFilterOptions {
   /// step moves an arm along that straight joint-space segment, so an action whose end is clear
   /// can still pass through a neighbour); 0 (the default) checks the end only.
   double resolution = 0.0;
+  /// Yielding (rad, >= 0; 0, the default: off). With y > 0 an arm makes way for a stuck
+  /// neighbour: one whose joints did not move since t-1 (by more than kStoppedJoint in any joint),
+  /// whose end effector is at least yield_tolerance from its target and farther from it than the
+  /// arm's own, within yield_distance of the arm. Its action is then replaced by a step of y (in
+  /// its largest joint) up the gradient of the two arms' separation with respect to its own
+  /// joints, away from the nearest such neighbour; that step is filtered like any action. (The
+  /// separation is the two-arm team's smallest, counted only where it is below each arm's own
+  /// self and ground separation, so that it is the arms' from each other.) A
+  /// team whose arms all wait on each other otherwise stays stuck until the episode ends. Every
+  /// arm decides from its own observation alone, and of two arms only the one nearer its target
+  /// yields, so the rule needs no communication.
+  double yield_step = 0.0;
+  /// Separation (m) from a stuck neighbour within which an arm yields to it (> 0).
+  double yield_distance = 0.05;
+  /// Distance (m) of a neighbour's end effector from its target at which it counts as not
+  /// arrived, and so may be yielded to (> 0).
+  double yield_tolerance = 0.02;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
@@ -71,6 +91,10 @@ class SafetyFilter {
 
   /// The options.
   const SafetyFilterOptions& options() const { return options_; }
+  /// Arm actions replaced by a yielding step since creation.
+  long long yields() const { return yields_; }
+  /// A joint that moved less than this (rad) since t-1 counts as stopped (yield_step).
+  static constexpr double kStoppedJoint = 1e-3;
   /// Teams whose checkers are held: at most cache_capacity(), or one call's arms where those are
   /// more (the cache is emptied before a call that could take it past that).
   int cached_teams() const;
@@ -81,9 +105,12 @@ class SafetyFilter {
   struct Checkers;
   struct Cache;
   Checkers& checkers_for(const float* sequence, int length);
+  CollisionChecker& pair_checker(const float* sequence, int neighbour, int self);
+  bool yielding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action);
   const ArmModel* model_;
   SafetyFilterOptions options_;
   std::unique_ptr<Cache> cache_;
+  long long yields_ = 0;
 };
 
 }  // namespace armada
