@@ -303,6 +303,24 @@ def test_failure_modes_script_accounts_for_every_episode():
         mod.failure_modes(armada.Policy.random(hidden=16), armada.generate_tasks(4, arms=(1, 2), seed=1))
 
 
+def test_team_filter_script_runs_and_records_its_options(tmp_path):
+    import importlib.util
+    import json
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "scripts" / "team_filter.py"
+    spec = importlib.util.spec_from_file_location("team_filter", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "rows.jsonl"
+    mod.main(["--smoke", "--out", str(out)])
+    row = json.loads(out.read_text())
+    assert row["tasks"] == 8 and abs(row["success"] + row["collided"] + row["timed_out"] - 1.0) < 1e-9
+    assert row["lead"] == 2.0 and row["resolution"] == 0.05 and row["yield_step"] == 1.0
+    assert row["yields"] > 0  # these two-arm tasks make arms yield
+    with pytest.raises(ValueError, match="one Gaussian"):
+        mod.main(["--arms", "1", "--tasks", "1", "--temperature", "1"])
+
+
 def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path):
     from armada.evaluate import _remote_chunk
     p = armada.Policy.random(hidden=16, mlp=[16], seed=1, components=3)
