@@ -321,6 +321,8 @@ void init_env(py::module_& m) {
                      "Separation (m) from a stuck neighbour within which an arm yields (> 0).")
       .def_readwrite("yield_tolerance", &SafetyFilterOptions::yield_tolerance,
                      "Distance (m) of a neighbour's end effector from its target beyond which it may be yielded to.")
+      .def_readwrite("yield_stopped", &SafetyFilterOptions::yield_stopped,
+                     "Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; inf: any).")
       .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
       .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
 

@@ -58,12 +58,14 @@ def main(argv=None) -> None:
     p.add_argument("--yield-step", type=float, default=0.0)
     p.add_argument("--yield-distance", type=float, default=0.05)
     p.add_argument("--yield-tolerance", type=float, default=0.02)
+    p.add_argument("--yield-stopped", type=float, default=1e-3, help="inf: yield to moving neighbours too")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", default=None, help="JSON lines file to append the row to")
     p.add_argument("--smoke", action="store_true", help="8 two-arm tasks of the shipped policy, every option on")
     a = p.parse_args(argv)
     options = {"reach": a.reach, "lead": a.lead, "resolution": a.resolution, "yield_step": a.yield_step,
-               "yield_distance": a.yield_distance, "yield_tolerance": a.yield_tolerance}
+               "yield_distance": a.yield_distance, "yield_tolerance": a.yield_tolerance,
+               "yield_stopped": a.yield_stopped}
     if a.smoke:
         a.policy, a.arms, a.tasks, a.temperature = None, 2, 8, 0.0
         options.update(lead=2.0, resolution=0.05, yield_step=1.0)

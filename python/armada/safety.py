@@ -40,13 +40,15 @@ class SafetyFilter:
             (m) or more from its target and farther from it than the arm's own) replaces its action
             by a step this large (in its largest joint) up the gradient of their separation, then
             filters that step. Of two arms only the one nearer its target yields, from its own
-            observation alone, so deadlocks where each arm waits on another can clear.
+            observation alone, so deadlocks where each arm waits on another can clear. A neighbour
+            counts as stopped when none of its joints moved more than ``yield_stopped`` (rad) since
+            t-1 (``float("inf")``: every neighbour short of its target, moving or not).
     """
 
     def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",
                  reach: float = 1.0, lead: float = 0.0,
                  resolution: float = 0.0, yield_step: float = 0.0, yield_distance: float = 0.05,
-                 yield_tolerance: float = 0.02):
+                 yield_tolerance: float = 0.02, yield_stopped: float = 1e-3):
         self.options = _core.SafetyFilterOptions()
         self.options.clearance = float(clearance)
         self.options.scales = [float(s) for s in scales]
@@ -56,6 +58,7 @@ class SafetyFilter:
         self.options.yield_step = float(yield_step)
         self.options.yield_distance = float(yield_distance)
         self.options.yield_tolerance = float(yield_tolerance)
+        self.options.yield_stopped = float(yield_stopped)
         self.options.backend = str(backend)
         self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <initializer_list>
+#include <limits>
 #include <random>
 
 #include "armada/collision/collision_checker.hpp"
@@ -231,10 +232,12 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   auto contact = make_collision_checker(team);
   auto alone0 = make_collision_checker(Team(ArmModel::ur5(), {bases[0]}));
   auto alone1 = make_collision_checker(Team(ArmModel::ur5(), {bases[1]}));
-  // The two-arm team's smallest separation, where it is the arms' from each other (-1 if not).
+  // The two-arm team's smallest separation, where it is clearly the arms' from each other, 0.1 mm
+  // below each arm's own (-1 if not).
   const auto arms_gap = [&](const TeamConfiguration& Q) {
     const double d = contact->min_distance(Q);
-    return d < alone0->min_distance(Q.topRows(1)) && d < alone1->min_distance(Q.bottomRows(1)) ? d : -1.0;
+    const double own = std::min(alone0->min_distance(Q.topRows(1)), alone1->min_distance(Q.bottomRows(1)));
+    return d < own - 1e-4 ? d : -1.0;
   };
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-3.0, 3.0);
@@ -281,6 +284,13 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   b.setZero();
   filter.filter(moving.data(), len.data(), 1, 2, b.data(), applied.data());
   EXPECT_EQ(b.row(0).cwiseAbs().maxCoeff(), 0.0);
+  SafetyFilterOptions any = options;  // ... unless every neighbour short of its target counts
+  any.yield_stopped = std::numeric_limits<double>::infinity();
+  SafetyFilter to_moving(ArmModel::ur5(), any);
+  b.setZero();
+  to_moving.filter(moving.data(), len.data(), 1, 2, b.data(), applied.data());
+  EXPECT_EQ(to_moving.yields(), 1);
+  EXPECT_GT(b.row(0).cwiseAbs().maxCoeff(), 0.0);
   SafetyFilterOptions near = options;
   near.yield_distance = 0.5 * gap;
   SafetyFilter short_reach(ArmModel::ur5(), near);
@@ -290,4 +300,5 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   expect_refused(&SafetyFilterOptions::yield_step, {-0.1, std::nan("")});
   expect_refused(&SafetyFilterOptions::yield_distance, {0.0, -0.1, std::nan("")});
   expect_refused(&SafetyFilterOptions::yield_tolerance, {0.0, -0.1, std::nan("")});
+  expect_refused(&SafetyFilterOptions::yield_stopped, {0.0, -0.1, std::nan("")});
 }

@@ -202,10 +202,11 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     np.testing.assert_array_equal(ahead.records["steps"], by_hand["steps"])
     np.testing.assert_array_equal(ahead.records["success"], by_hand["success"])
     # Yielding: arms make way for stuck neighbours (the C++ suite checks the rule itself).
-    yielding = armada.evaluate("baseline", tasks, safety=0.01, safety_yield=1.0, progress=False, threads=1)
+    crowded = armada.generate_tasks(24, arms=(4, 4), seed=5)  # tasks where the baseline's arms yield
+    yielding = armada.evaluate("baseline", crowded, safety=0.01, safety_yield=1.0, progress=False, threads=1)
     assert "yield 1" in yielding.label and yielding.meta["safety_yield"] == 1.0
     shielded = armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, yield_step=1.0))
-    by_hand = armada.run_episodes(shielded, tasks, threads=1)
+    by_hand = armada.run_episodes(shielded, crowded, threads=1)
     np.testing.assert_array_equal(yielding.records["steps"], by_hand["steps"])
     assert shielded.safety.core.yields > 0
     for name, value in (("reach", 0.5), ("lead", 2.0), ("resolution", 0.05), ("yield", 1.0)):

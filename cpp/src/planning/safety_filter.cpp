@@ -35,6 +35,9 @@ void SafetyFilterOptions::validate() const {
     throw std::invalid_argument("expected a safety filter yield_tolerance > 0 m, got " +
                                 std::to_string(yield_tolerance));
   }
+  if (!(yield_stopped > 0)) {  // infinity allowed: every neighbour counts as stopped
+    throw std::invalid_argument("expected a safety filter yield_stopped > 0 rad, got " + std::to_string(yield_stopped));
+  }
   if (scales.empty()) throw std::invalid_argument("expected at least one safety filter scale");
   double previous = 2.0;
   for (double s : scales) {
@@ -88,9 +91,9 @@ double target_error(const float* el) {
   return std::sqrt(d2);
 }
 
-bool stopped(const float* el) {
+bool stopped(const float* el, double threshold) {
   for (int k = 0; k < kDof; ++k) {
-    if (std::abs(static_cast<double>(el[obs::kJoints + k]) - el[obs::kJointsPrev + k]) > SafetyFilter::kStoppedJoint) {
+    if (std::abs(static_cast<double>(el[obs::kJoints + k]) - el[obs::kJointsPrev + k]) > threshold) {
       return false;
     }
   }
@@ -127,18 +130,20 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
   for (int j = 0; j < self; ++j) {
     const float* el = element(sequence, j);
     const double error = target_error(el);
-    if (!stopped(el) || error < options_.yield_tolerance || !(own_error < error)) continue;
+    if (!stopped(el, options_.yield_stopped) || error < options_.yield_tolerance || !(own_error < error)) continue;
     CollisionChecker& checker = pair_checker(sequence, j, self);
     pair.row(0) = Q.row(self);
     pair.row(1) = Q.row(j);
     const double d = checker.min_distance(pair);
     if (d > best) continue;
     // The two-arm team's smallest separation is the arms' only where it is below each arm's own
-    // (self and ground) separation.
+    // (self and ground) separation, by more than rounding (the same separation computed in two
+    // teams can differ in its last bits).
+    constexpr double kMargin = 1e-6;
     if (own_gap < 0) own_gap = pair_checker(sequence, -1, self).min_distance(alone);
     TeamConfiguration other(1, kDof);
     other.row(0) = Q.row(j);
-    if (!(d < own_gap) || !(d < pair_checker(sequence, -1, j).min_distance(other))) continue;
+    if (!(d < own_gap - kMargin) || !(d < pair_checker(sequence, -1, j).min_distance(other) - kMargin)) continue;
     best = d;
     best_pair = pair;
     nearest = &checker;

@@ -46,7 +46,7 @@ struct SafetyFilterOptions {
   /// can still pass through a neighbour); 0 (the default) checks the end only.
   double resolution = 0.0;
   /// Yielding (rad, >= 0; 0, the default: off). With y > 0 an arm makes way for a stuck
-  /// neighbour: one whose joints did not move since t-1 (by more than kStoppedJoint in any joint),
+  /// neighbour: one whose joints did not move since t-1 (by more than yield_stopped in any joint),
   /// whose end effector is at least yield_tolerance from its target and farther from it than the
   /// arm's own, within yield_distance of the arm. Its action is then replaced by a step of y (in
   /// its largest joint) up the gradient of the two arms' separation with respect to its own
@@ -62,6 +62,9 @@ struct SafetyFilterOptions {
   /// Distance (m) of a neighbour's end effector from its target at which it counts as not
   /// arrived, and so may be yielded to (> 0).
   double yield_tolerance = 0.02;
+  /// Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; infinity:
+  /// every neighbour short of its target may be yielded to, moving or not).
+  double yield_stopped = 1e-3;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
@@ -93,8 +96,6 @@ class SafetyFilter {
   const SafetyFilterOptions& options() const { return options_; }
   /// Arm actions replaced by a yielding step since creation.
   long long yields() const { return yields_; }
-  /// A joint that moved less than this (rad) since t-1 counts as stopped (yield_step).
-  static constexpr double kStoppedJoint = 1e-3;
   /// Teams whose checkers are held: at most cache_capacity(), or one call's arms where those are
   /// more (the cache is emptied before a call that could take it past that).
   int cached_teams() const;
