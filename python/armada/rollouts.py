@@ -95,10 +95,7 @@ class RolloutWorker:
             if state.get("level") is not None and self.env.curriculum_level is not None:
                 self.env.core.set_curriculum_level(int(state["level"]))
         self.policy = None
-        self.safety = None
-        if c.safety > 0:
-            from .safety import SafetyFilter
-            self.safety = SafetyFilter(c.safety)
+        self.safety = c.safety_filter()  # None without one
         self._timings: dict = {}
         self._obs, _ = self.env.reset(seed=int(env_seed))
         self._fresh = np.zeros(c.num_envs, bool)

@@ -158,6 +158,15 @@ class TrainConfig:
     rollouts' actions pass through it before the env steps, the replay buffer stores the actions
     before it (so the critics learn what the filter does with them), and the evaluations run
     behind it. The warm start's DAgger rounds run without it. 0: no filter."""
+    safety_lead: float = 0.0
+    """With safety > 0: the filter's ``lead`` (steps of each neighbour's latest motion it also keeps
+    clear of; :class:`armada.SafetyFilter`). 0: the neighbours' current joints only."""
+    safety_resolution: float = 0.0
+    """With safety > 0: the filter's ``resolution`` (rad between the checks along each action's
+    way). 0: the end only."""
+    safety_yield: float = 0.0
+    """With safety > 0: the filter's ``yield_step`` (rad; an arm near a stuck neighbour steps away
+    from it). 0: no yielding."""
     expert_into: str = "auto"
     """Where the demonstrations planned on failure during SAC go: "replay" (the replay buffer, the
     paper's semantics, also beside a warm-start demonstration buffer), "demonstrations" (the
@@ -291,6 +300,12 @@ class TrainConfig:
             raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
         if not (math.isfinite(self.safety) and self.safety >= 0):
             raise ValueError(f"expected safety >= 0 m, got {self.safety}")
+        for name in ("safety_lead", "safety_resolution", "safety_yield"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"expected {name} >= 0, got {value}")
+            if value > 0 and self.safety == 0:
+                raise ValueError(f"{name} needs the safety filter: set safety (its clearance, m) > 0 too")
         if self.bc_lr < 0:
             raise ValueError(f"expected bc_lr >= 0, got {self.bc_lr}")
         if self.mode not in ("static", "dynamic"):
@@ -324,6 +339,15 @@ class TrainConfig:
             raise ValueError(f"unknown input features {unknown}; expected some of {INPUT_FEATURES}")
         if self.alpha < 0 or self.bc_weight < 0 or self.time_limit < 0:
             raise ValueError("expected alpha, bc_weight and time_limit >= 0")
+
+    def safety_filter(self):
+        """The :class:`armada.SafetyFilter` of the options safety, safety_lead, safety_resolution
+        and safety_yield, or None without one (safety 0)."""
+        if self.safety <= 0:
+            return None
+        from .safety import SafetyFilter
+        return SafetyFilter(self.safety, lead=self.safety_lead, resolution=self.safety_resolution,
+                            yield_step=self.safety_yield)
 
     def sac_options(self):
         """The learner's options (armada._learn.SacOptions)."""
@@ -746,9 +770,9 @@ class Trainer:
             policy = _core.Policy.from_arrays(policy.arrays())
             policy.set_sampling(c.eval_temperature, _EVAL_SEED)
         if c.safety > 0:
-            from .safety import SafetyFilter, Shielded
+            from .safety import Shielded
             if self.eval_safety is None:  # the held-out teams' checkers are built once, not every evaluation
-                self.eval_safety = SafetyFilter(c.safety)
+                self.eval_safety = c.safety_filter()
             policy = Shielded(policy, self.eval_safety)
         result = run_episodes(policy, self.eval_tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
                               threads=c.env_threads)

@@ -349,16 +349,19 @@ def test_plot_training_script_compares_runs(tmp_path):
     assert missing.returncode != 0 and "neither a log CSV" in missing.stderr
 
 
-def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path):
+@pytest.mark.parametrize("team", [{}, {"safety_lead": 2.0, "safety_resolution": 0.05, "safety_yield": 1.0}])
+def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path, team):
     """safety > 0: the env steps the filtered actions while the replay buffer keeps the actions
-    before the filter, the evaluations run behind it, and its time is profiled."""
+    before the filter, the evaluations run behind it, and its time is profiled; the team options
+    (lead, resolution, yielding) reach the filter."""
     from armada.rollouts import RolloutWorker
-    cfg = TrainConfig.from_dict({**TINY, "arms": [4, 4], "num_envs": 16, "safety": 0.01})
+    cfg = TrainConfig.from_dict({**TINY, "arms": [4, 4], "num_envs": 16, "safety": 0.01, **team})
     worker = RolloutWorker(cfg, env_seed=5)
     policy = armada.Policy.from_arrays(learn.Sac(cfg.sac_options()).actor_arrays())
     twin = armada.VecEnv(num_envs=16, config=cfg.env, arms=(4, 4), mode="static", max_arms=4)
     obs, _ = twin.reset(seed=5)
-    plain = RolloutWorker(cfg.replace(safety=0.0), env_seed=5)  # the same stream, no filter
+    plain = RolloutWorker(cfg.replace(safety=0.0, safety_lead=0.0, safety_resolution=0.0, safety_yield=0.0),
+                          env_seed=5)  # the same stream, no filter
     scaled = 0
     for step in range(6):
         out = worker.collect(1, policy)
@@ -366,7 +369,10 @@ def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path):
             np.testing.assert_array_equal(out["actions"], plain.collect(1, policy)["actions"])
         # The stored actions are the raw ones: the policy's mean plus the worker's noise ...
         raw = out["actions"]
-        filtered, applied = armada.SafetyFilter(0.01).filter(obs, raw.reshape(16, 4, 6))
+        reference = armada.SafetyFilter(0.01, lead=team.get("safety_lead", 0.0),
+                                        resolution=team.get("safety_resolution", 0.0),
+                                        yield_step=team.get("safety_yield", 0.0))
+        filtered, applied = reference.filter(obs, raw.reshape(16, 4, 6))
         scaled += int((applied < 1).sum())
         # ... and the env stepped them through the filter: the twin env, stepped with the
         # filtered actions, reaches the worker's next observations.
@@ -375,9 +381,17 @@ def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path):
         if (term | trunc).any():
             break  # the next step's transitions leave out the envs that reset
     assert scaled > 0, "the test needs steps in which the filter scales actions down"
+    if team:
+        opts = worker.safety.options
+        assert (opts.lead, opts.resolution, opts.yield_step) == (2.0, 0.05, 1.0)
     with pytest.raises(ValueError, match="safety"):
         TrainConfig.from_dict({**TINY, "safety": -0.01})
-    summary = train(TrainConfig.from_dict({**TINY, "arms": [1, 2], "safety": 0.01}), out=tmp_path / "run",
+    for name in ("safety_lead", "safety_resolution", "safety_yield"):
+        with pytest.raises(ValueError, match=f"{name} needs the safety filter"):
+            TrainConfig.from_dict({**TINY, name: 1.0})
+        with pytest.raises(ValueError, match=f"expected {name} >= 0"):
+            TrainConfig.from_dict({**TINY, "safety": 0.01, name: -1.0})
+    summary = train(TrainConfig.from_dict({**TINY, "arms": [1, 2], "safety": 0.01, **team}), out=tmp_path / "run",
                     progress=False)
     assert summary["profile"]["safety"]["seconds"] > 0
 
