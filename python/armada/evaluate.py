@@ -243,21 +243,20 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
-#: The safety filter's options that evaluate takes beside its clearance, with their defaults.
-SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield_step": 0.0}
+#: The safety filter's options that evaluate takes beside its clearance (as ``safety_NAME``),
+#: with their defaults; each is the SafetyFilter argument of the same name ("yield": yield_step).
+SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0}
 
 
 def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0,
                  yield_step: float = 0.0) -> dict | None:
-    """The safety filter's options as a dict (clearance, reach, lead, resolution, yield_step), or
-    None for no filter (``safety`` None); ValueError for a filter option given without a clearance."""
-    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution),
-             "yield_step": float(yield_step)}
+    """The safety filter's options as a dict (clearance and SAFETY_DEFAULTS' names), or None for
+    no filter (``safety`` None); ValueError for a filter option given without a clearance."""
+    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution), "yield": float(yield_step)}
     if safety is None:
         given = [k for k, v in extra.items() if v != SAFETY_DEFAULTS[k]]
         if given:
-            name = "yield" if given[0] == "yield_step" else given[0]
-            raise ValueError(f"safety_{name} needs a safety filter: give its clearance (safety=, --safety) too")
+            raise ValueError(f"safety_{given[0]} needs a safety filter: give its clearance (safety=, --safety) too")
         return None
     return {"clearance": float(safety), **extra}
 
@@ -271,12 +270,14 @@ def _shielded(runner, planner, spec: dict | None):
         raise ValueError("the safety filter takes a planner that acts on observations (a policy, the baseline), "
                          f"not {planner if isinstance(planner, str) else type(planner).__name__}")
     from .safety import SafetyFilter, Shielded
-    return Shielded(runner, SafetyFilter(**spec))
+    options = dict(spec)
+    options["yield_step"] = options.pop("yield")
+    return Shielded(runner, SafetyFilter(**options))
 
 
 def _safety_label(spec: dict) -> str:
     """" + safety filter (1 cm, reach 0.5, ...)": the clearance, and the options off their defaults."""
-    extra = "".join(f", {k.replace('_step', '')} {spec[k]:g}" for k in SAFETY_DEFAULTS if spec[k] != SAFETY_DEFAULTS[k])
+    extra = "".join(f", {k} {spec[k]:g}" for k in SAFETY_DEFAULTS if spec[k] != SAFETY_DEFAULTS[k])
     return f" + safety filter ({spec['clearance'] * 100:g} cm{extra})"
 
 
@@ -343,7 +344,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         meta["safety"] = spec["clearance"]
         for k, default in SAFETY_DEFAULTS.items():
             if spec[k] != default:  # absent at the default, so earlier evaluations' manifests still match
-                meta[f"safety_{k.replace('_step', '')}"] = spec[k]
+                meta[f"safety_{k}"] = spec[k]
     chunks_dir = None
     if out is not None:
         chunks_dir = Path(out) / "chunks"

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
 #include <string>
 #include <unordered_map>
@@ -81,6 +80,11 @@ Pose base_of(const float* sequence, int j) {
   return p;
 }
 
+// Appends element j's base pose, as raw bytes, to a cache key.
+void append_base(std::string& key, const float* sequence, int j) {
+  key.append(reinterpret_cast<const char*>(element(sequence, j) + obs::kBase), 7 * sizeof(float));
+}
+
 // Distance (m) of an element's end effector from its target, at t.
 double target_error(const float* el) {
   double d2 = 0;
@@ -105,10 +109,9 @@ bool stopped(const float* el, double threshold) {
 // The checker of arm `self`'s team with arm `neighbour` (two arms), or of `self` alone with
 // neighbour < 0, both in the sequence's frame.
 CollisionChecker& SafetyFilter::pair_checker(const float* sequence, int neighbour, int self) {
-  const int arms = neighbour < 0 ? 1 : 2;
-  std::string key(static_cast<size_t>(arms) * 7 * sizeof(float), '\0');
-  std::memcpy(&key[0], element(sequence, self) + obs::kBase, 7 * sizeof(float));
-  if (neighbour >= 0) std::memcpy(&key[7 * sizeof(float)], element(sequence, neighbour) + obs::kBase, 7 * sizeof(float));
+  std::string key;
+  append_base(key, sequence, self);
+  if (neighbour >= 0) append_base(key, sequence, neighbour);
   auto it = cache_->pairs.find(key);
   if (it != cache_->pairs.end()) return *it->second;
   std::vector<Pose> bases{base_of(sequence, self)};
@@ -164,17 +167,13 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
 }
 
 SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int length) {
-  std::string key(static_cast<size_t>(length) * 7 * sizeof(float), '\0');
-  for (int j = 0; j < length; ++j) {
-    std::memcpy(&key[static_cast<size_t>(j) * 7 * sizeof(float)], sequence + static_cast<size_t>(j) * obs::kElementSize + obs::kBase,
-                7 * sizeof(float));
-  }
+  std::string key;
+  key.reserve(static_cast<size_t>(length) * 7 * sizeof(float));
+  for (int j = 0; j < length; ++j) append_base(key, sequence, j);
   auto it = cache_->teams.find(key);
   if (it != cache_->teams.end()) return it->second;
   std::vector<Pose> bases(length);
-  for (int j = 0; j < length; ++j) {
-    for (int k = 0; k < 7; ++k) bases[j][k] = sequence[static_cast<size_t>(j) * obs::kElementSize + obs::kBase + k];
-  }
+  for (int j = 0; j < length; ++j) bases[j] = base_of(sequence, j);
   const Team team(*model_, bases);  // throws for a bad pose; the checkers keep copies
   Checkers c;
   c.contact = make_collision_checker(team, options_.backend);
@@ -186,14 +185,14 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
                           double* actions, double* applied) {
   // Emptied here only, never while a call holds its entries (up to `count` new teams).
   if (static_cast<int>(cache_->teams.size()) + count > cache_capacity()) cache_->teams.clear();
-  // Pair checkers are held only while one arm's yield_step runs, so any size may be emptied here.
+  // Pair checkers are held only while one arm's yielding_action runs, so any size may be emptied here.
   if (static_cast<int>(cache_->pairs.size()) > 4 * cache_capacity()) cache_->pairs.clear();
   // Every team first, so that a bad pose or joint throws before any action is changed.
   std::vector<Checkers*> teams(count, nullptr);
   for (int a = 0; a < count; ++a) {
     const float* seq = observations + static_cast<size_t>(a) * seq_capacity * obs::kElementSize;
     for (int j = 0; j < lengths[a]; ++j) {
-      const float* el = seq + static_cast<size_t>(j) * obs::kElementSize;
+      const float* el = element(seq, j);
       for (int k = 0; k < kDof; ++k) {
         if (!std::isfinite(el[obs::kJoints + k])) {
           throw std::invalid_argument("expected finite joint positions in the observation of arm " + std::to_string(a) +
@@ -212,7 +211,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     Checkers& checkers = *teams[a];
     TeamConfiguration Q(len, kDof);
     for (int j = 0; j < len; ++j) {
-      for (int k = 0; k < kDof; ++k) Q(j, k) = seq[static_cast<size_t>(j) * obs::kElementSize + obs::kJoints + k];
+      for (int k = 0; k < kDof; ++k) Q(j, k) = element(seq, j)[obs::kJoints + k];
     }
     // The observing arm is the last element; its neighbours stay where they are now, or (with a
     // lead) also go on as their last step went.
@@ -223,8 +222,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       ahead = Q;
       for (int j = 0; j < self; ++j) {
         for (int k = 0; k < kDof; ++k) {
-          const float prev = seq[static_cast<size_t>(j) * obs::kElementSize + obs::kJointsPrev + k];
-          ahead(j, k) += options_.lead * (Q(j, k) - static_cast<double>(prev));
+          ahead(j, k) += options_.lead * (Q(j, k) - static_cast<double>(element(seq, j)[obs::kJointsPrev + k]));
         }
       }
     }
@@ -253,24 +251,19 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       }
       return true;
     };
-    const auto passes = [&](CollisionChecker& checker, double s, bool ahead_too) {
-      return passes_at(checker, Q, s) && (!ahead_too || passes_at(checker, ahead, s));
-    };
-    double chosen = 0.0;
-    for (const bool ahead_too : {true, false}) {
-      if (ahead_too && !predicts) continue;
+    // The first factor that passes: the clearance test, then contact alone; with ahead_too,
+    // against the neighbours both where they are and where they are headed.
+    const auto first_passing = [&](bool ahead_too) {
       for (CollisionChecker* checker : {checkers.clear.get(), checkers.contact.get()}) {
         if (!checker) continue;
         for (double s : options_.scales) {
-          if (passes(*checker, s, ahead_too)) {
-            chosen = s;
-            break;
-          }
+          if (passes_at(*checker, Q, s) && (!ahead_too || passes_at(*checker, ahead, s))) return s;
         }
-        if (chosen > 0) break;
       }
-      if (chosen > 0) break;
-    }
+      return 0.0;
+    };
+    double chosen = predicts ? first_passing(true) : 0.0;
+    if (chosen == 0.0) chosen = first_passing(false);
     for (int k = 0; k < kDof; ++k) act[k] *= chosen;
     if (applied) applied[a] = chosen;
   }
