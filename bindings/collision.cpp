@@ -42,6 +42,17 @@ class PyChecker {
   std::unique_ptr<CollisionChecker> checker_;
 };
 
+// A binding of one of the checker's distance queries (min_distance, arm_distance) at Q (n, 6).
+auto distance_query(double (CollisionChecker::*query)(const TeamConfiguration&)) {
+  return [query](PyChecker& c, const py::object& Q) {
+    py::ssize_t B;
+    DoubleArray q = c.configurations(Q, false, B);
+    const TeamConfiguration cfg = c.as_config(q.data());
+    py::gil_scoped_release release;
+    return (c.checker().*query)(cfg);
+  };
+}
+
 }  // namespace
 
 void init_collision(py::module_& m) {
@@ -124,15 +135,12 @@ void init_collision(py::module_& m) {
         for (size_t i = 0; i < flags.size(); ++i) out.mutable_data()[i] = flags[i] != 0;
         return out;
       }, py::arg("Q"), "(n,) bool: which arms are in any collision at Q (n, 6).")
-      .def("min_distance", [](PyChecker& c, const py::object& Q) {
-        py::ssize_t B;
-        DoubleArray q = c.configurations(Q, false, B);
-        const TeamConfiguration cfg = c.as_config(q.data());
-        py::gil_scoped_release release;
-        return c.checker().min_distance(cfg);
-      }, py::arg("Q"),
+      .def("min_distance", distance_query(&CollisionChecker::min_distance), py::arg("Q"),
          "Smallest signed separation (m) between any two bodies that may collide, the ground "
          "included; <= 0 when in collision.")
+      .def("arm_distance", distance_query(&CollisionChecker::arm_distance), py::arg("Q"),
+         "Smallest signed separation (m) between bodies of two different arms (min_distance "
+         "without the self pairs and the ground); <= 0 when two arms touch, inf for one arm.")
       .def("motion_in_collision", [](PyChecker& c, const py::object& Qa, const py::object& Qb, double resolution) {
         if (!(resolution > 0) || !std::isfinite(resolution)) {
           throw py::value_error("expected a positive finite resolution, got " + std::to_string(resolution));

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <random>
 #include <vector>
@@ -141,6 +142,67 @@ TEST_P(EveryBackend, MotionBetweenFreeNearbyConfigurationsIsFree) {
   b[0] += 0.3;
   EXPECT_FALSE(c->motion_in_collision(same(1, a), same(1, b), 0.05));
   EXPECT_THROW(c->motion_in_collision(same(1, a), same(1, b), 0.0), std::invalid_argument);
+}
+
+// arm_distance is the arms' separation from each other alone: +inf for one arm; at random
+// configurations of three arms it is the smallest of the two-arm teams', never below
+// min_distance, equal to it where the arms are nearer each other than to themselves or the
+// ground, and the same (to the backends' GJK tolerance) as the native checker of the same model.
+TEST_P(EveryBackend, ArmDistanceIsTheArmsSeparationAlone) {
+  const ArmModel& m = ArmModel::ur5();
+  auto one = make_collision_checker(Team({at(0, 0)}), GetParam());
+  EXPECT_EQ(one->arm_distance(same(1, m.home())), std::numeric_limits<double>::infinity());
+  const std::vector<Pose> bases{at(0, 0), at(0.7, 0, 1.0), at(0.3, 0.6, -2.0)};
+  auto team = make_collision_checker(Team(bases), GetParam());
+  auto reference = make_collision_checker(Team(bases), same_model(GetParam()));
+  std::vector<std::unique_ptr<CollisionChecker>> pairs, alone;
+  const std::vector<std::pair<int, int>> which{{0, 1}, {0, 2}, {1, 2}};
+  for (auto [p, q] : which) pairs.push_back(make_collision_checker(Team({bases[p], bases[q]}), GetParam()));
+  for (const Pose& b : bases) alone.push_back(make_collision_checker(Team({b}), GetParam()));
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  int arms_nearest = 0, touching = 0;
+  for (int t = 0; t < 300; ++t) {
+    TeamConfiguration Q(3, kDof);
+    for (int i = 0; i < 3; ++i) {
+      for (int k = 0; k < kDof; ++k) Q(i, k) = m.lower()[k] + u(rng) * (m.upper()[k] - m.lower()[k]);
+    }
+    const double d = team->arm_distance(Q), all = team->min_distance(Q);
+    double by_pairs = std::numeric_limits<double>::infinity(), own = by_pairs;
+    for (size_t k = 0; k < which.size(); ++k) {
+      TeamConfiguration P(2, kDof);
+      P.row(0) = Q.row(which[k].first);
+      P.row(1) = Q.row(which[k].second);
+      by_pairs = std::min(by_pairs, pairs[k]->arm_distance(P));
+    }
+    for (int i = 0; i < 3; ++i) own = std::min(own, alone[i]->min_distance(Q.row(i)));
+    EXPECT_NEAR(d, by_pairs, 1e-9) << t;
+    EXPECT_GE(d, all - 1e-9) << t;
+    if (d < own - 1e-6) {
+      EXPECT_NEAR(d, all, 1e-9) << t;
+      ++arms_nearest;
+    }
+    if (d <= 0) {
+      EXPECT_TRUE(team->in_collision(Q)) << t;
+      ++touching;
+    } else {
+      EXPECT_NEAR(d, reference->arm_distance(Q), 2e-5) << t;
+    }
+  }
+  EXPECT_GT(arms_nearest, 0);  // the cases are not all of one kind
+  EXPECT_GT(touching, 0);
+  EXPECT_LT(arms_nearest, 300);
+}
+
+// A clearance checker's arm_distance is the arms' separation less the clearance.
+TEST(CollisionChecker, ClearanceArmDistanceIsTheSeparationLessTheClearance) {
+  const Team team({at(0, 0), at(1.0, 0)});
+  auto plain = make_collision_checker(team);
+  auto clear = make_clearance_checker(team, 0.02);
+  const auto Q = same(2, ArmModel::ur5().home());
+  const double d = plain->arm_distance(Q);
+  ASSERT_GT(d, 0.03);
+  EXPECT_NEAR(clear->arm_distance(Q), d - 0.02, 2e-4);
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, EveryBackend, ::testing::ValuesIn(available_collision_backends()),

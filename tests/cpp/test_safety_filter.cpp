@@ -232,23 +232,23 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   auto contact = make_collision_checker(team);
   auto alone0 = make_collision_checker(Team(ArmModel::ur5(), {bases[0]}));
   auto alone1 = make_collision_checker(Team(ArmModel::ur5(), {bases[1]}));
-  // The two-arm team's smallest separation, where it is clearly the arms' from each other, 0.1 mm
-  // below each arm's own (-1 if not).
-  const auto arms_gap = [&](const TeamConfiguration& Q) {
-    const double d = contact->min_distance(Q);
-    const double own = std::min(alone0->min_distance(Q.topRows(1)), alone1->min_distance(Q.bottomRows(1)));
-    return d < own - 1e-4 ? d : -1.0;
+  // The arms' separation from each other; the start also has an arm nearer to itself or the
+  // ground than to the other arm, so that the two-arm team's smallest separation is not theirs.
+  const auto own = [&](const TeamConfiguration& Q) {
+    return std::min(alone0->min_distance(Q.topRows(1)), alone1->min_distance(Q.bottomRows(1)));
   };
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> u(-3.0, 3.0);
   TeamConfiguration start(2, kDof);
   double gap = -1;
-  for (int t = 0; t < 200000 && !(gap > 0.005 && gap < 0.04); ++t) {
+  const auto wanted = [&] { return gap > 0.005 && gap < 0.04 && own(start) > 0 && own(start) < gap; };
+  for (int t = 0; t < 200000 && !wanted(); ++t) {
     for (int i = 0; i < 2; ++i)
       for (int k = 0; k < kDof; ++k) start(i, k) = u(rng);
-    gap = arms_gap(start);
+    gap = contact->arm_distance(start);
   }
-  ASSERT_TRUE(gap > 0.005 && gap < 0.04) << "no start with the arms 0.5-4 cm apart";
+  ASSERT_TRUE(wanted()) << "no start with the arms 0.5-4 cm apart and an arm nearer to itself or the ground";
+  EXPECT_LT(contact->min_distance(start), gap);
   TeamConfiguration goal = start;
   goal(1, 0) += 1.5;  // arm 1's target: far from where it is
   MultiArmEnv env;
@@ -271,8 +271,7 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   // The step opens the gap.
   TeamConfiguration moved = start;
   moved.row(0) += 0.2 * a.row(0) / widest;
-  EXPECT_GT(contact->min_distance(moved), gap);
-  EXPECT_GT(arms_gap(moved) < 0 ? 1.0 : arms_gap(moved), gap);
+  EXPECT_GT(contact->arm_distance(moved), gap);
   // No yield when off, when the neighbour moves, or beyond yield_distance.
   SafetyFilter off(ArmModel::ur5(), SafetyFilterOptions{});
   TeamConfiguration b = TeamConfiguration::Zero(2, kDof);

@@ -24,6 +24,21 @@ def test_verdicts_shapes_and_distance(backend):
     assert batch.shape == (3,) and batch.dtype == bool and not batch.any()
 
 
+def test_arm_distance_leaves_out_self_pairs_and_the_ground():
+    # A folded elbow is a self-collision: min_distance sees it, the arms' separation does not.
+    model = armada.ArmModel.ur5()
+    folded = model.home.copy()
+    folded[2] = 3.1
+    c = armada.CollisionChecker(team_of((0, 0, 0), (1.6, 0, 0)))
+    Q = np.stack([folded, model.home])
+    assert c.in_collision(Q) and c.min_distance(Q) <= 0
+    assert c.arm_distance(Q) > 0.1
+    one = armada.CollisionChecker(team_of((0, 0, 0)))
+    assert one.arm_distance(model.home[None]) == np.inf
+    with pytest.raises(ValueError):
+        c.arm_distance(model.home[None])
+
+
 def test_backends_agree_on_random_configurations():
     # Two collision models: the exact geometry (native, exact) and the capsules (capsules, fcl,
     # bullet). Backends of one model give the same verdicts; the capsules are conservative.

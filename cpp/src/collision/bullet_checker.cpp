@@ -106,13 +106,18 @@ class BulletChecker final : public CollisionChecker, public btOverlapFilterCallb
     return any;
   }
 
-  double min_distance(const TeamConfiguration& Q) override {
+  double min_distance(const TeamConfiguration& Q) override { return distance(Q, false); }
+  double arm_distance(const TeamConfiguration& Q) override { return distance(Q, true); }
+
+ private:
+  // min_distance, or with arms_only arm_distance (no self pairs, no ground).
+  double distance(const TeamConfiguration& Q, bool arms_only) {
     ++checks_;
     update(Q);
     double best = std::numeric_limits<double>::infinity();
-    const int total = static_cast<int>(objects_.size());
+    const int total = static_cast<int>(objects_.size()), C = caps_.per_arm;
     for (int i = 0; i < total; ++i) {
-      if (ground_allowed_[i]) {
+      if (!arms_only && ground_allowed_[i]) {
         // Lowest point of the shape (its support point along -z, margin included).
         const btConvexShape* s = static_cast<const btConvexShape*>(objects_[i]->getCollisionShape());
         const btTransform& T = objects_[i]->getWorldTransform();
@@ -120,7 +125,7 @@ class BulletChecker final : public CollisionChecker, public btOverlapFilterCallb
         const btVector3 low = T * s->localGetSupportingVertex(down);
         best = std::min(best, static_cast<double>(low.z()) - caps_.ground_height);
       }
-      for (int j = i + 1; j < total; ++j) {
+      for (int j = arms_only ? (i / C + 1) * C : i + 1; j < total; ++j) {
         if (!allowed_[static_cast<size_t>(i) * total + j]) continue;
         best = std::min(best, pair_distance(*objects_[i], *objects_[j]));
       }
@@ -128,7 +133,6 @@ class BulletChecker final : public CollisionChecker, public btOverlapFilterCallb
     return best;
   }
 
- private:
   static double pair_distance(const btCollisionObject& a, const btCollisionObject& b) {
     btVoronoiSimplexSolver simplex;
     btGjkEpaPenetrationDepthSolver epa;

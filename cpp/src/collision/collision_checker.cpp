@@ -165,6 +165,12 @@ class ClearanceChecker final : public CollisionChecker {
     sync();
     return d;
   }
+  double arm_distance(const TeamConfiguration& Q) override {
+    // As min_distance, between arms only.
+    const double d = std::min(base_->arm_distance(Q), grown_->arm_distance(Q));
+    sync();
+    return d;
+  }
   bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb, double resolution,
                            bool check_start) override {
     const bool hit = base_->motion_in_collision(Qa, Qb, resolution, check_start) ||

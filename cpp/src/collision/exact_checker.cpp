@@ -79,7 +79,12 @@ class ExactChecker final : public CollisionChecker {
     return std::any_of(colliding.begin(), colliding.end(), [](char c) { return c != 0; });
   }
 
-  double min_distance(const TeamConfiguration& Q) override {
+  double min_distance(const TeamConfiguration& Q) override { return distance(Q, false); }
+  double arm_distance(const TeamConfiguration& Q) override { return distance(Q, true); }
+
+ private:
+  // min_distance, or with arms_only arm_distance (no self pairs, no ground).
+  double distance(const TeamConfiguration& Q, bool arms_only) {
     ++checks_, ++exact_queries_, ++gjk_queries_;
     update(Q);
     struct Candidate {
@@ -88,7 +93,7 @@ class ExactChecker final : public CollisionChecker {
     };
     std::vector<Candidate> cand;
     double best = std::numeric_limits<double>::infinity();
-    for (int arm = 0; arm < team_.size(); ++arm) {
+    for (int arm = 0; arm < team_.size() && !arms_only; ++arm) {
       for (int g : ground_) best = std::min(best, ground_distance(arm, g));
       for (auto [a, b] : self_pairs_) cand.push_back({sphere_gap(arm, a, arm, b), arm, a, arm, b});
     }
@@ -107,7 +112,6 @@ class ExactChecker final : public CollisionChecker {
     return best;
   }
 
- private:
   const ConvexSpec& spec(int k) const { return team_.model().convexes()[k]; }
   const Transform& pose(int arm, int k) const { return frames_[arm].frames[spec(k).frame]; }
 

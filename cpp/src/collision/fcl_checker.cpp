@@ -74,18 +74,23 @@ class FclChecker final : public CollisionChecker {
     return any || query.hit;
   }
 
-  double min_distance(const TeamConfiguration& Q) override {
+  double min_distance(const TeamConfiguration& Q) override { return distance(Q, false); }
+  double arm_distance(const TeamConfiguration& Q) override { return distance(Q, true); }
+
+ private:
+  // min_distance, or with arms_only arm_distance (no self pairs, no ground).
+  double distance(const TeamConfiguration& Q, bool arms_only) {
     ++checks_;
     update(Q);
     double best = std::numeric_limits<double>::infinity();
     fcl::DistanceRequestd request;
     const int total = static_cast<int>(objects_.size()), C = caps_.per_arm;
     for (int i = 0; i < total; ++i) {
-      if (is_ground_capsule(i % C)) {
+      if (!arms_only && is_ground_capsule(i % C)) {
         // Signed distance to the plane from the capsule's lowest point.
         best = std::min(best, std::min(caps_.az[i], caps_.bz[i]) - caps_.r[i] - caps_.ground_height);
       }
-      for (int j = i + 1; j < total; ++j) {
+      for (int j = arms_only ? (i / C + 1) * C : i + 1; j < total; ++j) {
         if (!allowed_[static_cast<size_t>(i) * total + j]) continue;
         fcl::DistanceResultd result;
         fcl::distance(objects_[i].get(), objects_[j].get(), request, result);
@@ -95,7 +100,6 @@ class FclChecker final : public CollisionChecker {
     return best;
   }
 
- private:
   struct Query {
     FclChecker* self;
     std::vector<char>* colliding;  // null: stop at the first collision

@@ -255,16 +255,23 @@ class NativeChecker final : public CollisionChecker {
     return std::any_of(colliding.begin(), colliding.end(), [](char c) { return c != 0; });
   }
 
-  double min_distance(const TeamConfiguration& Q) override {
+  double min_distance(const TeamConfiguration& Q) override { return distance(Q, false); }
+  double arm_distance(const TeamConfiguration& Q) override { return distance(Q, true); }
+
+ private:
+  // min_distance, or with arms_only arm_distance (no self pairs, no ground).
+  double distance(const TeamConfiguration& Q, bool arms_only) {
     ++checks_;
     prepare(Q);
-    if (confirm_) return exact_min_distance();
+    if (confirm_) return exact_min_distance(arms_only);
     double best = std::numeric_limits<double>::infinity();
     const int C = caps_.per_arm;
-    for (int arm = 0; arm < team_.size(); ++arm) {
-      for (int g : caps_.ground_capsules) best = std::min(best, ground_gap(arm, g));
+    if (!arms_only) {
+      for (int arm = 0; arm < team_.size(); ++arm) {
+        for (int g : caps_.ground_capsules) best = std::min(best, ground_gap(arm, g));
+      }
+      best = std::min(best, pairs_min_distance(self_pairs_, 0, self_pairs_.size()));
     }
-    best = std::min(best, pairs_min_distance(self_pairs_, 0, self_pairs_.size()));
     // Disjoint boxes bound the separation from below by their gap, so an arm pair whose boxes
     // are farther apart than the best distance so far cannot lower it. Overlapping boxes bound
     // nothing (the capsules may interpenetrate), so such pairs are always computed.
@@ -279,7 +286,6 @@ class NativeChecker final : public CollisionChecker {
     return best;
   }
 
- private:
   // The checker over `copies` copies of this team (arm pairs only within a copy) that
   // motion_in_collision and in_collision_batch query with several configurations at once.
   void make_batch(int copies) {
@@ -426,8 +432,9 @@ class NativeChecker final : public CollisionChecker {
   // The exact signed distance (see CollisionChecker::min_distance) after prepare: every link
   // pair that may collide gets its capsules' smallest signed distance, a lower bound of its
   // polytopes' (the capsules contain them); pairs are then computed exactly in the order of
-  // their bounds until the next bound is no smaller than the best distance.
-  double exact_min_distance() {
+  // their bounds until the next bound is no smaller than the best distance. With arms_only,
+  // only pairs of two different arms (arm_distance).
+  double exact_min_distance(bool arms_only) {
     std::vector<Candidate>& cand = candidates_;
     cand.clear();
     const int C = caps_.per_arm, F = frame_count_;
@@ -455,7 +462,7 @@ class NativeChecker final : public CollisionChecker {
         }
       }
     };
-    for (int arm = 0; arm < team_.size(); ++arm) {
+    for (int arm = 0; arm < team_.size() && !arms_only; ++arm) {
       std::vector<double>& ground = ground_bounds_;
       ground.assign(F, inf);
       for (int g : caps_.ground_capsules) ground[cap_frame_[g]] = std::min(ground[cap_frame_[g]], ground_gap(arm, g));

@@ -106,17 +106,14 @@ bool stopped(const float* el, double threshold) {
 
 }  // namespace
 
-// The checker of arm `self`'s team with arm `neighbour` (two arms), or of `self` alone with
-// neighbour < 0, both in the sequence's frame.
+// The checker of arm `self`'s team with arm `neighbour` (two arms), in the sequence's frame.
 CollisionChecker& SafetyFilter::pair_checker(const float* sequence, int neighbour, int self) {
   std::string key;
   append_base(key, sequence, self);
-  if (neighbour >= 0) append_base(key, sequence, neighbour);
+  append_base(key, sequence, neighbour);
   auto it = cache_->pairs.find(key);
   if (it != cache_->pairs.end()) return *it->second;
-  std::vector<Pose> bases{base_of(sequence, self)};
-  if (neighbour >= 0) bases.push_back(base_of(sequence, neighbour));
-  const Team team(*model_, bases);
+  const Team team(*model_, {base_of(sequence, self), base_of(sequence, neighbour)});
   return *cache_->pairs.emplace(std::move(key), make_collision_checker(team, options_.backend)).first->second;
 }
 
@@ -125,9 +122,7 @@ CollisionChecker& SafetyFilter::pair_checker(const float* sequence, int neighbou
 bool SafetyFilter::yielding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action) {
   const int self = length - 1;
   const double own_error = target_error(element(sequence, self));
-  TeamConfiguration alone(1, kDof), pair(2, kDof), best_pair(2, kDof);
-  alone.row(0) = Q.row(self);
-  double own_gap = -1;  // the arm's own self and ground separation, computed once it is needed
+  TeamConfiguration pair(2, kDof), best_pair(2, kDof);
   CollisionChecker* nearest = nullptr;
   double best = options_.yield_distance;
   for (int j = 0; j < self; ++j) {
@@ -137,16 +132,9 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
     CollisionChecker& checker = pair_checker(sequence, j, self);
     pair.row(0) = Q.row(self);
     pair.row(1) = Q.row(j);
-    const double d = checker.min_distance(pair);
+    // The two arms' separation alone: neither arm's self pairs nor the ground.
+    const double d = checker.arm_distance(pair);
     if (d > best) continue;
-    // The two-arm team's smallest separation is the arms' only where it is below each arm's own
-    // (self and ground) separation, by more than rounding (the same separation computed in two
-    // teams can differ in its last bits).
-    constexpr double kMargin = 1e-6;
-    if (own_gap < 0) own_gap = pair_checker(sequence, -1, self).min_distance(alone);
-    TeamConfiguration other(1, kDof);
-    other.row(0) = Q.row(j);
-    if (!(d < own_gap - kMargin) || !(d < pair_checker(sequence, -1, j).min_distance(other) - kMargin)) continue;
     best = d;
     best_pair = pair;
     nearest = &checker;
@@ -158,7 +146,7 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
   for (int k = 0; k < kDof; ++k) {
     TeamConfiguration moved = best_pair;
     moved(0, k) += kDelta;
-    gradient[k] = (nearest->min_distance(moved) - best) / kDelta;
+    gradient[k] = (nearest->arm_distance(moved) - best) / kDelta;
   }
   const double widest = gradient.cwiseAbs().maxCoeff();
   if (!(widest > 1e-9) || !std::isfinite(widest)) return false;

@@ -66,6 +66,10 @@ class CollisionChecker {
   /// The smallest signed separation (m) between two bodies that may collide, the ground
   /// included; <= 0 exactly when in_collision. Returns +inf when no pair may collide.
   virtual double min_distance(const TeamConfiguration& Q) = 0;
+  /// The smallest signed separation (m) between bodies of two different arms: min_distance
+  /// without the self pairs and the ground; <= 0 exactly when two arms touch. Returns +inf for
+  /// a team of one arm.
+  virtual double arm_distance(const TeamConfiguration& Q) = 0;
   /// True when the straight joint-space edge Qa -> Qb collides anywhere when sampled so that
   /// consecutive samples differ by at most `resolution` rad in every joint (both ends included).
   /// With check_start false, Qa is taken as known to be collision-free (a planner's tree node).

@@ -51,9 +51,8 @@ struct SafetyFilterOptions {
   /// arm's own, within yield_distance of the arm. Its action is then replaced by a step of y (in
   /// its largest joint) up the gradient of the two arms' separation with respect to its own
   /// joints, away from the nearest such neighbour; that step is filtered like any action. (The
-  /// separation is the two-arm team's smallest, counted only where it is below each arm's own
-  /// self and ground separation, so that it is the arms' from each other.) A
-  /// team whose arms all wait on each other otherwise stays stuck until the episode ends. Every
+  /// separation is the two arms' from each other, CollisionChecker::arm_distance: neither arm's
+  /// self pairs nor the ground.) A team whose arms all wait on each other otherwise stays stuck until the episode ends. Every
   /// arm decides from its own observation alone, and of two arms only the one nearer its target
   /// yields, so the rule needs no communication.
   double yield_step = 0.0;
