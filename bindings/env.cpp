@@ -323,6 +323,9 @@ void init_env(py::module_& m) {
                      "Distance (m) of a neighbour's end effector from its target beyond which it may be yielded to.")
       .def_readwrite("yield_stopped", &SafetyFilterOptions::yield_stopped,
                      "Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; inf: any).")
+      .def_readwrite("slide", &SafetyFilterOptions::slide,
+                     "Sliding (>= 0; 0: off): an arm every factor stops near a neighbour tries its action without "
+                     "the part toward it and with a push of slide x its largest joint step away.")
       .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
       .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
 
@@ -334,6 +337,8 @@ void init_env(py::module_& m) {
       .def_property_readonly("options", &SafetyFilter::options, "The options (a copy).")
       .def_property_readonly("cached_teams", &SafetyFilter::cached_teams, "Teams whose checkers are held.")
       .def_property_readonly("yields", &SafetyFilter::yields, "Arm actions replaced by a yielding step so far.")
+      .def_property_readonly("slides", &SafetyFilter::slides,
+                             "Arm actions every factor stopped, replaced by a sliding action that passed, so far.")
       .def("filter", [](SafetyFilter& f, const py::object& observations, const py::object& lengths,
                         const py::object& actions) {
         const ArmObservations o = arm_observations(observations, lengths);

@@ -1,5 +1,5 @@
 """A policy behind the safety filter with chosen options, on generated tasks of one team size:
-success, collisions, time-outs and the arm actions the filter replaced by yielding steps. Each
+success, collisions, time-outs and the arm actions the filter replaced by yielding and sliding steps. Each
 run appends one JSON row to --out.
 
     python scripts/team_filter.py --policy P.armadapl --arms 4 --temperature 2 \
@@ -39,6 +39,7 @@ def run(policy_path: str | None, arms: int, tasks: int, seed: int, temperature: 
             "clearance": clearance, "scales": list(scales), **options,
             "success": float(rec["success"].mean()), "collided": float(rec["collided"].mean()),
             "timed_out": float(rec["truncated"].mean()), "yields": int(safety.core.yields),
+            "slides": int(safety.core.slides),
             "scaled_share": shielded.scaled / max(1, shielded.arm_steps),
             "seconds": round(time.perf_counter() - start, 1)}
 
@@ -59,16 +60,17 @@ def main(argv=None) -> None:
     p.add_argument("--yield-distance", type=float, default=0.05)
     p.add_argument("--yield-tolerance", type=float, default=0.02)
     p.add_argument("--yield-stopped", type=float, default=1e-3, help="inf: yield to moving neighbours too")
+    p.add_argument("--slide", type=float, default=0.0, help="sliding push (0: off)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", default=None, help="JSON lines file to append the row to")
     p.add_argument("--smoke", action="store_true", help="8 two-arm tasks of the shipped policy, every option on")
     a = p.parse_args(argv)
     options = {"reach": a.reach, "lead": a.lead, "resolution": a.resolution, "yield_step": a.yield_step,
                "yield_distance": a.yield_distance, "yield_tolerance": a.yield_tolerance,
-               "yield_stopped": a.yield_stopped}
+               "yield_stopped": a.yield_stopped, "slide": a.slide}
     if a.smoke:
         a.policy, a.arms, a.tasks, a.temperature = None, 2, 8, 0.0
-        options.update(lead=2.0, resolution=0.05, yield_step=1.0)
+        options.update(lead=2.0, resolution=0.05, yield_step=1.0, slide=0.5)
     row = run(a.policy, a.arms, a.tasks, a.seed, a.temperature, a.clearance,
               [float(s) for s in a.scales.split(",")], options, a.threads)
     print(json.dumps(row), flush=True)

@@ -339,7 +339,8 @@ def _evaluate(args) -> int:
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
                           progress=not args.quiet, ray_address=args.ray, safety=args.safety,
                           safety_reach=args.safety_reach, safety_lead=args.safety_lead,
-                          safety_resolution=args.safety_resolution, safety_yield=args.safety_yield)
+                          safety_resolution=args.safety_resolution, safety_yield=args.safety_yield,
+                          safety_slide=args.safety_slide)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -438,6 +439,9 @@ def main(argv=None) -> int:
     ev.add_argument("--safety-yield", type=float, default=0.0, metavar="RAD",
                     help="with --safety: an arm near a stuck neighbour (stopped, short of its target, farther from "
                          "it than the arm) steps this far away from it (0: no yielding)")
+    ev.add_argument("--safety-slide", type=float, default=0.0, metavar="PUSH",
+                    help="with --safety: an arm that every factor stops beside a neighbour tries its action without "
+                         "the part toward it, pushed away by this times its largest joint step (0: no sliding)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")

@@ -245,14 +245,15 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
 
 #: The safety filter's options that evaluate takes beside its clearance (as ``safety_NAME``),
 #: with their defaults; each is the SafetyFilter argument of the same name ("yield": yield_step).
-SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0}
+SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0, "slide": 0.0}
 
 
 def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0,
-                 yield_step: float = 0.0) -> dict | None:
+                 yield_step: float = 0.0, slide: float = 0.0) -> dict | None:
     """The safety filter's options as a dict (clearance and SAFETY_DEFAULTS' names), or None for
     no filter (``safety`` None); ValueError for a filter option given without a clearance."""
-    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution), "yield": float(yield_step)}
+    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution), "yield": float(yield_step),
+             "slide": float(slide)}
     if safety is None:
         given = [k for k, v in extra.items() if v != SAFETY_DEFAULTS[k]]
         if given:
@@ -300,7 +301,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
              chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
              ray_address: str | None = None, safety: float | None = None,
              safety_reach: float = 1.0, safety_lead: float = 0.0, safety_resolution: float = 0.0,
-             safety_yield: float = 0.0) -> EvaluationResult:
+             safety_yield: float = 0.0, safety_slide: float = 0.0) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
@@ -317,7 +318,9 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     the neighbours where they are and, with ``safety_lead`` L > 0, where L of their latest steps
     take them (``SafetyFilter(lead=)``), along the way at ``safety_resolution`` rad with > 0
     (``SafetyFilter(resolution=)``; 0: the end only), and with ``safety_yield`` y > 0 an arm near a
-    stuck neighbour steps y rad away from it (``SafetyFilter(yield_step=)``). A policy
+    stuck neighbour steps y rad away from it (``SafetyFilter(yield_step=)``), and with
+    ``safety_slide`` s > 0 an arm that every factor stops beside a neighbour tries going round it
+    (``SafetyFilter(slide=)``). A policy
     that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
     so that reruns, resumed chunks and Ray workers draw the same."""
     if tasks is None:
@@ -331,7 +334,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     temperature = runner.temperature if isinstance(runner, _core.Policy) else 0.0
     if temperature > 0:
         default_label = f"{default_label}, sampled at T {temperature:g}"
-    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution, safety_yield)
+    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution, safety_yield, safety_slide)
     runner = _shielded(runner, planner, spec)
     if spec is not None:
         default_label += _safety_label(spec)

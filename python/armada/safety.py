@@ -43,12 +43,17 @@ class SafetyFilter:
             observation alone, so deadlocks where each arm waits on another can clear. A neighbour
             counts as stopped when none of its joints moved more than ``yield_stopped`` (rad) since
             t-1 (``float("inf")``: every neighbour short of its target, moving or not).
+        slide: sliding (>= 0; 0, the default: off): an arm whose own action every factor stops,
+            within ``yield_distance`` of a neighbour, tries once more with the action's part toward
+            its nearest neighbour removed and a push away of ``slide`` times its largest joint step
+            (both along the gradient of their separation), filtered like any action, so that it
+            goes round the neighbour instead of holding still. ``core.slides`` counts them.
     """
 
     def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",
                  reach: float = 1.0, lead: float = 0.0,
                  resolution: float = 0.0, yield_step: float = 0.0, yield_distance: float = 0.05,
-                 yield_tolerance: float = 0.02, yield_stopped: float = 1e-3):
+                 yield_tolerance: float = 0.02, yield_stopped: float = 1e-3, slide: float = 0.0):
         self.options = _core.SafetyFilterOptions()
         self.options.clearance = float(clearance)
         self.options.scales = [float(s) for s in scales]
@@ -59,6 +64,7 @@ class SafetyFilter:
         self.options.yield_distance = float(yield_distance)
         self.options.yield_tolerance = float(yield_tolerance)
         self.options.yield_stopped = float(yield_stopped)
+        self.options.slide = float(slide)
         self.options.backend = str(backend)
         self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend
 

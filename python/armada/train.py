@@ -167,6 +167,9 @@ class TrainConfig:
     safety_yield: float = 0.0
     """With safety > 0: the filter's ``yield_step`` (rad; an arm near a stuck neighbour steps away
     from it). 0: no yielding."""
+    safety_slide: float = 0.0
+    """With safety > 0: the filter's ``slide`` (an arm that every factor stops beside a neighbour
+    tries going round it, pushed away by this times its largest joint step). 0: no sliding."""
     expert_into: str = "auto"
     """Where the demonstrations planned on failure during SAC go: "replay" (the replay buffer, the
     paper's semantics, also beside a warm-start demonstration buffer), "demonstrations" (the
@@ -300,7 +303,7 @@ class TrainConfig:
             raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
         if not (math.isfinite(self.safety) and self.safety >= 0):
             raise ValueError(f"expected safety >= 0 m, got {self.safety}")
-        for name in ("safety_lead", "safety_resolution", "safety_yield"):
+        for name in ("safety_lead", "safety_resolution", "safety_yield", "safety_slide"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"expected {name} >= 0, got {value}")
@@ -341,13 +344,13 @@ class TrainConfig:
             raise ValueError("expected alpha, bc_weight and time_limit >= 0")
 
     def safety_filter(self):
-        """The :class:`armada.SafetyFilter` of the options safety, safety_lead, safety_resolution
-        and safety_yield, or None without one (safety 0)."""
+        """The :class:`armada.SafetyFilter` of the options safety, safety_lead, safety_resolution,
+        safety_yield and safety_slide, or None without one (safety 0)."""
         if self.safety <= 0:
             return None
         from .safety import SafetyFilter
         return SafetyFilter(self.safety, lead=self.safety_lead, resolution=self.safety_resolution,
-                            yield_step=self.safety_yield)
+                            yield_step=self.safety_yield, slide=self.safety_slide)
 
     def sac_options(self):
         """The learner's options (armada._learn.SacOptions)."""

@@ -301,3 +301,68 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   expect_refused(&SafetyFilterOptions::yield_tolerance, {0.0, -0.1, std::nan("")});
   expect_refused(&SafetyFilterOptions::yield_stopped, {0.0, -0.1, std::nan("")});
 }
+
+// Sliding: an arm whose action heads straight into its neighbour is stopped by every factor; with
+// slide on it instead takes that action without the part toward the neighbour, pushed away, and
+// the filter passes it. The search finds a start where the first holds; the arm is farther from
+// its target than its neighbour (which has arrived and so yields to it), so it does not yield.
+TEST(SafetyFilter, ABlockedArmSlidesRoundItsNeighbour) {
+  using armada::test::base_at;
+  using armada::test::make_task;
+  const std::vector<Pose> bases{base_at(0, 0), base_at(0.7, 0)};
+  auto contact = make_collision_checker(Team(ArmModel::ur5(), bases));
+  SafetyFilterOptions plain_options;
+  plain_options.resolution = 0.05;
+  plain_options.yield_step = 1.0;
+  SafetyFilterOptions slide_options = plain_options;
+  slide_options.slide = 0.5;
+  SafetyFilter plain(ArmModel::ur5(), plain_options), sliding(ArmModel::ur5(), slide_options);
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-3.0, 3.0);
+  bool found = false;
+  for (int t = 0; t < 200000 && !found; ++t) {
+    TeamConfiguration start(2, kDof);
+    for (int i = 0; i < 2; ++i)
+      for (int k = 0; k < kDof; ++k) start(i, k) = u(rng);
+    const double gap = contact->arm_distance(start);
+    if (!(gap > 0.003 && gap < 0.03) || contact->in_collision(start)) continue;
+    JointVector g;  // the separation's gradient in arm 0's joints
+    for (int k = 0; k < kDof; ++k) {
+      TeamConfiguration moved = start;
+      moved(0, k) += 0.02;
+      g[k] = (contact->arm_distance(moved) - gap) / 0.02;
+    }
+    if (!(g.cwiseAbs().maxCoeff() > 1e-6)) continue;
+    TeamConfiguration goal = start;
+    goal(0, 0) += 1.5;  // arm 0 is far from its target; arm 1 is at its own
+    MultiArmEnv env;
+    env.reset(make_task(bases, start, goal));
+    std::vector<float> o;
+    std::vector<std::int32_t> len;
+    env.observe(o, len);
+    TeamConfiguration toward = TeamConfiguration::Zero(2, kDof);
+    toward.row(0) = (-0.4 / g.cwiseAbs().maxCoeff()) * g.transpose();
+    TeamConfiguration a = toward, b = toward;
+    std::vector<double> applied_plain(2), applied_slide(2);
+    plain.filter(o.data(), len.data(), 2, 2, a.data(), applied_plain.data());
+    if (applied_plain[0] != 0.0) continue;
+    const long long before = sliding.slides();
+    sliding.filter(o.data(), len.data(), 2, 2, b.data(), applied_slide.data());
+    EXPECT_EQ(plain.slides(), 0);
+    EXPECT_EQ(a.row(0).cwiseAbs().maxCoeff(), 0.0);
+    if (applied_slide[0] == 0.0) {
+      EXPECT_EQ(sliding.slides(), before);  // tried and failed: the arm holds still
+      EXPECT_EQ(b.row(0).cwiseAbs().maxCoeff(), 0.0);
+      continue;
+    }
+    found = true;
+    EXPECT_EQ(sliding.slides(), before + 1);
+    // The slid action no longer approaches the neighbour, and its end is free.
+    EXPECT_GT(b.row(0).dot(g.transpose()), 0.0);
+    TeamConfiguration end = start;
+    end.row(0) += b.row(0);
+    EXPECT_FALSE(contact->in_collision(end));
+  }
+  ASSERT_TRUE(found) << "no start where the action is blocked and its sliding version passes";
+  expect_refused(&SafetyFilterOptions::slide, {-0.1, std::nan(""), std::numeric_limits<double>::infinity()});
+}

@@ -171,7 +171,7 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     assert armada.SafetyFilter(clearance=0.01, reach=0.3).options.reach == 0.3
     for kwargs in ({"clearance": -0.01}, {"scales": ()}, {"scales": (0.5, 1.0)}, {"backend": "nope"},
                    {"reach": 0.0}, {"reach": 1.5}, {"lead": -1.0}, {"resolution": -0.05}, {"lead": float("nan")},
-                   {"yield_step": -1.0}, {"yield_distance": 0.0}, {"yield_tolerance": -0.02}):
+                   {"yield_step": -1.0}, {"yield_distance": 0.0}, {"yield_tolerance": -0.02}, {"slide": -0.5}):
         with pytest.raises(ValueError):
             armada.SafetyFilter(**kwargs)
     with pytest.raises(TypeError, match="act"):
@@ -209,7 +209,17 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     by_hand = armada.run_episodes(shielded, crowded, threads=1)
     np.testing.assert_array_equal(yielding.records["steps"], by_hand["steps"])
     assert shielded.safety.core.yields > 0
-    for name, value in (("reach", 0.5), ("lead", 2.0), ("resolution", 0.05), ("yield", 1.0)):
+    # Sliding: blocked arms go round their neighbours.
+    sliding = armada.evaluate("baseline", crowded, safety=0.01, safety_yield=1.0, safety_slide=0.5, progress=False,
+                              threads=1)
+    assert "yield 1, slide 0.5" in sliding.label and sliding.meta["safety_slide"] == 0.5
+    assert "safety_slide" not in yielding.meta
+    shielded = armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, yield_step=1.0, slide=0.5))
+    by_hand = armada.run_episodes(shielded, crowded, threads=1)
+    np.testing.assert_array_equal(sliding.records["steps"], by_hand["steps"])
+    assert shielded.safety.core.slides > 0
+    assert (sliding.records["steps"] != yielding.records["steps"]).any()
+    for name, value in (("reach", 0.5), ("lead", 2.0), ("resolution", 0.05), ("yield", 1.0), ("slide", 0.5)):
         with pytest.raises(ValueError, match=f"safety_{name} needs"):
             armada.evaluate("baseline", tasks, progress=False, **{f"safety_{name}": value})
     with pytest.raises(ValueError):

@@ -71,7 +71,7 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
         "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval", "--ray"]),
         "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval-safe", "--safety", "0.01", "--safety-reach", "0.43",
                              "--safety-lead", "2", "--safety-resolution", "0.05", "--safety-yield", "1",
-                                 "--ray"]),
+                                 "--safety-slide", "0.5", "--ray"]),
     ]), tmp_path)
     assert "generate-tasks (ray)" in r.stderr and "chunk" in r.stderr, "the bar counts chunks on Ray"
     assert cli.main(gen + ["--out", str(tmp_path / "tasks")]) == 0
@@ -86,9 +86,10 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
         np.testing.assert_array_equal(remote.records[name], local.records[name], err_msg=name)
     # The safety filter travels to the workers with all its options.
     local = armada.evaluate("baseline", str(tmp_path / "tasks"), chunk=20, threads=1, progress=False, safety=0.01,
-                            safety_reach=0.43, safety_lead=2, safety_resolution=0.05, safety_yield=1.0)
+                            safety_reach=0.43, safety_lead=2, safety_resolution=0.05, safety_yield=1.0,
+                            safety_slide=0.5)
     remote = armada.EvaluationResult.load(str(tmp_path / "ray-eval-safe"))
-    assert "safety filter (1 cm, reach 0.43, lead 2, resolution 0.05, yield 1)" in remote.label
+    assert "safety filter (1 cm, reach 0.43, lead 2, resolution 0.05, yield 1, slide 0.5)" in remote.label
     for name in ("success", "collided", "truncated", "steps"):
         np.testing.assert_array_equal(remote.records[name], local.records[name], err_msg=name)
 

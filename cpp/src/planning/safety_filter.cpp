@@ -34,6 +34,9 @@ void SafetyFilterOptions::validate() const {
     throw std::invalid_argument("expected a safety filter yield_tolerance > 0 m, got " +
                                 std::to_string(yield_tolerance));
   }
+  if (!(std::isfinite(slide) && slide >= 0)) {
+    throw std::invalid_argument("expected a safety filter slide >= 0, got " + std::to_string(slide));
+  }
   if (!(yield_stopped > 0)) {  // infinity allowed: every neighbour counts as stopped
     throw std::invalid_argument("expected a safety filter yield_stopped > 0 rad, got " + std::to_string(yield_stopped));
   }
@@ -117,40 +120,80 @@ CollisionChecker& SafetyFilter::pair_checker(const float* sequence, int neighbou
   return *cache_->pairs.emplace(std::move(key), make_collision_checker(team, options_.backend)).first->second;
 }
 
+// The two-arm checker of the arm whose sequence this is (its element last) with its nearest
+// neighbour within yield_distance (with stuck_only, of the neighbours it yields to: stopped, short
+// of their targets and farther from them than the arm), their configuration (the arm first) in
+// `pair` and their separation in `distance`; null where there is none.
+CollisionChecker* SafetyFilter::nearest_neighbour(const float* sequence, int length, const TeamConfiguration& Q,
+                                                  bool stuck_only, TeamConfiguration& pair, double& distance) {
+  const int self = length - 1;
+  const double own_error = target_error(element(sequence, self));
+  TeamConfiguration candidate(2, kDof);
+  CollisionChecker* nearest = nullptr;
+  distance = options_.yield_distance;
+  for (int j = 0; j < self; ++j) {
+    if (stuck_only) {
+      const float* el = element(sequence, j);
+      const double error = target_error(el);
+      if (!stopped(el, options_.yield_stopped) || error < options_.yield_tolerance || !(own_error < error)) continue;
+    }
+    CollisionChecker& checker = pair_checker(sequence, j, self);
+    candidate.row(0) = Q.row(self);
+    candidate.row(1) = Q.row(j);
+    // The two arms' separation alone: neither arm's self pairs nor the ground.
+    const double d = checker.arm_distance(candidate);
+    if (d > distance) continue;
+    distance = d;
+    pair = candidate;
+    nearest = &checker;
+  }
+  return nearest;
+}
+
+namespace {
+
+// Forward differences of two arms' separation `d` at `pair` in the first arm's joints; false
+// where it is flat (or not finite).
+bool separation_gradient(CollisionChecker& checker, const TeamConfiguration& pair, double d, JointVector& gradient) {
+  constexpr double kDelta = 0.02;
+  for (int k = 0; k < kDof; ++k) {
+    TeamConfiguration moved = pair;
+    moved(0, k) += kDelta;
+    gradient[k] = (checker.arm_distance(moved) - d) / kDelta;
+  }
+  const double widest = gradient.cwiseAbs().maxCoeff();
+  return widest > 1e-9 && std::isfinite(widest);
+}
+
+}  // namespace
+
 // The yielding action of the arm whose sequence this is (its element last), written to `action`;
 // false (nothing written) where it has no stuck neighbour to make way for.
 bool SafetyFilter::yielding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action) {
-  const int self = length - 1;
-  const double own_error = target_error(element(sequence, self));
-  TeamConfiguration pair(2, kDof), best_pair(2, kDof);
-  CollisionChecker* nearest = nullptr;
-  double best = options_.yield_distance;
-  for (int j = 0; j < self; ++j) {
-    const float* el = element(sequence, j);
-    const double error = target_error(el);
-    if (!stopped(el, options_.yield_stopped) || error < options_.yield_tolerance || !(own_error < error)) continue;
-    CollisionChecker& checker = pair_checker(sequence, j, self);
-    pair.row(0) = Q.row(self);
-    pair.row(1) = Q.row(j);
-    // The two arms' separation alone: neither arm's self pairs nor the ground.
-    const double d = checker.arm_distance(pair);
-    if (d > best) continue;
-    best = d;
-    best_pair = pair;
-    nearest = &checker;
-  }
-  if (!nearest) return false;
-  // Forward differences of the separation in each of the arm's joints.
-  constexpr double kDelta = 0.02;
+  TeamConfiguration pair(2, kDof);
+  double d = 0;
+  CollisionChecker* nearest = nearest_neighbour(sequence, length, Q, true, pair, d);
   JointVector gradient;
-  for (int k = 0; k < kDof; ++k) {
-    TeamConfiguration moved = best_pair;
-    moved(0, k) += kDelta;
-    gradient[k] = (nearest->arm_distance(moved) - best) / kDelta;
-  }
+  if (!nearest || !separation_gradient(*nearest, pair, d, gradient)) return false;
   const double widest = gradient.cwiseAbs().maxCoeff();
-  if (!(widest > 1e-9) || !std::isfinite(widest)) return false;
   for (int k = 0; k < kDof; ++k) action[k] = options_.yield_step * gradient[k] / widest;
+  return true;
+}
+
+// The sliding version of `action` (see SafetyFilterOptions::slide), in place; false (nothing
+// written) where the arm has no neighbour within yield_distance or does not move.
+bool SafetyFilter::sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action) {
+  Eigen::Map<JointVector> a(action);
+  const double widest = a.cwiseAbs().maxCoeff();
+  if (!(widest > 0)) return false;
+  TeamConfiguration pair(2, kDof);
+  double d = 0;
+  CollisionChecker* nearest = nearest_neighbour(sequence, length, Q, false, pair, d);
+  JointVector g;
+  if (!nearest || !separation_gradient(*nearest, pair, d, g)) return false;
+  const double toward = a.dot(g);
+  if (toward < 0) a -= (toward / g.squaredNorm()) * g;
+  a += (options_.slide * widest / g.norm()) * g;
   return true;
 }
 
@@ -215,7 +258,8 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       }
     }
     double* act = actions + static_cast<size_t>(a) * kDof;
-    if (options_.yield_step > 0 && len > 1 && yielding_action(seq, len, Q, act)) ++yields_;
+    const bool yielded = options_.yield_step > 0 && len > 1 && yielding_action(seq, len, Q, act);
+    if (yielded) ++yields_;
     const JointVector q = Q.row(self).transpose();
     // The end of the checked segment first, then (with a resolution) its interior; never the
     // start, the arm's joints now.
@@ -250,8 +294,20 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       }
       return 0.0;
     };
-    double chosen = predicts ? first_passing(true) : 0.0;
-    if (chosen == 0.0) chosen = first_passing(false);
+    const auto passing = [&] {
+      const double s = predicts ? first_passing(true) : 0.0;
+      return s > 0 ? s : first_passing(false);
+    };
+    double chosen = passing();
+    if (chosen == 0.0 && options_.slide > 0 && len > 1 && !yielded) {
+      const JointVector original = Eigen::Map<const JointVector>(act);
+      if (sliding_action(seq, len, Q, act)) chosen = passing();
+      if (chosen > 0) {
+        ++slides_;
+      } else {
+        for (int k = 0; k < kDof; ++k) act[k] = original[k];
+      }
+    }
     for (int k = 0; k < kDof; ++k) act[k] *= chosen;
     if (applied) applied[a] = chosen;
   }

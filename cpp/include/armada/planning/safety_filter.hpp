@@ -64,6 +64,13 @@ struct SafetyFilterOptions {
   /// Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; infinity:
   /// every neighbour short of its target may be yielded to, moving or not).
   double yield_stopped = 1e-3;
+  /// Sliding (>= 0; 0, the default: off). With s > 0 an arm whose own action every factor stops,
+  /// within yield_distance of a neighbour, tries once more: the action with its part toward the
+  /// nearest neighbour removed and a push away of s times its largest joint step, both along the
+  /// gradient of their separation (CollisionChecker::arm_distance) in its own joints. That action
+  /// is filtered like any; where it passes, the arm goes round the neighbour instead of holding
+  /// still. (A yielding step is not slid.)
+  double slide = 0.0;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
@@ -95,6 +102,9 @@ class SafetyFilter {
   const SafetyFilterOptions& options() const { return options_; }
   /// Arm actions replaced by a yielding step since creation.
   long long yields() const { return yields_; }
+  /// Arm actions stopped by every factor and replaced by a sliding action that passed, since
+  /// creation.
+  long long slides() const { return slides_; }
   /// Teams whose checkers are held: at most cache_capacity(), or one call's arms where those are
   /// more (the cache is emptied before a call that could take it past that).
   int cached_teams() const;
@@ -107,10 +117,14 @@ class SafetyFilter {
   Checkers& checkers_for(const float* sequence, int length);
   CollisionChecker& pair_checker(const float* sequence, int neighbour, int self);
   bool yielding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action);
+  bool sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action);
+  CollisionChecker* nearest_neighbour(const float* sequence, int length, const TeamConfiguration& Q, bool stuck_only,
+                                      TeamConfiguration& pair, double& distance);
   const ArmModel* model_;
   SafetyFilterOptions options_;
   std::unique_ptr<Cache> cache_;
   long long yields_ = 0;
+  long long slides_ = 0;
 };
 
 }  // namespace armada
