@@ -324,8 +324,9 @@ void init_env(py::module_& m) {
       .def_readwrite("yield_stopped", &SafetyFilterOptions::yield_stopped,
                      "Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; inf: any).")
       .def_readwrite("slide", &SafetyFilterOptions::slide,
-                     "Sliding (>= 0; 0: off): an arm every factor stops near a neighbour tries its action without "
-                     "the part toward it and with a push of slide x its largest joint step away.")
+                     "Sliding (>= 0; 0: off): an arm every factor stops tries its action without the part toward "
+                     "the obstacle (itself and the ground, else its nearest neighbour) and with a push of "
+                     "slide x its largest joint step away.")
       .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
       .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
 

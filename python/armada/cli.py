@@ -440,8 +440,9 @@ def main(argv=None) -> int:
                     help="with --safety: an arm near a stuck neighbour (stopped, short of its target, farther from "
                          "it than the arm) steps this far away from it (0: no yielding)")
     ev.add_argument("--safety-slide", type=float, default=0.0, metavar="PUSH",
-                    help="with --safety: an arm that every factor stops beside a neighbour tries its action without "
-                         "the part toward it, pushed away by this times its largest joint step (0: no sliding)")
+                    help="with --safety: an arm that every factor stops (by itself, the ground or a neighbour) tries "
+                         "its action without the part toward that obstacle, pushed away by this times its largest "
+                         "joint step (0: no sliding)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")

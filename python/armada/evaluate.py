@@ -319,7 +319,8 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     take them (``SafetyFilter(lead=)``), along the way at ``safety_resolution`` rad with > 0
     (``SafetyFilter(resolution=)``; 0: the end only), and with ``safety_yield`` y > 0 an arm near a
     stuck neighbour steps y rad away from it (``SafetyFilter(yield_step=)``), and with
-    ``safety_slide`` s > 0 an arm that every factor stops beside a neighbour tries going round it
+    ``safety_slide`` s > 0 an arm that every factor stops tries going round the obstacle (itself,
+    the ground or a neighbour)
     (``SafetyFilter(slide=)``). A policy
     that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
     so that reruns, resumed chunks and Ray workers draw the same."""

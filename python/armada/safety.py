@@ -43,11 +43,13 @@ class SafetyFilter:
             observation alone, so deadlocks where each arm waits on another can clear. A neighbour
             counts as stopped when none of its joints moved more than ``yield_stopped`` (rad) since
             t-1 (``float("inf")``: every neighbour short of its target, moving or not).
-        slide: sliding (>= 0; 0, the default: off): an arm whose own action every factor stops,
-            within ``yield_distance`` of a neighbour, tries once more with the action's part toward
-            its nearest neighbour removed and a push away of ``slide`` times its largest joint step
-            (both along the gradient of their separation), filtered like any action, so that it
-            goes round the neighbour instead of holding still. ``core.slides`` counts them.
+        slide: sliding (>= 0; 0, the default: off): an arm whose own action every factor stops
+            tries once more with the action's part toward the obstacle removed and a push away of
+            ``slide`` times its largest joint step, both along the gradient of the separation from
+            it. The obstacle is the arm itself and the ground where the action's way meets them,
+            else its nearest neighbour within ``yield_distance``. That action is filtered like any,
+            so that the arm goes round the obstacle instead of holding still. ``core.slides``
+            counts them.
     """
 
     def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",

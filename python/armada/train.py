@@ -168,8 +168,9 @@ class TrainConfig:
     """With safety > 0: the filter's ``yield_step`` (rad; an arm near a stuck neighbour steps away
     from it). 0: no yielding."""
     safety_slide: float = 0.0
-    """With safety > 0: the filter's ``slide`` (an arm that every factor stops beside a neighbour
-    tries going round it, pushed away by this times its largest joint step). 0: no sliding."""
+    """With safety > 0: the filter's ``slide`` (an arm that every factor stops tries going round
+    the obstacle, itself, the ground or a neighbour, pushed away by this times its largest joint
+    step). 0: no sliding."""
     expert_into: str = "auto"
     """Where the demonstrations planned on failure during SAC go: "replay" (the replay buffer, the
     paper's semantics, also beside a warm-start demonstration buffer), "demonstrations" (the

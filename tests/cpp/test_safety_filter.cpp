@@ -366,3 +366,51 @@ TEST(SafetyFilter, ABlockedArmSlidesRoundItsNeighbour) {
   ASSERT_TRUE(found) << "no start where the action is blocked and its sliding version passes";
   expect_refused(&SafetyFilterOptions::slide, {-0.1, std::nan(""), std::numeric_limits<double>::infinity()});
 }
+
+// Sliding off the arm itself: one arm alone whose action folds it into itself (or the ground) is
+// stopped by every factor; with slide on it takes an action that passes instead, its end free.
+TEST(SafetyFilter, AnArmBlockedByItselfSlidesOff) {
+  using armada::test::base_at;
+  using armada::test::make_task;
+  const std::vector<Pose> bases{base_at(0, 0)};
+  auto alone = make_collision_checker(Team(ArmModel::ur5(), bases));
+  SafetyFilterOptions plain_options;
+  plain_options.resolution = 0.05;
+  SafetyFilterOptions slide_options = plain_options;
+  slide_options.slide = 0.5;
+  SafetyFilter plain(ArmModel::ur5(), plain_options), sliding(ArmModel::ur5(), slide_options);
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> u(-3.0, 3.0), v(-1.0, 1.0);
+  int blocked = 0, slid = 0;
+  for (int t = 0; t < 20000 && slid < 3; ++t) {
+    TeamConfiguration start(1, kDof);
+    for (int k = 0; k < kDof; ++k) start(0, k) = u(rng);
+    if (alone->in_collision(start)) continue;
+    TeamConfiguration goal = start;
+    goal(0, 0) += 1.0;
+    MultiArmEnv env;
+    env.reset(make_task(bases, start, goal));
+    std::vector<float> o;
+    std::vector<std::int32_t> len;
+    env.observe(o, len);
+    TeamConfiguration a(1, kDof);
+    for (int k = 0; k < kDof; ++k) a(0, k) = v(rng);
+    TeamConfiguration b = a;
+    std::vector<double> applied(1);
+    plain.filter(o.data(), len.data(), 1, 1, a.data(), applied.data());
+    if (applied[0] != 0.0) continue;
+    ++blocked;
+    const long long before = sliding.slides();
+    sliding.filter(o.data(), len.data(), 1, 1, b.data(), applied.data());
+    if (applied[0] == 0.0) {
+      EXPECT_EQ(sliding.slides(), before);
+      EXPECT_EQ(b.cwiseAbs().maxCoeff(), 0.0);
+      continue;
+    }
+    ++slid;
+    EXPECT_EQ(sliding.slides(), before + 1);
+    EXPECT_FALSE(alone->in_collision(start + b));
+  }
+  EXPECT_EQ(plain.slides(), 0);
+  ASSERT_EQ(slid, 3) << "of " << blocked << " blocked actions, " << slid << " slid";
+}

@@ -109,14 +109,17 @@ bool stopped(const float* el, double threshold) {
 
 }  // namespace
 
-// The checker of arm `self`'s team with arm `neighbour` (two arms), in the sequence's frame.
+// The checker of arm `self`'s team with arm `neighbour` (two arms), or of `self` alone with
+// neighbour < 0, in the sequence's frame.
 CollisionChecker& SafetyFilter::pair_checker(const float* sequence, int neighbour, int self) {
   std::string key;
   append_base(key, sequence, self);
-  append_base(key, sequence, neighbour);
+  if (neighbour >= 0) append_base(key, sequence, neighbour);
   auto it = cache_->pairs.find(key);
   if (it != cache_->pairs.end()) return *it->second;
-  const Team team(*model_, {base_of(sequence, self), base_of(sequence, neighbour)});
+  std::vector<Pose> bases{base_of(sequence, self)};
+  if (neighbour >= 0) bases.push_back(base_of(sequence, neighbour));
+  const Team team(*model_, bases);
   return *cache_->pairs.emplace(std::move(key), make_collision_checker(team, options_.backend)).first->second;
 }
 
@@ -152,14 +155,16 @@ CollisionChecker* SafetyFilter::nearest_neighbour(const float* sequence, int len
 
 namespace {
 
-// Forward differences of two arms' separation `d` at `pair` in the first arm's joints; false
-// where it is flat (or not finite).
-bool separation_gradient(CollisionChecker& checker, const TeamConfiguration& pair, double d, JointVector& gradient) {
+// Forward differences, in the first arm's joints, of a separation `d` at `config`: two arms'
+// from each other (arms true: arm_distance), or one arm's from itself and the ground
+// (min_distance of a one-arm checker); false where it is flat (or not finite).
+bool separation_gradient(CollisionChecker& checker, const TeamConfiguration& config, double d, bool arms,
+                         JointVector& gradient) {
   constexpr double kDelta = 0.02;
   for (int k = 0; k < kDof; ++k) {
-    TeamConfiguration moved = pair;
+    TeamConfiguration moved = config;
     moved(0, k) += kDelta;
-    gradient[k] = (checker.arm_distance(moved) - d) / kDelta;
+    gradient[k] = ((arms ? checker.arm_distance(moved) : checker.min_distance(moved)) - d) / kDelta;
   }
   const double widest = gradient.cwiseAbs().maxCoeff();
   return widest > 1e-9 && std::isfinite(widest);
@@ -174,23 +179,45 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
   double d = 0;
   CollisionChecker* nearest = nearest_neighbour(sequence, length, Q, true, pair, d);
   JointVector gradient;
-  if (!nearest || !separation_gradient(*nearest, pair, d, gradient)) return false;
+  if (!nearest || !separation_gradient(*nearest, pair, d, true, gradient)) return false;
   const double widest = gradient.cwiseAbs().maxCoeff();
   for (int k = 0; k < kDof; ++k) action[k] = options_.yield_step * gradient[k] / widest;
   return true;
 }
 
-// The sliding version of `action` (see SafetyFilterOptions::slide), in place; false (nothing
-// written) where the arm has no neighbour within yield_distance or does not move.
-bool SafetyFilter::sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action) {
+// The sliding version of `action` (see SafetyFilterOptions::slide), in place, whose smallest
+// factor `scale` was stopped; false (nothing written) where the arm does not move, or where its
+// action is clear of itself and the ground and it has no neighbour within yield_distance.
+bool SafetyFilter::sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double scale,
+                                  double* action) {
   Eigen::Map<JointVector> a(action);
   const double widest = a.cwiseAbs().maxCoeff();
   if (!(widest > 0)) return false;
-  TeamConfiguration pair(2, kDof);
-  double d = 0;
-  CollisionChecker* nearest = nearest_neighbour(sequence, length, Q, false, pair, d);
+  const int self = length - 1;
+  // The arm alone first: where its own way (at the smallest factor) meets itself or the ground,
+  // it slides off the first such sample; otherwise off its nearest neighbour.
+  CollisionChecker& alone = pair_checker(sequence, -1, self);
+  const double length_checked = scale * options_.reach;
+  int steps = 1;
+  if (options_.resolution > 0) {
+    steps = std::max(1, static_cast<int>(std::ceil(length_checked * widest / options_.resolution)));
+  }
+  TeamConfiguration one(1, kDof);
   JointVector g;
-  if (!nearest || !separation_gradient(*nearest, pair, d, g)) return false;
+  bool found = false;
+  for (int i = 1; i <= steps && !found; ++i) {
+    one.row(0) = Q.row(self) + (length_checked * i / steps) * a.transpose();
+    if (!alone.in_collision(one)) continue;
+    found = true;
+    if (!separation_gradient(alone, one, alone.min_distance(one), false, g)) return false;
+  }
+  if (!found) {
+    if (length < 2) return false;
+    TeamConfiguration pair(2, kDof);
+    double d = 0;
+    CollisionChecker* nearest = nearest_neighbour(sequence, length, Q, false, pair, d);
+    if (!nearest || !separation_gradient(*nearest, pair, d, true, g)) return false;
+  }
   const double toward = a.dot(g);
   if (toward < 0) a -= (toward / g.squaredNorm()) * g;
   a += (options_.slide * widest / g.norm()) * g;
@@ -299,9 +326,9 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       return s > 0 ? s : first_passing(false);
     };
     double chosen = passing();
-    if (chosen == 0.0 && options_.slide > 0 && len > 1 && !yielded) {
+    if (chosen == 0.0 && options_.slide > 0 && !yielded) {
       const JointVector original = Eigen::Map<const JointVector>(act);
-      if (sliding_action(seq, len, Q, act)) chosen = passing();
+      if (sliding_action(seq, len, Q, options_.scales.back(), act)) chosen = passing();
       if (chosen > 0) {
         ++slides_;
       } else {

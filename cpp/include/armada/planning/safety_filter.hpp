@@ -64,12 +64,14 @@ struct SafetyFilterOptions {
   /// Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; infinity:
   /// every neighbour short of its target may be yielded to, moving or not).
   double yield_stopped = 1e-3;
-  /// Sliding (>= 0; 0, the default: off). With s > 0 an arm whose own action every factor stops,
-  /// within yield_distance of a neighbour, tries once more: the action with its part toward the
-  /// nearest neighbour removed and a push away of s times its largest joint step, both along the
-  /// gradient of their separation (CollisionChecker::arm_distance) in its own joints. That action
-  /// is filtered like any; where it passes, the arm goes round the neighbour instead of holding
-  /// still. (A yielding step is not slid.)
+  /// Sliding (>= 0; 0, the default: off). With s > 0 an arm whose own action every factor stops
+  /// tries once more: the action with its part toward the obstacle removed and a push away of s
+  /// times its largest joint step, both along the gradient of the separation from it in the arm's
+  /// own joints. The obstacle is the arm itself and the ground where the action's way at the
+  /// smallest factor meets them (the gradient of the arm's own separation at the first such
+  /// sample), else its nearest neighbour within yield_distance (CollisionChecker::arm_distance).
+  /// That action is filtered like any; where it passes, the arm goes round the obstacle instead
+  /// of holding still. (A yielding step is not slid.)
   double slide = 0.0;
 
   /// Throws std::invalid_argument naming the first option out of range.
@@ -117,7 +119,7 @@ class SafetyFilter {
   Checkers& checkers_for(const float* sequence, int length);
   CollisionChecker& pair_checker(const float* sequence, int neighbour, int self);
   bool yielding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action);
-  bool sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double* action);
+  bool sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double scale, double* action);
   CollisionChecker* nearest_neighbour(const float* sequence, int length, const TeamConfiguration& Q, bool stuck_only,
                                       TeamConfiguration& pair, double& distance);
   const ArmModel* model_;
