@@ -31,15 +31,17 @@ def states(arms: int, tasks: int, warm_steps: int, seed: int) -> list:
     """(observation, baseline actions) pairs: each task stepped ``warm_steps`` times by the
     baseline behind the team filter."""
     baseline = armada.JacobianBaseline()
-    team = armada.Shielded(baseline, armada.SafetyFilter(0.01, **TEAM))
+    team = armada.SafetyFilter(0.01, **TEAM)
     env = armada.VecEnv(num_envs=tasks, tasks=armada.generate_tasks(tasks, arms=(arms, arms), seed=seed),
                         threads=1, task_order="sequential")
     obs, _ = env.reset(seed=0)
     out = []
-    for step in range(warm_steps):
-        obs, *_ = env.step(team.act(obs))
-        if step >= warm_steps // 2:
-            out.append(({k: np.array(v) for k, v in obs.items()}, np.array(baseline.act(obs))))
+    for step in range(warm_steps + 1):  # the states after steps warm_steps // 2 + 1 to warm_steps
+        actions = np.array(baseline.act(obs))
+        if step > warm_steps // 2:
+            out.append(({k: np.array(v) for k, v in obs.items()}, actions))
+        if step < warm_steps:
+            obs, *_ = env.step(team.filter(obs, actions)[0])
     return out
 
 

@@ -98,6 +98,15 @@ double target_error(const float* el) {
   return std::sqrt(d2);
 }
 
+// Samples on the way of `action` scaled by `length` that a check at `resolution` (rad) takes:
+// consecutive ones at most that far apart in every joint; 1 (the end only) with resolution 0.
+int way_steps(double length, const double* action, double resolution) {
+  if (!(resolution > 0)) return 1;
+  double widest = 0;
+  for (int k = 0; k < kDof; ++k) widest = std::max(widest, std::abs(length * action[k]));
+  return std::max(1, static_cast<int>(std::ceil(widest / resolution)));
+}
+
 bool stopped(const float* el, double threshold) {
   for (int k = 0; k < kDof; ++k) {
     if (std::abs(static_cast<double>(el[obs::kJoints + k]) - el[obs::kJointsPrev + k]) > threshold) {
@@ -198,10 +207,7 @@ bool SafetyFilter::sliding_action(const float* sequence, int length, const TeamC
   // it slides off the first such sample; otherwise off its nearest neighbour.
   CollisionChecker& alone = pair_checker(sequence, -1, self);
   const double length_checked = scale * options_.reach;
-  int steps = 1;
-  if (options_.resolution > 0) {
-    steps = std::max(1, static_cast<int>(std::ceil(length_checked * widest / options_.resolution)));
-  }
+  const int steps = way_steps(length_checked, action, options_.resolution);
   TeamConfiguration one(1, kDof);
   JointVector g;
   bool found = false;
@@ -292,12 +298,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     // start, the arm's joints now.
     const auto passes_at = [&](CollisionChecker& checker, TeamConfiguration& team, double s) {
       const double length = s * options_.reach;
-      int steps = 1;
-      if (options_.resolution > 0) {
-        double widest = 0;
-        for (int k = 0; k < kDof; ++k) widest = std::max(widest, std::abs(length * act[k]));
-        steps = std::max(1, static_cast<int>(std::ceil(widest / options_.resolution)));
-      }
+      const int steps = way_steps(length, act, options_.resolution);
       const auto clear_at = [&](int i) {
         const double f = length * i / steps;
         for (int k = 0; k < kDof; ++k) team(self, k) = q[k] + f * act[k];
@@ -326,14 +327,10 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       return s > 0 ? s : first_passing(false);
     };
     double chosen = passing();
-    if (chosen == 0.0 && options_.slide > 0 && !yielded) {
-      const JointVector original = Eigen::Map<const JointVector>(act);
-      if (sliding_action(seq, len, Q, options_.scales.back(), act)) chosen = passing();
-      if (chosen > 0) {
-        ++slides_;
-      } else {
-        for (int k = 0; k < kDof; ++k) act[k] = original[k];
-      }
+    // A slid action that fails too is scaled by 0 below, as the original would have been.
+    if (chosen == 0.0 && options_.slide > 0 && !yielded && sliding_action(seq, len, Q, options_.scales.back(), act)) {
+      chosen = passing();
+      if (chosen > 0) ++slides_;
     }
     for (int k = 0; k < kDof; ++k) act[k] *= chosen;
     if (applied) applied[a] = chosen;
