@@ -77,6 +77,20 @@ ArmObservations arm_observations(const py::object& observations, const py::objec
   return o;
 }
 
+// A copy of `actions` (..., 6), shaped as o's arms; ValueError naming the shape otherwise.
+py::array_t<double> arm_actions(const ArmObservations& o, const py::object& actions) {
+  DoubleArray a = finite_array(actions, "actions");
+  const std::vector<py::ssize_t> shape = o.action_shape();
+  if (a.ndim() != static_cast<py::ssize_t>(shape.size()) || !std::equal(shape.begin(), shape.end(), a.shape())) {
+    std::string expected = "(";
+    for (size_t i = 0; i < shape.size(); ++i) expected += (i ? ", " : "") + std::to_string(shape[i]);
+    bad_shape("actions", expected + (shape.size() == 1 ? ",)" : ")"), a);
+  }
+  py::array_t<double> out(shape);
+  std::copy(a.data(), a.data() + a.size(), out.mutable_data());
+  return out;
+}
+
 }  // namespace
 
 void init_env(py::module_& m) {
@@ -299,6 +313,23 @@ void init_env(py::module_& m) {
      "Jacobian-baseline actions (..., 6) from observations (..., S, 107) and lengths (...): each arm "
      "steps toward its own target by damped least squares, ignoring the others.");
 
+  m.def("home_near_targets", [](const py::object& observations, const py::object& lengths, const py::object& actions,
+                                double radius, const JacobianBaselineOptions& options) {
+    const ArmObservations o = arm_observations(observations, lengths);
+    py::array_t<double> out = arm_actions(o, actions);
+    int homed = 0;
+    {
+      py::gil_scoped_release release;
+      homed = home_near_targets(ArmModel::ur5(), o.sequences.data(), o.lengths.data(), o.count, o.capacity, radius,
+                                options, out.mutable_data());
+    }
+    return py::make_tuple(out, homed);
+  }, py::arg("observations"), py::arg("lengths"), py::arg("actions"), py::arg("radius"),
+     py::arg("options") = JacobianBaselineOptions{},
+     "(actions (..., 6), arms homed) from observations (..., S, 107), lengths (...) and any planner's actions "
+     "(..., 6): the arms whose end effector is less than radius (m) from its target take the Jacobian "
+     "baseline's step instead. ValueError for bad shapes or a radius < 0.");
+
   py::class_<SafetyFilterOptions>(m, "SafetyFilterOptions", "Options of the safety filter (armada.SafetyFilter).")
       .def(py::init<>())
       .def_readwrite("clearance", &SafetyFilterOptions::clearance,
@@ -323,6 +354,9 @@ void init_env(py::module_& m) {
                      "Distance (m) of a neighbour's end effector from its target beyond which it may be yielded to.")
       .def_readwrite("yield_stopped", &SafetyFilterOptions::yield_stopped,
                      "Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; inf: any).")
+      .def_readwrite("yield_progress", &SafetyFilterOptions::yield_progress,
+                     "Progress (m, >= 0; 0: off) toward its target since t-1 below which a moving neighbour counts "
+                     "as stuck too.")
       .def_readwrite("slide", &SafetyFilterOptions::slide,
                      "Sliding (>= 0; 0: off): an arm every factor stops tries its action without the part toward "
                      "the obstacle (itself and the ground, else its nearest neighbour) and with a push of "
@@ -343,15 +377,8 @@ void init_env(py::module_& m) {
       .def("filter", [](SafetyFilter& f, const py::object& observations, const py::object& lengths,
                         const py::object& actions) {
         const ArmObservations o = arm_observations(observations, lengths);
-        DoubleArray a = finite_array(actions, "actions");
+        py::array_t<double> out = arm_actions(o, actions);
         const std::vector<py::ssize_t> shape = o.action_shape();
-        if (a.ndim() != static_cast<py::ssize_t>(shape.size()) || !std::equal(shape.begin(), shape.end(), a.shape())) {
-          std::string expected = "(";
-          for (size_t i = 0; i < shape.size(); ++i) expected += (i ? ", " : "") + std::to_string(shape[i]);
-          bad_shape("actions", expected + (shape.size() == 1 ? ",)" : ")"), a);
-        }
-        py::array_t<double> out(shape);
-        std::copy(a.data(), a.data() + a.size(), out.mutable_data());
         py::array_t<double> applied(std::vector<py::ssize_t>(shape.begin(), shape.end() - 1));
         {
           py::gil_scoped_release release;

@@ -2,8 +2,8 @@
 success, collisions, time-outs and the arm actions the filter replaced by yielding and sliding steps. Each
 run appends one JSON row to --out.
 
-    python scripts/team_filter.py --policy P.armadapl --arms 4 --temperature 2 \
-        --lead 2 --resolution 0.05 --yield-step 1 --out team-filter.jsonl
+    python scripts/team_filter.py --policy P.armadapl --arms 4 --temperature 2 --homing 0.05 \
+        --lead 2 --resolution 0.05 --yield-step 1 --slide 0.5 --yield-progress 0.005 --out team-filter.jsonl
     python scripts/team_filter.py --smoke       # a tiny run of the shipped policy, for the tests
 
 The tasks are generate_tasks(N, arms=(n, n), seed=S), the set of the imitation study (seed 2000,
@@ -19,24 +19,25 @@ import time
 
 
 def run(policy_path: str | None, arms: int, tasks: int, seed: int, temperature: float, clearance: float,
-        scales, options: dict, threads: int = 1) -> dict:
-    """One evaluation: ``policy_path`` (None: the shipped policy) sampled at ``temperature`` (0:
-    deterministic) behind a SafetyFilter(clearance, scales, **options) on ``tasks`` generated
-    tasks of ``arms`` arms."""
+        scales, options: dict, threads: int = 1, homing: float = 0.0) -> dict:
+    """One evaluation: ``policy_path`` (None: the shipped network) sampled at ``temperature`` (0:
+    deterministic), its arms homing within ``homing`` m of their targets (armada.Homing; 0: never),
+    behind a SafetyFilter(clearance, scales, **options) on ``tasks`` generated tasks of ``arms``
+    arms."""
     import armada
     policy = armada.pretrained_policy() if policy_path is None else armada.Policy.load(policy_path)
-    if temperature > 0:
-        if policy.components < 2:
-            raise ValueError(f"--temperature samples a mixture head's components; {policy_path} has one Gaussian")
-        policy.set_sampling(temperature, 0)
+    if temperature > 0 and policy.components < 2:
+        raise ValueError(f"--temperature samples a mixture head's components; {policy_path} has one Gaussian")
+    if policy.components > 1:
+        policy.set_sampling(temperature, 0)  # 0: the likeliest component, whatever the record says
     safety = armada.SafetyFilter(clearance=clearance, scales=scales, **options)
-    shielded = armada.Shielded(policy, safety)
+    shielded = armada.Shielded(armada.Homing(policy, homing) if homing > 0 else policy, safety)
     start = time.perf_counter()
     r = armada.evaluate(shielded, armada.generate_tasks(tasks, arms=(arms, arms), seed=seed), threads=threads,
                         progress=False)
     rec = r.records
     return {"policy": policy_path or "ur5", "arms": arms, "tasks": tasks, "seed": seed, "T": temperature,
-            "clearance": clearance, "scales": list(scales), **options,
+            "homing": homing, "clearance": clearance, "scales": list(scales), **options,
             "success": float(rec["success"].mean()), "collided": float(rec["collided"].mean()),
             "timed_out": float(rec["truncated"].mean()), "yields": int(safety.core.yields),
             "slides": int(safety.core.slides),
@@ -60,19 +61,24 @@ def main(argv=None) -> None:
     p.add_argument("--yield-distance", type=float, default=0.05)
     p.add_argument("--yield-tolerance", type=float, default=0.02)
     p.add_argument("--yield-stopped", type=float, default=1e-3, help="inf: yield to moving neighbours too")
+    p.add_argument("--yield-progress", type=float, default=0.0,
+                   help="m: a neighbour nearer its target by less than this since t-1 counts as stuck too (0: off)")
     p.add_argument("--slide", type=float, default=0.0, help="sliding push (0: off)")
+    p.add_argument("--homing", type=float, default=0.0,
+                   help="m: an arm this near its target takes the Jacobian baseline's step (armada.Homing; 0: never)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", default=None, help="JSON lines file to append the row to")
     p.add_argument("--smoke", action="store_true", help="8 two-arm tasks of the shipped policy, every option on")
     a = p.parse_args(argv)
     options = {"reach": a.reach, "lead": a.lead, "resolution": a.resolution, "yield_step": a.yield_step,
                "yield_distance": a.yield_distance, "yield_tolerance": a.yield_tolerance,
-               "yield_stopped": a.yield_stopped, "slide": a.slide}
+               "yield_stopped": a.yield_stopped, "slide": a.slide, "yield_progress": a.yield_progress}
     if a.smoke:
         a.policy, a.arms, a.tasks, a.temperature = None, 2, 8, 0.0
-        options.update(lead=2.0, resolution=0.05, yield_step=1.0, slide=0.5)
+        options.update(lead=2.0, resolution=0.05, yield_step=1.0, slide=0.5, yield_progress=0.005)
+        a.homing = 0.05
     row = run(a.policy, a.arms, a.tasks, a.seed, a.temperature, a.clearance,
-              [float(s) for s in a.scales.split(",")], options, a.threads)
+              [float(s) for s in a.scales.split(",")], options, a.threads, a.homing)
     print(json.dumps(row), flush=True)
     if a.out:
         with open(a.out, "a") as f:

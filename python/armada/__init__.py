@@ -19,11 +19,13 @@ public classes:
   every arm of every env; ``Policy.load(path)``, ``policy.act(observations)``.
   :data:`INPUT_FEATURES` names the features a network may derive from each observation element
   (``"relative_target"``: the target relative to the end effector; ``"joint_sincos"``).
-- :class:`JacobianBaseline` -- the no-learning planner; :class:`SafetyFilter` and :class:`Shielded`
+- :class:`JacobianBaseline` -- the no-learning planner; :class:`Homing` gives any planner's arms
+  its step near their targets; :class:`SafetyFilter` and :class:`Shielded`
   scale any planner's actions down where an arm would come near a neighbour (decentralized); :mod:`armada.render` draws teams and
   writes episodes as GIF / MP4.
-- :func:`pretrained_policy` -- the shipped, trained policy; :mod:`armada.train` trains new ones
-  (SAC with expert demonstrations, needs ``armada._learn``).
+- :func:`pretrained_policy` -- the shipped, trained policy; :func:`pretrained_planner` -- that policy
+  run as it is shipped (sampled, homing, behind its safety filter); :mod:`armada.train` trains new
+  ones (SAC with expert demonstrations, needs ``armada._learn``).
 - :func:`evaluate` / :class:`EvaluationResult` / :func:`report` -- the paper's evaluation
   (:mod:`armada.evaluate`).
 """
@@ -36,18 +38,19 @@ from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
 from ._core import INPUT_FEATURES, BatchedEnv, CurriculumLevel, EnvConfig, Policy  # noqa: F401
 from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
-from .baselines import JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
+from .baselines import Homing, JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
 from .safety import SafetyFilter, Shielded  # noqa: F401
 from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, decimate_path,  # noqa: F401
                      path_to_actions, plan_experts)
-from .pretrained import available_policies, pretrained_policy  # noqa: F401
+from .pretrained import available_policies, pretrained_planner, pretrained_policy  # noqa: F401
 from .evaluate import EvaluationResult, evaluate, report  # noqa: F401
 
 __version__ = "0.1.0"
 __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
-           "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline",
+           "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline", "Homing",
            "run_episodes", "SafetyFilter", "Shielded", "Policy", "INPUT_FEATURES", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
+           "pretrained_planner",
            "EvaluationResult", "evaluate", "report"]

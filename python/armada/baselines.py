@@ -52,6 +52,49 @@ class JacobianBaseline:
         return actions.reshape(-1) if seq.ndim == 3 else actions
 
 
+class Homing:
+    """A planner whose arms take the Jacobian baseline's step near their targets: each arm whose
+    end effector is less than ``radius`` (m) from its target steps toward it by damped least
+    squares (:class:`JacobianBaseline`), the others act on ``planner``. Near its target an arm's
+    way is short, and its own least-squares step lands on the target where a learned policy may
+    wander round it; put the result behind a :class:`armada.SafetyFilter` (:class:`armada.Shielded`)
+    to keep the teams' contacts out. Computed in C++ (``home_near_targets``) from the
+    observations alone, so it stays decentralized.
+
+    Args:
+        planner: an object with ``act(observation) -> actions`` (an :class:`armada.Policy`).
+        radius: the distance (m) from the target within which an arm homes, >= 0.
+        baseline: the :class:`JacobianBaseline` whose step is taken (default: its defaults).
+
+    ``homed`` counts the arm actions replaced.
+    """
+
+    def __init__(self, planner, radius: float = 0.05, baseline: "JacobianBaseline | None" = None):
+        if not hasattr(planner, "act"):
+            raise TypeError(f"expected a planner with act(observation), got {type(planner).__name__}")
+        if not (np.isfinite(radius) and radius >= 0):
+            raise ValueError(f"expected a homing radius >= 0 m, got {radius}")
+        self.planner = planner
+        self.radius = float(radius)
+        self.baseline = baseline or JacobianBaseline()
+        self.label = f"{getattr(planner, 'label', type(planner).__name__)}, homing within {self.radius * 100:g} cm"
+        self.homed = 0
+
+    def act(self, observation: dict) -> np.ndarray:
+        """The planner's actions for ``observation``, with the arms near their targets homing."""
+        seq = np.asarray(observation["sequence"])
+        length = np.asarray(observation["length"])
+        actions = self.planner.act(observation)
+        if seq.ndim == 2:  # one PettingZoo agent
+            out, homed = _core.home_near_targets(seq[None], length.reshape(1), np.asarray(actions).reshape(1, 6),
+                                                 self.radius, self.baseline.options)
+            self.homed += homed
+            return out[0]
+        out, homed = _core.home_near_targets(seq, length, actions, self.radius, self.baseline.options)
+        self.homed += homed
+        return out
+
+
 def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 1, max_episodes: int | None = None,
                  progress: bool = False, visited: int = 0, seed: int = 0, recent: int = 0,
                  recent_window: int = 20) -> dict:

@@ -40,16 +40,17 @@ def _demo(args) -> int:
     print("straight joint-space edge start -> goal at 0.05 rad: " + ", ".join(verdicts))
 
     # The shipped decentralized policy (every arm runs the same network on its own observation),
-    # beside the no-learning baseline, which steps each arm along its Jacobian ignoring the others.
-    from armada.pretrained import policy_for_arms
+    # run as its training record says (sampled, behind its safety filter), beside the no-learning
+    # baseline, which steps each arm along its Jacobian ignoring the others.
+    from armada.pretrained import describe_settings, policy_for_arms, pretrained_planner
 
-    def policy_of(n):  # (label, policy) for an n-arm team, None without one
+    def policy_of(n):  # (label, planner) for an n-arm team, None without one
         if args.policy:
             return args.policy, armada.Policy.load(args.policy)
         if not armada.available_policies():
             return None
         name = policy_for_arms(n)
-        return f"shipped {name}", armada.pretrained_policy(name)
+        return f"shipped {name}{describe_settings(name)}", pretrained_planner(name, seed=args.seed)
 
     planners = []
     chosen = policy_of(args.arms)
@@ -340,7 +341,8 @@ def _evaluate(args) -> int:
                           progress=not args.quiet, ray_address=args.ray, safety=args.safety,
                           safety_reach=args.safety_reach, safety_lead=args.safety_lead,
                           safety_resolution=args.safety_resolution, safety_yield=args.safety_yield,
-                          safety_slide=args.safety_slide)
+                          safety_slide=args.safety_slide, safety_yield_progress=args.safety_yield_progress,
+                          homing=args.homing)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -443,6 +445,12 @@ def main(argv=None) -> int:
                     help="with --safety: an arm that every factor stops (by itself, the ground or a neighbour) tries "
                          "its action without the part toward that obstacle, pushed away by this times its largest "
                          "joint step (0: no sliding)")
+    ev.add_argument("--safety-yield-progress", type=float, default=0.0, metavar="M",
+                    help="with --safety-yield: a neighbour less than M (m) nearer its target since the last step "
+                         "counts as stuck too, moving or not (0: stopped neighbours only)")
+    ev.add_argument("--homing", type=float, default=0.0, metavar="RADIUS",
+                    help="with a --policy: an arm within RADIUS (m) of its target takes the Jacobian baseline's "
+                         "step instead (armada.Homing; the shipped policy homes as its record says)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")

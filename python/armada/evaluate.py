@@ -5,8 +5,10 @@
 so an interrupted evaluation resumes where it stopped. Planners:
 
 - ``"policy"``: a decentralized :class:`armada.Policy`, closed loop through :class:`armada.VecEnv`
-  (deterministic actions, the action mean); by default the shipped policies, each team driven by
-  the one trained for the nearest team size (:class:`armada.pretrained.ShippedPolicies`);
+  (deterministic unless set to sample: ``Policy.set_sampling``); by default the shipped policies,
+  each team driven by the one trained for the nearest team size and run as its training record
+  says (sampled at its temperature, behind its safety filter;
+  :class:`armada.pretrained.ShippedPolicies`);
 - ``"baseline"``: the no-learning :class:`armada.JacobianBaseline`, the same way;
 - ``"birrt"``: the centralized BiRRT (4000 iterations, 0.05 rad). Static tasks are planned once
   from start to goal and the plan is executed through the env (C++, one thread per task, tasks
@@ -199,8 +201,9 @@ def _load_tasks(tasks) -> TaskSet:
     raise TypeError(f"expected a TaskSet or a task file / directory, got {type(tasks).__name__}")
 
 
-def _make_planner(planner, policy, dynamic: bool, seed: int):
-    """The object to run and its label."""
+def _make_planner(planner, policy, dynamic: bool, seed: int, safety_given: bool = False):
+    """The object to run and its label. The shipped policies run behind their recorded safety
+    filters unless ``safety_given`` (the evaluation puts them behind its own)."""
     if not isinstance(planner, str):
         return planner, getattr(planner, "label", type(planner).__name__)
     if planner not in PLANNERS:
@@ -208,7 +211,8 @@ def _make_planner(planner, policy, dynamic: bool, seed: int):
     if planner == "policy":
         from .pretrained import ShippedPolicies
         if policy is None:
-            return ShippedPolicies(), ShippedPolicies.label
+            shipped = ShippedPolicies(safety=not safety_given)
+            return shipped, shipped.label
         if isinstance(policy, (str, os.PathLike)):
             return _core.Policy.load(str(policy)), f"policy ({Path(policy).stem})"
         return policy, "policy"
@@ -233,8 +237,12 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
         return {"success": success, "collided": raw["success"] & raw["collided"],
                 "truncated": raw["success"] & ~raw["reached"] & ~raw["collided"], "steps": raw["steps"],
                 "compute_time": raw["seconds"]}
-    sampler = getattr(runner, "planner", runner)  # a Shielded planner's own
-    if isinstance(sampler, _core.Policy) and sampler.temperature > 0:
+    sampler = runner  # the planner inside the wrappers (Shielded, Homing)
+    while not isinstance(sampler, _core.Policy) and not hasattr(sampler, "reseed") and hasattr(sampler, "planner"):
+        sampler = sampler.planner
+    if hasattr(sampler, "reseed"):  # the shipped policies
+        sampler.reseed(int(seed))
+    elif isinstance(sampler, _core.Policy) and sampler.temperature > 0:
         # A sampling policy restarts its stream at each chunk's seed: a rerun, a resumed chunk
         # and a Ray worker draw the same components.
         sampler.set_sampling(sampler.temperature, int(seed))
@@ -245,15 +253,15 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
 
 #: The safety filter's options that evaluate takes beside its clearance (as ``safety_NAME``),
 #: with their defaults; each is the SafetyFilter argument of the same name ("yield": yield_step).
-SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0, "slide": 0.0}
+SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0, "slide": 0.0, "yield_progress": 0.0}
 
 
 def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0,
-                 yield_step: float = 0.0, slide: float = 0.0) -> dict | None:
+                 yield_step: float = 0.0, slide: float = 0.0, yield_progress: float = 0.0) -> dict | None:
     """The safety filter's options as a dict (clearance and SAFETY_DEFAULTS' names), or None for
     no filter (``safety`` None); ValueError for a filter option given without a clearance."""
     extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution), "yield": float(yield_step),
-             "slide": float(slide)}
+             "slide": float(slide), "yield_progress": float(yield_progress)}
     if safety is None:
         given = [k for k, v in extra.items() if v != SAFETY_DEFAULTS[k]]
         if given:
@@ -276,6 +284,15 @@ def _shielded(runner, planner, spec: dict | None):
     return Shielded(runner, SafetyFilter(**options))
 
 
+def _homing(runner, radius: float):
+    """``runner`` with its arms homing within ``radius`` (m) of their targets (:class:`armada.Homing`;
+    0: as it is)."""
+    if radius <= 0:
+        return runner
+    from .baselines import Homing
+    return Homing(runner, radius)
+
+
 def _safety_label(spec: dict) -> str:
     """" + safety filter (1 cm, reach 0.5, ...)": the clearance, and the options off their defaults."""
     extra = "".join(f", {k} {spec[k]:g}" for k in SAFETY_DEFAULTS if spec[k] != SAFETY_DEFAULTS[k])
@@ -287,13 +304,15 @@ def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety: dict 
     """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name,
     ``policy`` (None: the shipped policies, or a Policy's arrays), the safety filter's options
     (:func:`_safety_spec`) and the evaluation's seed."""
+    homing = 0.0
     if isinstance(policy, dict):
         policy = dict(policy)
         temperature = float(policy.pop("temperature", 0.0))
+        homing = float(policy.pop("homing", 0.0))
         policy = _core.Policy.from_arrays(policy)
         policy.set_sampling(temperature, 0)
-    runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed)
-    runner = _shielded(runner, planner, safety)
+    runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed, safety is not None)
+    runner = _shielded(_homing(runner, homing), planner, safety)
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
 
 
@@ -301,12 +320,14 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
              chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
              ray_address: str | None = None, safety: float | None = None,
              safety_reach: float = 1.0, safety_lead: float = 0.0, safety_resolution: float = 0.0,
-             safety_yield: float = 0.0, safety_slide: float = 0.0) -> EvaluationResult:
+             safety_yield: float = 0.0, safety_slide: float = 0.0, safety_yield_progress: float = 0.0,
+             homing: float = 0.0) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
     ``policy`` is the policy for "policy" (an :class:`armada.Policy` or a path; default: the
-    shipped policies by team size). ``threads`` are C++ threads (env stepping, or BiRRT tasks in parallel).
+    shipped policies by team size, each sampled and filtered as its training record says; with
+    ``safety`` given, behind that filter instead of the recorded one). ``threads`` are C++ threads (env stepping, or BiRRT tasks in parallel).
     With ``out``, chunks of ``chunk`` tasks are written to ``out/chunks`` as they finish, a rerun
     skips the chunks already there (after checking that they belong to the same evaluation), and
     the final result is saved to ``out``. With ``ray_address`` (not None: "" for Ray's default
@@ -321,7 +342,10 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     stuck neighbour steps y rad away from it (``SafetyFilter(yield_step=)``), and with
     ``safety_slide`` s > 0 an arm that every factor stops tries going round the obstacle (itself,
     the ground or a neighbour)
-    (``SafetyFilter(slide=)``). A policy
+    (``SafetyFilter(slide=)``), and with ``safety_yield_progress`` p > 0 a neighbour less than p
+    (m) nearer its target since t-1 counts as stuck too (``SafetyFilter(yield_progress=)``). With
+    ``homing`` r > 0 (a ``policy`` given), each arm within r (m) of its target takes the Jacobian
+    baseline's step instead of the policy's (:class:`armada.Homing`), before the filter. A policy
     that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
     so that reruns, resumed chunks and Ray workers draw the same."""
     if tasks is None:
@@ -331,12 +355,21 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         raise ValueError("the task set is empty")
     if chunk < 1 or threads < 1 or num_envs < 1:
         raise ValueError("expected chunk, threads and num_envs >= 1")
-    runner, default_label = _make_planner(planner, policy, ts.dynamic, seed)
+    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution, safety_yield, safety_slide,
+                        safety_yield_progress)
+    if not (np.isfinite(homing) and homing >= 0):
+        raise ValueError(f"expected homing >= 0 m, got {homing}")
+    if homing > 0 and (planner != "policy" or policy is None):
+        raise ValueError("homing takes the policy planner and a policy (the shipped policies home as their "
+                         "training record says)")
+    runner, default_label = _make_planner(planner, policy, ts.dynamic, seed, spec is not None)
     temperature = runner.temperature if isinstance(runner, _core.Policy) else 0.0
     if temperature > 0:
         default_label = f"{default_label}, sampled at T {temperature:g}"
-    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution, safety_yield, safety_slide)
-    runner = _shielded(runner, planner, spec)
+    if homing > 0:
+        default_label = f"{default_label}, homing within {homing * 100:g} cm"
+    policy_runner = runner
+    runner = _shielded(_homing(runner, homing), planner, spec)
     if spec is not None:
         default_label += _safety_label(spec)
     label = label or default_label
@@ -344,6 +377,8 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
             if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
     if temperature > 0:  # absent when deterministic, so earlier evaluations' manifests still match
         meta["temperature"] = float(temperature)
+    if homing > 0:  # absent when off, likewise
+        meta["homing"] = float(homing)
     if spec is not None:
         meta["safety"] = spec["clearance"]
         for k, default in SAFETY_DEFAULTS.items():
@@ -399,10 +434,12 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
             raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
         # The policy travels as its arrays (a path may not exist on the workers' machines); runner
         # is the policy _make_planner loaded or was given.
-        base = runner.planner if spec is not None else runner
+        base = policy_runner
         arrays = base.arrays() if planner == "policy" and policy is not None else None
         if arrays is not None and base.temperature > 0:
             arrays["temperature"] = base.temperature  # a runtime setting, not in the arrays
+        if arrays is not None and homing > 0:
+            arrays["homing"] = float(homing)
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
                    shared=[(0, planner), (1, arrays), (2, ts), (3, seed), (4, spec)])
     if bar is not None:

@@ -1,7 +1,12 @@
 """The policies shipped with armada (python/armada/policies/, inside the wheel).
 
 Each shipped policy is an ARMADAPL file (:meth:`armada.Policy.load`) with a JSON sidecar that
-records how it was trained (preset, run, budget) and what it reached.
+records how it was trained (preset, run, budget), what it reached, and how it is meant to run (its
+"planner" entry, :func:`pretrained_settings`): the temperature at which each arm samples its
+mixture component, the radius within which an arm homes on its target (:class:`armada.Homing`),
+and the safety filter its actions pass through. :func:`pretrained_planner`
+gives a shipped policy run that way (what ``armada evaluate`` and ``armada demo`` run by default);
+:func:`pretrained_policy` gives the network alone, sampling as recorded.
 """
 
 from __future__ import annotations
@@ -45,12 +50,85 @@ def policy_for_arms(num_arms: int) -> str:
     return best or DEFAULT
 
 
-def pretrained_policy(name: str | None = None, num_arms: int | None = None) -> "_core.Policy":
-    """A shipped policy, loaded for Eigen inference (no libtorch): ``name``, or the one trained
-    for teams nearest ``num_arms`` (see :func:`policy_for_arms`), or DEFAULT."""
+def _resolve(name: str | None, num_arms: int | None) -> str:
     if name is None:
         name = policy_for_arms(num_arms) if num_arms is not None else DEFAULT
-    return _core.Policy.load(str(pretrained_path(name)))
+    return name
+
+
+def pretrained_policy(name: str | None = None, num_arms: int | None = None, seed: int = 0) -> "_core.Policy":
+    """A shipped policy, loaded for Eigen inference (no libtorch): ``name``, or the one trained
+    for teams nearest ``num_arms`` (see :func:`policy_for_arms`), or DEFAULT. A mixture head samples
+    its components at the temperature its record gives (:func:`pretrained_settings`;
+    ``Policy.set_sampling(T, seed)``); ``set_sampling(0)`` makes it deterministic. The network
+    alone: :func:`pretrained_planner` adds the safety filter it was evaluated behind."""
+    name = _resolve(name, num_arms)
+    policy = _core.Policy.load(str(pretrained_path(name)))
+    temperature = float(pretrained_settings(name).get("temperature", 0.0))
+    if temperature > 0:
+        policy.set_sampling(temperature, int(seed))
+    return policy
+
+
+def pretrained_settings(name: str = DEFAULT) -> dict:
+    """How a shipped policy is meant to run: its training record's "planner" entry, with
+    ``temperature`` (its mixture components sampled at T; 0 or absent: the likeliest),
+    ``homing`` (m: an arm nearer its target takes the Jacobian baseline's step, :class:`armada.Homing`;
+    0 or absent: never) and ``safety`` (the :class:`armada.SafetyFilter` arguments its actions pass
+    through; absent: no filter). {} where the record says none of them."""
+    settings = pretrained_info(name).get("planner", {})
+    safety = settings.get("safety")
+    if safety is not None and "clearance" not in safety:
+        raise ValueError(f"the training record of {name!r} gives a safety filter without its clearance")
+    return settings
+
+
+def pretrained_planner(name: str | None = None, num_arms: int | None = None, seed: int = 0):
+    """A shipped policy as it is evaluated and demonstrated: :func:`pretrained_policy` (sampling
+    as recorded, from ``seed``), its arms homing within the record's radius
+    (:class:`armada.Homing`), behind the safety filter its record names (:class:`armada.Shielded`);
+    each part only where the record names it. ``act(obs)`` takes VecEnv, MultiArmEnv or
+    PettingZoo observations like :meth:`armada.Policy.act`; :func:`sampling_policy` finds the
+    policy inside."""
+    name = _resolve(name, num_arms)
+    planner = pretrained_policy(name, seed=seed)
+    settings = pretrained_settings(name)
+    if settings.get("homing", 0) > 0:
+        from .baselines import Homing
+        planner = Homing(planner, settings["homing"])
+    if settings.get("safety") is not None:
+        from .safety import SafetyFilter, Shielded
+        planner = Shielded(planner, SafetyFilter(**settings["safety"]))
+    if not isinstance(planner, _core.Policy):
+        planner.label = f"{name}{describe_settings(name)}"
+    return planner
+
+
+def sampling_policy(planner) -> "_core.Policy":
+    """The :class:`armada.Policy` inside a planner made of wrappers (:class:`armada.Shielded`,
+    :class:`armada.Homing`: each holds the one it wraps as ``planner``)."""
+    while not isinstance(planner, _core.Policy):
+        if not hasattr(planner, "planner"):
+            raise TypeError(f"expected a policy or a wrapper of one, got {type(planner).__name__}")
+        planner = planner.planner
+    return planner
+
+
+def describe_settings(name: str = DEFAULT, safety: bool = True) -> str:
+    """", sampled at T 2, homing within 5 cm + safety filter (1 cm, lead 2, ...)": a shipped
+    policy's settings, for labels ("" for a deterministic, unfiltered one; with safety False,
+    without the filter)."""
+    settings = pretrained_settings(name)
+    out = ""
+    if settings.get("temperature", 0) > 0:
+        out += f", sampled at T {settings['temperature']:g}"
+    if settings.get("homing", 0) > 0:
+        out += f", homing within {settings['homing'] * 100:g} cm"
+    options = settings.get("safety") if safety else None
+    if options is not None:
+        extra = "".join(f", {k.replace('_step', '')} {v:g}" for k, v in options.items() if k != "clearance")
+        out += f" + safety filter ({options['clearance'] * 100:g} cm{extra})"
+    return out
 
 
 def pretrained_info(name: str = DEFAULT) -> dict:
@@ -61,34 +139,62 @@ def pretrained_info(name: str = DEFAULT) -> dict:
 
 class ShippedPolicies:
     """The shipped policies as one planner: each env's team is driven by the policy trained for
-    the nearest team size (:func:`policy_for_arms`). ``act`` takes VecEnv observations (E, A, S,
-    107) or a MultiArmEnv observation (A, S, 107) like :meth:`armada.Policy.act`."""
+    the nearest team size (:func:`policy_for_arms`), run as its record says
+    (:func:`pretrained_planner`: sampling at its temperature, behind its safety filter). ``act``
+    takes VecEnv observations (E, A, S, 107) or a MultiArmEnv observation (A, S, 107) like
+    :meth:`armada.Policy.act`.
 
-    label = "policy (shipped)"
-    """The evaluation label. Each team size gets the policy :func:`policy_for_arms` names (today
-    ``ur5`` for every size)."""
+    Args:
+        safety: False leaves out the recorded safety filters (to put the policies behind another
+            one, as ``evaluate(safety=...)`` does); sampling and homing stay as recorded.
+        seed: the first seed of the sampling streams (see :meth:`reseed`).
+    """
 
-    def __init__(self):
-        self._by_name: dict[str, "_core.Policy"] = {}
-        self._by_arms: dict[int, "_core.Policy"] = {}
+    def __init__(self, safety: bool = True, seed: int = 0):
+        self.safety = bool(safety)
+        self.seed = int(seed)
+        self._by_name: dict = {}
+        self._by_arms: dict = {}
+        names = sorted({policy_for_arms(n) for n in range(1, 11)})
+        settings = "; ".join(f"{n}{describe_settings(n, safety=self.safety)}" for n in names)
+        self.label = f"policy (shipped {settings})"
+        """The evaluation label: the policies each team size gets from :func:`policy_for_arms`
+        for 1-10 arms (today ``ur5`` for every size), with their settings."""
 
-    def _policy(self, num_arms: int) -> "_core.Policy":
+    def _name(self, num_arms: int) -> str:
         # Resolved once per team size: act() runs every step, the training records are files.
         if num_arms not in self._by_arms:
-            name = policy_for_arms(num_arms)
-            if name not in self._by_name:
-                self._by_name[name] = pretrained_policy(name)
-            self._by_arms[num_arms] = self._by_name[name]
+            self._by_arms[num_arms] = policy_for_arms(num_arms)
         return self._by_arms[num_arms]
+
+    def _planner(self, name: str):
+        if name not in self._by_name:
+            planner = pretrained_planner(name, seed=self.seed)
+            if not self.safety and pretrained_settings(name).get("safety") is not None:
+                planner = planner.planner  # the filter's input: the sampled, homing policy
+            self._by_name[name] = planner
+        return self._by_name[name]
+
+    def reseed(self, seed: int) -> None:
+        """Restarts every sampling policy's stream at ``seed`` (``evaluate`` does so at each
+        chunk, so that reruns, resumed chunks and Ray workers draw the same components)."""
+        self.seed = int(seed)
+        for planner in self._by_name.values():
+            policy = sampling_policy(planner)
+            if policy.temperature > 0:
+                policy.set_sampling(policy.temperature, self.seed)
 
     def act(self, observation: dict):
         import numpy as np
         seq, length = np.asarray(observation["sequence"]), np.asarray(observation["length"])
         if seq.ndim == 3:  # one env
-            return self._policy(max(1, int((length > 0).sum()))).act(observation)
+            return self._planner(self._name(max(1, int((length > 0).sum())))).act(observation)
         teams = (length > 0).sum(axis=1)
+        names = np.array([self._name(max(1, int(n))) for n in teams])
+        if (names == names[0]).all():  # one policy for every team: one call, as the policy alone
+            return self._planner(str(names[0])).act(observation)
         out = np.zeros(length.shape + (6,))
-        for n in np.unique(teams):
-            rows = teams == n
-            out[rows] = self._policy(max(1, int(n))).act({"sequence": seq[rows], "length": length[rows]})
+        for name in np.unique(names):  # each policy acts on its teams together
+            rows = names == name
+            out[rows] = self._planner(str(name)).act({"sequence": seq[rows], "length": length[rows]})
         return out

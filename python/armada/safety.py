@@ -50,12 +50,17 @@ class SafetyFilter:
             else its nearest neighbour within ``yield_distance``. That action is filtered like any,
             so that the arm goes round the obstacle instead of holding still. ``core.slides``
             counts them.
+        yield_progress: with yielding, a moving neighbour that came less than this (m) nearer its
+            target since t-1 counts as stuck too (>= 0; 0, the default: stopped neighbours only),
+            so that an arm that slides or wanders round a blocked spot without arriving is made
+            way for.
     """
 
     def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",
                  reach: float = 1.0, lead: float = 0.0,
                  resolution: float = 0.0, yield_step: float = 0.0, yield_distance: float = 0.05,
-                 yield_tolerance: float = 0.02, yield_stopped: float = 1e-3, slide: float = 0.0):
+                 yield_tolerance: float = 0.02, yield_stopped: float = 1e-3, slide: float = 0.0,
+                 yield_progress: float = 0.0):
         self.options = _core.SafetyFilterOptions()
         self.options.clearance = float(clearance)
         self.options.scales = [float(s) for s in scales]
@@ -66,6 +71,7 @@ class SafetyFilter:
         self.options.yield_distance = float(yield_distance)
         self.options.yield_tolerance = float(yield_tolerance)
         self.options.yield_stopped = float(yield_stopped)
+        self.options.yield_progress = float(yield_progress)
         self.options.slide = float(slide)
         self.options.backend = str(backend)
         self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend

@@ -290,6 +290,33 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   to_moving.filter(moving.data(), len.data(), 1, 2, b.data(), applied.data());
   EXPECT_EQ(to_moving.yields(), 1);
   EXPECT_GT(b.row(0).cwiseAbs().maxCoeff(), 0.0);
+  // ... or unless a neighbour that moves without coming nearer its target counts (yield_progress):
+  // arm 1's end effector is where it was at t-1, so it made no progress; once it came 1 cm nearer,
+  // it has made more than 1 mm and is not yielded to.
+  SafetyFilterOptions slow = options;
+  slow.yield_progress = 0.001;
+  SafetyFilter to_slow(ArmModel::ur5(), slow);
+  b.setZero();
+  to_slow.filter(moving.data(), len.data(), 1, 2, b.data(), applied.data());
+  EXPECT_EQ(to_slow.yields(), 1);
+  EXPECT_GT(b.row(0).cwiseAbs().maxCoeff(), 0.0);
+  std::vector<float> progressing = moving;
+  {
+    float* el = progressing.data();  // element 0 of arm 0's sequence: arm 1
+    double error = 0;
+    for (int k = 0; k < 3; ++k) error += std::pow(el[obs::kEndEffector + k] - el[obs::kTarget + k], 2);
+    error = std::sqrt(error);
+    ASSERT_GT(error, 0.05);
+    for (int k = 0; k < 3; ++k) {
+      const double away = (el[obs::kEndEffector + k] - el[obs::kTarget + k]) / error;
+      el[obs::kEndEffectorPrev + k] = static_cast<float>(el[obs::kEndEffector + k] + 0.01 * away);
+      el[obs::kTargetPrev + k] = el[obs::kTarget + k];
+    }
+  }
+  b.setZero();
+  to_slow.filter(progressing.data(), len.data(), 1, 2, b.data(), applied.data());
+  EXPECT_EQ(to_slow.yields(), 1);  // unchanged
+  EXPECT_EQ(b.row(0).cwiseAbs().maxCoeff(), 0.0);
   SafetyFilterOptions near = options;
   near.yield_distance = 0.5 * gap;
   SafetyFilter short_reach(ArmModel::ur5(), near);
@@ -300,6 +327,7 @@ TEST(SafetyFilter, AnArmAtItsTargetMakesWayForAStuckNeighbour) {
   expect_refused(&SafetyFilterOptions::yield_distance, {0.0, -0.1, std::nan("")});
   expect_refused(&SafetyFilterOptions::yield_tolerance, {0.0, -0.1, std::nan("")});
   expect_refused(&SafetyFilterOptions::yield_stopped, {0.0, -0.1, std::nan("")});
+  expect_refused(&SafetyFilterOptions::yield_progress, {-0.001, std::nan(""), std::numeric_limits<double>::infinity()});
 }
 
 // Sliding: an arm whose action heads straight into its neighbour is stopped by every factor; with

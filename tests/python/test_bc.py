@@ -317,8 +317,11 @@ def test_team_filter_script_runs_and_records_its_options(tmp_path):
     assert row["tasks"] == 8 and abs(row["success"] + row["collided"] + row["timed_out"] - 1.0) < 1e-9
     assert row["lead"] == 2.0 and row["resolution"] == 0.05 and row["yield_step"] == 1.0
     assert row["yields"] > 0  # these two-arm tasks make arms yield
+    assert row["homing"] == 0.05 and row["yield_progress"] == 0.005 and row["slide"] == 0.5
+    gaussian = tmp_path / "gaussian.armadapl"
+    armada.Policy.random(hidden=16).save(str(gaussian))
     with pytest.raises(ValueError, match="one Gaussian"):
-        mod.main(["--arms", "1", "--tasks", "1", "--temperature", "1"])
+        mod.main(["--policy", str(gaussian), "--arms", "1", "--tasks", "1", "--temperature", "1"])
 
 
 def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path):
@@ -337,6 +340,11 @@ def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path)
     spec = dict(p.arrays(), temperature=1.0)
     remote = _remote_chunk("policy", spec, tasks, 0, None, np.arange(4, 8), 1, 16, 4)
     np.testing.assert_array_equal(remote["steps"], a.records["steps"][4:8])
+    # ... and the homing radius too.
+    homed = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1, homing=0.05)
+    assert "homing within 5 cm" in homed.label and homed.meta["homing"] == 0.05
+    remote = _remote_chunk("policy", dict(spec, homing=0.05), tasks, 0, None, np.arange(4, 8), 1, 16, 4)
+    np.testing.assert_array_equal(remote["steps"], homed.records["steps"][4:8])
     with pytest.raises(ValueError, match="temperature"):
         p.set_sampling(-0.5)
     # The CLI samples only a mixture head.

@@ -118,9 +118,10 @@ def test_bad_inputs_raise(observations):
 
 
 def test_the_safety_filter_cuts_a_teams_collisions_and_one_arms_self_contacts():
-    # The shipped policy on 4-arm tasks collides in about 4 of 10; behind the safety filter (each
-    # arm scales its action down where it would come within 1 cm of a neighbour) far fewer do.
-    # Measured on 200 tasks (seed 2000): collisions 0.44 -> 0.09, success 0.56 -> 0.69.
+    # The shipped policy alone (sampled as recorded, no filter) on 4-arm tasks collides in about 5
+    # of 10; behind the plain safety filter (each arm scales its action down where it would come
+    # within 1 cm of a neighbour) far fewer do. Measured on 200 tasks (seed 2000): collisions
+    # 0.46 -> 0.23, success 0.54 -> 0.68.
     tasks = armada.generate_tasks(48, arms=(4, 4), seed=2000)
     policy = armada.pretrained_policy()
     plain = armada.run_episodes(policy, tasks, num_envs=16)
@@ -131,7 +132,7 @@ def test_the_safety_filter_cuts_a_teams_collisions_and_one_arms_self_contacts():
     assert safe["success"].sum() > plain["success"].sum()
     assert 0 < shielded.scaled < shielded.arm_steps
     # One arm has no neighbour, but its self and ground contacts are filtered too (on 300 tasks,
-    # seed 2001: collisions 3.7% -> 0%, success 93.0% -> 94.7%).
+    # seed 2001: collisions 2.0% -> 0.3%, success 98.0% -> 99.0%).
     one = armada.generate_tasks(48, arms=(1, 1), seed=2001)
     a = armada.run_episodes(policy, one, num_envs=16)
     b = armada.run_episodes(armada.Shielded(policy, 0.01), one, num_envs=16)

@@ -37,6 +37,9 @@ void SafetyFilterOptions::validate() const {
   if (!(std::isfinite(slide) && slide >= 0)) {
     throw std::invalid_argument("expected a safety filter slide >= 0, got " + std::to_string(slide));
   }
+  if (!(std::isfinite(yield_progress) && yield_progress >= 0)) {
+    throw std::invalid_argument("expected a safety filter yield_progress >= 0 m, got " + std::to_string(yield_progress));
+  }
   if (!(yield_stopped > 0)) {  // infinity allowed: every neighbour counts as stopped
     throw std::invalid_argument("expected a safety filter yield_stopped > 0 rad, got " + std::to_string(yield_stopped));
   }
@@ -88,11 +91,13 @@ void append_base(std::string& key, const float* sequence, int j) {
   key.append(reinterpret_cast<const char*>(element(sequence, j) + obs::kBase), 7 * sizeof(float));
 }
 
-// Distance (m) of an element's end effector from its target, at t.
-double target_error(const float* el) {
+// Distance (m) of an element's end effector from its target, at t (at t-1 with prev).
+double target_error(const float* el, bool prev = false) {
+  const int ee = prev ? obs::kEndEffectorPrev : obs::kEndEffector;
+  const int target = prev ? obs::kTargetPrev : obs::kTarget;
   double d2 = 0;
   for (int k = 0; k < 3; ++k) {
-    const double d = static_cast<double>(el[obs::kEndEffector + k]) - el[obs::kTarget + k];
+    const double d = static_cast<double>(el[ee + k]) - el[target + k];
     d2 += d * d;
   }
   return std::sqrt(d2);
@@ -147,7 +152,10 @@ CollisionChecker* SafetyFilter::nearest_neighbour(const float* sequence, int len
     if (stuck_only) {
       const float* el = element(sequence, j);
       const double error = target_error(el);
-      if (!stopped(el, options_.yield_stopped) || error < options_.yield_tolerance || !(own_error < error)) continue;
+      if (error < options_.yield_tolerance || !(own_error < error)) continue;
+      const bool stuck = stopped(el, options_.yield_stopped) ||
+                         (options_.yield_progress > 0 && target_error(el, true) - error < options_.yield_progress);
+      if (!stuck) continue;
     }
     CollisionChecker& checker = pair_checker(sequence, j, self);
     candidate.row(0) = Q.row(self);

@@ -29,4 +29,12 @@ void jacobian_baseline_actions(const ArmModel& model, const float* observations,
                                int count, int seq_capacity, const JacobianBaselineOptions& options,
                                double* actions);
 
+/// Homing: the actions (count x 6, row-major, in place) of the arms whose end effector is less
+/// than `radius` (m) from its target become the baseline's step toward it; the others (any
+/// planner's) are kept. Near its target an arm's way is short and its own damped least-squares
+/// step lands on the target where a learned policy may wander round it. Returns the number of
+/// arms homed; std::invalid_argument for a radius < 0 or NaN (0 homes none; infinity, all).
+int home_near_targets(const ArmModel& model, const float* observations, const std::int32_t* lengths, int count,
+                      int seq_capacity, double radius, const JacobianBaselineOptions& options, double* actions);
+
 }  // namespace armada

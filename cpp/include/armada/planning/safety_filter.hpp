@@ -64,6 +64,11 @@ struct SafetyFilterOptions {
   /// Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; infinity:
   /// every neighbour short of its target may be yielded to, moving or not).
   double yield_stopped = 1e-3;
+  /// Progress (m, >= 0; 0, the default: off) below which a moving neighbour counts as stuck too:
+  /// with p > 0 a neighbour whose end effector came less than p closer to its target since t-1
+  /// may be yielded to as a stopped one may (an arm that slides or wanders round a blocked spot
+  /// moves without arriving).
+  double yield_progress = 0.0;
   /// Sliding (>= 0; 0, the default: off). With s > 0 an arm whose own action every factor stops
   /// tries once more: the action with its part toward the obstacle removed and a push away of s
   /// times its largest joint step, both along the gradient of the separation from it in the arm's
