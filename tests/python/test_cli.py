@@ -18,3 +18,11 @@ def test_demo_runs_the_policy_and_the_baseline_and_writes_a_gif(tmp_path, capsys
     assert "3 arms, decentralized policy (" in text and "3 arms, Jacobian baseline" in text
     with Image.open(out) as gif:
         assert gif.n_frames >= 2
+
+
+def test_demo_runs_the_shipped_planner_by_default(capsys):
+    # No --policy: the shipped ur5, run as its record says (sampled, homing, behind its filter).
+    assert cli.main(["demo", "--arms", "2", "--seed", "3", "--out", "", "--episodes", "3"]) == 0
+    text = capsys.readouterr().out
+    assert "decentralized policy (shipped ur5, sampled at T 2, homing within 5 cm + safety filter (1 cm" in text
+    assert "2 arms, decentralized policy (shipped ur5" in text
