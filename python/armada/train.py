@@ -171,6 +171,9 @@ class TrainConfig:
     """With safety > 0: the filter's ``slide`` (an arm that every factor stops tries going round
     the obstacle, itself, the ground or a neighbour, pushed away by this times its largest joint
     step). 0: no sliding."""
+    safety_yield_progress: float = 0.0
+    """With safety_yield > 0: the filter's ``yield_progress`` (m; a moving neighbour that came less
+    than this nearer its target since t-1 counts as stuck too). 0: stopped neighbours only."""
     expert_into: str = "auto"
     """Where the demonstrations planned on failure during SAC go: "replay" (the replay buffer, the
     paper's semantics, also beside a warm-start demonstration buffer), "demonstrations" (the
@@ -304,7 +307,7 @@ class TrainConfig:
             raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
         if not (math.isfinite(self.safety) and self.safety >= 0):
             raise ValueError(f"expected safety >= 0 m, got {self.safety}")
-        for name in ("safety_lead", "safety_resolution", "safety_yield", "safety_slide"):
+        for name in ("safety_lead", "safety_resolution", "safety_yield", "safety_slide", "safety_yield_progress"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"expected {name} >= 0, got {value}")
@@ -346,12 +349,13 @@ class TrainConfig:
 
     def safety_filter(self):
         """The :class:`armada.SafetyFilter` of the options safety, safety_lead, safety_resolution,
-        safety_yield and safety_slide, or None without one (safety 0)."""
+        safety_yield, safety_slide and safety_yield_progress, or None without one (safety 0)."""
         if self.safety <= 0:
             return None
         from .safety import SafetyFilter
         return SafetyFilter(self.safety, lead=self.safety_lead, resolution=self.safety_resolution,
-                            yield_step=self.safety_yield, slide=self.safety_slide)
+                            yield_step=self.safety_yield, slide=self.safety_slide,
+                            yield_progress=self.safety_yield_progress)
 
     def sac_options(self):
         """The learner's options (armada._learn.SacOptions)."""

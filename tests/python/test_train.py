@@ -350,7 +350,7 @@ def test_plot_training_script_compares_runs(tmp_path):
 
 
 @pytest.mark.parametrize("team", [{}, {"safety_lead": 2.0, "safety_resolution": 0.05, "safety_yield": 1.0,
-                                       "safety_slide": 0.5}])
+                                       "safety_slide": 0.5, "safety_yield_progress": 0.005}])
 def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path, team):
     """safety > 0: the env steps the filtered actions while the replay buffer keeps the actions
     before the filter, the evaluations run behind it, and its time is profiled; the team options
@@ -362,7 +362,7 @@ def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path, te
     twin = armada.VecEnv(num_envs=16, config=cfg.env, arms=(4, 4), mode="static", max_arms=4)
     obs, _ = twin.reset(seed=5)
     plain = RolloutWorker(cfg.replace(safety=0.0, safety_lead=0.0, safety_resolution=0.0, safety_yield=0.0,
-                                     safety_slide=0.0),
+                                     safety_slide=0.0, safety_yield_progress=0.0),
                           env_seed=5)  # the same stream, no filter
     scaled = 0
     for step in range(6):
@@ -374,7 +374,8 @@ def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path, te
         reference = armada.SafetyFilter(0.01, lead=team.get("safety_lead", 0.0),
                                         resolution=team.get("safety_resolution", 0.0),
                                         yield_step=team.get("safety_yield", 0.0),
-                                        slide=team.get("safety_slide", 0.0))
+                                        slide=team.get("safety_slide", 0.0),
+                                        yield_progress=team.get("safety_yield_progress", 0.0))
         filtered, applied = reference.filter(obs, raw.reshape(16, 4, 6))
         scaled += int((applied < 1).sum())
         # ... and the env stepped them through the filter: the twin env, stepped with the
@@ -386,10 +387,11 @@ def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path, te
     assert scaled > 0, "the test needs steps in which the filter scales actions down"
     if team:
         opts = worker.safety.options
-        assert (opts.lead, opts.resolution, opts.yield_step, opts.slide) == (2.0, 0.05, 1.0, 0.5)
+        assert (opts.lead, opts.resolution, opts.yield_step, opts.slide, opts.yield_progress) == (2.0, 0.05, 1.0, 0.5,
+                                                                                                   0.005)
     with pytest.raises(ValueError, match="safety"):
         TrainConfig.from_dict({**TINY, "safety": -0.01})
-    for name in ("safety_lead", "safety_resolution", "safety_yield", "safety_slide"):
+    for name in ("safety_lead", "safety_resolution", "safety_yield", "safety_slide", "safety_yield_progress"):
         with pytest.raises(ValueError, match=f"{name} needs the safety filter"):
             TrainConfig.from_dict({**TINY, name: 1.0})
         with pytest.raises(ValueError, match=f"expected {name} >= 0"):
