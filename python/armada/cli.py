@@ -342,7 +342,7 @@ def _evaluate(args) -> int:
                           safety_reach=args.safety_reach, safety_lead=args.safety_lead,
                           safety_resolution=args.safety_resolution, safety_yield=args.safety_yield,
                           safety_slide=args.safety_slide, safety_yield_progress=args.safety_yield_progress,
-                          homing=args.homing)
+                          safety_yield_distance=args.safety_yield_distance, homing=args.homing)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -448,6 +448,9 @@ def main(argv=None) -> int:
     ev.add_argument("--safety-yield-progress", type=float, default=0.0, metavar="M",
                     help="with --safety-yield: a neighbour less than M (m) nearer its target since the last step "
                          "counts as stuck too, moving or not (0: stopped neighbours only)")
+    ev.add_argument("--safety-yield-distance", type=float, default=0.05, metavar="M",
+                    help="with --safety-yield or --safety-slide: the separation (m) within which an arm looks for a "
+                         "neighbour to yield to or slide off (default 0.05)")
     ev.add_argument("--homing", type=float, default=0.0, metavar="RADIUS",
                     help="with a --policy: an arm within RADIUS (m) of its target takes the Jacobian baseline's "
                          "step instead (armada.Homing; the shipped policy homes as its record says)")

@@ -253,15 +253,17 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
 
 #: The safety filter's options that evaluate takes beside its clearance (as ``safety_NAME``),
 #: with their defaults; each is the SafetyFilter argument of the same name ("yield": yield_step).
-SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0, "slide": 0.0, "yield_progress": 0.0}
+SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0, "slide": 0.0, "yield_progress": 0.0,
+                   "yield_distance": 0.05}
 
 
 def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0,
-                 yield_step: float = 0.0, slide: float = 0.0, yield_progress: float = 0.0) -> dict | None:
+                 yield_step: float = 0.0, slide: float = 0.0, yield_progress: float = 0.0,
+                 yield_distance: float = 0.05) -> dict | None:
     """The safety filter's options as a dict (clearance and SAFETY_DEFAULTS' names), or None for
     no filter (``safety`` None); ValueError for a filter option given without a clearance."""
     extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution), "yield": float(yield_step),
-             "slide": float(slide), "yield_progress": float(yield_progress)}
+             "slide": float(slide), "yield_progress": float(yield_progress), "yield_distance": float(yield_distance)}
     if safety is None:
         given = [k for k, v in extra.items() if v != SAFETY_DEFAULTS[k]]
         if given:
@@ -321,7 +323,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
              ray_address: str | None = None, safety: float | None = None,
              safety_reach: float = 1.0, safety_lead: float = 0.0, safety_resolution: float = 0.0,
              safety_yield: float = 0.0, safety_slide: float = 0.0, safety_yield_progress: float = 0.0,
-             homing: float = 0.0) -> EvaluationResult:
+             safety_yield_distance: float = 0.05, homing: float = 0.0) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
@@ -343,7 +345,9 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     ``safety_slide`` s > 0 an arm that every factor stops tries going round the obstacle (itself,
     the ground or a neighbour)
     (``SafetyFilter(slide=)``), and with ``safety_yield_progress`` p > 0 a neighbour less than p
-    (m) nearer its target since t-1 counts as stuck too (``SafetyFilter(yield_progress=)``). With
+    (m) nearer its target since t-1 counts as stuck too (``SafetyFilter(yield_progress=)``), and
+    ``safety_yield_distance`` (m, 5 cm by default) is the separation within which yielding and
+    sliding look for a neighbour (``SafetyFilter(yield_distance=)``). With
     ``homing`` r > 0 (a ``policy`` given), each arm within r (m) of its target takes the Jacobian
     baseline's step instead of the policy's (:class:`armada.Homing`), before the filter. A policy
     that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
@@ -356,7 +360,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     if chunk < 1 or threads < 1 or num_envs < 1:
         raise ValueError("expected chunk, threads and num_envs >= 1")
     spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution, safety_yield, safety_slide,
-                        safety_yield_progress)
+                        safety_yield_progress, safety_yield_distance)
     if not (np.isfinite(homing) and homing >= 0):
         raise ValueError(f"expected homing >= 0 m, got {homing}")
     if homing > 0 and (planner != "policy" or policy is None):
@@ -379,6 +383,9 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         meta["temperature"] = float(temperature)
     if homing > 0:  # absent when off, likewise
         meta["homing"] = float(homing)
+    if planner == "policy" and policy is None:  # how the shipped policies run, so a rerun with others is refused
+        from .pretrained import available_policies, pretrained_settings
+        meta["shipped"] = {name: pretrained_settings(name) for name in available_policies()}
     if spec is not None:
         meta["safety"] = spec["clearance"]
         for k, default in SAFETY_DEFAULTS.items():

@@ -63,7 +63,7 @@ def test_each_shipped_policy_names_how_it_runs():
     # The default one: sampled at T 2, homing within 5 cm, behind the team filter.
     assert pretrained_settings()["temperature"] == 2.0 and pretrained_settings()["homing"] == 0.05
     assert pretrained_settings()["safety"] == {"clearance": 0.01, "lead": 2.0, "resolution": 0.05, "yield_step": 1.0,
-                                               "slide": 0.5, "yield_progress": 0.005}
+                                               "yield_distance": 0.1, "slide": 0.5, "yield_progress": 0.005}
 
 
 def test_a_record_with_a_filter_but_no_clearance_is_refused(monkeypatch):
@@ -167,6 +167,7 @@ def test_evaluate_runs_the_shipped_planner_by_default():
     tasks = armada.generate_tasks(24, arms=(2, 3), seed=77)
     shipped = armada.evaluate("policy", tasks, threads=1, progress=False)
     assert "shipped ur5" in shipped.label and "homing within 5 cm" in shipped.label
+    assert shipped.meta["shipped"] == {"ur5": pretrained_settings()}
     # The same as the shipped file run by hand with the record's settings.
     settings = pretrained_settings()
     policy = armada.Policy.load(str(pretrained_path()))
@@ -175,10 +176,13 @@ def test_evaluate_runs_the_shipped_planner_by_default():
     by_hand = armada.evaluate("policy", tasks, policy=policy, threads=1, progress=False, safety=s["clearance"],
                               safety_lead=s["lead"], safety_resolution=s["resolution"], safety_yield=s["yield_step"],
                               safety_slide=s["slide"], safety_yield_progress=s["yield_progress"],
+                              safety_yield_distance=s["yield_distance"],
                               homing=settings["homing"])
     for key in ("success", "collided", "truncated", "steps"):
         np.testing.assert_array_equal(shipped.records[key], by_hand.records[key])
     assert by_hand.meta["homing"] == 0.05 and by_hand.meta["safety_yield_progress"] == 0.005
+    assert by_hand.meta["safety_yield_distance"] == 0.1 and "safety_yield_distance" not in armada.evaluate(
+        "policy", tasks.select(np.arange(2)), policy=policy, threads=1, progress=False, safety=0.01).meta
     # Homing is the policy's: the shipped policies home as recorded, the baseline is refused it.
     for kwargs in ({"homing": 0.05}, {"homing": 0.05, "planner": "baseline", "policy": policy},
                    {"homing": -1.0, "policy": policy}):
