@@ -44,19 +44,20 @@ def _demo(args) -> int:
     # baseline, which steps each arm along its Jacobian ignoring the others.
     from armada.pretrained import describe_settings, policy_for_arms, pretrained_planner
 
-    def policy_of(n):  # (label, planner) for an n-arm team, None without one
+    def policy_of(n):  # (label, planner, settings) for an n-arm team, None without one
         if args.policy:
-            return args.policy, armada.Policy.load(args.policy)
+            return args.policy, armada.Policy.load(args.policy), ""
         if not armada.available_policies():
             return None
         name = policy_for_arms(n)
-        return f"shipped {name}{describe_settings(name)}", pretrained_planner(name, seed=args.seed)
+        return f"shipped {name}", pretrained_planner(name, seed=args.seed), describe_settings(name)
 
     planners = []
     chosen = policy_of(args.arms)
     if chosen is not None:
         policy = chosen[1]
-        planners.append((f"decentralized policy ({chosen[0]})", policy, lambda obs: policy.act(obs).reshape(-1)))
+        planners.append((f"decentralized policy ({chosen[0]}{chosen[2]})", policy,
+                         lambda obs: policy.act(obs).reshape(-1)))
     else:
         print("no shipped policy in this installation: showing the no-learning baseline only")
     baseline = armada.JacobianBaseline()
@@ -93,13 +94,13 @@ def _demo(args) -> int:
             ts = armada.generate_tasks(args.episodes, arms=n, seed=args.seed + 1000)
             per_count = list(planners)
             if chosen is not None and not args.policy:  # the shipped policy trained nearest this team size
-                label, policy_n = policy_of(n)
+                label, policy_n, _ = policy_of(n)
                 per_count[0] = (f"decentralized policy ({label})", policy_n, None)
             for label, planner, _ in per_count:
                 t0 = time.perf_counter()
                 r = armada.run_episodes(planner, ts, num_envs=16, threads=2)
                 dt = time.perf_counter() - t0
-                print(f"  {n} arms, {label:44s}: success {100 * r['success_rate']:5.1f}%  "
+                print(f"  {n} arms, {label:46s}: success {100 * r['success_rate']:5.1f}%  "
                       f"collision {100 * r['collided'].mean():5.1f}%  truncated {100 * r['truncated'].mean():5.1f}%  "
                       f"({dt:.2f} s)")
     return 0

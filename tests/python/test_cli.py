@@ -25,4 +25,4 @@ def test_demo_runs_the_shipped_planner_by_default(capsys):
     assert cli.main(["demo", "--arms", "2", "--seed", "3", "--out", "", "--episodes", "3"]) == 0
     text = capsys.readouterr().out
     assert "decentralized policy (shipped ur5, sampled at T 2, homing within 5 cm + safety filter (1 cm" in text
-    assert "2 arms, decentralized policy (shipped ur5" in text
+    assert "2 arms, decentralized policy (shipped ur5)" in text
