@@ -315,6 +315,11 @@ def _train(args) -> int:
     except RuntimeError as e:  # a cluster that cannot hold the rollout workers, a worker that keeps dying
         print(f"armada train: {e}; the run can be resumed (--resume)", file=sys.stderr)
         return 1
+    if summary.get("stopped"):
+        print(f"armada train: stopped on a signal after {summary['updates']} updates ({summary['bc_steps']} warm-start "
+              f"steps), {summary['wall_time'] / 60:.1f} min; checkpointed: armada train --out {args.out} --resume "
+              "continues it")
+        return 130
     workers = ""
     if args.ray is not None:
         workers = (f"; {args.workers} rollout worker(s) on {len(set(summary['worker_nodes']))} Ray node(s), "

@@ -45,6 +45,9 @@ import math
 import numbers
 import os
 import shutil
+import signal
+import sys
+import threading
 import time
 from collections import deque
 from contextlib import contextmanager
@@ -814,8 +817,20 @@ class Trainer:
             self.policy = _core.Policy.from_arrays(self._arrays)
 
     def _out_of_time(self, t0: float) -> bool:
+        """True past time_limit, or once a stop was asked for (SIGINT / SIGTERM, see run)."""
+        if self._stop.requested:
+            return True
         limit = self.config.time_limit
         return bool(limit) and self.state["wall_time"] + time.perf_counter() - t0 >= limit
+
+    def _stopped_summary(self, t0: float) -> dict:
+        """Checkpoints a run stopped on a signal and returns its state, ``stopped`` set."""
+        self._checkpoint(t0)
+        self.log.close()
+        s = self.state
+        return {**{k: v for k, v in s.items() if k in ("updates", "bc_steps", "env_steps", "wall_time", "rounds",
+                                                        "best_eval", "resumes", "worker_restarts")},
+                "stopped": True, "profile": self.profile(), "worker_nodes": []}
 
     def _checkpoint(self, t0: float) -> float:
         """Checkpoints with the wall time up to now; returns the new interval start."""
@@ -827,7 +842,18 @@ class Trainer:
 
     def run(self) -> dict:
         """Trains until total_updates (or time_limit) and returns the final state with the last
-        evaluation; writes policy.armadapl (and best.armadapl)."""
+        evaluation; writes policy.armadapl (and best.armadapl).
+
+        A SIGINT or SIGTERM (in the main thread) asks the run to stop: it finishes the call in
+        progress (an update, a round of rollouts, an evaluation), writes policy.armadapl and a
+        checkpoint, and returns with ``stopped`` True, so that ``resume`` continues where it
+        stopped with nothing lost. A second SIGINT interrupts at once (KeyboardInterrupt), back
+        to the last checkpoint."""
+        with _StopOnSignal() as stop:
+            self._stop = stop
+            return self._run()
+
+    def _run(self) -> dict:
         c, s = self.config, self.state
         t0 = time.perf_counter()
         if self.demos is not None and c.prefill_demonstrations and not s["prefilled"]:
@@ -867,6 +893,8 @@ class Trainer:
             if bar is not None:
                 bar.close()
             self._sync_policy()
+            if self._stop.requested and s["bc_steps"] < warm:
+                return self._stopped_summary(t0)
             if s["bc_steps"] == warm:
                 self.policy.save(str(self.run_dir / "bc.armadapl"))  # the "No RL (BC)" policy of this run
                 if c.eval_tasks:  # the warm start's own result: where the SAC curve starts from
@@ -925,12 +953,15 @@ class Trainer:
                     s["last"] = {k: float(v) for k, v in stats.items()}
                     self.policy.save(str(self.run_dir / "policy.armadapl"))
                     t0 = self._checkpoint(t0)
-                if s["updates"] >= c.total_updates:
+                if s["updates"] >= c.total_updates or self._stop.requested:
                     break
             self._sync_policy()
         if bar is not None:
             bar.close()
         self._sync_policy()
+        if self._stop.requested and s["updates"] < c.total_updates:
+            self.policy.save(str(self.run_dir / "policy.armadapl"))
+            return self._stopped_summary(t0)
         final_eval = self.evaluate() if c.eval_tasks else {}
         self.log.write(self._row("final", {**{k: float(v) for k, v in stats.items()}, **final_eval}, t0))
         if final_eval and final_eval["eval_success"] > s["best_eval"]:
@@ -945,6 +976,34 @@ class Trainer:
                                                              "pending_failures", "pending_visited", "last",
                                                              "workers")},
                 **final_eval, "profile": profile, "worker_nodes": list(self.rollouts.nodes)}
+
+
+class _StopOnSignal:
+    """While a run trains in the main thread, its first SIGINT or SIGTERM sets ``requested`` (the
+    loop then stops at the next update, checkpointed); a second SIGINT raises KeyboardInterrupt.
+    The previous handlers come back on exit. Elsewhere (a thread) nothing is installed."""
+
+    def __init__(self):
+        self.requested = False
+        self._previous = {}
+
+    def __enter__(self) -> "_StopOnSignal":
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame) -> None:
+        if self.requested and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(f"\narmada train: {signal.Signals(signum).name}: stopping after the current step, with a checkpoint "
+              "(--resume continues; a second Ctrl-C stops at once, back to the last checkpoint)", file=sys.stderr,
+              flush=True)
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
 
 
 #: Where a run's wall time goes (state["profile"], seconds summed over resumes): gradient updates,

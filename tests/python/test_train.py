@@ -410,3 +410,37 @@ def test_options_take_numbers_written_as_strings_and_name_bad_types():
         TrainConfig.from_dict({**TINY, "min_variance": "small"})
     with pytest.raises(ValueError, match="batch to be an integer"):
         TrainConfig.from_dict({**TINY, "batch": 2.5})
+
+
+@pytest.mark.parametrize("phase", ["warm start", "sac"])
+def test_a_signal_stops_the_run_with_a_checkpoint_and_resume_continues_it(tmp_path, phase):
+    """SIGINT (or SIGTERM) during training: the run stops after the step in progress, writes a
+    checkpoint and returns stopped; resume finishes it from there, and the handlers are restored."""
+    import os
+    import signal
+    import threading
+    cfg = TrainConfig.from_dict({**TINY, "bc_updates": 100000 if phase == "warm start" else 60,
+                                 "total_updates": 100000, "eval_every": 0})
+    before = signal.getsignal(signal.SIGINT)
+    timer = threading.Timer(4.0, os.kill, (os.getpid(), signal.SIGINT if phase == "sac" else signal.SIGTERM))
+    timer.start()
+    try:
+        summary = train(cfg, out=tmp_path / "run", progress=False)
+    finally:
+        timer.cancel()
+    assert summary["stopped"] and signal.getsignal(signal.SIGINT) is before
+    if phase == "sac":
+        assert 0 < summary["updates"] < 100000 and (tmp_path / "run" / "policy.armadapl").exists()
+    else:
+        assert summary["updates"] == 0 and 0 < summary["bc_steps"] < 100000
+    latest = (tmp_path / "run" / "checkpoints" / "latest").read_text().strip()
+    assert latest
+    if phase == "sac":  # resume with a smaller budget: it continues from the checkpoint
+        resumed = train(None, out=tmp_path / "run", resume=True, progress=False,
+                        total_updates=summary["updates"] + 5)
+        assert not resumed.get("stopped") and resumed["updates"] == summary["updates"] + 5
+    else:  # the warm start goes on from its step for another second or so
+        resumed = train(None, out=tmp_path / "run", resume=True, progress=False,
+                        time_limit=summary["wall_time"] + 1.0)
+        assert not resumed.get("stopped") and resumed["bc_steps"] > summary["bc_steps"]
+    assert resumed["resumes"] == 1
