@@ -324,6 +324,35 @@ def test_team_filter_script_runs_and_records_its_options(tmp_path):
         mod.main(["--policy", str(gaussian), "--arms", "1", "--tasks", "1", "--temperature", "1"])
 
 
+def test_trace_timeouts_script_describes_the_short_arms(tmp_path):
+    import importlib.util
+    import json
+    from pathlib import Path
+    path = Path(__file__).resolve().parents[2] / "scripts" / "trace_timeouts.py"
+    spec = importlib.util.spec_from_file_location("trace_timeouts", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "rows.jsonl"
+    mod.main(["--smoke", "--temperature", "2", "--homing", "0.05", "--yield-step", "1", "--slide", "0.5",
+              "--out", str(out)])
+    row = json.loads(out.read_text())
+    # 60-step episodes of 4 arms: some time out, and each leaves at least one arm short.
+    assert row["tasks"] == 12 and 0 < row["timed_out"] <= 12 and row["short_arms"] >= row["timed_out"]
+    assert row["within_5cm"] <= row["within_10cm"] <= row["short_arms"] and row["homing"] == 0.05
+    # The per-arm record of one episode, by hand: arm 1 never arrives, arm 0 is at its target.
+    T = 120
+    error = np.stack([np.full(T, 0.01), np.linspace(0.3, 0.08, T)], axis=1)
+    turn = np.zeros((T, 2))
+    joints = np.zeros((T, 2, 6))
+    joints[:, 1, 0] = np.linspace(0, 2.0, T)
+    factor = np.ones((T, 2))
+    factor[-50:, 1] = 0.0
+    arms = mod.short_arms(joints, factor, error, turn, window=100)
+    assert [a["arm"] for a in arms] == [1]
+    assert abs(arms[0]["error"] - 0.08) < 1e-12 and abs(arms[0]["held"] - 0.5) < 1e-12
+    assert abs(arms[0]["travel"] - 2.0 * 99 / 119) < 1e-9
+
+
 def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path):
     from armada.evaluate import _remote_chunk
     p = armada.Policy.random(hidden=16, mlp=[16], seed=1, components=3)
