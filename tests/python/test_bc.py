@@ -288,13 +288,19 @@ def test_recent_visited_states_come_from_the_end_of_the_episode():
         armada.run_episodes(policy, tasks, recent=1, recent_window=0)
 
 
-def test_failure_modes_script_accounts_for_every_episode():
+def _script(name: str):
+    """The module of scripts/NAME.py."""
     import importlib.util
     from pathlib import Path
-    path = Path(__file__).resolve().parents[2] / "scripts" / "failure_modes.py"
-    spec = importlib.util.spec_from_file_location("failure_modes", path)
+    path = Path(__file__).resolve().parents[2] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_failure_modes_script_accounts_for_every_episode():
+    mod = _script("failure_modes")
     tasks = armada.generate_tasks(12, arms=2, seed=9)
     r = mod.failure_modes(armada.Policy.random(hidden=16, seed=3), tasks)  # a random policy collides
     assert r["tasks"] == 12 and abs(r["success"] + r["truncated"] + r["collided"] - 1.0) < 1e-9
@@ -304,13 +310,8 @@ def test_failure_modes_script_accounts_for_every_episode():
 
 
 def test_team_filter_script_runs_and_records_its_options(tmp_path):
-    import importlib.util
     import json
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[2] / "scripts" / "team_filter.py"
-    spec = importlib.util.spec_from_file_location("team_filter", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _script("team_filter")
     out = tmp_path / "rows.jsonl"
     mod.main(["--smoke", "--out", str(out)])
     row = json.loads(out.read_text())
@@ -325,13 +326,8 @@ def test_team_filter_script_runs_and_records_its_options(tmp_path):
 
 
 def test_trace_timeouts_script_describes_the_short_arms(tmp_path):
-    import importlib.util
     import json
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[2] / "scripts" / "trace_timeouts.py"
-    spec = importlib.util.spec_from_file_location("trace_timeouts", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _script("trace_timeouts")
     out = tmp_path / "rows.jsonl"
     mod.main(["--smoke", "--temperature", "2", "--homing", "0.05", "--yield-step", "1", "--slide", "0.5",
               "--out", str(out)])
