@@ -59,7 +59,7 @@ void jacobian_baseline_actions(const ArmModel& model, const float* observations,
 
 int home_near_targets(const ArmModel& model, const float* observations, const std::int32_t* lengths, int count,
                       int seq_capacity, double radius, const JacobianBaselineOptions& options, double* actions) {
-  if (!(radius >= 0) || std::isnan(radius)) {
+  if (!(radius >= 0)) {  // NaN too
     throw std::invalid_argument("expected a homing radius >= 0 m, got " + std::to_string(radius));
   }
   ArmData data(model);
@@ -68,12 +68,7 @@ int home_near_targets(const ArmModel& model, const float* observations, const st
     const int len = lengths[a];
     if (len <= 0) continue;
     const float* el = own_element(observations, a, seq_capacity, len);
-    double d2 = 0;
-    for (int k = 0; k < 3; ++k) {
-      const double d = static_cast<double>(el[obs::kEndEffector + k]) - el[obs::kTarget + k];
-      d2 += d * d;
-    }
-    if (!(std::sqrt(d2) < radius)) continue;
+    if (!(obs::target_error(el) < radius)) continue;
     baseline_step(model, data, el, options, actions + a * kDof);
     ++homed;
   }

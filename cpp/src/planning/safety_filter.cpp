@@ -91,18 +91,6 @@ void append_base(std::string& key, const float* sequence, int j) {
   key.append(reinterpret_cast<const char*>(element(sequence, j) + obs::kBase), 7 * sizeof(float));
 }
 
-// Distance (m) of an element's end effector from its target, at t (at t-1 with prev).
-double target_error(const float* el, bool prev = false) {
-  const int ee = prev ? obs::kEndEffectorPrev : obs::kEndEffector;
-  const int target = prev ? obs::kTargetPrev : obs::kTarget;
-  double d2 = 0;
-  for (int k = 0; k < 3; ++k) {
-    const double d = static_cast<double>(el[ee + k]) - el[target + k];
-    d2 += d * d;
-  }
-  return std::sqrt(d2);
-}
-
 // Samples on the way of `action` scaled by `length` that a check at `resolution` (rad) takes:
 // consecutive ones at most that far apart in every joint; 1 (the end only) with resolution 0.
 int way_steps(double length, const double* action, double resolution) {
@@ -144,17 +132,17 @@ CollisionChecker& SafetyFilter::pair_checker(const float* sequence, int neighbou
 CollisionChecker* SafetyFilter::nearest_neighbour(const float* sequence, int length, const TeamConfiguration& Q,
                                                   bool stuck_only, TeamConfiguration& pair, double& distance) {
   const int self = length - 1;
-  const double own_error = target_error(element(sequence, self));
+  const double own_error = obs::target_error(element(sequence, self));
   TeamConfiguration candidate(2, kDof);
   CollisionChecker* nearest = nullptr;
   distance = options_.yield_distance;
   for (int j = 0; j < self; ++j) {
     if (stuck_only) {
       const float* el = element(sequence, j);
-      const double error = target_error(el);
+      const double error = obs::target_error(el);
       if (error < options_.yield_tolerance || !(own_error < error)) continue;
       const bool stuck = stopped(el, options_.yield_stopped) ||
-                         (options_.yield_progress > 0 && target_error(el, true) - error < options_.yield_progress);
+                         (options_.yield_progress > 0 && obs::target_error(el, true) - error < options_.yield_progress);
       if (!stuck) continue;
     }
     CollisionChecker& checker = pair_checker(sequence, j, self);

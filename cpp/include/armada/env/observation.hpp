@@ -1,6 +1,8 @@
 // Layout of the per-arm observation (paper section 4.3 and supplementary section 8).
 #pragma once
 
+#include <cmath>
+
 namespace armada {
 
 /// Each arm observes a sequence over the arms whose bases lie within the observation radius of
@@ -46,6 +48,18 @@ inline constexpr int kBase = 100;
 /// Number of link positions (reference points).
 inline constexpr int kLinkCount = 10;
 static_assert(kBase + 7 == kElementSize, "the element layout must add up to 107 floats");
+
+/// Distance (m) of element `el`'s end effector from its target, at t (at t-1 with prev).
+inline double target_error(const float* el, bool prev = false) {
+  const int ee = prev ? kEndEffectorPrev : kEndEffector;
+  const int target = prev ? kTargetPrev : kTarget;
+  double d2 = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double d = static_cast<double>(el[ee + k]) - el[target + k];
+    d2 += d * d;
+  }
+  return std::sqrt(d2);
+}
 }  // namespace obs
 
 }  // namespace armada
