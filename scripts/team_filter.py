@@ -25,11 +25,8 @@ def run(policy_path: str | None, arms: int, tasks: int, seed: int, temperature: 
     behind a SafetyFilter(clearance, scales, **options) on ``tasks`` generated tasks of ``arms``
     arms."""
     import armada
-    policy = armada.pretrained_policy() if policy_path is None else armada.Policy.load(policy_path)
-    if temperature > 0 and policy.components < 2:
-        raise ValueError(f"--temperature samples a mixture head's components; {policy_path} has one Gaussian")
-    if policy.components > 1:
-        policy.set_sampling(temperature, 0)  # 0: the likeliest component, whatever the record says
+    from armada.pretrained import sampled_policy
+    policy = sampled_policy(policy_path, temperature)  # 0: the likeliest component, whatever the record says
     safety = armada.SafetyFilter(clearance=clearance, scales=scales, **options)
     shielded = armada.Shielded(armada.Homing(policy, homing) if homing > 0 else policy, safety)
     start = time.perf_counter()

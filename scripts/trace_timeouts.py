@@ -108,11 +108,8 @@ def main(argv=None) -> None:
     p.add_argument("--smoke", action="store_true", help="12 four-arm tasks of the shipped network, 60 steps each")
     a = p.parse_args(argv)
     import armada
-    policy = armada.pretrained_policy() if a.policy is None else armada.Policy.load(a.policy)
-    if a.temperature > 0 and policy.components < 2:
-        raise ValueError(f"--temperature samples a mixture head's components; {a.policy} has one Gaussian")
-    if policy.components > 1:
-        policy.set_sampling(a.temperature, 0)
+    from armada.pretrained import sampled_policy
+    policy = sampled_policy(a.policy, a.temperature)
     planner = armada.Homing(policy, a.homing) if a.homing > 0 else policy
     safety = armada.SafetyFilter(a.clearance, lead=a.lead, resolution=a.resolution, yield_step=a.yield_step,
                                  yield_distance=a.yield_distance, yield_progress=a.yield_progress, slide=a.slide)

@@ -337,11 +337,8 @@ def _evaluate(args) -> int:
         if args.temperature:
             if args.planner != "policy" or policy is None:
                 raise ValueError("--temperature takes --planner policy and a --policy file (a mixture head)")
-            import armada
-            policy = armada.Policy.load(policy)
-            if policy.components < 2:
-                raise ValueError(f"--temperature samples a mixture head's components; {args.policy} has one Gaussian")
-            policy.set_sampling(args.temperature, 0)
+            from armada.pretrained import sampled_policy
+            policy = sampled_policy(policy, args.temperature)
         result = evaluate(args.planner, args.tasks, policy=policy, out=args.out, threads=args.threads,
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
                           progress=not args.quiet, ray_address=args.ray, safety=args.safety,

@@ -237,9 +237,8 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
         return {"success": success, "collided": raw["success"] & raw["collided"],
                 "truncated": raw["success"] & ~raw["reached"] & ~raw["collided"], "steps": raw["steps"],
                 "compute_time": raw["seconds"]}
-    sampler = runner  # the planner inside the wrappers (Shielded, Homing)
-    while not isinstance(sampler, _core.Policy) and not hasattr(sampler, "reseed") and hasattr(sampler, "planner"):
-        sampler = sampler.planner
+    from .pretrained import innermost
+    sampler = innermost(runner)  # the planner inside the wrappers (Shielded, Homing)
     if hasattr(sampler, "reseed"):  # the shipped policies
         sampler.reseed(int(seed))
     elif isinstance(sampler, _core.Policy) and sampler.temperature > 0:

@@ -70,6 +70,19 @@ def pretrained_policy(name: str | None = None, num_arms: int | None = None, seed
     return policy
 
 
+def sampled_policy(path: str | None = None, temperature: float = 0.0) -> "_core.Policy":
+    """The policy in the file ``path`` (None: the DEFAULT shipped network), a mixture head set to
+    draw its components at ``temperature`` (0: the likeliest, deterministic, whatever a shipped
+    record says); ValueError for a temperature > 0 with a single-Gaussian head, which has no
+    components to draw."""
+    policy = pretrained_policy() if path is None else _core.Policy.load(str(path))
+    if temperature > 0 and policy.components < 2:
+        raise ValueError(f"--temperature samples a mixture head's components; {path or DEFAULT} has one Gaussian")
+    if policy.components > 1:
+        policy.set_sampling(temperature, 0)
+    return policy
+
+
 def pretrained_settings(name: str = DEFAULT) -> dict:
     """How a shipped policy is meant to run: its training record's "planner" entry, with
     ``temperature`` (its mixture components sampled at T; 0 or absent: the likeliest),
@@ -104,14 +117,20 @@ def pretrained_planner(name: str | None = None, num_arms: int | None = None, see
     return planner
 
 
-def sampling_policy(planner) -> "_core.Policy":
-    """The :class:`armada.Policy` inside a planner made of wrappers (:class:`armada.Shielded`,
-    :class:`armada.Homing`: each holds the one it wraps as ``planner``)."""
-    while not isinstance(planner, _core.Policy):
-        if not hasattr(planner, "planner"):
-            raise TypeError(f"expected a policy or a wrapper of one, got {type(planner).__name__}")
+def innermost(planner):
+    """The planner inside a planner made of wrappers (:class:`armada.Shielded`,
+    :class:`armada.Homing`: each holds the one it wraps as ``planner``); itself if it wraps none."""
+    while hasattr(planner, "planner"):
         planner = planner.planner
     return planner
+
+
+def sampling_policy(planner) -> "_core.Policy":
+    """The :class:`armada.Policy` inside a planner made of wrappers (:func:`innermost`)."""
+    policy = innermost(planner)
+    if not isinstance(policy, _core.Policy):
+        raise TypeError(f"expected a policy or a wrapper of one, got {type(policy).__name__}")
+    return policy
 
 
 def describe_settings(name: str = DEFAULT, safety: bool = True) -> str:
