@@ -827,10 +827,7 @@ class Trainer:
         """Checkpoints a run stopped on a signal and returns its state, ``stopped`` set."""
         self._checkpoint(t0)
         self.log.close()
-        s = self.state
-        return {**{k: v for k, v in s.items() if k in ("updates", "bc_steps", "env_steps", "wall_time", "rounds",
-                                                        "best_eval", "resumes", "worker_restarts")},
-                "stopped": True, "profile": self.profile(), "worker_nodes": []}
+        return {**self._counters(), "stopped": True, "profile": self.profile(), "worker_nodes": []}
 
     def _checkpoint(self, t0: float) -> float:
         """Checkpoints with the wall time up to now; returns the new interval start."""
@@ -972,10 +969,13 @@ class Trainer:
         self.log.close()
         profile = self.profile()
         (self.run_dir / "profile.json").write_text(json.dumps(profile, indent=1))
-        return {**{k: v for k, v in s.items() if k not in ("outcomes", "rng", "replay_rng", "demo_rng",
-                                                             "pending_failures", "pending_visited", "last",
-                                                             "workers")},
-                **final_eval, "profile": profile, "worker_nodes": list(self.rollouts.nodes)}
+        return {**self._counters(), **final_eval, "profile": profile, "worker_nodes": list(self.rollouts.nodes)}
+
+    def _counters(self) -> dict:
+        """The loop state a run returns: its counters, without the streams, queues and outcomes."""
+        return {k: v for k, v in self.state.items() if k not in ("outcomes", "rng", "replay_rng", "demo_rng",
+                                                                 "pending_failures", "pending_visited", "last",
+                                                                 "workers")}
 
 
 class _StopOnSignal:
