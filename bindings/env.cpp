@@ -1,13 +1,11 @@
-// Bindings of armada/env: EnvConfig, task sources, the batched env (zero-copy numpy views of
-// its buffers, GIL released while it steps) and the Jacobian baseline of armada/planning.
+// Bindings of armada/env: EnvConfig, task sources and the batched env (zero-copy numpy views of
+// its buffers, GIL released while it steps).
 #include <pybind11/stl.h>
 
 #include <algorithm>
 #include <optional>
 
 #include "armada/env/batched_env.hpp"
-#include "armada/planning/jacobian_baseline.hpp"
-#include "armada/planning/safety_filter.hpp"
 #include "common.hpp"
 
 namespace armada::bindings {
@@ -36,58 +34,6 @@ std::vector<T> to_vector(const py::object& obj, const char* name, py::ssize_t wi
   DoubleArray a = task_array(obj, name, width);
   std::vector<T> out(a.size());
   for (py::ssize_t i = 0; i < a.size(); ++i) out[i] = static_cast<T>(a.data()[i]);
-  return out;
-}
-
-// Per-arm observations (..., S, 107) with lengths (...), as the env lays them out: `count` arms
-// of `capacity` elements each.
-struct ArmObservations {
-  FloatArray sequences;
-  IntArray lengths;
-  int count = 0;
-  int capacity = 0;
-  // The shape (..., 6) of one action per arm.
-  std::vector<py::ssize_t> action_shape() const {
-    std::vector<py::ssize_t> shape(sequences.shape(), sequences.shape() + sequences.ndim() - 2);
-    shape.push_back(kDof);
-    return shape;
-  }
-};
-
-ArmObservations arm_observations(const py::object& observations, const py::object& lengths) {
-  ArmObservations o;
-  o.sequences = FloatArray::ensure(observations);
-  o.lengths = IntArray::ensure(lengths);
-  const FloatArray& seq = o.sequences;
-  if (!seq || seq.ndim() < 2 || seq.shape(seq.ndim() - 1) != obs::kElementSize) {
-    throw py::value_error("expected observations of shape (..., S, 107)");
-  }
-  const py::ssize_t S = seq.shape(seq.ndim() - 2);
-  py::ssize_t count = 1;
-  for (py::ssize_t d = 0; d + 2 < seq.ndim(); ++d) count *= seq.shape(d);
-  const IntArray& l = o.lengths;
-  if (!l || l.ndim() != seq.ndim() - 2 || !std::equal(l.shape(), l.shape() + l.ndim(), seq.shape())) {
-    throw py::value_error("expected lengths of shape observations.shape[:-2]");
-  }
-  for (py::ssize_t i = 0; i < count; ++i) {
-    if (l.data()[i] < 0 || l.data()[i] > S) throw py::value_error("expected lengths in [0, S]");
-  }
-  o.count = static_cast<int>(count);
-  o.capacity = static_cast<int>(S);
-  return o;
-}
-
-// A copy of `actions` (..., 6), shaped as o's arms; ValueError naming the shape otherwise.
-py::array_t<double> arm_actions(const ArmObservations& o, const py::object& actions) {
-  DoubleArray a = finite_array(actions, "actions");
-  const std::vector<py::ssize_t> shape = o.action_shape();
-  if (a.ndim() != static_cast<py::ssize_t>(shape.size()) || !std::equal(shape.begin(), shape.end(), a.shape())) {
-    std::string expected = "(";
-    for (size_t i = 0; i < shape.size(); ++i) expected += (i ? ", " : "") + std::to_string(shape[i]);
-    bad_shape("actions", expected + (shape.size() == 1 ? ",)" : ")"), a);
-  }
-  py::array_t<double> out(shape);
-  std::copy(a.data(), a.data() + a.size(), out.mutable_data());
   return out;
 }
 
@@ -290,108 +236,6 @@ void init_env(py::module_& m) {
   add_view("base_poses", &BatchedEnv::base_poses, true, {7}, nullptr, "World base poses (num_envs, max_arms, 7).");
   add_view("goal_configurations", &BatchedEnv::goal_configurations, true, {kDof}, nullptr,
            "Configurations whose end effectors are the current targets (num_envs, max_arms, 6).");
-
-  py::class_<JacobianBaselineOptions>(m, "JacobianBaselineOptions", "Options of the Jacobian baseline.")
-      .def(py::init<>())
-      .def_readwrite("gain", &JacobianBaselineOptions::gain, "Multiplier of the least-squares step.")
-      .def_readwrite("damping", &JacobianBaselineOptions::damping, "Damping of the least-squares solve.")
-      .def_readwrite("max_step", &JacobianBaselineOptions::max_step, "Largest joint step (rad).")
-      .def_readwrite("orientation_weight", &JacobianBaselineOptions::orientation_weight,
-                     "Weight of orientation error (rad) against position error (m).");
-
-  m.def("jacobian_baseline_actions", [](const py::object& observations, const py::object& lengths,
-                                        const JacobianBaselineOptions& options) {
-    const ArmObservations o = arm_observations(observations, lengths);
-    py::array_t<double> out(o.action_shape());
-    {
-      py::gil_scoped_release release;
-      jacobian_baseline_actions(ArmModel::ur5(), o.sequences.data(), o.lengths.data(), o.count, o.capacity, options,
-                                out.mutable_data());
-    }
-    return out;
-  }, py::arg("observations"), py::arg("lengths"), py::arg("options") = JacobianBaselineOptions{},
-     "Jacobian-baseline actions (..., 6) from observations (..., S, 107) and lengths (...): each arm "
-     "steps toward its own target by damped least squares, ignoring the others.");
-
-  m.def("home_near_targets", [](const py::object& observations, const py::object& lengths, const py::object& actions,
-                                double radius, const JacobianBaselineOptions& options) {
-    const ArmObservations o = arm_observations(observations, lengths);
-    py::array_t<double> out = arm_actions(o, actions);
-    int homed = 0;
-    {
-      py::gil_scoped_release release;
-      homed = home_near_targets(ArmModel::ur5(), o.sequences.data(), o.lengths.data(), o.count, o.capacity, radius,
-                                options, out.mutable_data());
-    }
-    return py::make_tuple(out, homed);
-  }, py::arg("observations"), py::arg("lengths"), py::arg("actions"), py::arg("radius"),
-     py::arg("options") = JacobianBaselineOptions{},
-     "(actions (..., 6), arms homed) from observations (..., S, 107), lengths (...) and any planner's actions "
-     "(..., 6): the arms whose end effector is less than radius (m) from its target take the Jacobian "
-     "baseline's step instead. ValueError for bad shapes or a radius < 0.");
-
-  py::class_<SafetyFilterOptions>(m, "SafetyFilterOptions", "Options of the safety filter (armada.SafetyFilter).")
-      .def(py::init<>())
-      .def_readwrite("clearance", &SafetyFilterOptions::clearance,
-                     "Separation (m) a commanded configuration keeps from every neighbour; 0: contact only.")
-      .def_readwrite("scales", &SafetyFilterOptions::scales,
-                     "Factors tried in order, each in (0, 1] and decreasing; 0 when none passes.")
-      .def_readwrite("reach", &SafetyFilterOptions::reach,
-                     "Fraction of the scaled action whose configuration is checked, in (0, 1] (1: the commanded "
-                     "joint target; about 0.215: where the env's step takes the arm).")
-      .def_readwrite("lead", &SafetyFilterOptions::lead,
-                     "Steps of each neighbour's latest motion to extrapolate, >= 0: with L > 0 the check also "
-                     "passes against the neighbours at q(t) + L (q(t) - q(t-1)); 0: their current joints only.")
-      .def_readwrite("resolution", &SafetyFilterOptions::resolution,
-                     "Spacing (rad) of the checks along the segment to the checked configuration, >= 0; "
-                     "0: the end only.")
-      .def_readwrite("yield_step", &SafetyFilterOptions::yield_step,
-                     "Yielding (rad, >= 0; 0: off): an arm near a stuck neighbour (stopped since t-1, not at its "
-                     "target and farther from it than the arm) steps this far up the gradient of their separation.")
-      .def_readwrite("yield_distance", &SafetyFilterOptions::yield_distance,
-                     "Separation (m) from a stuck neighbour within which an arm yields (> 0).")
-      .def_readwrite("yield_tolerance", &SafetyFilterOptions::yield_tolerance,
-                     "Distance (m) of a neighbour's end effector from its target beyond which it may be yielded to.")
-      .def_readwrite("yield_stopped", &SafetyFilterOptions::yield_stopped,
-                     "Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; inf: any).")
-      .def_readwrite("yield_progress", &SafetyFilterOptions::yield_progress,
-                     "Progress (m, >= 0; 0: off) toward its target since t-1 below which a moving neighbour counts "
-                     "as stuck too.")
-      .def_readwrite("slide", &SafetyFilterOptions::slide,
-                     "Sliding (>= 0; 0: off): an arm every factor stops tries its action without the part toward "
-                     "the obstacle (itself and the ground, else its nearest neighbour) and with a push of "
-                     "slide x its largest joint step away.")
-      .def_readwrite("backend", &SafetyFilterOptions::backend, "Collision backend of the checks.")
-      .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
-
-  py::class_<SafetyFilter>(m, "SafetyFilter",
-                           "The decentralized safety filter (planning/safety_filter.hpp); armada.SafetyFilter wraps it. "
-                           "It holds the checkers of the teams it has seen; not thread-safe.")
-      .def(py::init([](const SafetyFilterOptions& options) { return SafetyFilter(ArmModel::ur5(), options); }),
-           py::arg("options") = SafetyFilterOptions{}, "A filter for UR5 arms; ValueError for bad options.")
-      .def_property_readonly("options", &SafetyFilter::options, "The options (a copy).")
-      .def_property_readonly("cached_teams", &SafetyFilter::cached_teams, "Teams whose checkers are held.")
-      .def_property_readonly("yields", &SafetyFilter::yields, "Arm actions replaced by a yielding step so far.")
-      .def_property_readonly("slides", &SafetyFilter::slides,
-                             "Arm actions every factor stopped, replaced by a sliding action that passed, so far.")
-      .def("filter", [](SafetyFilter& f, const py::object& observations, const py::object& lengths,
-                        const py::object& actions) {
-        const ArmObservations o = arm_observations(observations, lengths);
-        py::array_t<double> out = arm_actions(o, actions);
-        const std::vector<py::ssize_t> shape = o.action_shape();
-        py::array_t<double> applied(std::vector<py::ssize_t>(shape.begin(), shape.end() - 1));
-        {
-          py::gil_scoped_release release;
-          f.filter(o.sequences.data(), o.lengths.data(), o.count, o.capacity, out.mutable_data(),
-                   applied.mutable_data());
-        }
-        return py::make_tuple(out, applied);
-      }, py::arg("observations"), py::arg("lengths"), py::arg("actions"),
-         "(filtered actions (..., 6), applied factors (...)) for observations (..., S, 107), lengths (...) and "
-         "actions (..., 6). Each arm, from its own sequence, scales its action by the first factor whose "
-         "commanded configuration keeps the clearance from its neighbours at their current joints (or, "
-         "failing that, is free of contact), else by 0. ValueError for bad shapes or a base pose that is "
-         "not a pose.");
 }
 
 }  // namespace armada::bindings

@@ -1,11 +1,17 @@
-// Bindings of armada/planning: the BiRRT expert (native and OMPL) and the path -> action
-// conversion. Planning releases the GIL.
+// Bindings of armada/planning: the BiRRT expert (native and OMPL), the path -> action
+// conversion, the Jacobian baseline with homing, and the safety filter. Planning releases the GIL.
 #include <pybind11/stl.h>
 
+#include <algorithm>
+
+#include "armada/env/observation.hpp"
 #include "armada/planning/birrt.hpp"
 #include "armada/planning/expert.hpp"
 #include "armada/planning/expert_actions.hpp"
+#include "armada/planning/jacobian_baseline.hpp"
+#include "armada/planning/safety_filter.hpp"
 #include "common.hpp"
+#include "options.hpp"
 
 namespace armada::bindings {
 
@@ -58,9 +64,144 @@ class PyBiRRT {
   int arms_;
 };
 
+// Per-arm observations (..., S, 107) with lengths (...), as the env lays them out: `count` arms
+// of `capacity` elements each.
+struct ArmObservations {
+  FloatArray sequences;
+  IntArray lengths;
+  int count = 0;
+  int capacity = 0;
+  // The shape (..., 6) of one action per arm.
+  std::vector<py::ssize_t> action_shape() const {
+    std::vector<py::ssize_t> shape(sequences.shape(), sequences.shape() + sequences.ndim() - 2);
+    shape.push_back(kDof);
+    return shape;
+  }
+};
+
+ArmObservations arm_observations(const py::object& observations, const py::object& lengths) {
+  ArmObservations o;
+  o.sequences = FloatArray::ensure(observations);
+  o.lengths = IntArray::ensure(lengths);
+  const FloatArray& seq = o.sequences;
+  if (!seq || seq.ndim() < 2 || seq.shape(seq.ndim() - 1) != obs::kElementSize) {
+    throw py::value_error("expected observations of shape (..., S, 107)");
+  }
+  const py::ssize_t S = seq.shape(seq.ndim() - 2);
+  py::ssize_t count = 1;
+  for (py::ssize_t d = 0; d + 2 < seq.ndim(); ++d) count *= seq.shape(d);
+  const IntArray& l = o.lengths;
+  if (!l || l.ndim() != seq.ndim() - 2 || !std::equal(l.shape(), l.shape() + l.ndim(), seq.shape())) {
+    throw py::value_error("expected lengths of shape observations.shape[:-2]");
+  }
+  for (py::ssize_t i = 0; i < count; ++i) {
+    if (l.data()[i] < 0 || l.data()[i] > S) throw py::value_error("expected lengths in [0, S]");
+  }
+  o.count = static_cast<int>(count);
+  o.capacity = static_cast<int>(S);
+  return o;
+}
+
+// A copy of `actions` (..., 6), shaped as o's arms; ValueError naming the shape otherwise.
+py::array_t<double> arm_actions(const ArmObservations& o, const py::object& actions) {
+  DoubleArray a = finite_array(actions, "actions");
+  const std::vector<py::ssize_t> shape = o.action_shape();
+  if (a.ndim() != static_cast<py::ssize_t>(shape.size()) || !std::equal(shape.begin(), shape.end(), a.shape())) {
+    std::string expected = "(";
+    for (size_t i = 0; i < shape.size(); ++i) expected += (i ? ", " : "") + std::to_string(shape[i]);
+    bad_shape("actions", expected + (shape.size() == 1 ? ",)" : ")"), a);
+  }
+  py::array_t<double> out(shape);
+  std::copy(a.data(), a.data() + a.size(), out.mutable_data());
+  return out;
+}
+
+// The Jacobian baseline and homing (planning/jacobian_baseline.hpp).
+void init_baseline(py::module_& m) {
+  py::class_<JacobianBaselineOptions>(m, "JacobianBaselineOptions", "Options of the Jacobian baseline.")
+      .def(py::init<>())
+      .def_readwrite("gain", &JacobianBaselineOptions::gain, "Multiplier of the least-squares step.")
+      .def_readwrite("damping", &JacobianBaselineOptions::damping, "Damping of the least-squares solve.")
+      .def_readwrite("max_step", &JacobianBaselineOptions::max_step, "Largest joint step (rad).")
+      .def_readwrite("orientation_weight", &JacobianBaselineOptions::orientation_weight,
+                     "Weight of orientation error (rad) against position error (m).");
+
+  m.def("jacobian_baseline_actions", [](const py::object& observations, const py::object& lengths,
+                                        const JacobianBaselineOptions& options) {
+    const ArmObservations o = arm_observations(observations, lengths);
+    py::array_t<double> out(o.action_shape());
+    {
+      py::gil_scoped_release release;
+      jacobian_baseline_actions(ArmModel::ur5(), o.sequences.data(), o.lengths.data(), o.count, o.capacity, options,
+                                out.mutable_data());
+    }
+    return out;
+  }, py::arg("observations"), py::arg("lengths"), py::arg("options") = JacobianBaselineOptions{},
+     "Jacobian-baseline actions (..., 6) from observations (..., S, 107) and lengths (...): each arm "
+     "steps toward its own target by damped least squares, ignoring the others.");
+
+  m.def("home_near_targets", [](const py::object& observations, const py::object& lengths, const py::object& actions,
+                                double radius, const JacobianBaselineOptions& options) {
+    const ArmObservations o = arm_observations(observations, lengths);
+    py::array_t<double> out = arm_actions(o, actions);
+    int homed = 0;
+    {
+      py::gil_scoped_release release;
+      homed = home_near_targets(ArmModel::ur5(), o.sequences.data(), o.lengths.data(), o.count, o.capacity, radius,
+                                options, out.mutable_data());
+    }
+    return py::make_tuple(out, homed);
+  }, py::arg("observations"), py::arg("lengths"), py::arg("actions"), py::arg("radius"),
+     py::arg("options") = JacobianBaselineOptions{},
+     "(actions (..., 6), arms homed) from observations (..., S, 107), lengths (...) and any planner's actions "
+     "(..., 6): the arms whose end effector is less than radius (m) from its target take the Jacobian "
+     "baseline's step instead. ValueError for bad shapes or a radius < 0.");
+}
+
+// The safety filter (planning/safety_filter.hpp).
+void init_safety_filter(py::module_& m) {
+  bind_options<SafetyFilterOptions>(m, "SafetyFilterOptions",
+                                    "Options of the safety filter (armada.SafetyFilter). Each option's name and "
+                                    "meaning are listed once, in C++ (SafetyFilterOptions::visit_fields): fields() "
+                                    "gives them, to_dict() / from_dict() convert, from_dict validates.",
+                                    "safety filter option")
+      .def("validate", &SafetyFilterOptions::validate, "Raises ValueError naming the first option out of range.");
+
+  py::class_<SafetyFilter>(m, "SafetyFilter",
+                           "The decentralized safety filter (planning/safety_filter.hpp); armada.SafetyFilter wraps it. "
+                           "It holds the checkers of the teams it has seen; not thread-safe.")
+      .def(py::init([](const SafetyFilterOptions& options) { return SafetyFilter(ArmModel::ur5(), options); }),
+           py::arg("options") = SafetyFilterOptions{}, "A filter for UR5 arms; ValueError for bad options.")
+      .def_property_readonly("options", &SafetyFilter::options, "The options (a copy).")
+      .def_property_readonly("cached_teams", &SafetyFilter::cached_teams, "Teams whose checkers are held.")
+      .def_property_readonly("yields", &SafetyFilter::yields, "Arm actions replaced by a yielding step so far.")
+      .def_property_readonly("slides", &SafetyFilter::slides,
+                             "Arm actions every factor stopped, replaced by a sliding action that passed, so far.")
+      .def("filter", [](SafetyFilter& f, const py::object& observations, const py::object& lengths,
+                        const py::object& actions) {
+        const ArmObservations o = arm_observations(observations, lengths);
+        py::array_t<double> out = arm_actions(o, actions);
+        const std::vector<py::ssize_t> shape = o.action_shape();
+        py::array_t<double> applied(std::vector<py::ssize_t>(shape.begin(), shape.end() - 1));
+        {
+          py::gil_scoped_release release;
+          f.filter(o.sequences.data(), o.lengths.data(), o.count, o.capacity, out.mutable_data(),
+                   applied.mutable_data());
+        }
+        return py::make_tuple(out, applied);
+      }, py::arg("observations"), py::arg("lengths"), py::arg("actions"),
+         "(filtered actions (..., 6), applied factors (...)) for observations (..., S, 107), lengths (...) and "
+         "actions (..., 6). Each arm, from its own sequence, scales its action by the first factor whose "
+         "commanded configuration keeps the clearance from its neighbours at their current joints (or, "
+         "failing that, is free of contact), else by 0. ValueError for bad shapes or a base pose that is "
+         "not a pose.");
+}
+
 }  // namespace
 
 void init_planning(py::module_& m) {
+  init_baseline(m);
+  init_safety_filter(m);
   py::class_<BiRRTOptions>(m, "BiRRTOptions", "Options of the BiRRT expert.")
       .def(py::init<>())
       .def_readwrite("max_iterations", &BiRRTOptions::max_iterations, "Random samples before giving up.")

@@ -147,7 +147,8 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
                                        "collided": float(rn.records["collided"].mean())}
             if safety > 0:
                 rs = armada.evaluate("policy", armada.generate_tasks(per_size, arms=(n, n), seed=2000 + seed),
-                                     policy=policy, threads=threads, progress=False, safety=safety)
+                                     policy=policy, threads=threads, progress=False,
+                                     spec=armada.PlannerSpec(safety={"clearance": safety}))
                 row["per_size"][str(n)].update(safety=safety, success_safety=rs.success_rate(),
                                                collided_safety=float(rs.records["collided"].mean()),
                                                truncated_safety=float(rs.records["truncated"].mean()))

@@ -1,14 +1,15 @@
-"""A policy behind the safety filter with chosen options, on generated tasks of one team size:
-success, collisions, time-outs and the arm actions the filter replaced by yielding and sliding steps. Each
-run appends one JSON row to --out.
+"""A policy run as a planner spec (armada.PlannerSpec: sampling, homing, safety filter) on
+generated tasks of one team size: success, collisions, time-outs and the arm actions the filter
+scaled, or replaced by yielding and sliding steps. Each run appends one JSON row to --out.
 
-    python scripts/team_filter.py --policy P.armadapl --arms 4 --temperature 2 --homing 0.05 \
-        --lead 2 --resolution 0.05 --yield-step 1 --slide 0.5 --yield-progress 0.005 --out team-filter.jsonl
-    python scripts/team_filter.py --smoke       # a tiny run of the shipped policy, for the tests
+    python scripts/team_filter.py --policy P.armadapl --arms 4 --spec ur5 --safety-yield-distance 0.05 \
+        --out team-filter.jsonl
+    python scripts/team_filter.py --smoke       # a tiny run of the shipped planner, for the tests
 
 The tasks are generate_tasks(N, arms=(n, n), seed=S), the set of the imitation study (seed 2000,
-300 tasks); the filter is armada.SafetyFilter with the options given, around the policy
-(armada.Shielded), evaluated with armada.evaluate on one thread.
+300 tasks); the planner is the policy built by the spec (--spec: a spec file, a shipped policy's
+name or none, changed by the flags; default: the shipped policy's spec), evaluated with
+armada.evaluate on one thread.
 """
 
 from __future__ import annotations
@@ -18,64 +19,44 @@ import json
 import time
 
 
-def run(policy_path: str | None, arms: int, tasks: int, seed: int, temperature: float, clearance: float,
-        scales, options: dict, threads: int = 1, homing: float = 0.0) -> dict:
-    """One evaluation: ``policy_path`` (None: the shipped network) sampled at ``temperature`` (0:
-    deterministic), its arms homing within ``homing`` m of their targets (armada.Homing; 0: never),
-    behind a SafetyFilter(clearance, scales, **options) on ``tasks`` generated tasks of ``arms``
-    arms."""
+def run(policy_path: str | None, arms: int, tasks: int, seed: int, spec, threads: int = 1) -> dict:
+    """One evaluation: ``policy_path`` (None: the shipped network) run as ``spec`` (an
+    armada.PlannerSpec with a safety filter) on ``tasks`` generated tasks of ``arms`` arms."""
     import armada
-    from armada.pretrained import sampled_policy
-    policy = sampled_policy(policy_path, temperature)  # 0: the likeliest component, whatever the record says
-    safety = armada.SafetyFilter(clearance=clearance, scales=scales, **options)
-    shielded = armada.Shielded(armada.Homing(policy, homing) if homing > 0 else policy, safety)
+    from armada.pretrained import load_planner
+    if spec.safety is None:
+        raise ValueError("expected a planner spec with a safety filter")
+    planner = load_planner(policy_path, spec)
     start = time.perf_counter()
-    r = armada.evaluate(shielded, armada.generate_tasks(tasks, arms=(arms, arms), seed=seed), threads=threads,
+    r = armada.evaluate(planner, armada.generate_tasks(tasks, arms=(arms, arms), seed=seed), threads=threads,
                         progress=False)
     rec = r.records
-    return {"policy": policy_path or "ur5", "arms": arms, "tasks": tasks, "seed": seed, "T": temperature,
-            "homing": homing, "clearance": clearance, "scales": list(scales), **options,
+    return {"policy": policy_path or "ur5", "arms": arms, "tasks": tasks, "seed": seed, "spec": spec.to_dict(),
             "success": float(rec["success"].mean()), "collided": float(rec["collided"].mean()),
-            "timed_out": float(rec["truncated"].mean()), "yields": int(safety.core.yields),
-            "slides": int(safety.core.slides),
-            "scaled_share": shielded.scaled / max(1, shielded.arm_steps),
+            "timed_out": float(rec["truncated"].mean()), "yields": int(planner.safety.core.yields),
+            "slides": int(planner.safety.core.slides),
+            "scaled_share": planner.scaled / max(1, planner.arm_steps),
             "seconds": round(time.perf_counter() - start, 1)}
 
 
 def main(argv=None) -> None:
+    import armada
+    from armada.pretrained import pretrained_spec
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", default=None, help="policy file (default: the shipped policy)")
     p.add_argument("--arms", type=int, default=4)
     p.add_argument("--tasks", type=int, default=300)
     p.add_argument("--seed", type=int, default=2000)
-    p.add_argument("--temperature", type=float, default=0.0, help="sample a mixture head's components (0: the likeliest)")
-    p.add_argument("--clearance", type=float, default=0.01)
-    p.add_argument("--scales", default="1,0.5,0.25", help="the filter's factors, comma-separated")
-    p.add_argument("--reach", type=float, default=1.0)
-    p.add_argument("--lead", type=float, default=0.0)
-    p.add_argument("--resolution", type=float, default=0.0)
-    p.add_argument("--yield-step", type=float, default=0.0)
-    p.add_argument("--yield-distance", type=float, default=0.05)
-    p.add_argument("--yield-tolerance", type=float, default=0.02)
-    p.add_argument("--yield-stopped", type=float, default=1e-3, help="inf: yield to moving neighbours too")
-    p.add_argument("--yield-progress", type=float, default=0.0,
-                   help="m: a neighbour nearer its target by less than this since t-1 counts as stuck too (0: off)")
-    p.add_argument("--slide", type=float, default=0.0, help="sliding push (0: off)")
-    p.add_argument("--homing", type=float, default=0.0,
-                   help="m: an arm this near its target takes the Jacobian baseline's step (armada.Homing; 0: never)")
+    armada.PlannerSpec.add_arguments(p)
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", default=None, help="JSON lines file to append the row to")
-    p.add_argument("--smoke", action="store_true", help="8 two-arm tasks of the shipped policy, every option on")
+    p.add_argument("--smoke", action="store_true", help="8 two-arm tasks of the shipped planner, deterministic")
     a = p.parse_args(argv)
-    options = {"reach": a.reach, "lead": a.lead, "resolution": a.resolution, "yield_step": a.yield_step,
-               "yield_distance": a.yield_distance, "yield_tolerance": a.yield_tolerance,
-               "yield_stopped": a.yield_stopped, "slide": a.slide, "yield_progress": a.yield_progress}
+    spec = armada.PlannerSpec.from_arguments(a, pretrained_spec()) or pretrained_spec()
     if a.smoke:
-        a.policy, a.arms, a.tasks, a.temperature = None, 2, 8, 0.0
-        options.update(lead=2.0, resolution=0.05, yield_step=1.0, slide=0.5, yield_progress=0.005)
-        a.homing = 0.05
-    row = run(a.policy, a.arms, a.tasks, a.seed, a.temperature, a.clearance,
-              [float(s) for s in a.scales.split(",")], options, a.threads, a.homing)
+        a.policy, a.arms, a.tasks = None, 2, 8
+        spec = spec.replace(temperature=0.0)
+    row = run(a.policy, a.arms, a.tasks, a.seed, spec, a.threads)
     print(json.dumps(row), flush=True)
     if a.out:
         with open(a.out, "a") as f:

@@ -3,13 +3,12 @@ timed out, with how near it came, how far it moved in its last steps and how oft
 filter changed its actions. The numbers of imitation.md ("Homing near the target") come from it.
 
     python scripts/trace_timeouts.py --policy docs/results/training/mix4-clone.armadapl --arms 4 \\
-        --temperature 2 --homing 0.05 --lead 2 --resolution 0.05 --yield-step 1 --slide 0.5 \\
-        --yield-progress 0.005 --seed 2000
+        --spec ur5 --safety-yield-distance 0.05 --seed 2000
     python scripts/trace_timeouts.py --smoke     # a tiny run, for the tests
 
 The tasks are generate_tasks(N, arms=(n, n), seed=S), stepped through armada.VecEnv (16 envs, one
-thread) with the policy sampled at --temperature, homing within --homing m (armada.Homing; 0:
-never), behind armada.SafetyFilter with the options given. It prints one line per time-out and a
+thread) with the policy run as the planner spec of the flags (armada.PlannerSpec; default: the
+shipped policy's spec), its filter applied apart so that its factors are traced. It prints one line per time-out and a
 summary, and with --out appends the summary as a JSON row.
 """
 
@@ -89,30 +88,23 @@ def summarize(result: dict) -> dict:
 
 
 def main(argv=None) -> None:
+    import armada
+    from armada.pretrained import load_planner, pretrained_spec
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--policy", default=None, help="policy file (default: the shipped network)")
     p.add_argument("--arms", type=int, default=4)
     p.add_argument("--tasks", type=int, default=300)
     p.add_argument("--seed", type=int, default=2000)
-    p.add_argument("--temperature", type=float, default=0.0, help="sample a mixture head's components (0: the likeliest)")
-    p.add_argument("--homing", type=float, default=0.0, help="m: homing radius (armada.Homing; 0: never)")
-    p.add_argument("--clearance", type=float, default=0.01)
-    p.add_argument("--lead", type=float, default=0.0)
-    p.add_argument("--resolution", type=float, default=0.0)
-    p.add_argument("--yield-step", type=float, default=0.0)
-    p.add_argument("--yield-distance", type=float, default=0.05)
-    p.add_argument("--yield-progress", type=float, default=0.0)
-    p.add_argument("--slide", type=float, default=0.0)
+    armada.PlannerSpec.add_arguments(p)
     p.add_argument("--window", type=int, default=100, help="last steps of a time-out that travel and shares cover")
     p.add_argument("--out", default=None, help="JSON lines file to append the summary row to")
     p.add_argument("--smoke", action="store_true", help="12 four-arm tasks of the shipped network, 60 steps each")
     a = p.parse_args(argv)
-    import armada
-    from armada.pretrained import sampled_policy
-    policy = sampled_policy(a.policy, a.temperature)
-    planner = armada.Homing(policy, a.homing) if a.homing > 0 else policy
-    safety = armada.SafetyFilter(a.clearance, lead=a.lead, resolution=a.resolution, yield_step=a.yield_step,
-                                 yield_distance=a.yield_distance, yield_progress=a.yield_progress, slide=a.slide)
+    spec = armada.PlannerSpec.from_arguments(a, pretrained_spec()) or pretrained_spec()
+    if spec.safety is None:
+        p.error("expected a planner spec with a safety filter (the trace reads its factors)")
+    planner = load_planner(a.policy, spec.replace(safety=None))  # sampled and homing; the filter apart
+    safety = spec.safety_filter()
     tasks = armada.generate_tasks(12 if a.smoke else a.tasks, arms=(a.arms, a.arms), seed=a.seed)
     config = None
     if a.smoke:  # short episodes, so that some time out
@@ -124,9 +116,7 @@ def main(argv=None) -> None:
         print(f"task {k}: " + "; ".join(
             f"arm {x['arm']} {100 * x['error']:.1f} cm {x['orientation_error']:.2f} rad (nearest {100 * x['nearest']:.1f} cm), "
             f"travel {x['travel']:.1f} rad, held {x['held']:.2f}, scaled {x['scaled']:.2f}" for x in arms))
-    row = {"policy": a.policy or "ur5", "arms": a.arms, "seed": a.seed, "T": a.temperature, "homing": a.homing,
-           "yield_progress": a.yield_progress, "yield_distance": a.yield_distance, "slide": a.slide,
-           **summarize(result)}
+    row = {"policy": a.policy or "ur5", "arms": a.arms, "seed": a.seed, "spec": spec.to_dict(), **summarize(result)}
     print(json.dumps(row), flush=True)
     if a.out:
         with open(a.out, "a") as f:

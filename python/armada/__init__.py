@@ -23,8 +23,10 @@ public classes:
   its step near their targets; :class:`SafetyFilter` and :class:`Shielded`
   scale any planner's actions down where an arm would come near a neighbour (decentralized); :mod:`armada.render` draws teams and
   writes episodes as GIF / MP4.
+- :class:`PlannerSpec` -- how a policy runs as a planner (sampling temperature, homing, safety
+  filter), in one spec that records, evaluation, training, Ray and the CLI take whole.
 - :func:`pretrained_policy` -- the shipped, trained policy; :func:`pretrained_planner` -- that policy
-  run as it is shipped (sampled, homing, behind its safety filter); :mod:`armada.train` trains new
+  run as it is shipped (its :func:`pretrained_spec`: sampled, homing, behind its safety filter); :mod:`armada.train` trains new
   ones (SAC with expert demonstrations, needs ``armada._learn``).
 - :func:`evaluate` / :class:`EvaluationResult` / :func:`report` -- the paper's evaluation
   (:mod:`armada.evaluate`).
@@ -40,9 +42,10 @@ from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
 from .baselines import Homing, JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
 from .safety import SafetyFilter, Shielded  # noqa: F401
+from .planner import PlannerSpec  # noqa: F401
 from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, decimate_path,  # noqa: F401
                      path_to_actions, plan_experts)
-from .pretrained import available_policies, pretrained_planner, pretrained_policy  # noqa: F401
+from .pretrained import available_policies, pretrained_planner, pretrained_policy, pretrained_spec  # noqa: F401
 from .evaluate import EvaluationResult, evaluate, report  # noqa: F401
 
 __version__ = "0.1.0"
@@ -50,7 +53,7 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline", "Homing",
-           "run_episodes", "SafetyFilter", "Shielded", "Policy", "INPUT_FEATURES", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
+           "run_episodes", "SafetyFilter", "Shielded", "PlannerSpec", "Policy", "INPUT_FEATURES", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
-           "pretrained_planner",
+           "pretrained_planner", "pretrained_spec",
            "EvaluationResult", "evaluate", "report"]

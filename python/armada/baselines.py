@@ -62,7 +62,8 @@ class Homing:
     observations alone, so it stays decentralized.
 
     Args:
-        planner: an object with ``act(observation) -> actions`` (an :class:`armada.Policy`).
+        planner: an object with ``act(observation) -> actions`` (an :class:`armada.Policy`);
+            None for a homing step that only :meth:`apply` serves (the actions given).
         radius: the distance (m) from the target within which an arm homes, >= 0.
         baseline: the :class:`JacobianBaseline` whose step is taken (default: its defaults).
 
@@ -70,21 +71,32 @@ class Homing:
     """
 
     def __init__(self, planner, radius: float = 0.05, baseline: "JacobianBaseline | None" = None):
-        if not hasattr(planner, "act"):
+        if planner is not None and not hasattr(planner, "act"):
             raise TypeError(f"expected a planner with act(observation), got {type(planner).__name__}")
         if not (np.isfinite(radius) and radius >= 0):
             raise ValueError(f"expected a homing radius >= 0 m, got {radius}")
         self.planner = planner
         self.radius = float(radius)
         self.baseline = baseline or JacobianBaseline()
-        self.label = f"{getattr(planner, 'label', type(planner).__name__)}, homing within {self.radius * 100:g} cm"
+        self.label = getattr(planner, "label", type(planner).__name__) + Homing.describe(self.radius)
         self.homed = 0
+
+    @staticmethod
+    def describe(radius: float) -> str:
+        """", homing within 5 cm": the label part of a homing radius (m)."""
+        return f", homing within {radius * 100:g} cm"
 
     def act(self, observation: dict) -> np.ndarray:
         """The planner's actions for ``observation``, with the arms near their targets homing."""
+        if self.planner is None:
+            raise TypeError("this Homing wraps no planner: give it the actions (apply)")
+        return self.apply(observation, self.planner.act(observation))
+
+    def apply(self, observation: dict, actions) -> np.ndarray:
+        """``actions`` (any planner's, shaped as :meth:`act`'s) with the arms near their targets
+        taking the baseline's step instead (what :meth:`act` does to the planner's)."""
         seq = np.asarray(observation["sequence"])
         length = np.asarray(observation["length"])
-        actions = self.planner.act(observation)
         if seq.ndim == 2:  # one PettingZoo agent
             out, homed = _core.home_near_targets(seq[None], length.reshape(1), np.asarray(actions).reshape(1, 6),
                                                  self.radius, self.baseline.options)

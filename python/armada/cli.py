@@ -40,17 +40,20 @@ def _demo(args) -> int:
     print("straight joint-space edge start -> goal at 0.05 rad: " + ", ".join(verdicts))
 
     # The shipped decentralized policy (every arm runs the same network on its own observation),
-    # run as its training record says (sampled, behind its safety filter), beside the no-learning
+    # run as its spec says (sampled, homing, behind its safety filter), beside the no-learning
     # baseline, which steps each arm along its Jacobian ignoring the others.
-    from armada.pretrained import describe_settings, policy_for_arms, pretrained_planner
+    from armada.planner import PlannerSpec
+    from armada.pretrained import load_planner, policy_for_arms, pretrained_planner, pretrained_spec
 
-    def policy_of(n):  # (label, planner, settings) for an n-arm team, None without one
+    def policy_of(n):  # (label, planner, spec label) for an n-arm team, None without one
         if args.policy:
-            return args.policy, armada.Policy.load(args.policy), ""
+            spec = PlannerSpec.from_arguments(args)
+            return args.policy, load_planner(args.policy, spec, seed=args.seed), spec.label() if spec else ""
         if not armada.available_policies():
             return None
         name = policy_for_arms(n)
-        return f"shipped {name}", pretrained_planner(name, seed=args.seed), describe_settings(name)
+        spec = PlannerSpec.from_arguments(args, pretrained_spec(name)) or pretrained_spec(name)
+        return f"shipped {name}", pretrained_planner(name, seed=args.seed, spec=spec), spec.label()
 
     planners = []
     chosen = policy_of(args.arms)
@@ -332,20 +335,15 @@ def _train(args) -> int:
 
 def _evaluate(args) -> int:
     from armada.evaluate import EvaluationResult, evaluate
+    from armada.planner import PlannerSpec
+    from armada.pretrained import pretrained_spec
     try:
-        policy = args.policy
-        if args.temperature:
-            if args.planner != "policy" or policy is None:
-                raise ValueError("--temperature takes --planner policy and a --policy file (a mixture head)")
-            from armada.pretrained import sampled_policy
-            policy = sampled_policy(policy, args.temperature)
-        result = evaluate(args.planner, args.tasks, policy=policy, out=args.out, threads=args.threads,
+        # Flags change the shipped spec when the shipped policies run, else the empty one.
+        base = pretrained_spec() if args.planner == "policy" and args.policy is None else None
+        spec = PlannerSpec.from_arguments(args, base)
+        result = evaluate(args.planner, args.tasks, policy=args.policy, out=args.out, threads=args.threads,
                           num_envs=args.envs, chunk=args.chunk, seed=args.seed, label=args.label,
-                          progress=not args.quiet, ray_address=args.ray, safety=args.safety,
-                          safety_reach=args.safety_reach, safety_lead=args.safety_lead,
-                          safety_resolution=args.safety_resolution, safety_yield=args.safety_yield,
-                          safety_slide=args.safety_slide, safety_yield_progress=args.safety_yield_progress,
-                          safety_yield_distance=args.safety_yield_distance, homing=args.homing)
+                          progress=not args.quiet, ray_address=args.ray, spec=spec)
     except (ValueError, FileNotFoundError) as e:
         print(f"armada evaluate: {e}", file=sys.stderr)
         return 2
@@ -368,6 +366,7 @@ def _report(args) -> int:
 
 
 def main(argv=None) -> int:
+    from armada.planner import PlannerSpec
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="plan a random multi-arm task through the env and animate it")
@@ -377,6 +376,7 @@ def main(argv=None) -> int:
     demo.add_argument("--episodes", type=int, default=50,
                       help="also evaluate the planners on this many tasks per arm count (0: skip)")
     demo.add_argument("--policy", default=None, help="policy file to run (default: the shipped policy)")
+    PlannerSpec.add_arguments(demo)
     gen = sub.add_parser("generate-tasks", help="generate a task data set (resumable)")
     gen.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
     gen.add_argument("--num", type=int, required=True, help="number of tasks")
@@ -426,37 +426,7 @@ def main(argv=None) -> int:
     ev.add_argument("--chunk", type=int, default=250, help="tasks per resumable chunk")
     ev.add_argument("--seed", type=int, default=0, help="planner seed (BiRRT)")
     ev.add_argument("--label", default=None, help="name in tables and legends")
-    ev.add_argument("--safety", type=float, default=None, metavar="CLEARANCE",
-                    help="pass the planner's actions through the safety filter with this clearance in m "
-                         "(armada.SafetyFilter; policy and baseline)")
-    ev.add_argument("--temperature", type=float, default=0.0, metavar="T",
-                    help="with a mixture-head --policy: each arm draws its component at this temperature "
-                         "(Policy.set_sampling; 0: the likeliest, deterministic)")
-    ev.add_argument("--safety-reach", type=float, default=1.0, metavar="FRACTION",
-                    help="with --safety: the fraction of each action whose configuration the filter checks, "
-                         "in (0, 1] (1: the commanded target; the env's step covers about 0.215)")
-    ev.add_argument("--safety-lead", type=float, default=0.0, metavar="STEPS",
-                    help="with --safety: also keep clear of the neighbours where this many of their latest steps "
-                         "take them (0: where they are)")
-    ev.add_argument("--safety-resolution", type=float, default=0.0, metavar="RAD",
-                    help="with --safety: also check the way to the checked configuration, at most this far apart "
-                         "in every joint (0: its end only)")
-    ev.add_argument("--safety-yield", type=float, default=0.0, metavar="RAD",
-                    help="with --safety: an arm near a stuck neighbour (stopped, short of its target, farther from "
-                         "it than the arm) steps this far away from it (0: no yielding)")
-    ev.add_argument("--safety-slide", type=float, default=0.0, metavar="PUSH",
-                    help="with --safety: an arm that every factor stops (by itself, the ground or a neighbour) tries "
-                         "its action without the part toward that obstacle, pushed away by this times its largest "
-                         "joint step (0: no sliding)")
-    ev.add_argument("--safety-yield-progress", type=float, default=0.0, metavar="M",
-                    help="with --safety-yield: a neighbour less than M (m) nearer its target since the last step "
-                         "counts as stuck too, moving or not (0: stopped neighbours only)")
-    ev.add_argument("--safety-yield-distance", type=float, default=0.05, metavar="M",
-                    help="with --safety-yield or --safety-slide: the separation (m) within which an arm looks for a "
-                         "neighbour to yield to or slide off (default 0.05)")
-    ev.add_argument("--homing", type=float, default=0.0, metavar="RADIUS",
-                    help="with a --policy: an arm within RADIUS (m) of its target takes the Jacobian baseline's "
-                         "step instead (armada.Homing; the shipped policy homes as its record says)")
+    PlannerSpec.add_arguments(ev)
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")
@@ -482,7 +452,11 @@ def main(argv=None) -> int:
     if args.command == "demo":
         if args.arms < 1:
             parser.error("--arms must be at least 1")
-        return _demo(args)
+        try:
+            return _demo(args)
+        except (ValueError, FileNotFoundError) as e:  # a bad spec or policy file: a message, not a traceback
+            print(f"armada demo: {e}", file=sys.stderr)
+            return 2
     return 2
 
 

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
+from .planner import PlannerSpec
 from .tasks import DIFFICULTY_BINS, TaskSet
 
 #: Per-task columns of a result: the task's index in its set, arm count, difficulty and target
@@ -201,28 +202,41 @@ def _load_tasks(tasks) -> TaskSet:
     raise TypeError(f"expected a TaskSet or a task file / directory, got {type(tasks).__name__}")
 
 
-def _make_planner(planner, policy, dynamic: bool, seed: int, safety_given: bool = False):
-    """The object to run and its label. The shipped policies run behind their recorded safety
-    filters unless ``safety_given`` (the evaluation puts them behind its own)."""
+def _make_planner(planner, policy, spec: PlannerSpec | None, dynamic: bool, seed: int):
+    """(the object to run, its label, the spec it runs as). ``planner`` a name or an object;
+    ``spec`` None runs a given policy or object as it is (a Policy as the spec of its sampling) and
+    the shipped policies as their records say."""
     if not isinstance(planner, str):
-        return planner, getattr(planner, "label", type(planner).__name__)
+        label = getattr(planner, "label", type(planner).__name__)
+        if spec is None:
+            return planner, label, None
+        return spec.build(planner, seed=0), label + spec.label(), spec
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}: expected one of {PLANNERS}")
-    if planner == "policy":
-        from .pretrained import ShippedPolicies
-        if policy is None:
-            shipped = ShippedPolicies(safety=not safety_given)
-            return shipped, shipped.label
-        if isinstance(policy, (str, os.PathLike)):
-            return _core.Policy.load(str(policy)), f"policy ({Path(policy).stem})"
-        return policy, "policy"
+    if planner == "birrt":
+        if spec is not None and spec != PlannerSpec():
+            raise ValueError("a planner spec (sampling, homing, safety filter) takes a planner that acts on "
+                             "observations (a policy, the baseline), not birrt")
+        if dynamic:
+            from .baselines import ReplanningBiRRT
+            return ReplanningBiRRT(seed=seed), "BiRRT (replanning)", None
+        return None, "BiRRT", None  # static BiRRT runs in C++ (see _run_chunk)
     if planner == "baseline":
         from .baselines import JacobianBaseline
-        return JacobianBaseline(), "no-learning baseline"
-    if dynamic:
-        from .baselines import ReplanningBiRRT
-        return ReplanningBiRRT(seed=seed), "BiRRT (replanning)"
-    return None, "BiRRT"  # static BiRRT runs in C++ (see _run_chunk)
+        runner, label = JacobianBaseline(), "no-learning baseline"
+    elif policy is None:
+        from .pretrained import ShippedPolicies
+        shipped = ShippedPolicies(spec=spec)
+        return shipped, shipped.label, spec
+    elif isinstance(policy, (str, os.PathLike)):
+        runner, label = _core.Policy.load(str(policy)), f"policy ({Path(policy).stem})"
+    else:
+        runner, label = policy, "policy"
+    if spec is None and isinstance(runner, _core.Policy):
+        spec = PlannerSpec(temperature=runner.temperature)  # the policy as it is: its sampling
+    if spec is None:
+        return runner, label, None
+    return spec.build(runner, seed=0), label + spec.label(), spec
 
 
 def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: int, num_envs: int,
@@ -250,107 +264,63 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
-#: The safety filter's options that evaluate takes beside its clearance (as ``safety_NAME``),
-#: with their defaults; each is the SafetyFilter argument of the same name ("yield": yield_step).
-SAFETY_DEFAULTS = {"reach": 1.0, "lead": 0.0, "resolution": 0.0, "yield": 0.0, "slide": 0.0, "yield_progress": 0.0,
-                   "yield_distance": 0.05}
-
-
-def _safety_spec(safety, reach: float = 1.0, lead: float = 0.0, resolution: float = 0.0,
-                 yield_step: float = 0.0, slide: float = 0.0, yield_progress: float = 0.0,
-                 yield_distance: float = 0.05) -> dict | None:
-    """The safety filter's options as a dict (clearance and SAFETY_DEFAULTS' names), or None for
-    no filter (``safety`` None); ValueError for a filter option given without a clearance."""
-    extra = {"reach": float(reach), "lead": float(lead), "resolution": float(resolution), "yield": float(yield_step),
-             "slide": float(slide), "yield_progress": float(yield_progress), "yield_distance": float(yield_distance)}
-    if safety is None:
-        given = [k for k, v in extra.items() if v != SAFETY_DEFAULTS[k]]
-        if given:
-            raise ValueError(f"safety_{given[0]} needs a safety filter: give its clearance (safety=, --safety) too")
-        return None
-    return {"clearance": float(safety), **extra}
-
-
-def _shielded(runner, planner, spec: dict | None):
-    """``runner`` behind a safety filter of the options ``spec`` (:func:`_safety_spec`; None: as it
-    is; :class:`armada.SafetyFilter`)."""
-    if spec is None:
-        return runner
-    if planner == "birrt" or getattr(runner, "uses_env", False):
-        raise ValueError("the safety filter takes a planner that acts on observations (a policy, the baseline), "
-                         f"not {planner if isinstance(planner, str) else type(planner).__name__}")
-    from .safety import SafetyFilter, Shielded
-    options = dict(spec)
-    options["yield_step"] = options.pop("yield")
-    return Shielded(runner, SafetyFilter(**options))
-
-
-def _homing(runner, radius: float):
-    """``runner`` with its arms homing within ``radius`` (m) of their targets (:class:`armada.Homing`;
-    0: as it is)."""
-    if radius <= 0:
-        return runner
-    from .baselines import Homing
-    return Homing(runner, radius)
-
-
-def _safety_label(spec: dict) -> str:
-    """" + safety filter (1 cm, reach 0.5, ...)": the clearance, and the options off their defaults."""
-    extra = "".join(f", {k} {spec[k]:g}" for k in SAFETY_DEFAULTS if spec[k] != SAFETY_DEFAULTS[k])
-    return f" + safety filter ({spec['clearance'] * 100:g} cm{extra})"
-
-
-def _remote_chunk(planner, policy, tasks: TaskSet, base_seed: int, safety: dict | None, indices: np.ndarray,
+def _remote_chunk(planner, arrays, tasks: TaskSet, base_seed: int, spec: dict | None, indices: np.ndarray,
                   threads: int, num_envs: int, seed: int) -> dict:
-    """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name,
-    ``policy`` (None: the shipped policies, or a Policy's arrays), the safety filter's options
-    (:func:`_safety_spec`) and the evaluation's seed."""
-    homing = 0.0
-    if isinstance(policy, dict):
-        policy = dict(policy)
-        temperature = float(policy.pop("temperature", 0.0))
-        homing = float(policy.pop("homing", 0.0))
-        policy = _core.Policy.from_arrays(policy)
-        policy.set_sampling(temperature, 0)
-    runner, _ = _make_planner(planner, policy, tasks.dynamic, base_seed, safety is not None)
-    runner = _shielded(_homing(runner, homing), planner, safety)
+    """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name, the
+    policy's arrays (None: the shipped policies, or none), the spec (:meth:`PlannerSpec.to_dict`;
+    None: as recorded) and the evaluation's seed."""
+    policy = _core.Policy.from_arrays(arrays) if arrays is not None else None
+    spec = None if spec is None else PlannerSpec.from_dict(spec)
+    runner, _, _ = _make_planner(planner, policy, spec, tasks.dynamic, base_seed)
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
+
+
+def _manifest(planner, tasks, ts: TaskSet, spec: PlannerSpec | None, seed: int, shipped: bool) -> dict:
+    """What an evaluation's result records of how it was made (its summary.json, its manifest)."""
+    meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
+            if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
+    if spec is not None:
+        meta["spec"] = spec.to_dict()
+    if shipped:  # how the shipped policies run, so a rerun with others is refused
+        from .pretrained import ShippedPolicies, available_policies
+        meta["shipped"] = {name: ShippedPolicies(spec).spec_of(name).to_dict() for name in available_policies()}
+    return meta
+
+
+def _claim(out, claim: dict) -> Path:
+    """out/chunks, after recording ``claim`` in out/manifest.json or checking it against the one there."""
+    chunks_dir = Path(out) / "chunks"
+    chunks_dir.mkdir(parents=True, exist_ok=True)
+    manifest = Path(out) / "manifest.json"
+    if manifest.exists():
+        old = json.loads(manifest.read_text())
+        if old != claim:
+            raise ValueError(f"{out} holds another evaluation ({old}); choose another out")
+    else:
+        manifest.write_text(json.dumps(claim, indent=2))
+    return chunks_dir
 
 
 def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
              chunk: int = 250, seed: int = 0, label: str | None = None, progress: bool = True,
-             ray_address: str | None = None, safety: float | None = None,
-             safety_reach: float = 1.0, safety_lead: float = 0.0, safety_resolution: float = 0.0,
-             safety_yield: float = 0.0, safety_slide: float = 0.0, safety_yield_progress: float = 0.0,
-             safety_yield_distance: float = 0.05, homing: float = 0.0) -> EvaluationResult:
+             ray_address: str | None = None, spec: PlannerSpec | dict | None = None) -> EvaluationResult:
     """Runs ``planner`` ("policy", "birrt", "baseline", or an object with ``act(obs)``) on every
     task of ``tasks`` (a TaskSet or a task file / directory) and returns the result.
 
     ``policy`` is the policy for "policy" (an :class:`armada.Policy` or a path; default: the
-    shipped policies by team size, each sampled and filtered as its training record says; with
-    ``safety`` given, behind that filter instead of the recorded one). ``threads`` are C++ threads (env stepping, or BiRRT tasks in parallel).
-    With ``out``, chunks of ``chunk`` tasks are written to ``out/chunks`` as they finish, a rerun
-    skips the chunks already there (after checking that they belong to the same evaluation), and
-    the final result is saved to ``out``. With ``ray_address`` (not None: "" for Ray's default
-    cluster, or an address; see :mod:`armada.distributed`) the chunks run as Ray tasks of
-    ``threads`` CPUs each; the records are those of the local run (compute times aside). With
-    ``safety`` (m) the planner's actions pass through a :class:`armada.SafetyFilter` of that
-    clearance (:class:`armada.Shielded`; "policy" and "baseline" only), checking the fraction
-    ``safety_reach`` of each action (``SafetyFilter(reach=)``; 1: the commanded target), against
-    the neighbours where they are and, with ``safety_lead`` L > 0, where L of their latest steps
-    take them (``SafetyFilter(lead=)``), along the way at ``safety_resolution`` rad with > 0
-    (``SafetyFilter(resolution=)``; 0: the end only), and with ``safety_yield`` y > 0 an arm near a
-    stuck neighbour steps y rad away from it (``SafetyFilter(yield_step=)``), and with
-    ``safety_slide`` s > 0 an arm that every factor stops tries going round the obstacle (itself,
-    the ground or a neighbour)
-    (``SafetyFilter(slide=)``), and with ``safety_yield_progress`` p > 0 a neighbour less than p
-    (m) nearer its target since t-1 counts as stuck too (``SafetyFilter(yield_progress=)``), and
-    ``safety_yield_distance`` (m, 5 cm by default) is the separation within which yielding and
-    sliding look for a neighbour (``SafetyFilter(yield_distance=)``). With
-    ``homing`` r > 0 (a ``policy`` given), each arm within r (m) of its target takes the Jacobian
-    baseline's step instead of the policy's (:class:`armada.Homing`), before the filter. A policy
-    that samples its mixture components (``Policy.set_sampling``) is reseeded at each chunk's seed,
-    so that reruns, resumed chunks and Ray workers draw the same."""
+    shipped policies by team size, each run as the spec of its training record). ``spec`` (an
+    :class:`armada.PlannerSpec` or its dict) runs the planner as it says: sampling temperature,
+    homing, safety filter (:meth:`armada.PlannerSpec.build`; with the shipped policies, instead of
+    their recorded specs; ``PlannerSpec()``: the network alone, deterministic); None runs a given
+    policy or object as it is. ``threads`` are C++ threads (env stepping, or BiRRT tasks in
+    parallel). With ``out``, chunks of ``chunk`` tasks are written to ``out/chunks`` as they
+    finish, a rerun skips the chunks already there (after checking that they belong to the same
+    evaluation), and the final result is saved to ``out``. With ``ray_address`` (not None: "" for
+    Ray's default cluster, or an address; see :mod:`armada.distributed`) the chunks run as Ray
+    tasks of ``threads`` CPUs each, the planner rebuilt there from its name, policy and spec; the
+    records are those of the local run (compute times aside). A policy that samples its mixture
+    components is reseeded at each chunk's seed, so that reruns, resumed chunks and Ray workers
+    draw the same."""
     if tasks is None:
         raise ValueError("expected a task set to evaluate")
     ts = _load_tasks(tasks)
@@ -358,51 +328,30 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         raise ValueError("the task set is empty")
     if chunk < 1 or threads < 1 or num_envs < 1:
         raise ValueError("expected chunk, threads and num_envs >= 1")
-    spec = _safety_spec(safety, safety_reach, safety_lead, safety_resolution, safety_yield, safety_slide,
-                        safety_yield_progress, safety_yield_distance)
-    if not (np.isfinite(homing) and homing >= 0):
-        raise ValueError(f"expected homing >= 0 m, got {homing}")
-    if homing > 0 and (planner != "policy" or policy is None):
-        raise ValueError("homing takes the policy planner and a policy (the shipped policies home as their "
-                         "training record says)")
-    runner, default_label = _make_planner(planner, policy, ts.dynamic, seed, spec is not None)
-    temperature = runner.temperature if isinstance(runner, _core.Policy) else 0.0
-    if temperature > 0:
-        default_label = f"{default_label}, sampled at T {temperature:g}"
-    if homing > 0:
-        default_label = f"{default_label}, homing within {homing * 100:g} cm"
-    policy_runner = runner
-    runner = _shielded(_homing(runner, homing), planner, spec)
-    if spec is not None:
-        default_label += _safety_label(spec)
+    if spec is not None and not isinstance(spec, PlannerSpec):
+        spec = PlannerSpec.from_dict(spec)
+    runner, default_label, spec = _make_planner(planner, policy, spec, ts.dynamic, seed)
     label = label or default_label
-    meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
-            if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
-    if temperature > 0:  # absent when deterministic, so earlier evaluations' manifests still match
-        meta["temperature"] = float(temperature)
-    if homing > 0:  # absent when off, likewise
-        meta["homing"] = float(homing)
-    if planner == "policy" and policy is None:  # how the shipped policies run, so a rerun with others is refused
-        from .pretrained import available_policies, pretrained_settings
-        meta["shipped"] = {name: pretrained_settings(name) for name in available_policies()}
-    if spec is not None:
-        meta["safety"] = spec["clearance"]
-        for k, default in SAFETY_DEFAULTS.items():
-            if spec[k] != default:  # absent at the default, so earlier evaluations' manifests still match
-                meta[f"safety_{k}"] = spec[k]
+    meta = _manifest(planner, tasks, ts, spec, seed, shipped=planner == "policy" and policy is None)
     chunks_dir = None
     if out is not None:
-        chunks_dir = Path(out) / "chunks"
-        chunks_dir.mkdir(parents=True, exist_ok=True)
-        manifest = Path(out) / "manifest.json"
-        claim = {**meta, "label": label, "chunk": int(chunk), "dynamic": ts.dynamic,
-                 "difficulty_sum": float(ts.difficulty.sum())}
-        if manifest.exists():
-            old = json.loads(manifest.read_text())
-            if old != claim:
-                raise ValueError(f"{out} holds another evaluation ({old}); choose another out")
-        else:
-            manifest.write_text(json.dumps(claim, indent=2))
+        chunks_dir = _claim(out, {**meta, "label": label, "chunk": int(chunk), "dynamic": ts.dynamic,
+                                  "difficulty_sum": float(ts.difficulty.sum())})
+    parts = _run_chunks(planner, runner, ts, chunks_dir, chunk, threads, num_envs, seed, label, progress,
+                        ray_address, policy, spec)
+    records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    records.update(task_index=np.arange(len(ts)), num_arms=ts.arm_counts.astype(np.int64), difficulty=ts.difficulty,
+                   speed=ts.speed)
+    result = EvaluationResult(records, label, ts.dynamic, meta)
+    if out is not None:
+        result.save(out)
+    return result
+
+
+def _run_chunks(planner, runner, ts: TaskSet, chunks_dir, chunk: int, threads: int, num_envs: int, seed: int,
+                label: str, progress: bool, ray_address, policy, spec: PlannerSpec | None) -> list:
+    """Every chunk's outcomes, in order: read from ``chunks_dir`` where written, else run (here or
+    on Ray) and written there."""
     bar = None
     if progress:
         from tqdm import tqdm
@@ -438,25 +387,21 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     else:
         if not isinstance(planner, str):
             raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
-        # The policy travels as its arrays (a path may not exist on the workers' machines); runner
-        # is the policy _make_planner loaded or was given.
-        base = policy_runner
-        arrays = base.arrays() if planner == "policy" and policy is not None else None
-        if arrays is not None and base.temperature > 0:
-            arrays["temperature"] = base.temperature  # a runtime setting, not in the arrays
-        if arrays is not None and homing > 0:
-            arrays["homing"] = float(homing)
+        # The policy travels as its arrays (a path may not exist on the workers' machines), its
+        # sampling, homing and filter as the spec.
+        arrays = _policy_arrays(policy) if planner == "policy" and policy is not None else None
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
-                   shared=[(0, planner), (1, arrays), (2, ts), (3, seed), (4, spec)])
+                   shared=[(0, planner), (1, arrays), (2, ts), (3, seed), (4, None if spec is None else spec.to_dict())])
     if bar is not None:
         bar.close()
-    records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    records.update(task_index=np.arange(len(ts)), num_arms=ts.arm_counts.astype(np.int64), difficulty=ts.difficulty,
-                   speed=ts.speed)
-    result = EvaluationResult(records, label, ts.dynamic, meta)
-    if out is not None:
-        result.save(out)
-    return result
+    return parts
+
+
+def _policy_arrays(policy) -> dict:
+    """The arrays of ``policy`` (an :class:`armada.Policy` or a path to one), for a Ray worker."""
+    if isinstance(policy, (str, os.PathLike)):
+        policy = _core.Policy.load(str(policy))
+    return policy.arrays()
 
 
 def report(results, out, title: str = "armada evaluation") -> Path:

@@ -1,11 +1,11 @@
 """The policies shipped with armada (python/armada/policies/, inside the wheel).
 
 Each shipped policy is an ARMADAPL file (:meth:`armada.Policy.load`) with a JSON sidecar that
-records how it was trained (preset, run, budget), what it reached, and how it is meant to run (its
-"planner" entry, :func:`pretrained_settings`): the temperature at which each arm samples its
-mixture component, the radius within which an arm homes on its target (:class:`armada.Homing`),
-and the safety filter its actions pass through. :func:`pretrained_planner`
-gives a shipped policy run that way (what ``armada evaluate`` and ``armada demo`` run by default);
+records how it was trained (preset, run, budget), what it reached, and how it is meant to run:
+its "planner" entry, an :class:`armada.PlannerSpec` (:func:`pretrained_spec`: the temperature at
+which each arm samples its mixture component, the radius within which an arm homes on its target,
+and the safety filter its actions pass through). :func:`pretrained_planner` gives a shipped policy
+run that way (what ``armada evaluate`` and ``armada demo`` run by default);
 :func:`pretrained_policy` gives the network alone, sampling as recorded.
 """
 
@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 from . import _core
+from .planner import PlannerSpec
 
 POLICY_DIR = Path(__file__).resolve().parent / "policies"
 DEFAULT = "ur5"
@@ -56,64 +57,46 @@ def _resolve(name: str | None, num_arms: int | None) -> str:
     return name
 
 
+def pretrained_spec(name: str = DEFAULT) -> PlannerSpec:
+    """How a shipped policy is meant to run: the :class:`armada.PlannerSpec` its training record
+    stores as "planner" (sampling temperature, homing radius, safety filter); the empty spec (the
+    network alone, deterministic) where the record names none."""
+    return PlannerSpec.from_dict(pretrained_info(name).get("planner"))
+
+
 def pretrained_policy(name: str | None = None, num_arms: int | None = None, seed: int = 0) -> "_core.Policy":
     """A shipped policy, loaded for Eigen inference (no libtorch): ``name``, or the one trained
     for teams nearest ``num_arms`` (see :func:`policy_for_arms`), or DEFAULT. A mixture head samples
-    its components at the temperature its record gives (:func:`pretrained_settings`;
-    ``Policy.set_sampling(T, seed)``); ``set_sampling(0)`` makes it deterministic. The network
-    alone: :func:`pretrained_planner` adds the safety filter it was evaluated behind."""
+    its components at the temperature of its spec (:func:`pretrained_spec`; ``Policy.set_sampling(T,
+    seed)``); ``set_sampling(0)`` makes it deterministic. The network alone: :func:`pretrained_planner`
+    adds the homing and the safety filter of its spec."""
     name = _resolve(name, num_arms)
-    policy = _core.Policy.load(str(pretrained_path(name)))
-    temperature = float(pretrained_settings(name).get("temperature", 0.0))
-    if temperature > 0:
-        policy.set_sampling(temperature, int(seed))
-    return policy
+    spec = PlannerSpec(temperature=pretrained_spec(name).temperature)
+    return spec.build(_core.Policy.load(str(pretrained_path(name))), seed=seed)
 
 
-def sampled_policy(path: str | None = None, temperature: float = 0.0) -> "_core.Policy":
-    """The policy in the file ``path`` (None: the DEFAULT shipped network), a mixture head set to
-    draw its components at ``temperature`` (0: the likeliest, deterministic, whatever a shipped
-    record says); ValueError for a temperature > 0 with a single-Gaussian head, which has no
-    components to draw."""
-    policy = pretrained_policy() if path is None else _core.Policy.load(str(path))
-    if temperature > 0 and policy.components < 2:
-        raise ValueError(f"--temperature samples a mixture head's components; {path or DEFAULT} has one Gaussian")
-    if policy.components > 1:
-        policy.set_sampling(temperature, 0)
-    return policy
+def load_planner(path=None, spec: PlannerSpec | None = None, seed: int = 0):
+    """The policy in the file ``path`` run as ``spec`` (:meth:`armada.PlannerSpec.build`, from
+    ``seed``). ``path`` None: the DEFAULT shipped network, run as its record says where ``spec`` is
+    None; a file with ``spec`` None: the network alone as it is (deterministic)."""
+    if path is None:
+        return pretrained_planner(DEFAULT, seed=seed, spec=spec)
+    policy = _core.Policy.load(str(path))
+    return policy if spec is None else spec.build(policy, seed=seed)
 
 
-def pretrained_settings(name: str = DEFAULT) -> dict:
-    """How a shipped policy is meant to run: its training record's "planner" entry, with
-    ``temperature`` (its mixture components sampled at T; 0 or absent: the likeliest),
-    ``homing`` (m: an arm nearer its target takes the Jacobian baseline's step, :class:`armada.Homing`;
-    0 or absent: never) and ``safety`` (the :class:`armada.SafetyFilter` arguments its actions pass
-    through; absent: no filter). {} where the record says none of them."""
-    settings = pretrained_info(name).get("planner", {})
-    safety = settings.get("safety")
-    if safety is not None and "clearance" not in safety:
-        raise ValueError(f"the training record of {name!r} gives a safety filter without its clearance")
-    return settings
-
-
-def pretrained_planner(name: str | None = None, num_arms: int | None = None, seed: int = 0):
-    """A shipped policy as it is evaluated and demonstrated: :func:`pretrained_policy` (sampling
-    as recorded, from ``seed``), its arms homing within the record's radius
-    (:class:`armada.Homing`), behind the safety filter its record names (:class:`armada.Shielded`);
-    each part only where the record names it. ``act(obs)`` takes VecEnv, MultiArmEnv or
-    PettingZoo observations like :meth:`armada.Policy.act`; :func:`sampling_policy` finds the
-    policy inside."""
+def pretrained_planner(name: str | None = None, num_arms: int | None = None, seed: int = 0,
+                       spec: PlannerSpec | None = None):
+    """A shipped policy as it is evaluated and demonstrated: its network run as the spec of its
+    record (:func:`pretrained_spec`; ``spec`` replaces it), sampling from ``seed``: each arm homing
+    near its target (:class:`armada.Homing`), behind the safety filter (:class:`armada.Shielded`);
+    each part only where the spec names it. ``act(obs)`` takes VecEnv, MultiArmEnv or PettingZoo
+    observations like :meth:`armada.Policy.act`; :func:`sampling_policy` finds the policy inside."""
     name = _resolve(name, num_arms)
-    planner = pretrained_policy(name, seed=seed)
-    settings = pretrained_settings(name)
-    if settings.get("homing", 0) > 0:
-        from .baselines import Homing
-        planner = Homing(planner, settings["homing"])
-    if settings.get("safety") is not None:
-        from .safety import SafetyFilter, Shielded
-        planner = Shielded(planner, SafetyFilter(**settings["safety"]))
+    spec = pretrained_spec(name) if spec is None else spec
+    planner = spec.build(_core.Policy.load(str(pretrained_path(name))), seed=seed)
     if not isinstance(planner, _core.Policy):
-        planner.label = f"{name}{describe_settings(name)}"
+        planner.label = f"{name}{spec.label()}"
     return planner
 
 
@@ -133,23 +116,6 @@ def sampling_policy(planner) -> "_core.Policy":
     return policy
 
 
-def describe_settings(name: str = DEFAULT, safety: bool = True) -> str:
-    """", sampled at T 2, homing within 5 cm + safety filter (1 cm, lead 2, ...)": a shipped
-    policy's settings, for labels ("" for a deterministic, unfiltered one; with safety False,
-    without the filter)."""
-    settings = pretrained_settings(name)
-    out = ""
-    if settings.get("temperature", 0) > 0:
-        out += f", sampled at T {settings['temperature']:g}"
-    if settings.get("homing", 0) > 0:
-        out += f", homing within {settings['homing'] * 100:g} cm"
-    options = settings.get("safety") if safety else None
-    if options is not None:
-        extra = "".join(f", {k.replace('_step', '')} {v:g}" for k, v in options.items() if k != "clearance")
-        out += f" + safety filter ({options['clearance'] * 100:g} cm{extra})"
-    return out
-
-
 def pretrained_info(name: str = DEFAULT) -> dict:
     """The training record of a shipped policy (its JSON sidecar), or {} when it has none."""
     sidecar = pretrained_path(name).with_suffix(".json")
@@ -158,27 +124,30 @@ def pretrained_info(name: str = DEFAULT) -> dict:
 
 class ShippedPolicies:
     """The shipped policies as one planner: each env's team is driven by the policy trained for
-    the nearest team size (:func:`policy_for_arms`), run as its record says
-    (:func:`pretrained_planner`: sampling at its temperature, behind its safety filter). ``act``
-    takes VecEnv observations (E, A, S, 107) or a MultiArmEnv observation (A, S, 107) like
+    the nearest team size (:func:`policy_for_arms`), run as its spec says (:func:`pretrained_planner`).
+    ``act`` takes VecEnv observations (E, A, S, 107) or a MultiArmEnv observation (A, S, 107) like
     :meth:`armada.Policy.act`.
 
     Args:
-        safety: False leaves out the recorded safety filters (to put the policies behind another
-            one, as ``evaluate(safety=...)`` does); sampling and homing stay as recorded.
+        spec: a :class:`armada.PlannerSpec` that every shipped policy runs as instead of its
+            record's (``evaluate(spec=...)`` with the shipped policies); None: each its own.
         seed: the first seed of the sampling streams (see :meth:`reseed`).
     """
 
-    def __init__(self, safety: bool = True, seed: int = 0):
-        self.safety = bool(safety)
+    def __init__(self, spec: PlannerSpec | None = None, seed: int = 0):
+        self.spec = spec
         self.seed = int(seed)
         self._by_name: dict = {}
         self._by_arms: dict = {}
         names = sorted({policy_for_arms(n) for n in range(1, 11)})
-        settings = "; ".join(f"{n}{describe_settings(n, safety=self.safety)}" for n in names)
+        settings = "; ".join(f"{n}{self.spec_of(n).label()}" for n in names)
         self.label = f"policy (shipped {settings})"
         """The evaluation label: the policies each team size gets from :func:`policy_for_arms`
-        for 1-10 arms (today ``ur5`` for every size), with their settings."""
+        for 1-10 arms (today ``ur5`` for every size), with their specs."""
+
+    def spec_of(self, name: str) -> PlannerSpec:
+        """The spec the shipped policy ``name`` runs as here."""
+        return pretrained_spec(name) if self.spec is None else self.spec
 
     def _name(self, num_arms: int) -> str:
         # Resolved once per team size: act() runs every step, the training records are files.
@@ -188,10 +157,7 @@ class ShippedPolicies:
 
     def _planner(self, name: str):
         if name not in self._by_name:
-            planner = pretrained_planner(name, seed=self.seed)
-            if not self.safety and pretrained_settings(name).get("safety") is not None:
-                planner = planner.planner  # the filter's input: the sampled, homing policy
-            self._by_name[name] = planner
+            self._by_name[name] = pretrained_planner(name, seed=self.seed, spec=self.spec)
         return self._by_name[name]
 
     def reseed(self, seed: int) -> None:

@@ -29,6 +29,7 @@ import time
 import numpy as np
 
 from . import _core
+from .baselines import Homing
 from .envs import VecEnv, load_env_config
 
 #: Times in a row one worker may be replaced before the run gives up on it.
@@ -95,7 +96,9 @@ class RolloutWorker:
             if state.get("level") is not None and self.env.curriculum_level is not None:
                 self.env.core.set_curriculum_level(int(state["level"]))
         self.policy = None
-        self.safety = c.safety_filter()  # None without one
+        # The planner's homing and filter are part of the env (TrainConfig.planner).
+        self.homing = Homing(None, c.planner.homing) if c.planner.homing > 0 else None
+        self.safety = c.planner.safety_filter()  # None without one
         self._timings: dict = {}
         self._obs, _ = self.env.reset(seed=int(env_seed))
         self._fresh = np.zeros(c.num_envs, bool)
@@ -184,12 +187,14 @@ class RolloutWorker:
         actions = self._act(obs)
         self._time("act", t)
         t = time.perf_counter()
-        if self.safety is not None:  # part of the env: the buffer keeps the actions before it
-            applied, _ = self.safety.filter(obs, actions)
+        applied = actions  # the homing and the filter are part of the env: the buffer keeps the actions before them
+        if self.homing is not None:
+            applied = self.homing.apply(obs, applied)
+        if self.safety is not None:
+            applied, _ = self.safety.filter(obs, applied)
+        if self.homing is not None or self.safety is not None:
             self._time("safety", t)
             t = time.perf_counter()
-        else:
-            applied = actions
         next_obs, _, term, trunc, info = env.step(applied)
         self._time("env", t)
         # NEXT_STEP autoreset: an env that finished last step has just been reset, so its

@@ -7,8 +7,10 @@ the clearance (the arm is already that close) the first one free of contact is t
 none is, the arm holds still. It needs no communication: an arm's sequence already holds its
 neighbours' joints and base poses.
 
-    shielded = armada.Shielded(armada.pretrained_policy())     # any object with act(obs)
-    armada.evaluate(shielded, tasks)                          # or armada evaluate --safety 0.01
+    shielded = armada.Shielded(armada.pretrained_policy(), 0.01)   # any object with act(obs)
+    armada.evaluate(shielded, tasks)            # or armada evaluate --spec none --safety-clearance 0.01
+
+A planner's filter is one part of its spec (:class:`armada.PlannerSpec`).
 """
 
 from __future__ import annotations
@@ -20,61 +22,40 @@ from . import _core
 
 class SafetyFilter:
     """Scales each arm's action down where it would bring the arm within ``clearance`` (m) of a
-    neighbour, or into contact with itself, a neighbour or the ground.
+    neighbour, or into contact with itself, a neighbour or the ground; with its team options it
+    also yields to stuck neighbours and slides round obstacles.
+
+    Its options are :class:`armada._core.SafetyFilterOptions`; their names and meanings are listed
+    once, in C++ (``SafetyFilterOptions.fields()``, ``help(armada._core.SafetyFilterOptions)``).
 
     Args:
-        clearance: separation (m) kept from neighbours at their current joints; 0 checks contact only.
-        scales: factors tried in order, each in (0, 1], decreasing; an arm whose every factor fails holds still.
-        backend: collision backend of the checks ("native": the exact geometry).
-        reach: fraction of the scaled action whose configuration is checked, in (0, 1]: 1 (the
-            default) checks the commanded joint target, about 0.215 where the env's step takes the arm.
-        lead: steps of each neighbour's latest motion to extrapolate, >= 0: with ``lead`` L > 0 the
-            action must also keep clear of the neighbours at q(t) + L (q(t) - q(t-1)), where they are
-            headed (falling back to their current joints alone where no factor passes both); 0 (the
-            default): their current joints only.
-        resolution: spacing (rad) of the checks along the way, >= 0: with r > 0 the configurations
-            between the arm's joints and the checked one are checked too, at most r apart in every
-            joint (the env's step moves the arm along that segment); 0 (the default): the end only.
-        yield_step: yielding (rad, >= 0; 0, the default: off): an arm within ``yield_distance`` (m)
-            of a stuck neighbour (its joints stopped since t-1, its end effector ``yield_tolerance``
-            (m) or more from its target and farther from it than the arm's own) replaces its action
-            by a step this large (in its largest joint) up the gradient of their separation, then
-            filters that step. Of two arms only the one nearer its target yields, from its own
-            observation alone, so deadlocks where each arm waits on another can clear. A neighbour
-            counts as stopped when none of its joints moved more than ``yield_stopped`` (rad) since
-            t-1 (``float("inf")``: every neighbour short of its target, moving or not).
-        slide: sliding (>= 0; 0, the default: off): an arm whose own action every factor stops
-            tries once more with the action's part toward the obstacle removed and a push away of
-            ``slide`` times its largest joint step, both along the gradient of the separation from
-            it. The obstacle is the arm itself and the ground where the action's way meets them,
-            else its nearest neighbour within ``yield_distance``. That action is filtered like any,
-            so that the arm goes round the obstacle instead of holding still. ``core.slides``
-            counts them.
-        yield_progress: with yielding, a moving neighbour that came less than this (m) nearer its
-            target since t-1 counts as stuck too (>= 0; 0, the default: stopped neighbours only),
-            so that an arm that slides or wanders round a blocked spot without arriving is made
-            way for.
+        options: a ``SafetyFilterOptions``, a dict of some of its options, or a clearance (m);
+            None: the defaults.
+        **changes: options by name, over ``options`` (``SafetyFilter(0.01, lead=2.0)``).
+
+    ValueError names an unknown option or the first out of range.
     """
 
-    def __init__(self, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), backend: str = "native",
-                 reach: float = 1.0, lead: float = 0.0,
-                 resolution: float = 0.0, yield_step: float = 0.0, yield_distance: float = 0.05,
-                 yield_tolerance: float = 0.02, yield_stopped: float = 1e-3, slide: float = 0.0,
-                 yield_progress: float = 0.0):
-        self.options = _core.SafetyFilterOptions()
-        self.options.clearance = float(clearance)
-        self.options.scales = [float(s) for s in scales]
-        self.options.reach = float(reach)
-        self.options.lead = float(lead)
-        self.options.resolution = float(resolution)
-        self.options.yield_step = float(yield_step)
-        self.options.yield_distance = float(yield_distance)
-        self.options.yield_tolerance = float(yield_tolerance)
-        self.options.yield_stopped = float(yield_stopped)
-        self.options.yield_progress = float(yield_progress)
-        self.options.slide = float(slide)
-        self.options.backend = str(backend)
-        self.core = _core.SafetyFilter(self.options)  # ValueError for bad options or an unknown backend
+    def __init__(self, options=None, **changes):
+        if isinstance(options, _core.SafetyFilterOptions):
+            data = options.to_dict()
+        elif isinstance(options, dict):
+            data = dict(options)
+        elif options is None:
+            data = {}
+        else:
+            data = {"clearance": float(options)}
+        self.options = _core.SafetyFilterOptions.from_dict({**data, **changes})
+        self.core = _core.SafetyFilter(self.options)  # ValueError for an unknown backend
+
+    @staticmethod
+    def describe(options) -> str:
+        """" + safety filter (1 cm, lead 2, ...)": the clearance, and the options off their
+        defaults named as their fields (the one label rule of every planner)."""
+        data = options.to_dict()
+        defaults = _core.SafetyFilterOptions.defaults()
+        extra = "".join(f", {k} {_shown(v)}" for k, v in data.items() if k != "clearance" and v != defaults[k])
+        return f" + safety filter ({data['clearance'] * 100:g} cm{extra})"
 
     def filter(self, observation: dict, actions) -> tuple[np.ndarray, np.ndarray]:
         """(filtered actions (..., 6), applied factors (...)) for observations {"sequence": (..., S,
@@ -89,6 +70,12 @@ class SafetyFilter:
         return self.core.filter(seq, length, actions)
 
 
+def _shown(value) -> str:
+    if isinstance(value, list):
+        return "/".join(f"{x:g}" for x in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 class Shielded:
     """A planner whose actions pass through a :class:`SafetyFilter`: ``act(obs)`` as the planner's,
     so it runs wherever that does (:func:`armada.evaluate`, :func:`armada.run_episodes`, envs).
@@ -96,7 +83,7 @@ class Shielded:
     Args:
         planner: an object with ``act(observation) -> actions`` (an :class:`armada.Policy`, the
             shipped policies, :class:`armada.JacobianBaseline`).
-        safety: a :class:`SafetyFilter`, or a clearance (m) for one with the default factors.
+        safety: a :class:`SafetyFilter`, or what makes one (its options, a dict of them, a clearance in m).
 
     ``arm_steps`` and ``scaled`` count the arm actions filtered and those scaled down (factor < 1).
     """
@@ -107,9 +94,8 @@ class Shielded:
         if not hasattr(planner, "act"):
             raise TypeError(f"expected a planner with act(observation), got {type(planner).__name__}")
         self.planner = planner
-        self.safety = safety if isinstance(safety, SafetyFilter) else SafetyFilter(clearance=float(safety))
-        self.label = f"{getattr(planner, 'label', type(planner).__name__)} + safety filter " \
-                     f"({self.safety.options.clearance * 100:g} cm)"
+        self.safety = safety if isinstance(safety, SafetyFilter) else SafetyFilter(safety)
+        self.label = getattr(planner, "label", type(planner).__name__) + SafetyFilter.describe(self.safety.options)
         self.arm_steps = 0
         self.scaled = 0
 

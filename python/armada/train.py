@@ -38,6 +38,7 @@ commit), and resuming from it rebuilds the buffers.
 
 from __future__ import annotations
 
+import copy
 import csv
 import dataclasses
 import json
@@ -59,10 +60,37 @@ import numpy as np
 from . import _core
 from .envs import VecEnv, load_env_config
 from .envs._common import config_dir
+from .planner import PlannerSpec
 
 _SAC_FIELDS = ("hidden", "actor_widths", "critic_widths", "critic_layer_norm", "actor_lr", "critic_lr", "gamma",
                "tau", "alpha", "min_variance", "max_variance", "bc_weight", "bc_normalize_q",
                "features", "components")
+
+
+#: The flat options that held the planner before ``TrainConfig.planner``: read from older
+#: configs (run directories, presets) into the spec; each safety_* one is the filter option named.
+_LEGACY_PLANNER = {"safety_lead": "lead", "safety_resolution": "resolution", "safety_yield": "yield_step",
+                   "safety_slide": "slide", "safety_yield_progress": "yield_progress"}
+
+
+def _legacy_planner(data: dict) -> dict:
+    """``data`` with the older flat planner options (``eval_temperature``, ``safety`` (the
+    clearance, 0: none) and :data:`_LEGACY_PLANNER`) moved into ``planner``."""
+    old = [k for k in ("eval_temperature", "safety", *_LEGACY_PLANNER) if k in data]
+    if not old:
+        return data
+    if "planner" in data:
+        raise ValueError(f"expected either planner or the older options {old}, not both")
+    spec = {"temperature": data.pop("eval_temperature", 0.0)}
+    clearance = float(data.pop("safety", 0.0))
+    options = {name: data.pop(key) for key, name in _LEGACY_PLANNER.items() if key in data}
+    if clearance > 0:
+        spec["safety"] = {"clearance": clearance, **options}
+    elif any(float(v) > 0 for v in options.values()):
+        raise ValueError(f"{sorted(k for k, v in _LEGACY_PLANNER.items() if v in options)} need the safety filter: "
+                         "set safety (its clearance, m) > 0 too")
+    data["planner"] = spec
+    return data
 
 
 @dataclass
@@ -96,9 +124,6 @@ class TrainConfig:
     Cloning then fits the demonstrations' likelihood, SAC takes the expectation of its loss over
     the components, and the rollouts draw a component before the Gaussian noise. Set
     ``min_variance`` to about 1e-4 with it: the likelihood of a 1e-8 variance is too sharp."""
-    eval_temperature: float = 0.0
-    """With a mixture head and > 0, the evaluations draw each arm's component at this temperature
-    (``Policy.set_sampling``); 0: the likeliest component, deterministic."""
     critic_widths: list = field(default_factory=lambda: [128, 64])
     """Critic hidden MLP widths."""
     critic_layer_norm: bool = False
@@ -156,27 +181,14 @@ class TrainConfig:
     the prefill, on failure, DAgger), a more canonical answer for the same start and goal."""
     expert_rewind: int = 40
     """Steps before a failed episode's end among which the "visited" start is drawn."""
-    safety: float = 0.0
-    """With > 0, a :class:`armada.SafetyFilter` of this clearance (m) is part of the env: the
-    rollouts' actions pass through it before the env steps, the replay buffer stores the actions
-    before it (so the critics learn what the filter does with them), and the evaluations run
-    behind it. The warm start's DAgger rounds run without it. 0: no filter."""
-    safety_lead: float = 0.0
-    """With safety > 0: the filter's ``lead`` (steps of each neighbour's latest motion it also keeps
-    clear of; :class:`armada.SafetyFilter`). 0: the neighbours' current joints only."""
-    safety_resolution: float = 0.0
-    """With safety > 0: the filter's ``resolution`` (rad between the checks along each action's
-    way). 0: the end only."""
-    safety_yield: float = 0.0
-    """With safety > 0: the filter's ``yield_step`` (rad; an arm near a stuck neighbour steps away
-    from it). 0: no yielding."""
-    safety_slide: float = 0.0
-    """With safety > 0: the filter's ``slide`` (an arm that every factor stops tries going round
-    the obstacle, itself, the ground or a neighbour, pushed away by this times its largest joint
-    step). 0: no sliding."""
-    safety_yield_progress: float = 0.0
-    """With safety_yield > 0: the filter's ``yield_progress`` (m; a moving neighbour that came less
-    than this nearer its target since t-1 counts as stuck too). 0: stopped neighbours only."""
+    planner: PlannerSpec = field(default_factory=PlannerSpec)
+    """How the policy runs as a planner (:class:`armada.PlannerSpec`: sampling temperature, homing,
+    safety filter; in YAML a mapping of its ``to_dict``). Its homing and filter are part of the
+    env: the rollouts' actions pass through them before the env steps and the replay buffer keeps
+    the actions before them (so the critics learn what they do with them); the evaluations run the
+    whole spec (sampled at its temperature: the rollouts explore with the actor's own noise). The
+    warm start's DAgger rounds run without it. Default: the empty spec (the network alone); the
+    shipped planner: ``planner: ur5`` (the spec of a shipped policy's record)."""
     expert_into: str = "auto"
     """Where the demonstrations planned on failure during SAC go: "replay" (the replay buffer, the
     paper's semantics, also beside a warm-start demonstration buffer), "demonstrations" (the
@@ -246,6 +258,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, data: dict) -> "TrainConfig":
         """A config from a dict of options; unknown keys raise ValueError naming them."""
+        data = _legacy_planner(dict(data))
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
@@ -258,6 +271,11 @@ class TrainConfig:
     def _typed(cls, name: str, value):
         """``value`` as the option's type: numbers from numeric strings (YAML 1.1 reads ``1e-4``
         as a string), ints as floats; ValueError naming the option otherwise."""
+        if name == "planner":  # a spec, its dict, or a shipped policy's name (its recorded spec)
+            if isinstance(value, str):
+                from .pretrained import pretrained_spec
+                return pretrained_spec(value)
+            return PlannerSpec.from_dict(value)
         default = next(f for f in dataclasses.fields(cls) if f.name == name)
         kind = type(default.default_factory() if default.default is dataclasses.MISSING else default.default)
         if kind is float and not isinstance(value, bool):
@@ -281,8 +299,9 @@ class TrainConfig:
         return TrainConfig.from_dict({**self.to_dict(), **changes})
 
     def to_dict(self) -> dict:
-        """The options as plain data."""
-        return dataclasses.asdict(self)
+        """The options as plain data (``planner`` as :meth:`armada.PlannerSpec.to_dict`)."""
+        return {f.name: (getattr(self, f.name).to_dict() if f.name == "planner" else copy.deepcopy(getattr(self, f.name)))
+                for f in dataclasses.fields(self)}
 
     def validate(self) -> None:
         """Raises ValueError naming the first option out of range."""
@@ -308,14 +327,8 @@ class TrainConfig:
             raise ValueError(f"expected expert_attempts >= 1, got {self.expert_attempts}")
         if not (math.isfinite(self.expert_clearance) and self.expert_clearance >= 0):
             raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
-        if not (math.isfinite(self.safety) and self.safety >= 0):
-            raise ValueError(f"expected safety >= 0 m, got {self.safety}")
-        for name in ("safety_lead", "safety_resolution", "safety_yield", "safety_slide", "safety_yield_progress"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"expected {name} >= 0, got {value}")
-            if value > 0 and self.safety == 0:
-                raise ValueError(f"{name} needs the safety filter: set safety (its clearance, m) > 0 too")
+        if not isinstance(self.planner, PlannerSpec):
+            raise ValueError(f"expected planner to be a PlannerSpec, got {type(self.planner).__name__}")
         if self.bc_lr < 0:
             raise ValueError(f"expected bc_lr >= 0, got {self.bc_lr}")
         if self.mode not in ("static", "dynamic"):
@@ -338,8 +351,8 @@ class TrainConfig:
             raise ValueError(f"expected the last actor width 12 (6 means, 6 variances), got {self.actor_widths[-1]}")
         if not 1 <= int(self.components) <= 64:
             raise ValueError(f"expected components in [1, 64], got {self.components}")
-        if self.eval_temperature < 0 or (self.eval_temperature > 0 and self.components < 2):
-            raise ValueError("eval_temperature must be >= 0, and > 0 only with a mixture head (components > 1)")
+        if self.planner.temperature > 0 and self.components < 2:
+            raise ValueError("a planner temperature > 0 samples a mixture head's components: set components > 1")
         for name in ("actor_lr", "critic_lr", "tau", "gamma"):
             if not 0 < float(getattr(self, name)) <= 1:
                 raise ValueError(f"expected {name} in (0, 1], got {getattr(self, name)}")
@@ -349,16 +362,6 @@ class TrainConfig:
             raise ValueError(f"unknown input features {unknown}; expected some of {INPUT_FEATURES}")
         if self.alpha < 0 or self.bc_weight < 0 or self.time_limit < 0:
             raise ValueError("expected alpha, bc_weight and time_limit >= 0")
-
-    def safety_filter(self):
-        """The :class:`armada.SafetyFilter` of the options safety, safety_lead, safety_resolution,
-        safety_yield, safety_slide and safety_yield_progress, or None without one (safety 0)."""
-        if self.safety <= 0:
-            return None
-        from .safety import SafetyFilter
-        return SafetyFilter(self.safety, lead=self.safety_lead, resolution=self.safety_resolution,
-                            yield_step=self.safety_yield, slide=self.safety_slide,
-                            yield_progress=self.safety_yield_progress)
 
     def sac_options(self):
         """The learner's options (armada._learn.SacOptions)."""
@@ -487,7 +490,7 @@ class Trainer:
                           max_arms=int(c.arms[1]), threads=c.env_threads)
         self.expert_config = load_env_config(c.env)
         self.eval_tasks = None
-        self.eval_safety = None  # the evaluations' safety filter (config safety), kept with its checkers
+        self.eval_safety = None  # the evaluations' safety filter (config planner), kept with its checkers
         self._timing = False  # inside a _timed block
         self.state = {"updates": 0, "bc_steps": 0, "dagger_rounds": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
                       "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
@@ -776,15 +779,12 @@ class Trainer:
         c = self.config
         if self.eval_tasks is None:
             self.eval_tasks = generate_tasks(c.eval_tasks, arms=tuple(c.arms), mode=c.mode, seed=_EVAL_SEED)
-        policy = self.policy
-        if c.eval_temperature > 0:  # a copy, so that the rollouts' and DAgger's policy stays deterministic
-            policy = _core.Policy.from_arrays(policy.arrays())
-            policy.set_sampling(c.eval_temperature, _EVAL_SEED)
-        if c.safety > 0:
-            from .safety import Shielded
-            if self.eval_safety is None:  # the held-out teams' checkers are built once, not every evaluation
-                self.eval_safety = c.safety_filter()
-            policy = Shielded(policy, self.eval_safety)
+        # A copy, so that the rollouts' and DAgger's policy keeps its own sampling; the held-out
+        # teams' filter checkers are built once, not every evaluation.
+        policy = _core.Policy.from_arrays(self.policy.arrays())
+        if self.eval_safety is None:
+            self.eval_safety = c.planner.safety_filter()
+        policy = c.planner.build(policy, seed=_EVAL_SEED, safety_filter=self.eval_safety)
         result = run_episodes(policy, self.eval_tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
                               threads=c.env_threads)
         out = {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
@@ -1007,7 +1007,7 @@ class _StopOnSignal:
 
 
 #: Where a run's wall time goes (state["profile"], seconds summed over resumes): gradient updates,
-#: batch sampling, the policy's exploratory actions, the safety filter (config safety), env steps,
+#: batch sampling, the policy's exploratory actions, the planner's homing and safety filter (config planner), env steps,
 #: replay insertion, expert planning and execution (on failure and the prefill), DAgger rounds,
 #: held-out evaluations, checkpoints and policy synchronisation; the rest of the wall time is the
 #: Python loop itself.

@@ -7,6 +7,9 @@
 #include <initializer_list>
 #include <limits>
 #include <random>
+#include <string>
+#include <type_traits>
+#include <vector>
 
 #include "armada/collision/collision_checker.hpp"
 #include "armada/env/multi_arm_env.hpp"
@@ -78,6 +81,19 @@ void expect_refused(double SafetyFilterOptions::*field, std::initializer_list<do
 struct FilterCase {
   double reach, lead, resolution;
 };
+
+// "reach_0p43_lead_3_resolution_0p05": the case's options, readable in the test's name.
+std::string case_name(const ::testing::TestParamInfo<FilterCase>& info) {
+  const auto number = [](double x) {
+    std::string s = std::to_string(x);
+    s.erase(s.find_last_not_of('0') + 1);
+    if (!s.empty() && s.back() == '.') s.pop_back();
+    std::replace(s.begin(), s.end(), '.', 'p');
+    return s;
+  };
+  const FilterCase& c = info.param;
+  return "reach_" + number(c.reach) + "_lead_" + number(c.lead) + "_resolution_" + number(c.resolution);
+}
 
 class SafetyFilterCases : public ::testing::TestWithParam<FilterCase> {};
 
@@ -156,7 +172,34 @@ TEST_P(SafetyFilterCases, AppliesTheFirstFactorTheWorldFrameCheckPasses) {
 INSTANTIATE_TEST_SUITE_P(ReachLeadResolution, SafetyFilterCases,
                          ::testing::Values(FilterCase{1.0, 0.0, 0.0}, FilterCase{0.43, 0.0, 0.0},
                                            FilterCase{1.0, 3.0, 0.0}, FilterCase{1.0, 0.0, 0.05},
-                                           FilterCase{0.5, 4.0, 0.05}));
+                                           FilterCase{0.5, 4.0, 0.05}),
+                         case_name);
+
+TEST(SafetyFilterOptions, ListsEveryOptionOnceWithItsMeaning) {
+  std::vector<std::string> names;
+  SafetyFilterOptions options;
+  SafetyFilterOptions::visit_fields([&](const char* name, auto member, const char* description) {
+    EXPECT_EQ(std::count(names.begin(), names.end(), name), 0) << name;
+    names.emplace_back(name);
+    EXPECT_GT(std::string(description).size(), 20u) << name;
+    // Each entry names its own member: changing it through the pointer makes the options differ.
+    SafetyFilterOptions changed = options;
+    using T = std::decay_t<decltype(changed.*member)>;
+    if constexpr (std::is_same_v<T, double>) {
+      changed.*member += 1.0;
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      changed.*member += "x";
+    } else {
+      changed.*member = {0.5};
+    }
+    EXPECT_NE(changed, options) << name;
+  });
+  EXPECT_EQ(names.size(), 12u);
+  EXPECT_EQ(names.front(), "clearance");
+  EXPECT_EQ(SafetyFilterOptions{}, SafetyFilterOptions{});
+  // Every field is listed: a struct holding only the listed fields is as large as the options.
+  EXPECT_EQ(sizeof(SafetyFilterOptions), 10 * sizeof(double) + sizeof(std::vector<double>) + sizeof(std::string));
+}
 
 TEST(SafetyFilter, KeepsASafeActionAndStopsOneIntoANeighbour) {
   // Two arms 0.8 m apart at home; some joint step of arm 0 swings it into arm 1.

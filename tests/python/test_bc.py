@@ -316,12 +316,16 @@ def test_team_filter_script_runs_and_records_its_options(tmp_path):
     mod.main(["--smoke", "--out", str(out)])
     row = json.loads(out.read_text())
     assert row["tasks"] == 8 and abs(row["success"] + row["collided"] + row["timed_out"] - 1.0) < 1e-9
-    assert row["lead"] == 2.0 and row["resolution"] == 0.05 and row["yield_step"] == 1.0
+    assert row["spec"] == armada.pretrained_spec().replace(temperature=0.0).to_dict()  # the shipped filter
     assert row["yields"] > 0  # these two-arm tasks make arms yield
-    assert row["homing"] == 0.05 and row["yield_progress"] == 0.005 and row["slide"] == 0.5
+    # Flags change the spec field by field.
+    mod.main(["--smoke", "--safety-lead", "0", "--homing", "0", "--out", str(out)])
+    row = json.loads(out.read_text().splitlines()[-1])
+    assert row["spec"]["safety"]["lead"] == 0.0 and row["spec"]["homing"] == 0.0
+    assert row["spec"]["safety"]["slide"] == 0.5
     gaussian = tmp_path / "gaussian.armadapl"
     armada.Policy.random(hidden=16).save(str(gaussian))
-    with pytest.raises(ValueError, match="one Gaussian"):
+    with pytest.raises(ValueError, match="mixture"):
         mod.main(["--policy", str(gaussian), "--arms", "1", "--tasks", "1", "--temperature", "1"])
 
 
@@ -329,12 +333,12 @@ def test_trace_timeouts_script_describes_the_short_arms(tmp_path):
     import json
     mod = _script("trace_timeouts")
     out = tmp_path / "rows.jsonl"
-    mod.main(["--smoke", "--temperature", "2", "--homing", "0.05", "--yield-step", "1", "--slide", "0.5",
-              "--out", str(out)])
+    mod.main(["--smoke", "--spec", "ur5", "--safety-yield-distance", "0.05", "--out", str(out)])
     row = json.loads(out.read_text())
     # 60-step episodes of 4 arms: some time out, and each leaves at least one arm short.
     assert row["tasks"] == 12 and 0 < row["timed_out"] <= 12 and row["short_arms"] >= row["timed_out"]
-    assert row["within_5cm"] <= row["within_10cm"] <= row["short_arms"] and row["homing"] == 0.05
+    assert row["within_5cm"] <= row["within_10cm"] <= row["short_arms"] and row["spec"]["homing"] == 0.05
+    assert row["spec"]["safety"]["yield_distance"] == 0.05
     # The per-arm record of one episode, by hand: arm 1 never arrives, arm 0 is at its target.
     T = 120
     error = np.stack([np.full(T, 0.01), np.linspace(0.3, 0.08, T)], axis=1)
@@ -358,17 +362,19 @@ def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path)
     p.set_sampling(1.0, 0)
     a = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1)
     b = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1)
-    assert "sampled at T 1" in a.label and a.meta["temperature"] == 1.0 and "temperature" not in det.meta
+    assert "sampled at T 1" in a.label and a.meta["spec"]["temperature"] == 1.0
+    assert det.meta["spec"] == armada.PlannerSpec().to_dict()
     assert (a.records["steps"] != det.records["steps"]).any()  # the draws change the episodes
     np.testing.assert_array_equal(a.records["steps"], b.records["steps"])  # each chunk restarts at its seed
-    # A Ray worker gets the temperature with the arrays and draws the same (chunk 1: tasks 4-7, seed 4).
-    spec = dict(p.arrays(), temperature=1.0)
-    remote = _remote_chunk("policy", spec, tasks, 0, None, np.arange(4, 8), 1, 16, 4)
+    # A Ray worker gets the policy's arrays and the spec, and draws the same (chunk 1: tasks 4-7, seed 4).
+    sampled = armada.PlannerSpec(temperature=1.0)
+    remote = _remote_chunk("policy", p.arrays(), tasks, 0, sampled.to_dict(), np.arange(4, 8), 1, 16, 4)
     np.testing.assert_array_equal(remote["steps"], a.records["steps"][4:8])
     # ... and the homing radius too.
-    homed = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1, homing=0.05)
-    assert "homing within 5 cm" in homed.label and homed.meta["homing"] == 0.05
-    remote = _remote_chunk("policy", dict(spec, homing=0.05), tasks, 0, None, np.arange(4, 8), 1, 16, 4)
+    homing = sampled.replace(homing=0.05)
+    homed = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1, spec=homing)
+    assert "homing within 5 cm" in homed.label and homed.meta["spec"]["homing"] == 0.05
+    remote = _remote_chunk("policy", p.arrays(), tasks, 0, homing.to_dict(), np.arange(4, 8), 1, 16, 4)
     np.testing.assert_array_equal(remote["steps"], homed.records["steps"][4:8])
     with pytest.raises(ValueError, match="temperature"):
         p.set_sampling(-0.5)

@@ -177,26 +177,25 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
             armada.SafetyFilter(**kwargs)
     with pytest.raises(TypeError, match="act"):
         armada.Shielded(object())
-    with pytest.raises(ValueError, match="safety filter"):
-        armada.evaluate("birrt", armada.generate_tasks(2, arms=(2, 2), seed=1), safety=0.01, progress=False)
-    r = armada.evaluate("baseline", armada.generate_tasks(4, arms=(2, 2), seed=1), safety=0.01, progress=False)
-    assert "safety filter (1 cm)" in r.label
+    with pytest.raises(ValueError, match="not birrt"):
+        armada.evaluate("birrt", armada.generate_tasks(2, arms=(2, 2), seed=1), spec=_filtered(), progress=False)
+    r = armada.evaluate("baseline", armada.generate_tasks(4, arms=(2, 2), seed=1), spec=_filtered(), progress=False)
+    assert r.label.endswith("safety filter (1 cm)")
     # The reach reaches the filter: the same episodes as a Shielded planner with that filter.
     tasks = armada.generate_tasks(12, arms=(3, 3), seed=4)
-    short = armada.evaluate("baseline", tasks, safety=0.01, safety_reach=0.2, progress=False, threads=1)
-    assert "reach 0.2" in short.label and short.meta["safety_reach"] == 0.2
+    short = armada.evaluate("baseline", tasks, spec=_filtered(reach=0.2), progress=False, threads=1)
+    assert "reach 0.2" in short.label and short.meta["spec"]["safety"]["reach"] == 0.2
     by_hand = armada.run_episodes(armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, reach=0.2)),
                                   tasks, threads=1)
     np.testing.assert_array_equal(short.records["steps"], by_hand["steps"])
     np.testing.assert_array_equal(short.records["success"], by_hand["success"])
-    at_target = armada.evaluate("baseline", tasks, safety=0.01, progress=False, threads=1)
+    at_target = armada.evaluate("baseline", tasks, spec=_filtered(), progress=False, threads=1)
     assert (at_target.records["steps"] != short.records["steps"]).any()  # these tasks tell the reaches apart
     # So do the lead and the resolution: arms that move, checked along the way.
-    ahead = armada.evaluate("baseline", tasks, safety=0.01, safety_lead=3, safety_resolution=0.05, progress=False,
-                            threads=1)
+    ahead = armada.evaluate("baseline", tasks, spec=_filtered(lead=3, resolution=0.05), progress=False, threads=1)
     assert "lead 3, resolution 0.05" in ahead.label
-    assert ahead.meta["safety_lead"] == 3 and ahead.meta["safety_resolution"] == 0.05
-    assert "safety_lead" not in at_target.meta and "safety_resolution" not in at_target.meta
+    assert ahead.meta["spec"]["safety"]["lead"] == 3 and ahead.meta["spec"]["safety"]["resolution"] == 0.05
+    assert at_target.meta["spec"]["safety"] == armada._core.SafetyFilterOptions.defaults()
     assert (ahead.records["steps"] != at_target.records["steps"]).any()  # and these tasks tell them apart
     by_hand = armada.run_episodes(armada.Shielded(armada.JacobianBaseline(),
                                                   armada.SafetyFilter(0.01, lead=3, resolution=0.05)), tasks, threads=1)
@@ -204,27 +203,28 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     np.testing.assert_array_equal(ahead.records["success"], by_hand["success"])
     # Yielding: arms make way for stuck neighbours (the C++ suite checks the rule itself).
     crowded = armada.generate_tasks(24, arms=(4, 4), seed=5)  # tasks where the baseline's arms yield
-    yielding = armada.evaluate("baseline", crowded, safety=0.01, safety_yield=1.0, progress=False, threads=1)
-    assert "yield 1" in yielding.label and yielding.meta["safety_yield"] == 1.0
+    yielding = armada.evaluate("baseline", crowded, spec=_filtered(yield_step=1.0), progress=False, threads=1)
+    assert "yield_step 1" in yielding.label
     shielded = armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, yield_step=1.0))
     by_hand = armada.run_episodes(shielded, crowded, threads=1)
     np.testing.assert_array_equal(yielding.records["steps"], by_hand["steps"])
     assert shielded.safety.core.yields > 0
     # Sliding: blocked arms go round their neighbours.
-    sliding = armada.evaluate("baseline", crowded, safety=0.01, safety_yield=1.0, safety_slide=0.5, progress=False,
+    sliding = armada.evaluate("baseline", crowded, spec=_filtered(yield_step=1.0, slide=0.5), progress=False,
                               threads=1)
-    assert "yield 1, slide 0.5" in sliding.label and sliding.meta["safety_slide"] == 0.5
-    assert "safety_slide" not in yielding.meta
+    assert "yield_step 1, slide 0.5" in sliding.label
     shielded = armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, yield_step=1.0, slide=0.5))
     by_hand = armada.run_episodes(shielded, crowded, threads=1)
     np.testing.assert_array_equal(sliding.records["steps"], by_hand["steps"])
     assert shielded.safety.core.slides > 0
     assert (sliding.records["steps"] != yielding.records["steps"]).any()
-    for name, value in (("reach", 0.5), ("lead", 2.0), ("resolution", 0.05), ("yield", 1.0), ("slide", 0.5)):
-        with pytest.raises(ValueError, match=f"safety_{name} needs"):
-            armada.evaluate("baseline", tasks, progress=False, **{f"safety_{name}": value})
-    with pytest.raises(ValueError):
-        armada.evaluate("baseline", tasks, safety=0.01, safety_reach=0.0, progress=False)
+    with pytest.raises(ValueError, match="reach"):
+        armada.evaluate("baseline", tasks, spec=_filtered(reach=0.0), progress=False)
+
+
+def _filtered(**options):
+    """A spec of the 1 cm safety filter with ``options``, and nothing else."""
+    return armada.PlannerSpec(safety={"clearance": 0.01, **options})
 
 
 def test_observation_parsers_take_empty_sequences():

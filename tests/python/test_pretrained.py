@@ -41,36 +41,41 @@ def test_the_policy_for_a_team_size_is_the_nearest_trained_one(monkeypatch):
 
 
 def test_each_shipped_policy_names_how_it_runs():
-    from armada.pretrained import describe_settings, pretrained_planner, pretrained_settings
+    from armada.pretrained import pretrained_planner, pretrained_spec
     for name in armada.available_policies():
-        settings = pretrained_settings(name)
+        spec = pretrained_spec(name)
         policy = armada.pretrained_policy(name)
         # A recorded temperature samples a mixture head; the policy comes set to it.
-        assert policy.temperature == settings.get("temperature", 0.0)
+        assert policy.temperature == spec.temperature
         if policy.temperature > 0:
             assert policy.components > 1
         planner = pretrained_planner(name)
-        if "safety" in settings:
-            assert isinstance(planner, armada.Shielded)
-            for key, value in settings["safety"].items():
-                assert getattr(planner.safety.options, key) == value
-            assert planner.label == name + describe_settings(name)
+        assert planner.label == name + spec.label()
+        if spec.safety is not None:
+            assert isinstance(planner, armada.Shielded) and planner.safety.options == spec.safety
             planner = planner.planner
-        if settings.get("homing", 0) > 0:
-            assert isinstance(planner, armada.Homing) and planner.radius == settings["homing"]
+        if spec.homing > 0:
+            assert isinstance(planner, armada.Homing) and planner.radius == spec.homing
             planner = planner.planner
         assert isinstance(planner, armada.Policy) and planner.temperature == policy.temperature
+        # The record stores the whole spec, every filter option written out.
+        assert pretrained_info(name)["planner"] == spec.to_dict()
     # The default one: sampled at T 2, homing within 5 cm, behind the team filter.
-    assert pretrained_settings()["temperature"] == 2.0 and pretrained_settings()["homing"] == 0.05
-    assert pretrained_settings()["safety"] == {"clearance": 0.01, "lead": 2.0, "resolution": 0.05, "yield_step": 1.0,
-                                               "yield_distance": 0.1, "slide": 0.5, "yield_progress": 0.005}
+    spec = pretrained_spec()
+    assert spec.temperature == 2.0 and spec.homing == 0.05
+    changed = {k: v for k, v in spec.safety.to_dict().items() if v != armada._core.SafetyFilterOptions.defaults()[k]}
+    assert changed == {"lead": 2.0, "resolution": 0.05, "yield_step": 1.0, "yield_distance": 0.1, "slide": 0.5,
+                       "yield_progress": 0.005}
+    assert spec.safety.clearance == 0.01
 
 
-def test_a_record_with_a_filter_but_no_clearance_is_refused(monkeypatch):
+def test_a_record_with_a_bad_spec_is_refused(monkeypatch):
     import armada.pretrained as pre
-    monkeypatch.setattr(pre, "pretrained_info", lambda name: {"planner": {"safety": {"lead": 2.0}}})
-    with pytest.raises(ValueError, match="clearance"):
-        pre.pretrained_settings("ur5")
+    for planner, match in (({"safety": {"lead": -2.0}}, "lead"), ({"safety": {"lead2": 2.0}}, "lead2"),
+                           ({"homing": "far"}, "homing"), ({"tmperature": 2.0}, "tmperature")):
+        monkeypatch.setattr(pre, "pretrained_info", lambda name: {"planner": planner})
+        with pytest.raises(ValueError, match=match):
+            pre.pretrained_spec("ur5")
 
 
 @pytest.mark.parametrize("arms,least", [(1, 0.95), (2, 0.9), (4, 0.8)])
@@ -99,33 +104,30 @@ def test_shipped_policies_drive_each_team_as_the_shipped_planner_does():
     # reseed restarts the streams: the same observation gets the same draws again.
     shipped.reseed(3)
     np.testing.assert_allclose(shipped.act(obs), expected, atol=1e-12)
-    # Without the recorded filter: the policy alone, sampling as recorded.
-    raw = ShippedPolicies(safety=False, seed=3).act(obs)
+    # Another spec instead of the recorded one: here the policy alone, sampling as recorded.
+    alone = armada.PlannerSpec(temperature=2.0)
+    raw = ShippedPolicies(spec=alone, seed=3).act(obs)
     np.testing.assert_allclose(raw, armada.pretrained_policy(seed=3).act(obs), atol=1e-12)
-    assert "safety filter" in ShippedPolicies().label and "safety filter" not in ShippedPolicies(safety=False).label
+    assert "safety filter" in ShippedPolicies().label and "safety filter" not in ShippedPolicies(spec=alone).label
 
 
 def test_shipped_policies_give_each_team_its_own_policy(monkeypatch):
-    # With a policy per team size, each acts on its own teams (here two copies of ur5 that differ
-    # in their records: "other" has no settings, so it is the network alone, deterministic).
+    # With a policy per team size, each acts on its own teams, as its record says (here two copies
+    # of ur5 that differ in their records: "other" has no spec, so it is the network alone,
+    # deterministic).
     import armada.pretrained as pre
     from armada.pretrained import ShippedPolicies
     monkeypatch.setattr(pre, "policy_for_arms", lambda n: "ur5" if n == 1 else "other")
-    real = pre.pretrained_policy
-
-    def fake(name=None, num_arms=None, seed=0):
-        policy = real("ur5", seed=seed)
-        if name == "other":
-            policy.set_sampling(0.0, 0)
-        return policy
-    monkeypatch.setattr(pre, "pretrained_policy", fake)
+    real_path = pre.pretrained_path
+    monkeypatch.setattr(pre, "pretrained_path", lambda name="ur5": real_path("ur5"))
     real_info = pre.pretrained_info
     monkeypatch.setattr(pre, "pretrained_info", lambda name: real_info("ur5") if name == "ur5" else {})
     env = armada.VecEnv(num_envs=6, tasks=armada.generate_tasks(6, arms=(1, 3), seed=5), task_order="sequential")
     obs, _ = env.reset(seed=0)
     teams = (obs["length"] > 0).sum(axis=1)
-    actions = ShippedPolicies(safety=False).act(obs)
-    deterministic = real("ur5")
+    shipped = ShippedPolicies()
+    actions = shipped.act(obs)
+    deterministic = armada.Policy.load(str(real_path("ur5")))
     deterministic.set_sampling(0.0, 0)
     for e in np.flatnonzero(teams > 1):
         one = deterministic.act({"sequence": obs["sequence"][e:e + 1], "length": obs["length"][e:e + 1]})
@@ -163,28 +165,26 @@ def test_homing_gives_the_arms_near_their_targets_the_baselines_step():
 
 
 def test_evaluate_runs_the_shipped_planner_by_default():
-    from armada.pretrained import pretrained_settings
+    from armada.pretrained import pretrained_spec
     tasks = armada.generate_tasks(24, arms=(2, 3), seed=77)
     shipped = armada.evaluate("policy", tasks, threads=1, progress=False)
     assert "shipped ur5" in shipped.label and "homing within 5 cm" in shipped.label
-    assert shipped.meta["shipped"] == {"ur5": pretrained_settings()}
-    # The same as the shipped file run by hand with the record's settings.
-    settings = pretrained_settings()
-    policy = armada.Policy.load(str(pretrained_path()))
-    policy.set_sampling(settings["temperature"], 0)
-    s = settings["safety"]
-    by_hand = armada.evaluate("policy", tasks, policy=policy, threads=1, progress=False, safety=s["clearance"],
-                              safety_lead=s["lead"], safety_resolution=s["resolution"], safety_yield=s["yield_step"],
-                              safety_slide=s["slide"], safety_yield_progress=s["yield_progress"],
-                              safety_yield_distance=s["yield_distance"],
-                              homing=settings["homing"])
+    assert shipped.meta["shipped"] == {"ur5": pretrained_spec().to_dict()} and "spec" not in shipped.meta
+    # The same as the shipped file run by hand with the record's spec, given whole.
+    by_hand = armada.evaluate("policy", tasks, policy=str(pretrained_path()), threads=1, progress=False,
+                              spec=pretrained_spec())
     for key in ("success", "collided", "truncated", "steps"):
         np.testing.assert_array_equal(shipped.records[key], by_hand.records[key])
-    assert by_hand.meta["homing"] == 0.05 and by_hand.meta["safety_yield_progress"] == 0.005
-    assert by_hand.meta["safety_yield_distance"] == 0.1 and "safety_yield_distance" not in armada.evaluate(
-        "policy", tasks.select(np.arange(2)), policy=policy, threads=1, progress=False, safety=0.01).meta
-    # Homing is the policy's: the shipped policies home as recorded, the baseline is refused it.
-    for kwargs in ({"homing": 0.05}, {"homing": 0.05, "planner": "baseline", "policy": policy},
-                   {"homing": -1.0, "policy": policy}):
-        with pytest.raises(ValueError, match="homing"):
-            armada.evaluate(kwargs.pop("planner", "policy"), tasks, threads=1, progress=False, **kwargs)
+    assert by_hand.meta["spec"] == pretrained_spec().to_dict()
+    # Its dict does as well; a spec with the shipped policies replaces their records'.
+    as_dict = armada.evaluate("policy", tasks, policy=str(pretrained_path()), threads=1, progress=False,
+                              spec=pretrained_spec().to_dict())
+    np.testing.assert_array_equal(as_dict.records["steps"], by_hand.records["steps"])
+    alone = armada.evaluate("policy", tasks.select(np.arange(4)), threads=1, progress=False, spec=armada.PlannerSpec())
+    assert "homing" not in alone.label and alone.meta["shipped"]["ur5"] == armada.PlannerSpec().to_dict()
+    # A temperature takes a mixture head; bad specs are refused before anything runs.
+    with pytest.raises(ValueError, match="mixture"):
+        armada.evaluate("baseline", tasks, threads=1, progress=False, spec=armada.PlannerSpec(temperature=1.0))
+    for bad in ({"homing": -1.0}, {"safety": {"clearance": -1}}, {"temperature": float("nan")}, {"radius": 1.0}):
+        with pytest.raises(ValueError):
+            armada.evaluate("policy", tasks, threads=1, progress=False, spec=bad)

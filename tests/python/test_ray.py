@@ -69,9 +69,9 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
         "armada " + " ".join(gen + ["--out", "ray-tasks", "--ray"]),
         "armada " + " ".join(plan + ["--tasks", "ray-tasks", "--out", "ray-experts", "--ray"]),
         "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval", "--ray"]),
-        "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval-safe", "--safety", "0.01", "--safety-reach", "0.43",
-                             "--safety-lead", "2", "--safety-resolution", "0.05", "--safety-yield", "1",
-                                 "--safety-slide", "0.5", "--ray"]),
+        "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval-safe", "--safety-clearance", "0.01",
+                                   "--safety-reach", "0.43", "--safety-lead", "2", "--safety-resolution", "0.05",
+                                   "--safety-yield-step", "1", "--safety-slide", "0.5", "--ray"]),
     ]), tmp_path)
     assert "generate-tasks (ray)" in r.stderr and "chunk" in r.stderr, "the bar counts chunks on Ray"
     assert cli.main(gen + ["--out", str(tmp_path / "tasks")]) == 0
@@ -84,12 +84,13 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
     remote = armada.EvaluationResult.load(str(tmp_path / "ray-eval"))
     for name in ("success", "collided", "truncated", "steps"):
         np.testing.assert_array_equal(remote.records[name], local.records[name], err_msg=name)
-    # The safety filter travels to the workers with all its options.
-    local = armada.evaluate("baseline", str(tmp_path / "tasks"), chunk=20, threads=1, progress=False, safety=0.01,
-                            safety_reach=0.43, safety_lead=2, safety_resolution=0.05, safety_yield=1.0,
-                            safety_slide=0.5)
+    # The planner spec travels to the workers whole, the filter with all its options.
+    spec = armada.PlannerSpec(safety={"clearance": 0.01, "reach": 0.43, "lead": 2, "resolution": 0.05,
+                                      "yield_step": 1.0, "slide": 0.5})
+    local = armada.evaluate("baseline", str(tmp_path / "tasks"), chunk=20, threads=1, progress=False, spec=spec)
     remote = armada.EvaluationResult.load(str(tmp_path / "ray-eval-safe"))
-    assert "safety filter (1 cm, reach 0.43, lead 2, resolution 0.05, yield 1, slide 0.5)" in remote.label
+    assert "safety filter (1 cm, reach 0.43, lead 2, resolution 0.05, yield_step 1, slide 0.5)" in remote.label
+    assert remote.meta["spec"] == spec.to_dict()
     for name in ("success", "collided", "truncated", "steps"):
         np.testing.assert_array_equal(remote.records[name], local.records[name], err_msg=name)
 

@@ -158,7 +158,7 @@ def test_training_runs_every_phase_and_writes_a_loadable_policy(tmp_path):
 
 def test_training_with_a_mixture_actor_writes_a_mixture_policy(tmp_path):
     run = tmp_path / "mix"
-    cfg = TrainConfig.from_dict({**TINY, "components": 3, "min_variance": 1e-4, "eval_temperature": 1.0,
+    cfg = TrainConfig.from_dict({**TINY, "components": 3, "min_variance": 1e-4, "planner": {"temperature": 1.0},
                                  "total_updates": 20})
     assert cfg.sac_options().actor_widths == [16, 39]
     summary = train(cfg, out=run, progress=False)
@@ -168,7 +168,7 @@ def test_training_with_a_mixture_actor_writes_a_mixture_policy(tmp_path):
     log = load_log(run)
     bc = (log["phase"] == "bc") & np.isnan(log["eval_success"])
     assert log["bc_loss"][bc][-1] < log["bc_loss"][bc][0]  # the likelihood fit
-    for bad in ({"components": 0}, {"eval_temperature": 1.0}, {"components": 2, "eval_temperature": -1.0}):
+    for bad in ({"components": 0}, {"planner": {"temperature": 1.0}}, {"components": 2, "planner": {"temperature": -1.0}}):
         with pytest.raises(ValueError):
             TrainConfig.from_dict({**TINY, **bad})
 
@@ -349,56 +349,68 @@ def test_plot_training_script_compares_runs(tmp_path):
     assert missing.returncode != 0 and "neither a log CSV" in missing.stderr
 
 
-@pytest.mark.parametrize("team", [{}, {"safety_lead": 2.0, "safety_resolution": 0.05, "safety_yield": 1.0,
-                                       "safety_slide": 0.5, "safety_yield_progress": 0.005}])
-def test_the_safety_filter_is_part_of_the_env_when_training_with_it(tmp_path, team):
-    """safety > 0: the env steps the filtered actions while the replay buffer keeps the actions
-    before the filter, the evaluations run behind it, and its time is profiled; the team options
-    (lead, resolution, yielding) reach the filter."""
+@pytest.mark.parametrize("team", [{}, {"homing": 0.05, "safety": {"lead": 2.0, "resolution": 0.05, "yield_step": 1.0,
+                                                                "slide": 0.5, "yield_progress": 0.005}}])
+def test_the_planner_spec_is_part_of_the_env_when_training_with_it(tmp_path, team):
+    """A planner with a filter (and homing): the env steps the homed, filtered actions while the
+    replay buffer keeps the actions before them, the evaluations run the whole spec, and its time
+    is profiled; every filter option reaches the filter."""
     from armada.rollouts import RolloutWorker
-    cfg = TrainConfig.from_dict({**TINY, "arms": [4, 4], "num_envs": 16, "safety": 0.01, **team})
+    spec = armada.PlannerSpec(homing=team.get("homing", 0.0), safety={"clearance": 0.01, **team.get("safety", {})})
+    cfg = TrainConfig.from_dict({**TINY, "arms": [4, 4], "num_envs": 16, "planner": spec.to_dict()})
+    assert cfg.planner == spec and TrainConfig.from_dict(cfg.to_dict()).planner == spec
     worker = RolloutWorker(cfg, env_seed=5)
     policy = armada.Policy.from_arrays(learn.Sac(cfg.sac_options()).actor_arrays())
     twin = armada.VecEnv(num_envs=16, config=cfg.env, arms=(4, 4), mode="static", max_arms=4)
     obs, _ = twin.reset(seed=5)
-    plain = RolloutWorker(cfg.replace(safety=0.0, safety_lead=0.0, safety_resolution=0.0, safety_yield=0.0,
-                                     safety_slide=0.0, safety_yield_progress=0.0),
-                          env_seed=5)  # the same stream, no filter
+    plain = RolloutWorker(cfg.replace(planner=armada.PlannerSpec()), env_seed=5)  # the same stream, no filter
     scaled = 0
+    reference = spec.safety_filter()
     for step in range(6):
         out = worker.collect(1, policy)
         if step == 0:  # the same observations and noise: the same raw actions
             np.testing.assert_array_equal(out["actions"], plain.collect(1, policy)["actions"])
         # The stored actions are the raw ones: the policy's mean plus the worker's noise ...
-        raw = out["actions"]
-        reference = armada.SafetyFilter(0.01, lead=team.get("safety_lead", 0.0),
-                                        resolution=team.get("safety_resolution", 0.0),
-                                        yield_step=team.get("safety_yield", 0.0),
-                                        slide=team.get("safety_slide", 0.0),
-                                        yield_progress=team.get("safety_yield_progress", 0.0))
-        filtered, applied = reference.filter(obs, raw.reshape(16, 4, 6))
+        raw = out["actions"].reshape(16, 4, 6)
+        if spec.homing > 0:
+            raw = armada.Homing(None, spec.homing).apply(obs, raw)
+        filtered, applied = reference.filter(obs, raw)
         scaled += int((applied < 1).sum())
-        # ... and the env stepped them through the filter: the twin env, stepped with the
-        # filtered actions, reaches the worker's next observations.
+        # ... and the env stepped them through homing and the filter: the twin env, stepped with
+        # the filtered actions, reaches the worker's next observations.
         obs, _, term, trunc, _ = twin.step(filtered)
         np.testing.assert_array_equal(out["next_obs"], obs["sequence"].reshape(64, *obs["sequence"].shape[2:]))
         if (term | trunc).any():
             break  # the next step's transitions leave out the envs that reset
     assert scaled > 0, "the test needs steps in which the filter scales actions down"
-    if team:
-        opts = worker.safety.options
-        assert (opts.lead, opts.resolution, opts.yield_step, opts.slide, opts.yield_progress) == (2.0, 0.05, 1.0, 0.5,
-                                                                                                   0.005)
-    with pytest.raises(ValueError, match="safety"):
-        TrainConfig.from_dict({**TINY, "safety": -0.01})
-    for name in ("safety_lead", "safety_resolution", "safety_yield", "safety_slide", "safety_yield_progress"):
-        with pytest.raises(ValueError, match=f"{name} needs the safety filter"):
-            TrainConfig.from_dict({**TINY, name: 1.0})
-        with pytest.raises(ValueError, match=f"expected {name} >= 0"):
-            TrainConfig.from_dict({**TINY, "safety": 0.01, name: -1.0})
-    summary = train(TrainConfig.from_dict({**TINY, "arms": [1, 2], "safety": 0.01, **team}), out=tmp_path / "run",
+    assert worker.safety.options == spec.safety
+    with pytest.raises(ValueError, match="clearance"):
+        TrainConfig.from_dict({**TINY, "planner": {"safety": {"clearance": -0.01}}})
+    with pytest.raises(ValueError, match="unknown safety filter option"):
+        TrainConfig.from_dict({**TINY, "planner": {"safety": {"leed": 1.0}}})
+    summary = train(TrainConfig.from_dict({**TINY, "arms": [1, 2], "planner": spec.to_dict()}), out=tmp_path / "run",
                     progress=False)
     assert summary["profile"]["safety"]["seconds"] > 0
+
+
+def test_training_runs_the_shipped_planner_and_reads_older_configs():
+    # "planner: ur5" is the shipped policy's spec, whole (its temperature needs a mixture head).
+    mixture = {**TINY, "components": 4, "min_variance": 1e-4}
+    assert TrainConfig.from_dict({**mixture, "planner": "ur5"}).planner == armada.pretrained_spec()
+    with pytest.raises(ValueError, match="mixture"):
+        TrainConfig.from_dict({**TINY, "planner": "ur5"})
+    # The flat options of older configs (committed run directories) become the spec.
+    old = TrainConfig.from_dict({**TINY, "eval_temperature": 2.0, "components": 2, "safety": 0.01, "safety_lead": 2.0,
+                                 "safety_yield": 1.0})
+    assert old.planner == armada.PlannerSpec(temperature=2.0, safety={"clearance": 0.01, "lead": 2.0,
+                                                                      "yield_step": 1.0})
+    assert TrainConfig.from_dict({**TINY, "safety": 0.0}).planner == armada.PlannerSpec()
+    with pytest.raises(ValueError, match="need the safety filter"):
+        TrainConfig.from_dict({**TINY, "safety_lead": 1.0})
+    with pytest.raises(ValueError, match="not both"):
+        TrainConfig.from_dict({**TINY, "safety": 0.01, "planner": {}})
+    for run in (Path(__file__).resolve().parents[2] / "training-state").glob("*/config.yaml"):
+        TrainConfig.from_yaml(run)  # every committed run still reads
 
 
 def test_options_take_numbers_written_as_strings_and_name_bad_types():

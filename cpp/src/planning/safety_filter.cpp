@@ -53,6 +53,12 @@ void SafetyFilterOptions::validate() const {
   }
 }
 
+bool SafetyFilterOptions::operator==(const SafetyFilterOptions& other) const {
+  bool same = true;
+  visit_fields([&](const char*, auto member, const char*) { same = same && this->*member == other.*member; });
+  return same;
+}
+
 struct SafetyFilter::Checkers {
   std::unique_ptr<CollisionChecker> contact, clear;
 };

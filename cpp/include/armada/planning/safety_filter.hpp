@@ -17,71 +17,77 @@ namespace armada {
 
 class CollisionChecker;
 
-/// Options of the safety filter.
+/// Options of the safety filter. Each option's name and meaning are listed once, in
+/// visit_fields() below: the bindings, records, command-line flags and docs are generated from it.
 struct SafetyFilterOptions {
-  /// Separation (m) the commanded configuration must keep from every neighbour (at its current
-  /// configuration). Self and ground contacts keep the backend's geometry. 0: contact only.
   double clearance = 0.01;
-  /// Factors tried in order (each in (0, 1], decreasing); the action is multiplied by the first
-  /// one that passes, and by 0 when none does. A scale that fails the clearance can still pass on
-  /// contact alone: where no factor keeps the clearance (the arm is already within it), the
-  /// first factor free of contact is taken.
   std::vector<double> scales{1.0, 0.5, 0.25};
-  /// Collision backend of the checks (collision/collision_checker.hpp).
   std::string backend = "native";
-  /// Fraction of the (scaled) action whose configuration is checked, in (0, 1]: 1 checks the
-  /// commanded joint target q + s * action; the env's step reaches about 0.215 of it (12 substeps
-  /// at Kp 0.02: 1 - 0.98^12), so smaller values check where the arm will be after the step, and
-  /// larger ones look that many steps further along the action.
   double reach = 1.0;
-  /// Steps of each neighbour's latest motion to extrapolate, >= 0: with lead L > 0 the commanded
-  /// configuration must also pass against the neighbours at q(t) + L (q(t) - q(t-1)), where they
-  /// are headed, not only where they are (both arms of a pair check against the other's current
-  /// joints, so both can step into the same gap). Where no factor passes against both, the checks
-  /// fall back to the current joints alone, as with lead 0 (the default, no extrapolation).
   double lead = 0.0;
-  /// Spacing (rad) of the checks along the way, >= 0: with r > 0 the configurations between the
-  /// arm's joints and the checked one are checked too, at most r apart in every joint (the env's
-  /// step moves an arm along that straight joint-space segment, so an action whose end is clear
-  /// can still pass through a neighbour); 0 (the default) checks the end only.
   double resolution = 0.0;
-  /// Yielding (rad, >= 0; 0, the default: off). With y > 0 an arm makes way for a stuck
-  /// neighbour: one whose joints did not move since t-1 (by more than yield_stopped in any joint),
-  /// whose end effector is at least yield_tolerance from its target and farther from it than the
-  /// arm's own, within yield_distance of the arm. Its action is then replaced by a step of y (in
-  /// its largest joint) up the gradient of the two arms' separation with respect to its own
-  /// joints, away from the nearest such neighbour; that step is filtered like any action. (The
-  /// separation is the two arms' from each other, CollisionChecker::arm_distance: neither arm's
-  /// self pairs nor the ground.) A team whose arms all wait on each other otherwise stays stuck until the episode ends. Every
-  /// arm decides from its own observation alone, and of two arms only the one nearer its target
-  /// yields, so the rule needs no communication.
   double yield_step = 0.0;
-  /// Separation (m) from a stuck neighbour within which an arm yields to it (> 0).
   double yield_distance = 0.05;
-  /// Distance (m) of a neighbour's end effector from its target at which it counts as not
-  /// arrived, and so may be yielded to (> 0).
   double yield_tolerance = 0.02;
-  /// Largest joint motion (rad) since t-1 of a neighbour that counts as stopped (> 0; infinity:
-  /// every neighbour short of its target may be yielded to, moving or not).
   double yield_stopped = 1e-3;
-  /// Progress (m, >= 0; 0, the default: off) below which a moving neighbour counts as stuck too:
-  /// with p > 0 a neighbour whose end effector came less than p closer to its target since t-1
-  /// may be yielded to as a stopped one may (an arm that slides or wanders round a blocked spot
-  /// moves without arriving).
   double yield_progress = 0.0;
-  /// Sliding (>= 0; 0, the default: off). With s > 0 an arm whose own action every factor stops
-  /// tries once more: the action with its part toward the obstacle removed and a push away of s
-  /// times its largest joint step, both along the gradient of the separation from it in the arm's
-  /// own joints. The obstacle is the arm itself and the ground where the action's way at the
-  /// smallest factor meets them (the gradient of the arm's own separation at the first such
-  /// sample), else its nearest neighbour within yield_distance (CollisionChecker::arm_distance).
-  /// That action is filtered like any; where it passes, the arm goes round the obstacle instead
-  /// of holding still. (A yielding step is not slid.)
   double slide = 0.0;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
+
+  /// Calls v(name, member pointer, description) for every option, in declaration order.
+  template <typename Visitor>
+  static void visit_fields(Visitor&& v);
+
+  bool operator==(const SafetyFilterOptions& other) const;
+  bool operator!=(const SafetyFilterOptions& other) const { return !(*this == other); }
 };
+
+template <typename Visitor>
+void SafetyFilterOptions::visit_fields(Visitor&& v) {
+  using O = SafetyFilterOptions;
+  v("clearance", &O::clearance,
+    "Separation (m) the commanded configuration must keep from every neighbour (at its current configuration), "
+    ">= 0; self and ground contacts keep the backend's geometry. 0: contact only.");
+  v("scales", &O::scales,
+    "Factors tried in order, each in (0, 1] and decreasing: the action is multiplied by the first one that "
+    "passes, by 0 when none does. Where no factor keeps the clearance (the arm is already within it), the "
+    "first factor free of contact is taken.");
+  v("backend", &O::backend, "Collision backend of the checks (native, fcl or bullet).");
+  v("reach", &O::reach,
+    "Fraction of the scaled action whose configuration is checked, in (0, 1]: 1 checks the commanded joint "
+    "target q + s * action; the env's step reaches about 0.215 of it (12 substeps at Kp 0.02).");
+  v("lead", &O::lead,
+    "Steps of each neighbour's latest motion to extrapolate, >= 0: with L > 0 the commanded configuration must "
+    "also pass against the neighbours at q(t) + L (q(t) - q(t-1)), where they are headed, falling back to their "
+    "current joints alone where no factor passes both. 0: their current joints only.");
+  v("resolution", &O::resolution,
+    "Spacing (rad) of the checks along the way, >= 0: with r > 0 the configurations between the arm's joints "
+    "and the checked one are checked too, at most r apart in every joint. 0: the end only.");
+  v("yield_step", &O::yield_step,
+    "Yielding (rad, >= 0; 0: off): an arm within yield_distance of a stuck neighbour (stopped since t-1, at "
+    "least yield_tolerance from its target and farther from it than the arm's own) replaces its action by a "
+    "step this large (in its largest joint) up the gradient of their separation, filtered like any action. Of "
+    "two arms only the one nearer its target yields, so the rule needs no communication.");
+  v("yield_distance", &O::yield_distance,
+    "Separation (m, > 0) from a stuck neighbour within which an arm yields to it, and within which sliding "
+    "looks for the neighbour to slide off.");
+  v("yield_tolerance", &O::yield_tolerance,
+    "Distance (m, > 0) of a neighbour's end effector from its target at which it counts as not arrived, and "
+    "so may be yielded to.");
+  v("yield_stopped", &O::yield_stopped,
+    "Largest joint motion (rad, > 0) since t-1 of a neighbour that counts as stopped (inf: every neighbour "
+    "short of its target may be yielded to, moving or not).");
+  v("yield_progress", &O::yield_progress,
+    "Progress (m, >= 0; 0: off) below which a moving neighbour counts as stuck too: a neighbour whose end "
+    "effector came less than this closer to its target since t-1 may be yielded to as a stopped one may.");
+  v("slide", &O::slide,
+    "Sliding (>= 0; 0: off): an arm whose own action every factor stops tries once more with the action's part "
+    "toward the obstacle removed and a push away of this times its largest joint step, both along the gradient "
+    "of the separation from it. The obstacle is the arm itself and the ground where the action's way meets "
+    "them, else its nearest neighbour within yield_distance. (A yielding step is not slid.)");
+}
 
 /// The filter, with the checkers of the teams it has seen: an arm's team (its neighbours' base
 /// poses in its frame) is fixed through an episode, so its checkers are built once (building a
