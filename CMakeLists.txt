@@ -90,7 +90,7 @@ target_link_libraries(armada PUBLIC Eigen3::Eigen PRIVATE yaml-cpp $<BUILD_INTER
 target_compile_definitions(armada PUBLIC EIGEN_MAX_ALIGN_BYTES=64)
 if(ARMADA_HAS_PREFER_512)
   set_source_files_properties(cpp/src/collision/native_checker.cpp cpp/src/collision/team_kinematics.cpp
-                              PROPERTIES COMPILE_OPTIONS -mprefer-vector-width=512)
+                              cpp/src/learn/policy.cpp PROPERTIES COMPILE_OPTIONS -mprefer-vector-width=512)
 endif()
 if(ARMADA_SANITIZE)
   target_link_options(armada PUBLIC -fsanitize=address,undefined)

@@ -13,24 +13,12 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 
 import numpy as np
 
 import armada
 
-from bench_results import machine, write_json
-
-
-def best_of(fn, repeats: int, number: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - t0) / number)
-    return float(np.median(times))
+from bench_results import best_of, machine, write_json
 
 
 def main(argv=None) -> int:
@@ -54,11 +42,11 @@ def main(argv=None) -> int:
             obs, _ = env.reset(seed=1)
             obs, *_ = env.step(np.random.default_rng(0).uniform(-0.3, 0.3, env.action_space.shape))
             seq, length = obs["sequence"][0], obs["length"][0]
-            eigen = best_of(lambda: policy.forward(seq, length), repeats, number)
+            eigen = best_of(lambda: policy.forward(seq, length), repeats, number, np.median)
             row = {"hidden": hidden, "arms": arms, "mean_sequence_length": float(length.mean()),
                    "eigen_us_per_arm": 1e6 * eigen / arms}
             if actor is not None:
-                torch_t = best_of(lambda: actor.forward(seq, length), repeats, max(1, number // 10))
+                torch_t = best_of(lambda: actor.forward(seq, length), repeats, max(1, number // 10), np.median)
                 row["libtorch_us_per_arm"] = 1e6 * torch_t / arms
                 row["speedup"] = torch_t / eigen
                 row["max_abs_difference"] = float(np.abs(policy.forward(seq, length) - actor.forward(seq, length)).max())

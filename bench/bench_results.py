@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import time
 
 
 def machine() -> dict:
@@ -18,3 +19,16 @@ def write_json(path: str, result: dict) -> None:
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w") as f:
         json.dump(result, f, indent=2)
+
+
+def best_of(fn, repeats: int, number: int, reduce=min) -> float:
+    """``reduce`` (min, or a median) of ``repeats`` mean times (s) of ``number`` calls of ``fn``,
+    after one call to warm up."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t0) / number)
+    return float(reduce(times))

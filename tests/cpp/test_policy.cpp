@@ -1,5 +1,7 @@
 #include "armada/learn/policy.hpp"
 
+#include "armada/learn/features.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -54,6 +56,36 @@ TEST(Policy, BatchedVariableLengthForwardMatchesTheStepByStepReference) {
   std::vector<double> actions(count * 6);
   policy.act(obs.data(), len.data(), count, S, actions.data());
   EXPECT_FLOAT_EQ(static_cast<float>(actions[6 * 2 + 3]), out[12 * 2 + 3]);
+}
+
+// The products' blocks of rows and panels of columns, with their remainders: 29 arms (blocks of
+// rows and the one or two left over), a hidden size whose gates are not a whole number of panels,
+// a mixture head of 13 x 3 outputs and a feature-extended input.
+TEST(Policy, ManyArmsAndOddSizesMatchTheReference) {
+  const PolicyWeights w = PolicyWeights::random(70, {33, 20}, 5, features::kRelativeTarget, 3);
+  Policy policy(w);
+  const int count = 29, S = 6, E = policy.element_size(), O = policy.output_size();
+  std::vector<float> obs(static_cast<size_t>(count) * S * E, 0.0f);
+  std::vector<std::int32_t> len(count);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(-1, 1);
+  for (int a = 0; a < count; ++a) {
+    len[a] = static_cast<std::int32_t>(rng() % (S + 1));
+    for (int k = 0; k < len[a] * E; ++k) obs[static_cast<size_t>(a) * S * E + k] = u(rng);
+  }
+  std::vector<float> out(static_cast<size_t>(count) * O);
+  policy.forward(obs.data(), len.data(), count, S, out.data());
+  for (int a = 0; a < count; ++a) {
+    // The reference takes the network's input: each element with its features appended.
+    std::vector<float> seq(static_cast<size_t>(S) * w.input_size, 0.0f);
+    for (int t = 0; t < len[a]; ++t) {
+      const float* element = obs.data() + (static_cast<size_t>(a) * S + t) * E;
+      std::copy(element, element + E, seq.begin() + static_cast<long>(t) * w.input_size);
+      features::compute(element, w.features, seq.data() + static_cast<size_t>(t) * w.input_size + E);
+    }
+    const std::vector<float> ref = len[a] ? reference(w, seq, len[a]) : std::vector<float>(O, 0.0f);
+    for (int j = 0; j < O; ++j) EXPECT_NEAR(out[a * O + j], ref[j], 1e-5) << "arm " << a << " output " << j;
+  }
 }
 
 TEST(Policy, FilesRoundTripAndCorruptionIsRejected) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <initializer_list>
 #include <limits>
+#include <ostream>
 #include <random>
 #include <string>
 #include <type_traits>
@@ -81,6 +82,11 @@ void expect_refused(double SafetyFilterOptions::*field, std::initializer_list<do
 struct FilterCase {
   double reach, lead, resolution;
 };
+
+// gtest prints a parameter it cannot print as its bytes: this prints the options.
+void PrintTo(const FilterCase& c, std::ostream* os) {
+  *os << "reach " << c.reach << ", lead " << c.lead << ", resolution " << c.resolution;
+}
 
 // "reach_0p43_lead_3_resolution_0p05": the case's options, readable in the test's name.
 std::string case_name(const ::testing::TestParamInfo<FilterCase>& info) {

@@ -230,58 +230,91 @@ void save_policy_weights(const PolicyWeights& w, const std::string& path) {
   }
 }
 
+namespace {
+
+// The products' blocking, sized to the build's vector registers: an output block of kRows rows
+// by kPanel columns (four vectors) is 16 accumulators on AVX-512 (32 registers) and 8 on AVX2
+// (16 registers), with room for the panel's row and the broadcast input.
+#if defined(__AVX512F__)
+constexpr int kPanel = 64;
+constexpr int kRows = 6;
+#elif defined(__AVX__)
+constexpr int kPanel = 32;
+constexpr int kRows = 2;
+#else
+constexpr int kPanel = 16;
+constexpr int kRows = 2;
+#endif
+
+}  // namespace
+
+Policy::Packed::Packed(const Eigen::MatrixXf& weight)
+    : inputs(static_cast<int>(weight.cols())), outputs(static_cast<int>(weight.rows())), panel(kPanel) {
+  const int panels = (outputs + kPanel - 1) / kPanel;
+  data.setZero(static_cast<long>(panels) * inputs * kPanel);
+  for (int p = 0; p < panels; ++p) {
+    for (int k = 0; k < inputs; ++k) {
+      for (int j = 0; j < kPanel && p * kPanel + j < outputs; ++j) {
+        data[(static_cast<long>(p) * inputs + k) * kPanel + j] = weight(p * kPanel + j, k);
+      }
+    }
+  }
+}
+
 Policy::Policy(PolicyWeights weights) : w_(std::move(weights)) {
   w_.validate();
   element_size_ = w_.element_size();
   bias_ = w_.bias_ih + w_.bias_hh;
-  ih_t_ = w_.weight_ih.transpose();
-  hh_t_ = w_.weight_hh.transpose();
-  for (const auto& m : w_.mlp_weights) mlp_t_.emplace_back(m.transpose());
+  ih_ = Packed(w_.weight_ih);
+  hh_ = Packed(w_.weight_hh);
+  for (const auto& m : w_.mlp_weights) mlp_.emplace_back(m);
 }
 
 namespace {
 
-// out (rows x N, row-major, preset) += X (rows x K) * WT (K x N, row-major). A policy decision
-// multiplies a few rows by large weight matrices: a general matrix product spends its time
-// packing the weights on every call. This register-blocked kernel keeps a 4 x 64 block of
-// outputs in vector registers while it streams the matching 64 columns of every weight row.
+// out (R rows of the panel's columns, row stride N) += X (R x K, row-major) * panel (K x kPanel):
+// an R x kPanel block of outputs stays in vector registers while the panel's rows stream past.
+// Each output sums its K products in order, then adds them to out.
 template <int R>
-void add_product_rows(const float* X, int K, const float* WT, int N, float* out) {
-  constexpr int kCols = 64;
-  int j0 = 0;
-  for (; j0 + kCols <= N; j0 += kCols) {
-    float acc[R][kCols] = {};
-    for (int k = 0; k < K; ++k) {
-      const float* w = WT + static_cast<size_t>(k) * N + j0;
-      for (int r = 0; r < R; ++r) {
-        const float xr = X[static_cast<size_t>(r) * K + k];
-#pragma omp simd
-        for (int j = 0; j < kCols; ++j) acc[r][j] += xr * w[j];
-      }
-    }
+void add_panel_rows(const float* X, int K, const float* panel, int cols, float* out, int N) {
+  float acc[R][kPanel] = {};
+  for (int k = 0; k < K; ++k) {
+    const float* w = panel + static_cast<size_t>(k) * kPanel;
     for (int r = 0; r < R; ++r) {
-      float* o = out + static_cast<size_t>(r) * N + j0;
+      const float xr = X[static_cast<size_t>(r) * K + k];
 #pragma omp simd
-      for (int j = 0; j < kCols; ++j) o[j] += acc[r][j];
+      for (int j = 0; j < kPanel; ++j) acc[r][j] += xr * w[j];
     }
   }
-  for (; j0 < N; ++j0) {  // remaining columns (layers narrower than a block)
-    for (int r = 0; r < R; ++r) {
-      float sum = 0;
-      for (int k = 0; k < K; ++k) sum += X[static_cast<size_t>(r) * K + k] * WT[static_cast<size_t>(k) * N + j0];
-      out[static_cast<size_t>(r) * N + j0] += sum;
+  for (int r = 0; r < R; ++r) {
+    float* o = out + static_cast<size_t>(r) * N;
+    if (cols == kPanel) {
+#pragma omp simd
+      for (int j = 0; j < kPanel; ++j) o[j] += acc[r][j];
+    } else {
+      for (int j = 0; j < cols; ++j) o[j] += acc[r][j];
     }
   }
 }
 
-void add_product(const float* X, int rows, int K, const float* WT, int N, float* out) {
-  int r = 0;
-  for (; r + 4 <= rows; r += 4) add_product_rows<4>(X + static_cast<size_t>(r) * K, K, WT, N, out + static_cast<size_t>(r) * N);
-  if (r + 2 <= rows) {
-    add_product_rows<2>(X + static_cast<size_t>(r) * K, K, WT, N, out + static_cast<size_t>(r) * N);
-    r += 2;
+// out (rows x N, row-major, preset) += X (rows x K) * W^T, W packed. A policy decision multiplies
+// tens of rows by weights of up to a megabyte: panel by panel, so that each panel is read from
+// the cache for every block of rows rather than the whole matrix once per block.
+void add_product(const float* X, int rows, const Policy::Packed& W, float* out) {
+  const int K = W.inputs, N = W.outputs;
+  for (int p = 0, j0 = 0; j0 < N; ++p, j0 += kPanel) {
+    const float* panel = W.data.data() + static_cast<size_t>(p) * K * kPanel;
+    const int cols = std::min(kPanel, N - j0);
+    float* o = out + j0;
+    int r = 0;
+    for (; r + kRows <= rows; r += kRows) {
+      add_panel_rows<kRows>(X + static_cast<size_t>(r) * K, K, panel, cols, o + static_cast<size_t>(r) * N, N);
+    }
+    for (; r + 2 <= rows; r += 2) {
+      add_panel_rows<2>(X + static_cast<size_t>(r) * K, K, panel, cols, o + static_cast<size_t>(r) * N, N);
+    }
+    if (r < rows) add_panel_rows<1>(X + static_cast<size_t>(r) * K, K, panel, cols, o + static_cast<size_t>(r) * N, N);
   }
-  if (r < rows) add_product_rows<1>(X + static_cast<size_t>(r) * K, K, WT, N, out + static_cast<size_t>(r) * N);
 }
 
 }  // namespace
@@ -301,8 +334,9 @@ void Policy::forward(const float* observations, const std::int32_t* lengths, int
   const int B = static_cast<int>(order_.size());
   if (B == 0) return;
   const int S = lengths[order_[0]];
-  // Inputs time-major: row t * B + b is element t of arm order_[b] (zeros past its length).
-  x_.setZero(static_cast<long>(S) * B, I);
+  // Inputs time-major: row t * B + b is element t of arm order_[b]. Rows past an arm's length
+  // are never read: each step's products take only the arms still running, a prefix of order_.
+  x_.resize(static_cast<long>(S) * B, I);
   for (int b = 0; b < B; ++b) {
     const int a = order_[b];
     for (int t = 0; t < lengths[a]; ++t) {
@@ -317,18 +351,18 @@ void Policy::forward(const float* observations, const std::int32_t* lengths, int
   xproj_.rowwise() = bias_.transpose();
   for (int t = 0, rows = B; t < S; ++t) {
     while (rows > 0 && lengths[order_[rows - 1]] <= t) --rows;  // only the arms still running
-    add_product(x_.row(static_cast<long>(t) * B).data(), rows, I, ih_t_.data(), 4 * H,
-                xproj_.row(static_cast<long>(t) * B).data());
+    add_product(x_.row(static_cast<long>(t) * B).data(), rows, ih_, xproj_.row(static_cast<long>(t) * B).data());
   }
   h_.setZero(B, H);
   c_.setZero(B, H);
   int active = B;
   for (int t = 0; t < S; ++t) {
     while (active > 0 && lengths[order_[active - 1]] <= t) --active;
-    gates_ = xproj_.middleRows(static_cast<long>(t) * B, active);
-    if (t > 0) add_product(h_.data(), active, H, hh_t_.data(), 4 * H, gates_.data());
+    // Step t's gates, in place in its rows of the input projections (read by this step only).
+    auto gates = xproj_.middleRows(static_cast<long>(t) * B, active);
+    if (t > 0) add_product(h_.data(), active, hh_, gates.data());
     // sigmoid(x) = (1 + tanh(x / 2)) / 2 keeps everything on Eigen's vectorised tanh.
-    auto g = gates_.array();
+    auto g = gates.array();
     const auto i = 0.5f * ((0.5f * g.leftCols(H)).tanh() + 1.0f);
     const auto f = 0.5f * ((0.5f * g.middleCols(H, H)).tanh() + 1.0f);
     const auto cell = g.middleCols(2 * H, H).tanh();
@@ -339,10 +373,9 @@ void Policy::forward(const float* observations, const std::int32_t* lengths, int
   // The MLP on the final hidden states, a tanh after every layer.
   layer_a_ = h_;
   for (size_t k = 0; k < w_.mlp_weights.size(); ++k) {
-    layer_b_.resize(B, mlp_t_[k].cols());
+    layer_b_.resize(B, mlp_[k].outputs);
     layer_b_.rowwise() = w_.mlp_biases[k].transpose();
-    add_product(layer_a_.data(), B, static_cast<int>(mlp_t_[k].rows()), mlp_t_[k].data(),
-                static_cast<int>(mlp_t_[k].cols()), layer_b_.data());
+    add_product(layer_a_.data(), B, mlp_[k], layer_b_.data());
     layer_a_ = layer_b_.array().tanh();
   }
   for (int b = 0; b < B; ++b) {

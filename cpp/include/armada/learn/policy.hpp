@@ -111,15 +111,24 @@ class Policy {
   /// Floats per observation element (107).
   int element_size() const { return element_size_; }
 
+  /// A weight matrix W (outputs x inputs) packed for the products X W^T: panels of `panel`
+  /// output columns (four of the build's vectors), each the inputs x panel block of W^T stored
+  /// contiguously (zeros past the last output), so that a product streams one small panel at a
+  /// time for every row of X.
+  struct Packed {
+    int inputs = 0, outputs = 0, panel = 0;
+    Eigen::VectorXf data;  // panel p, input k, column j at (p * inputs + k) * panel + j
+    explicit Packed(const Eigen::MatrixXf& weight = Eigen::MatrixXf());
+  };
+
  private:
   PolicyWeights w_;
   int element_size_ = 107;
   using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  // Transposed weights, row-major (inputs x outputs), so a product streams each weight row once.
-  RowMatrix ih_t_, hh_t_;
-  std::vector<RowMatrix> mlp_t_;
+  Packed ih_, hh_;
+  std::vector<Packed> mlp_;
   Eigen::VectorXf bias_;  // bias_ih + bias_hh
-  RowMatrix x_, xproj_, h_, c_, gates_, layer_a_, layer_b_, out_;
+  RowMatrix x_, xproj_, h_, c_, layer_a_, layer_b_, out_;
   std::vector<int> order_;
   double temperature_ = 0;
   std::mt19937_64 rng_{0};

@@ -1,0 +1,105 @@
+#!/usr/bin/env python3
+"""The shipped network's decision rate against the core's peak, on one thread: the shipped policy
+(LSTM 256, mixture head; ``Policy.act``, sampling as shipped) on 16 envs of 4 and of 10 arms,
+in GFLOP/s of its own arithmetic, beside a large float32 matrix product (numpy's SGEMM) on the
+same core in the same run. The goal (issue 31): the network at >= 60% of the SGEMM rate.
+
+FLOPs of a decision: per arm and sequence element, 2 I 4H for the LSTM's input product and,
+past the first element, 2 H 4H for its recurrent one (I the input with its features, H the
+hidden size); per arm, 2 sum(in x out) for the MLP head.
+Beside it, the full planner as shipped (``pretrained_planner()``: the network, homing and the
+team safety filter), per arm, and its ratio to the network (goal: <= 2x).
+
+The observations are those of a real step (each arm's sequence holds its neighbours within
+1.7 m), so the sequence lengths are the env's.
+
+Usage: python bench/bench_inference.py --out bench/results/inference.json [--smoke]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_var] = "1"  # before numpy loads its BLAS: one thread, as the policy runs
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+import armada  # noqa: E402
+
+from bench_results import best_of, machine, write_json  # noqa: E402
+
+
+def sgemm_gflops(n: int, repeats: int) -> float:
+    """numpy's float32 matrix product of two n x n matrices, GFLOP/s."""
+    rng = np.random.default_rng(0)
+    a = rng.standard_normal((n, n), dtype=np.float32)
+    b = rng.standard_normal((n, n), dtype=np.float32)
+    out = np.empty((n, n), np.float32)
+    t = best_of(lambda: np.matmul(a, b, out=out), repeats, 1)
+    return 2.0 * n ** 3 / t / 1e9
+
+
+def decision_flops(policy, length: np.ndarray) -> float:
+    """The arithmetic of one forward pass over arms of these sequence lengths."""
+    arrays = policy.arrays()
+    four_h, inputs = arrays["lstm.weight_ih_l0"].shape
+    hidden = arrays["lstm.weight_hh_l0"].shape[1]
+    mlp = sum(w.shape[0] * w.shape[1] for k, w in arrays.items() if k.startswith("mlp.") and k.endswith(".weight"))
+    steps, arms = float(length[length > 0].sum()), float((length > 0).sum())
+    # The first element of a sequence has no recurrent product (the state starts at zero).
+    return 2.0 * four_h * (inputs * steps + hidden * (steps - arms)) + 2.0 * mlp * arms
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", default="bench/results/inference.json")
+    p.add_argument("--envs", type=int, default=16)
+    p.add_argument("--smoke", action="store_true", help="tiny run that only proves the script works")
+    a = p.parse_args(argv)
+    repeats, number, rounds = (1, 2, 1) if a.smoke else (5, 20, 3)
+    n = 256 if a.smoke else 2048
+    policy = armada.pretrained_policy()
+    planner = armada.pretrained_planner()  # network + homing + filter, as shipped
+    cases = []
+    for arms in ([2] if a.smoke else [1, 4, 10]):
+        env = armada.VecEnv(num_envs=a.envs, arms=arms, threads=1)
+        obs, _ = env.reset(seed=1)
+        obs, *_ = env.step(np.random.default_rng(0).uniform(-0.3, 0.3, env.action_space.shape))
+        cases.append((arms, obs))
+    # Rounds of SGEMM and every case in turn, each rate the best of its rounds: a machine whose
+    # speed drifts (a shared or throttled core) moves both alike.
+    peak, times = 0.0, {}
+    for _ in range(rounds):
+        peak = max(peak, sgemm_gflops(n, repeats))
+        for arms, obs in cases:
+            t = best_of(lambda: policy.act(obs), repeats, number)
+            times[arms] = min(times.get(arms, t), t)
+            t = best_of(lambda: planner.act(obs), repeats, max(1, number // 4))
+            times[-arms] = min(times.get(-arms, t), t)
+    print(f"numpy SGEMM (one thread): {peak:.1f} GFLOP/s", flush=True)
+    rows = []
+    for arms, obs in cases:
+        length, t = obs["length"], times[arms]
+        gflops = decision_flops(policy, length) / t / 1e9
+        active = float((length > 0).sum())
+        row = {"arms": arms, "envs": a.envs, "mean_sequence_length": float(length[length > 0].mean()),
+               "us_per_arm": 1e6 * t / active, "gflops": gflops, "share_of_sgemm": gflops / peak,
+               "planner_us_per_arm": 1e6 * times[-arms] / active, "planner_over_network": times[-arms] / t}
+        rows.append(row)
+        print(f"  {arms:2d} arms x {a.envs} envs: {row['us_per_arm']:7.1f} us/arm, {gflops:5.1f} GFLOP/s "
+              f"= {100 * row['share_of_sgemm']:.0f}% of SGEMM (mean sequence {row['mean_sequence_length']:.1f}); "
+              f"the full planner {row['planner_us_per_arm']:.1f} us/arm = {row['planner_over_network']:.1f}x the network",
+              flush=True)
+    result = {"machine": machine(), "threads": 1, "sgemm_gflops": peak, "policy": "shipped ur5 (LSTM 256, mixture head)",
+              "goal": ">= 60% of the same-run SGEMM rate at 4 and 10 arms; the planner <= 2x the network (issue 31)", "rows": rows, "smoke": a.smoke}
+    write_json(a.out, result)
+    print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
