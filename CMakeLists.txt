@@ -11,6 +11,7 @@ option(ARMADA_WITH_BULLET "Build the Bullet collision backend when Bullet is fou
 option(ARMADA_WITH_OMPL "Build the OMPL planner backend when OMPL is found" ON)
 option(ARMADA_NATIVE_ARCH "Compile for this machine's instruction set (-march=native)" ON)
 option(ARMADA_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(ARMADA_WERROR "Treat warnings in armada's own code as errors (CI)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -26,6 +27,9 @@ include(cmake/ArmadaDependencies.cmake)
 # Warnings for our code only; -fopenmp-simd enables the `#pragma omp simd` kernels without OpenMP.
 add_library(armada_options INTERFACE)
 target_compile_options(armada_options INTERFACE -Wall -Wextra -Wpedantic -fopenmp-simd)
+if(ARMADA_WERROR)
+  target_compile_options(armada_options INTERFACE -Werror)
+endif()
 if(ARMADA_NATIVE_ARCH)
   # GCC 12 reports false -Wmaybe-uninitialized inside its own AVX-512 intrinsics when Eigen is
   # inlined with -march=native (GCC bug 105593); the warning is silenced for that case only.

@@ -1,8 +1,9 @@
 """How often the default (native) checker needs an exact polytope test: the share of collision
-queries that ran one (and the share that ran a GJK search, the expensive kind), on uniform configurations of sampled teams and along episodes of the shipped
-policy and of the Jacobian baseline, per team size. The capsules are the broad phase; a query
-runs an exact test only where they find a contact that neither the joint-space bounds of the
-self pairs nor the links' boxes rule out.
+queries that ran one (and the share that ran a GJK search, the expensive kind), on uniform
+configurations of sampled teams and along episodes of the shipped policy and of the Jacobian
+baseline, per team size. The capsules are the broad phase; a query runs an exact test only
+where they find a contact that neither the joint-space bounds of the self pairs nor the links'
+boxes rule out.
 
     python bench/bench_confirmations.py                      # 1-4 and 8 arms, 200 tasks each
     python bench/bench_confirmations.py --out bench/results/confirmations.json
@@ -79,8 +80,9 @@ def main(argv=None) -> None:
         parts = [f"{k.replace('_', ' ')} {100 * v['exact_share']:.1f}% (GJK {100 * v['gjk_share']:.1f}%)"
                  for k, v in row.items() if isinstance(v, dict)]
         print(f"{n} arms: " + ", ".join(parts), flush=True)
-    result = {"benchmark": "exact confirmations of the native checker", "machine": platform.processor() or platform.machine(),
-              "threads": 1, "seconds": round(time.perf_counter() - t0, 1), "seed": a.seed, "rows": rows}
+    result = {"benchmark": "exact confirmations of the native checker",
+              "machine": platform.processor() or platform.machine(), "threads": 1,
+              "seconds": round(time.perf_counter() - t0, 1), "seed": a.seed, "rows": rows}
     if a.out:
         with open(a.out, "w") as f:
             json.dump(result, f, indent=1)

@@ -48,8 +48,9 @@ def cpp_rows(binary: str, smoke: bool, repetitions: int) -> list[dict]:
             continue
         m = re.match(r"BM_EnvStep/arms:(\d+)/threads:(\d+)/large:(\d)", b.get("run_name", b["name"]))
         if m:
-            rows.append({"via": "C++", "arms": int(m[1]), "threads": int(m[2]), "actions": "large" if m[3] == "1" else "small",
-                         "arm_steps_per_s": b["arm_steps_per_s"], "reset_fraction": b["reset_fraction"]})
+            rows.append({"via": "C++", "arms": int(m[1]), "threads": int(m[2]),
+                         "actions": "large" if m[3] == "1" else "small", "arm_steps_per_s": b["arm_steps_per_s"],
+                         "reset_fraction": b["reset_fraction"]})
     return rows
 
 

@@ -49,7 +49,8 @@ def env_rows(binary: str, smoke: bool) -> dict:
         name = b.get("run_name", b["name"])
         m = re.match(r"BM_EnvStep/arms:(\d+)/threads:1/large:(\d)", name)
         if m:
-            rows[f"env step, {m[1]} arms, {'large' if m[2] == '1' else 'small'} actions (arm-steps/s)"] = b["arm_steps_per_s"]
+            size = "large" if m[2] == "1" else "small"
+            rows[f"env step, {m[1]} arms, {size} actions (arm-steps/s)"] = b["arm_steps_per_s"]
         m = re.match(r"BM_PlanExperts/arms:(\d+)", name)
         if m:
             rows[f"plan_experts, {m[1]} arms (tasks/s)"] = b["items_per_second"]

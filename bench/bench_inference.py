@@ -95,7 +95,8 @@ def main(argv=None) -> int:
               f"the full planner {row['planner_us_per_arm']:.1f} us/arm = {row['planner_over_network']:.1f}x the network",
               flush=True)
     result = {"machine": machine(), "threads": 1, "sgemm_gflops": peak, "policy": "shipped ur5 (LSTM 256, mixture head)",
-              "goal": ">= 60% of the same-run SGEMM rate at 4 and 10 arms; the planner <= 2x the network (issue 31)", "rows": rows, "smoke": a.smoke}
+              "goal": ">= 60% of the same-run SGEMM rate at 4 and 10 arms; the planner <= 2x the network (issue 31)",
+              "rows": rows, "smoke": a.smoke}
     write_json(a.out, result)
     print(f"wrote {a.out}")
     return 0

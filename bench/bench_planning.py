@@ -48,7 +48,8 @@ def main(argv=None) -> int:
                    "ms_median_solved_by_trees": float(np.median(t_ms[solved & (np.array(iterations) > 0)]))
                    if (solved & (np.array(iterations) > 0)).any() else None}
             rows.append(row)
-            print(f"  {n:2d} arms {backend:6s}: success {100 * row['success_rate']:5.1f}%  median {row['ms_median']:7.2f} ms  "
+            print(f"  {n:2d} arms {backend:6s}: success {100 * row['success_rate']:5.1f}%  "
+                  f"median {row['ms_median']:7.2f} ms  "
                   f"p95 {row['ms_p95']:7.1f} ms  mean {row['ms_mean']:7.2f} ms", flush=True)
 
     # Demonstrations: plan + convert + execute, the 1-4-arm training mix, 2 threads.

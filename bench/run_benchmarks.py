@@ -43,7 +43,8 @@ def main(argv=None) -> int:
         raw_path = tmp.name
     cmd = [a.binary, f"--benchmark_out={raw_path}", "--benchmark_out_format=json"]
     if a.smoke:
-        cmd += ["--benchmark_min_time=0.001", "--benchmark_filter=Forward|TeamKinematics|arms:(1|2)/backend:(0|1|2)/|Batch/arms:2/"]
+        cmd += ["--benchmark_min_time=0.001",
+                "--benchmark_filter=Forward|TeamKinematics|arms:(1|2)/backend:(0|1|2)/|Batch/arms:2/"]
     else:
         cmd += ["--benchmark_min_time=0.2", f"--benchmark_repetitions={a.repetitions}",
                 "--benchmark_report_aggregates_only=true"]

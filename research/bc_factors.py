@@ -3,9 +3,9 @@ demonstrations, one factor changed at a time, every run on the same training tas
 tasks and update budget. Each run appends one JSON line to ``--out``; ``--table`` prints them as
 markdown.
 
-    python scripts/bc_factors.py --arms 2 --runs raw relative       # two runs
-    python scripts/bc_factors.py --table docs/results/training/bc-factors.jsonl
-    python scripts/bc_factors.py --smoke                             # a seconds-long check
+    python research/bc_factors.py --arms 2 --runs raw relative       # two runs
+    python research/bc_factors.py --table docs/results/training/bc-factors.jsonl
+    python research/bc_factors.py --smoke                             # a seconds-long check
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 
 REL = ("relative_target",)
 # name -> (description, BCOptions changes, extra: train tasks multiplier / action conversion)

@@ -2,8 +2,8 @@
 final contact, checked with a collision checker per arm (self or ground contact) and per pair of
 arms (arm-arm contact), with the step at which it happened.
 
-    python scripts/failure_modes.py --arms 4                       # the shipped policy, 200 tasks
-    python scripts/failure_modes.py --arms 2 --policy runs/x/policy.armadapl --tasks 100
+    python research/failure_modes.py --arms 4                       # the shipped policy, 200 tasks
+    python research/failure_modes.py --arms 2 --policy runs/x/policy.armadapl --tasks 100
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Learning curves of several training runs in one figure (armada.train.plot_learning_curves):
 success against env steps and against wall time, per team size for runs on a mix.
 
-    python scripts/plot_training.py --out docs/results/training/sac.png \
+    python research/plot_training.py --out docs/results/training/sac.png \
         "lr 1e-4=runs/fast-2cm" "lr 3e-5=runs/fast-2cm-slow"
 
 Each run is LABEL=PATH, PATH a run directory or a log CSV (as committed in docs/results/training).

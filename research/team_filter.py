@@ -2,9 +2,9 @@
 generated tasks of one team size: success, collisions, time-outs and the arm actions the filter
 scaled, or replaced by yielding and sliding steps. Each run appends one JSON row to --out.
 
-    python scripts/team_filter.py --policy P.armadapl --arms 4 --spec ur5 --safety-yield-distance 0.05 \
+    python research/team_filter.py --policy P.armadapl --arms 4 --spec ur5 --safety-yield-distance 0.05 \
         --out team-filter.jsonl
-    python scripts/team_filter.py --smoke       # a tiny run of the shipped planner, for the tests
+    python research/team_filter.py --smoke       # a tiny run of the shipped planner, for the tests
 
 The tasks are generate_tasks(N, arms=(n, n), seed=S), the set of the imitation study (seed 2000,
 300 tasks); the planner is the policy built by the spec (--spec: a spec file, a shipped policy's

@@ -17,7 +17,7 @@ together: coordination, which imitation of a centralized plan cannot give. If ``
 below ``expert`` too, each arm's own imitation is what fails. ``one`` is pessimistic: the
 replaying arms do not give way to a policy arm that strays.
 
-    python scripts/team_gap.py --policy runs/mix-policies/NAME.armadapl --arms 2-4 --tasks 300
+    python research/team_gap.py --policy runs/mix-policies/NAME.armadapl --arms 2-4 --tasks 300
 """
 
 from __future__ import annotations
@@ -112,7 +112,8 @@ def main(argv=None) -> int:
         keep = np.array([d is not None for d in demos])
         tasks = tasks.select(np.flatnonzero(keep))
         demos = [d for d in demos if d is not None]
-        row = {"policy": a.policy or "ur5", "arms": n, "clearance": a.clearance, "tasks": int(keep.size), "demonstrated": int(keep.sum())}
+        row = {"policy": a.policy or "ur5", "arms": n, "clearance": a.clearance, "tasks": int(keep.size),
+               "demonstrated": int(keep.sum())}
         for mode in ("expert", "one", "team"):
             r = _run(policy, tasks, demos, mode, config, a.num_envs)
             row[mode] = float(r["success"].mean())

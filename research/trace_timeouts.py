@@ -2,9 +2,9 @@
 timed out, with how near it came, how far it moved in its last steps and how often the safety
 filter changed its actions. The numbers of imitation.md ("Homing near the target") come from it.
 
-    python scripts/trace_timeouts.py --policy docs/results/training/mix4-clone.armadapl --arms 4 \\
+    python research/trace_timeouts.py --policy docs/results/training/mix4-clone.armadapl --arms 4 \\
         --spec ur5 --safety-yield-distance 0.05 --seed 2000
-    python scripts/trace_timeouts.py --smoke     # a tiny run, for the tests
+    python research/trace_timeouts.py --smoke     # a tiny run, for the tests
 
 The tasks are generate_tasks(N, arms=(n, n), seed=S), stepped through armada.VecEnv (16 envs, one
 thread) with the policy run as the planner spec of the flags (armada.PlannerSpec; default: the
@@ -114,7 +114,8 @@ def main(argv=None) -> None:
     result = trace(planner, safety, tasks, a.window, config)
     for k, arms in sorted(result["timed_out"].items()):
         print(f"task {k}: " + "; ".join(
-            f"arm {x['arm']} {100 * x['error']:.1f} cm {x['orientation_error']:.2f} rad (nearest {100 * x['nearest']:.1f} cm), "
+            f"arm {x['arm']} {100 * x['error']:.1f} cm {x['orientation_error']:.2f} rad "
+            f"(nearest {100 * x['nearest']:.1f} cm), "
             f"travel {x['travel']:.1f} rad, held {x['held']:.2f}, scaled {x['scaled']:.2f}" for x in arms))
     row = {"policy": a.policy or "ur5", "arms": a.arms, "seed": a.seed, "spec": spec.to_dict(), **summarize(result)}
     print(json.dumps(row), flush=True)

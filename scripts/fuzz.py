@@ -6,7 +6,7 @@ outside the allowed rejections, or one without a message) or a hang (past ``--de
 is reported with the falsifying input and exits 1. The result (cases and outcomes per target,
 seconds) goes to ``--out``.
 
-    python scripts/fuzz.py --cases 1000000 --out scripts/fuzz-result.json   # the last result is committed there
+    python scripts/fuzz.py --cases 1000000 --out docs/results/fuzz/fuzz-result.json   # the last result is committed there
     python scripts/fuzz.py --cases 240 --targets team birrt_plan      # a quick look
 """
 

@@ -4,7 +4,7 @@
 # dir build/asan-ext), and Python runs with the ASan runtime preloaded, so a heap overflow, a
 # use-after-free or undefined behaviour in the C++ core under any fuzzed input aborts the run with
 # a report. Leak checking is off: CPython keeps allocations alive at exit by design.
-# Usage: scripts/fuzz_asan.sh CASES OUT [fuzz.py options...]    e.g. scripts/fuzz_asan.sh 24000 scripts/fuzz-asan-result.json
+# Usage: scripts/fuzz_asan.sh CASES OUT [fuzz.py options...]    e.g. scripts/fuzz_asan.sh 24000 docs/results/fuzz/fuzz-asan-result.json
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CASES="${1:?usage: scripts/fuzz_asan.sh CASES OUT [fuzz.py options]}"

@@ -14,9 +14,14 @@ if [ "${1:-}" = "--sanitize" ]; then
   export ARMADA_AGREEMENT_SAMPLES="${ARMADA_AGREEMENT_SAMPLES:-10000}"
 fi
 
-echo "== C++ build ($BUILD, sanitizers $SANITIZE)"
+if [ "$SANITIZE" = OFF ]; then
+  echo "== lint (ruff: pyproject.toml's rules)"
+  .venv/bin/ruff check python tests bench scripts research
+fi
+
+echo "== C++ build ($BUILD, sanitizers $SANITIZE, warnings as errors)"
 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DARMADA_BUILD_TESTS=ON -DARMADA_BUILD_BENCHMARKS=ON \
-      -DARMADA_SANITIZE=$SANITIZE -DCMAKE_INSTALL_PREFIX="$PWD/$BUILD/install" >/dev/null
+      -DARMADA_SANITIZE=$SANITIZE -DARMADA_WERROR=ON -DCMAKE_INSTALL_PREFIX="$PWD/$BUILD/install" >/dev/null
 cmake --build "$BUILD" -j "$JOBS"
 echo "== C++ tests"
 (cd "$BUILD" && ctest --output-on-failure -j "$JOBS")
@@ -35,6 +40,7 @@ cmake --build "$BUILD/consumer" -j "$JOBS"
 echo "== benchmark smoke run"
 .venv/bin/python bench/run_benchmarks.py --smoke --binary "$BUILD/bench/bench_collision" --out "$BUILD/bench_smoke.json"
 
+.venv/bin/python bench/bench_agreement.py --smoke --binary "$BUILD/tests/cpp/armada_tests" --out "$BUILD/bench_agreement_smoke.json"
 .venv/bin/python bench/bench_tasks.py --smoke --out "$BUILD/bench_tasks_smoke.json"
 .venv/bin/python bench/bench_task_memory.py --smoke --out "$BUILD/bench_task_memory_smoke.json"
 .venv/bin/python bench/bench_planning.py --smoke --out "$BUILD/bench_planning_smoke.json"
@@ -52,3 +58,6 @@ OMP_NUM_THREADS=2 .venv/bin/python bench/bench_sac.py --smoke --out "$BUILD/benc
 
 echo "== Python tests"
 .venv/bin/python -m pytest -q tests/python
+
+echo "== docs site (mkdocs, warnings as errors)"
+.venv/bin/mkdocs build --strict --quiet --site-dir "$PWD/$BUILD/site"

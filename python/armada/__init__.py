@@ -20,14 +20,15 @@ public classes:
   :data:`INPUT_FEATURES` names the features a network may derive from each observation element
   (``"relative_target"``: the target relative to the end effector; ``"joint_sincos"``).
 - :class:`JacobianBaseline` -- the no-learning planner; :class:`Homing` gives any planner's arms
-  its step near their targets; :class:`SafetyFilter` and :class:`Shielded`
-  scale any planner's actions down where an arm would come near a neighbour (decentralized); :mod:`armada.render` draws teams and
-  writes episodes as GIF / MP4.
+  its step near their targets; :class:`SafetyFilter` and :class:`Shielded` scale any planner's
+  actions down where an arm would come near a neighbour (decentralized); :mod:`armada.render`
+  draws teams and writes episodes as GIF / MP4.
 - :class:`PlannerSpec` -- how a policy runs as a planner (sampling temperature, homing, safety
   filter), in one spec that records, evaluation, training, Ray and the CLI take whole.
 - :func:`pretrained_policy` -- the shipped, trained policy; :func:`pretrained_planner` -- that policy
-  run as it is shipped (its :func:`pretrained_spec`: sampled, homing, behind its safety filter); :mod:`armada.train` trains new
-  ones (SAC with expert demonstrations, needs ``armada._learn``).
+  run as it is shipped (its :func:`pretrained_spec`: sampled, homing, behind its safety
+  filter); :mod:`armada.train` trains new ones (SAC with expert demonstrations, needs
+  ``armada._learn``).
 - :func:`evaluate` / :class:`EvaluationResult` / :func:`report` -- the paper's evaluation
   (:mod:`armada.evaluate`).
 """
@@ -53,7 +54,8 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline", "Homing",
-           "run_episodes", "SafetyFilter", "Shielded", "PlannerSpec", "Policy", "INPUT_FEATURES", "ReplanningBiRRT", "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
+           "run_episodes", "SafetyFilter", "Shielded", "PlannerSpec", "Policy", "INPUT_FEATURES", "ReplanningBiRRT",
+           "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
            "pretrained_planner", "pretrained_spec",
            "EvaluationResult", "evaluate", "report"]

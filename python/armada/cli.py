@@ -273,7 +273,8 @@ def _plan_experts(args) -> int:
         json.dump(summary, f, indent=2)
     print(f"{len(experts)} demonstrations in {args.out} ({time.perf_counter() - t0:.1f} s this run); summary.json written")
     for n, s in summary["by_arm_count"].items():
-        print(f"  {n} arms: planned {100 * s['plan_rate']:5.1f}%, executed to the targets {100 * s['execution_rate']:6.2f}%, "
+        print(f"  {n} arms: planned {100 * s['plan_rate']:5.1f}%, "
+              f"executed to the targets {100 * s['execution_rate']:6.2f}%, "
               f"planning median {s['ms_median']:.2f} ms, p95 {s['ms_p95']:.1f} ms")
     return 0
 

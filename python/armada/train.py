@@ -434,7 +434,8 @@ class Trainer:
     """One training run in a directory (see the module docstring). ``Trainer(config, out)`` starts a
     run (``out`` must not hold one); ``Trainer(None, out, resume=True)`` continues the run in
     ``out`` from its latest checkpoint with its saved config (a config given with resume may
-    differ from it only in :data:`RESUMABLE_CHANGES`). :meth:`run` trains until the budget is spent and returns the summary."""
+    differ from it only in :data:`RESUMABLE_CHANGES`). :meth:`run` trains until the budget is
+    spent and returns the summary."""
 
     def __init__(self, config: TrainConfig | None, out, resume: bool = False, progress: bool = True,
                  ray_address: str | None = None, workers: int = 1):
@@ -492,10 +493,12 @@ class Trainer:
         self.eval_tasks = None
         self.eval_safety = None  # the evaluations' safety filter (config planner), kept with its checkers
         self._timing = False  # inside a _timed block
-        self.state = {"updates": 0, "bc_steps": 0, "dagger_rounds": 0, "critic_warmup_done": 0, "prefilled": False, "env_steps": 0,
+        self.state = {"updates": 0, "bc_steps": 0, "dagger_rounds": 0, "critic_warmup_done": 0, "prefilled": False,
+                      "env_steps": 0,
                       "transitions": 0, "episodes": 0, "wall_time": 0.0, "curriculum_level": 0, "rounds": 0,
                       "expert_planned": 0, "expert_stored": 0, "expert_tasks": 0, "best_eval": -1.0,
-                      "log_rows": 0, "outcomes": [], "pending_failures": [], "pending_visited": [], "resumes": 0, "rng": None,
+                      "log_rows": 0, "outcomes": [], "pending_failures": [], "pending_visited": [], "resumes": 0,
+                      "rng": None,
                       "profile": {k: 0.0 for k in PROFILE_PARTS},
                       "replay_rng": None, "demo_rng": None, "last": {}, "workers": [], "worker_restarts": 0,
                       "worker_profile": {}}

@@ -26,6 +26,10 @@ std::vector<Pose> random_layout(int n, std::mt19937_64& rng) {
   return poses;
 }
 
+// Configurations per agreement test: a seeded 10,000 in the test suite; the 100,000-configuration
+// runs are bench/bench_agreement.py's (ARMADA_AGREEMENT_SAMPLES sets the count).
+constexpr long kTestSamples = 10000;
+
 long samples_from_env(long fallback) {
   const char* s = std::getenv("ARMADA_AGREEMENT_SAMPLES");
   return s ? std::atol(s) : fallback;
@@ -36,7 +40,7 @@ long samples_from_env(long fallback) {
 TEST(BackendAgreement, VerdictsAgreeOnNearContactConfigurations) {
   const auto names = available_collision_backends();
   ASSERT_EQ(names.size(), 5u) << "needs the fcl and bullet backends";
-  const long wanted = samples_from_env(100000);
+  const long wanted = samples_from_env(kTestSamples);
   const double band = 0.02;       // near contact: |min distance| < 2 cm
   const double tolerance = 1e-6;  // verdicts may differ only this close to contact (GJK/MPR tolerance)
   std::mt19937_64 rng(2024);
@@ -229,7 +233,7 @@ long native_matches_exact(long wanted, bool near, unsigned seed) {
 TEST(BackendAgreement, NativeGivesExactVerdictsOnUniformConfigurations) {
   const auto names = available_collision_backends();
   ASSERT_NE(std::find(names.begin(), names.end(), "exact"), names.end()) << "needs the exact (Bullet) backend";
-  const long wanted = samples_from_env(100000);
+  const long wanted = samples_from_env(kTestSamples);
   const long colliding = native_matches_exact(wanted, false, 11);
   EXPECT_GT(colliding, wanted / 10);
   // Uniform configurations of several arms almost all collide; some are free.
@@ -239,7 +243,7 @@ TEST(BackendAgreement, NativeGivesExactVerdictsOnUniformConfigurations) {
 TEST(BackendAgreement, NativeGivesExactVerdictsNearContact) {
   const auto names = available_collision_backends();
   ASSERT_NE(std::find(names.begin(), names.end(), "exact"), names.end()) << "needs the exact (Bullet) backend";
-  const long wanted = samples_from_env(100000);
+  const long wanted = samples_from_env(kTestSamples);
   const long colliding = native_matches_exact(wanted, true, 12);
   EXPECT_GT(colliding, wanted / 10);
   EXPECT_GT(wanted - colliding, wanted / 10);

@@ -90,7 +90,8 @@ def collision_checker(data) -> str:
     n = data.draw(st.integers(1, 4))
     checker = armada.CollisionChecker(armada.Team(_valid_poses(n)),
                                       backend=data.draw(st.sampled_from(["native", "capsules"])))
-    shapes = st.one_of(near(6, n), st.tuples(st.integers(0, 20), st.just(n), st.just(6)))  # also batches (B, n, 6), several lane fills
+    # also batches (B, n, 6), several lane fills
+    shapes = st.one_of(near(6, n), st.tuples(st.integers(0, 20), st.just(n), st.just(6)))
     return rejected_properly(lambda: checker.in_collision(data.draw(arrays(shapes))))
 
 

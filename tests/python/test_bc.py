@@ -258,7 +258,7 @@ def test_factor_study_script_smoke(tmp_path):
     import subprocess
     import sys
     from pathlib import Path
-    script = Path(__file__).resolve().parents[2] / "scripts" / "bc_factors.py"
+    script = Path(__file__).resolve().parents[2] / "research" / "bc_factors.py"
     out = tmp_path / "rows.jsonl"
     subprocess.run([sys.executable, str(script), "--smoke", "--out", str(out)], check=True, capture_output=True)
     rows = [json.loads(line) for line in out.read_text().splitlines()]
@@ -289,14 +289,9 @@ def test_recent_visited_states_come_from_the_end_of_the_episode():
 
 
 def _script(name: str):
-    """The module of scripts/NAME.py."""
-    import importlib.util
-    from pathlib import Path
-    path = Path(__file__).resolve().parents[2] / "scripts" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    """The module of research/NAME.py."""
+    from loader import load
+    return load(f"research/{name}.py")
 
 
 def test_failure_modes_script_accounts_for_every_episode():
@@ -397,7 +392,7 @@ def test_team_gap_script_replays_the_expert_and_runs_the_policy_among_it(tmp_pat
     import subprocess
     import sys
     from pathlib import Path
-    script = Path(__file__).resolve().parents[2] / "scripts" / "team_gap.py"
+    script = Path(__file__).resolve().parents[2] / "research" / "team_gap.py"
     out = tmp_path / "gap.jsonl"
     subprocess.run([sys.executable, str(script), "--arms", "2-3", "--tasks", "6", "--attempts", "1", "--out", str(out)],
                    check=True, capture_output=True)

@@ -8,7 +8,6 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import armada
-from armada import _core
 
 
 def _quat_angle(a, b):

@@ -4,7 +4,9 @@ import os
 import numpy as np
 import yaml
 
-from armada import fit_capsules as fc
+from loader import load
+
+fc = load("scripts/fit_capsules.py")  # a development tool, not part of the package
 
 ROOT = os.path.join(os.path.dirname(__file__), "..", "..")
 

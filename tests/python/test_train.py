@@ -334,7 +334,7 @@ def test_plot_training_script_compares_runs(tmp_path):
     import subprocess
     import sys
     root = Path(__file__).resolve().parents[2]
-    script, log = root / "scripts" / "plot_training.py", root / "docs" / "results" / "training" / "fast-mix.csv"
+    script, log = root / "research" / "plot_training.py", root / "docs" / "results" / "training" / "fast-mix.csv"
     run = tmp_path / "run"
     run.mkdir()
     (run / "log.csv").write_text(log.read_text())
@@ -409,8 +409,13 @@ def test_training_runs_the_shipped_planner_and_reads_older_configs():
         TrainConfig.from_dict({**TINY, "safety_lead": 1.0})
     with pytest.raises(ValueError, match="not both"):
         TrainConfig.from_dict({**TINY, "safety": 0.01, "planner": {}})
-    for run in (Path(__file__).resolve().parents[2] / "training-state").glob("*/config.yaml"):
-        TrainConfig.from_yaml(run)  # every committed run still reads
+    # Every committed run's config still reads, the filtered runs' flat options into their spec.
+    runs = sorted((Path(__file__).resolve().parents[2] / "docs" / "results" / "training").glob("*.yaml"))
+    assert len(runs) > 10
+    specs = {run.stem: TrainConfig.from_yaml(run).planner for run in runs}
+    assert specs["fast-mix4-team"] == armada.PlannerSpec(temperature=2.0, safety={
+        "clearance": 0.01, "lead": 2.0, "resolution": 0.05, "yield_step": 1.0})
+    assert specs["fast-mix"] == armada.PlannerSpec()
 
 
 def test_options_take_numbers_written_as_strings_and_name_bad_types():

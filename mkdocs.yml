@@ -1,0 +1,50 @@
+site_name: armada
+site_description: Decentralized multi-arm motion planning, a fast C++ core with a thin Python layer
+docs_dir: docs
+site_dir: build/site
+repo_url: https://example.invalid/armada
+edit_uri: ""
+nav:
+  - Home: index.md
+  - Guides:
+      - Python API tour: guides/python.md
+      - Tasks: guides/tasks.md
+      - Environment: guides/env.md
+      - Expert (BiRRT): guides/expert.md
+      - Planners and their spec: guides/planners.md
+      - Training: guides/training.md
+      - Evaluation: guides/evaluation.md
+      - Cluster (Ray): guides/cluster.md
+      - Collision model: guides/collision.md
+      - C++ API: guides/cpp.md
+      - Hardening: guides/hardening.md
+  - API reference: api.md
+  - Results:
+      - Overview: results/README.md
+      - Evaluation report: results/report.md
+      - Imitation study: results/training/imitation.md
+      - SAC study: results/training/sac.md
+      - Training history: results/training-history.md
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - admonition
+  - fenced_code
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [python]
+          options:
+            docstring_style: null
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            filters: ["!^_"]
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
