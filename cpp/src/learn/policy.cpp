@@ -348,9 +348,9 @@ void Policy::forward(const float* observations, const std::int32_t* lengths, int
   }
   // Input projections of every element at once, then the recurrence.
   xproj_.resize(static_cast<long>(S) * B, 4 * H);
-  xproj_.rowwise() = bias_.transpose();
   for (int t = 0, rows = B; t < S; ++t) {
     while (rows > 0 && lengths[order_[rows - 1]] <= t) --rows;  // only the arms still running
+    xproj_.middleRows(static_cast<long>(t) * B, rows).rowwise() = bias_.transpose();
     add_product(x_.row(static_cast<long>(t) * B).data(), rows, ih_, xproj_.row(static_cast<long>(t) * B).data());
   }
   h_.setZero(B, H);
