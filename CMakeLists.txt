@@ -45,6 +45,12 @@ endif()
 if(ARMADA_SANITIZE)
   target_compile_options(armada_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
                                                   -fno-sanitize-recover=undefined)
+  # Under the sanitizers GCC 12 also reports Eigen's 512-bit tanh (its own _mm512_undefined_ps) as
+  # uninitialized (GCC bug 105593, as above): silenced for that compiler in that build only.
+  if(ARMADA_NATIVE_ARCH)
+    target_compile_options(armada_options INTERFACE
+      $<$<AND:$<CXX_COMPILER_ID:GNU>,$<VERSION_LESS:$<CXX_COMPILER_VERSION>,13>>:-Wno-uninitialized>)
+  endif()
   target_link_options(armada_options INTERFACE -fsanitize=address,undefined)
 endif()
 
@@ -95,12 +101,6 @@ target_compile_definitions(armada PUBLIC EIGEN_MAX_ALIGN_BYTES=64)
 if(ARMADA_HAS_PREFER_512)
   set_source_files_properties(cpp/src/collision/native_checker.cpp cpp/src/collision/team_kinematics.cpp
                               cpp/src/learn/policy.cpp PROPERTIES COMPILE_OPTIONS -mprefer-vector-width=512)
-  # Eigen's 512-bit tanh inlines _mm512_undefined_ps, which GCC 12 reports as uninitialized under
-  # the sanitizers (GCC bug 105593, as above); silenced for that file and that compiler only.
-  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13 AND ARMADA_SANITIZE)
-    set_source_files_properties(cpp/src/learn/policy.cpp PROPERTIES
-                                COMPILE_OPTIONS "-mprefer-vector-width=512;-Wno-uninitialized")
-  endif()
 endif()
 if(ARMADA_SANITIZE)
   target_link_options(armada PUBLIC -fsanitize=address,undefined)
