@@ -275,15 +275,16 @@ def _remote_chunk(planner, arrays, tasks: TaskSet, base_seed: int, spec: dict | 
     return _run_chunk(planner, runner, tasks, indices, threads, num_envs, seed)
 
 
-def _manifest(planner, tasks, ts: TaskSet, spec: PlannerSpec | None, seed: int, shipped: bool) -> dict:
-    """What an evaluation's result records of how it was made (its summary.json, its manifest)."""
+def _manifest(planner, tasks, ts: TaskSet, spec: PlannerSpec | None, seed: int, shipped=None) -> dict:
+    """What an evaluation's result records of how it was made (its summary.json, its manifest);
+    ``shipped``: the :class:`armada.pretrained.ShippedPolicies` it runs, if any."""
     meta = {"planner": planner if isinstance(planner, str) else "custom", "tasks_file": str(tasks)
             if isinstance(tasks, (str, os.PathLike)) else None, "num_tasks": len(ts), "seed": int(seed)}
     if spec is not None:
         meta["spec"] = spec.to_dict()
-    if shipped:  # how the shipped policies run, so a rerun with others is refused
-        from .pretrained import ShippedPolicies, available_policies
-        meta["shipped"] = {name: ShippedPolicies(spec).spec_of(name).to_dict() for name in available_policies()}
+    if shipped is not None:  # how the shipped policies run, so a rerun with others is refused
+        from .pretrained import available_policies
+        meta["shipped"] = {name: shipped.spec_of(name).to_dict() for name in available_policies()}
     return meta
 
 
@@ -332,7 +333,7 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         spec = PlannerSpec.from_dict(spec)
     runner, default_label, spec = _make_planner(planner, policy, spec, ts.dynamic, seed)
     label = label or default_label
-    meta = _manifest(planner, tasks, ts, spec, seed, shipped=planner == "policy" and policy is None)
+    meta = _manifest(planner, tasks, ts, spec, seed, shipped=runner if planner == "policy" and policy is None else None)
     chunks_dir = None
     if out is not None:
         chunks_dir = _claim(out, {**meta, "label": label, "chunk": int(chunk), "dynamic": ts.dynamic,
@@ -387,21 +388,15 @@ def _run_chunks(planner, runner, ts: TaskSet, chunks_dir, chunk: int, threads: i
     else:
         if not isinstance(planner, str):
             raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
-        # The policy travels as its arrays (a path may not exist on the workers' machines), its
-        # sampling, homing and filter as the spec.
-        arrays = _policy_arrays(policy) if planner == "policy" and policy is not None else None
+        # The policy travels as the arrays of the one loaded here (a path may not exist on the
+        # workers' machines), its sampling, homing and filter as the spec.
+        from .pretrained import sampling_policy
+        arrays = sampling_policy(runner).arrays() if planner == "policy" and policy is not None else None
         run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
                    shared=[(0, planner), (1, arrays), (2, ts), (3, seed), (4, None if spec is None else spec.to_dict())])
     if bar is not None:
         bar.close()
     return parts
-
-
-def _policy_arrays(policy) -> dict:
-    """The arrays of ``policy`` (an :class:`armada.Policy` or a path to one), for a Ray worker."""
-    if isinstance(policy, (str, os.PathLike)):
-        policy = _core.Policy.load(str(policy))
-    return policy.arrays()
 
 
 def report(results, out, title: str = "armada evaluation") -> Path:

@@ -782,9 +782,11 @@ class Trainer:
         c = self.config
         if self.eval_tasks is None:
             self.eval_tasks = generate_tasks(c.eval_tasks, arms=tuple(c.arms), mode=c.mode, seed=_EVAL_SEED)
-        # A copy, so that the rollouts' and DAgger's policy keeps its own sampling; the held-out
-        # teams' filter checkers are built once, not every evaluation.
-        policy = _core.Policy.from_arrays(self.policy.arrays())
+        # A mixture head's sampling is set by the spec: on a copy, so that the rollouts' and
+        # DAgger's policy keeps its own. The held-out teams' filter checkers are built once.
+        policy = self.policy
+        if policy.components > 1:
+            policy = _core.Policy.from_arrays(policy.arrays())
         if self.eval_safety is None:
             self.eval_safety = c.planner.safety_filter()
         policy = c.planner.build(policy, seed=_EVAL_SEED, safety_filter=self.eval_safety)
