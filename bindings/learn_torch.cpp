@@ -27,30 +27,43 @@ torch::Tensor tensor_of(const py::handle& obj) {
   return torch::from_blob(const_cast<float*>(a.data()), shape, torch::kFloat32).clone();
 }
 
-// The actor with the weights of PyTorch-named arrays (armada.Policy.arrays()).
+// An actor with the architecture and weights of PyTorch-named arrays (armada.Policy.arrays()).
+armada::Actor actor_from_arrays(const py::dict& arrays) {
+  if (!arrays.contains("lstm.weight_ih_l0")) throw py::value_error("missing array 'lstm.weight_ih_l0'");
+  torch::Tensor ih = tensor_of(arrays["lstm.weight_ih_l0"]);
+  if (ih.dim() != 2) throw py::value_error("'lstm.weight_ih_l0' must be a matrix");
+  const int hidden = static_cast<int>(ih.size(0) / 4), input = static_cast<int>(ih.size(1));
+  std::vector<int> widths;
+  for (int k = 0; arrays.contains("mlp." + std::to_string(k) + ".weight"); ++k) {
+    widths.push_back(static_cast<int>(tensor_of(arrays[("mlp." + std::to_string(k) + ".weight").c_str()]).size(0)));
+  }
+  if (widths.empty()) throw py::value_error("missing array 'mlp.0.weight'");
+  const std::uint32_t features = armada::bindings::feature_bits_of(arrays);
+  const int element = input - armada::features::extra_size(features);
+  if (element < 107) throw py::value_error("'lstm.weight_ih_l0' is too narrow for 107 floats plus the features");
+  armada::Actor actor(element, hidden, widths, features);
+  torch::NoGradGuard no_grad;
+  for (auto& p : actor->named_parameters()) {
+    const std::string key = p.key();
+    if (!arrays.contains(key)) throw py::value_error("missing array '" + key + "'");
+    torch::Tensor v = tensor_of(arrays[key.c_str()]);
+    if (v.sizes() != p.value().sizes()) throw py::value_error("wrong shape for '" + key + "'");
+    p.value().copy_(v);
+  }
+  return actor;
+}
+
+// The output count of the arrays' last MLP layer.
+int last_width(const py::dict& arrays) {
+  int k = 0;
+  while (arrays.contains("mlp." + std::to_string(k + 1) + ".weight")) ++k;
+  return static_cast<int>(tensor_of(arrays[("mlp." + std::to_string(k) + ".weight").c_str()]).size(0));
+}
+
+// The actor with the weights of PyTorch-named arrays, for checking the Eigen forward pass.
 class TorchActor {
  public:
-  explicit TorchActor(const py::dict& arrays) {
-    torch::Tensor ih = tensor_of(arrays["lstm.weight_ih_l0"]);
-    const int hidden = static_cast<int>(ih.size(0) / 4), input = static_cast<int>(ih.size(1));
-    std::vector<int> widths;
-    for (int k = 0; arrays.contains("mlp." + std::to_string(k) + ".weight"); ++k) {
-      widths.push_back(static_cast<int>(tensor_of(arrays[("mlp." + std::to_string(k) + ".weight").c_str()]).size(0)));
-    }
-    const std::uint32_t features = armada::bindings::feature_bits_of(arrays);
-    const int element = input - armada::features::extra_size(features);
-    if (element < 107) throw py::value_error("'lstm.weight_ih_l0' is too narrow for 107 floats plus the features");
-    actor_ = armada::Actor(element, hidden, widths, features);
-    torch::NoGradGuard no_grad;
-    for (auto& p : actor_->named_parameters()) {
-      const std::string key = p.key();
-      if (!arrays.contains(key)) throw py::value_error("missing array '" + key + "'");
-      torch::Tensor v = tensor_of(arrays[key.c_str()]);
-      if (v.sizes() != p.value().sizes()) throw py::value_error("wrong shape for '" + key + "'");
-      p.value().copy_(v);
-    }
-    actor_->eval();
-  }
+  explicit TorchActor(const py::dict& arrays) : actor_(actor_from_arrays(arrays)) { actor_->eval(); }
 
   py::array_t<float> forward(const py::object& sequences, const py::object& lengths) {
     FloatArray s = FloatArray::ensure(sequences);
@@ -134,6 +147,23 @@ class BehaviourCloning {
     optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(), torch::optim::AdamOptions(lr));
   }
 
+  // Warm start: the architecture and weights of a policy's arrays (its head's component count among them).
+  BehaviourCloning(const py::dict& arrays, double lr, double min_variance, double max_variance)
+      : components_(armada::bindings::components_of(arrays)), min_variance_(min_variance),
+        max_variance_(max_variance) {
+    if (components_ > 1 && !(min_variance > 0 && max_variance >= min_variance)) {
+      throw py::value_error("expected 0 < min_variance <= max_variance");
+    }
+    actor_ = actor_from_arrays(arrays);
+    const int outputs = last_width(arrays);
+    if (components_ > 1 && outputs != armada::PolicyWeights::head_outputs(components_)) {
+      throw py::value_error("the arrays' head has " + std::to_string(outputs) + " outputs, not the " +
+                            std::to_string(armada::PolicyWeights::head_outputs(components_)) + " of " +
+                            std::to_string(components_) + " components");
+    }
+    optimizer_ = std::make_unique<torch::optim::Adam>(actor_->parameters(), torch::optim::AdamOptions(lr));
+  }
+
   double update(const py::object& sequences, const py::object& lengths, const py::object& actions) {
     FloatArray s = FloatArray::ensure(sequences), a = FloatArray::ensure(actions);
     IntArray l = IntArray::ensure(lengths);
@@ -183,6 +213,11 @@ PYBIND11_MODULE(_learn, m) {
            "``features`` names the input features the network derives from each element (armada.INPUT_FEATURES). "
            "``components`` > 1 makes the head a mixture of that many Gaussians (the last width must then be "
            "13 * components), fitted by likelihood with variances in [min_variance, max_variance].")
+      .def_static("from_arrays", [](const py::dict& arrays, double lr, double min_variance, double max_variance) {
+             return std::make_unique<BehaviourCloning>(arrays, lr, min_variance, max_variance);
+           }, py::arg("arrays"), py::arg("lr") = 1e-3, py::arg("min_variance") = 1e-4, py::arg("max_variance") = 0.1,
+           "A cloner that starts from a policy's network (armada.Policy.arrays()): its architecture, input "
+           "features, head and weights; Adam starts afresh.")
       .def("update", &BehaviourCloning::update, py::arg("sequences"), py::arg("lengths"), py::arg("actions"),
            "One gradient step on a batch; returns the loss (MSE, or the mixture's mean negative log-likelihood).")
       .def("arrays", &BehaviourCloning::arrays, "The actor's weights (armada.Policy.from_arrays names).");

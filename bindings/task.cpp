@@ -59,7 +59,33 @@ void init_task(py::module_& m) {
       .def_readwrite("max_layouts", &TaskSamplerOptions::max_layouts, "Layouts tried per task.")
       .def_readwrite("difficulty_grid", &TaskSamplerOptions::difficulty_grid,
                      "Grid points per axis of the difficulty integration.")
-      .def_readwrite("ik_iterations", &TaskSamplerOptions::ik_iterations, "IK iterations per target point.");
+      .def_readwrite("ik_iterations", &TaskSamplerOptions::ik_iterations, "IK iterations per target point.")
+      .def_readwrite("layout", &TaskSamplerOptions::layout,
+                     "How bases are placed: 'random' (the paper's random walk) or a workcell: 'line', 'rows' "
+                     "(facing rows), 'grid' or 'ring'.")
+      .def_readwrite("spacing", &TaskSamplerOptions::spacing,
+                     "Workcells: distance between neighbouring bases (m), at least min_base_distance.")
+      .def_readwrite("rows", &TaskSamplerOptions::rows, "Workcells: rows of bases (0: the layout's default).")
+      .def_readwrite("columns", &TaskSamplerOptions::columns, "Workcells: bases per row (0: as the arms need).")
+      .def_readwrite("shared_targets", &TaskSamplerOptions::shared_targets,
+                     "Workcells: start and target points lie in a neighbour's workspace too (the shared space).")
+      .def("__repr__", [](const TaskSamplerOptions& o) {
+        return "TaskSamplerOptions(layout='" + o.layout + "', spacing=" + std::to_string(o.spacing) + ", rows=" +
+               std::to_string(o.rows) + ", columns=" + std::to_string(o.columns) + ")";
+      });
+
+  m.def("workcell_layout", [](int num_arms, const TaskSamplerOptions& options) {
+    const std::vector<Pose> poses = workcell_layout(num_arms, options);
+    py::array_t<double> out({static_cast<py::ssize_t>(poses.size()), static_cast<py::ssize_t>(7)});
+    for (size_t i = 0; i < poses.size(); ++i) {
+      for (int k = 0; k < 7; ++k) out.mutable_at(i, k) = poses[i][k];
+    }
+    return out;
+  }, py::arg("num_arms"), py::arg("options"),
+     "A workcell's base poses (n, 7) for options.layout 'line', 'rows', 'grid' or 'ring' (centred on the origin); "
+     "ValueError says why a layout cannot hold the arms.");
+  m.def("check_layout", &check_layout, py::arg("num_arms"), py::arg("options"),
+        "Raises ValueError saying why options' layout cannot hold num_arms arms (before any sampling).");
 
   m.def("layout_difficulty", [](const py::object& poses, double radius, int grid) {
     const auto p = base_poses(poses);

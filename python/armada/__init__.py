@@ -35,7 +35,7 @@ public classes:
 
 from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
                     available_collision_backends)
-from ._core import TaskSamplerOptions, layout_difficulty  # noqa: F401
+from ._core import TaskSamplerOptions, check_layout, layout_difficulty, workcell_layout  # noqa: F401
 from .layout import random_layout, sample_free_configuration  # noqa: F401
 from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
 from ._core import INPUT_FEATURES, BatchedEnv, CurriculumLevel, EnvConfig, Policy  # noqa: F401
@@ -48,14 +48,16 @@ from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, d
                      path_to_actions, plan_experts)
 from .pretrained import available_policies, pretrained_planner, pretrained_policy, pretrained_spec  # noqa: F401
 from .evaluate import EvaluationResult, evaluate, report  # noqa: F401
+from .distill import DistillOptions, distill  # noqa: F401
 
 __version__ = "0.1.0"
 __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
-           "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty", "Task",
+           "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty",
+           "workcell_layout", "check_layout", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
            "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline", "Homing",
            "run_episodes", "SafetyFilter", "Shielded", "PlannerSpec", "Policy", "INPUT_FEATURES", "ReplanningBiRRT",
            "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
            "pretrained_planner", "pretrained_spec",
-           "EvaluationResult", "evaluate", "report"]
+           "EvaluationResult", "evaluate", "report", "DistillOptions", "distill"]

@@ -115,9 +115,11 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     state instead (``uses_env = True``, as :class:`ReplanningBiRRT`) gets ``act(env)`` and reports
     its own per-env ``compute_time``.
 
-    Returns per-task arrays: success, collided (any arm), truncated, steps, num_arms and
-    compute_time (seconds: for an observation policy, the time of each batched ``act`` call
-    shared among the envs in proportion to their arm counts, summed over the episode's steps),
+    Returns per-task arrays: success, collided (any arm), truncated, steps, num_arms,
+    arm_success (the share of the task's arms at their targets and in no collision at the end;
+    a collision ends the episode for every arm, as the env does) and compute_time (seconds: for
+    an observation policy, the time of each batched ``act`` call shared among the envs in
+    proportion to their arm counts, summed over the episode's steps),
     the summary success rate by arm count, and ``collision_queries``: the env's collision
     queries (``checks``), how many of them ran an exact polytope test (``exact``) and how many a
     GJK search (``gjk``).
@@ -137,6 +139,7 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     success = np.zeros(total, bool)
     collided = np.zeros(total, bool)
     truncated = np.zeros(total, bool)
+    arm_success = np.zeros(total)
     steps = np.zeros(total, np.int32)
     compute_time = np.zeros(total)
     recorded = np.zeros(total, bool)
@@ -180,6 +183,8 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
                 success[k] = info["success"][e]
                 collided[k] = term[e] and not info["success"][e]
                 truncated[k] = trunc[e]
+                n = int(info["num_arms"][e])
+                arm_success[k] = float(np.mean(info["reached"][e, :n] & ~info["collided"][e, :n])) if n else 0.0
                 steps[k] = info["episode_steps"][e]
                 compute_time[k] = policy.compute_time[e] if uses_env else episode_time[e]
                 if record_states:
@@ -198,6 +203,7 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
     checks, exact, gjk = env.core.collision_queries
     out = {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
+           "arm_success": arm_success,
            "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms,
            "collision_queries": {"checks": int(checks), "exact": int(exact), "gjk": int(gjk)}}
     if record_states:

@@ -150,10 +150,19 @@ def _chunk_bar(args, total: int, done: int, chunks: int, desc: str):
     return tqdm(total=total, initial=done, unit="task", desc=desc)
 
 
-def _generate_chunk(count: int, arms: tuple, mode: str, seed: int, threads, first: int):
-    """One chunk of ``armada generate-tasks`` (a Ray task with --ray)."""
+def _generate_chunk(count: int, arms: tuple, mode: str, seed: int, threads, first: int, layout: dict | None = None):
+    """One chunk of ``armada generate-tasks`` (a Ray task with --ray); ``layout``: generate_tasks'
+    layout keywords."""
     import armada
-    return armada.generate_tasks(count, arms=arms, mode=mode, seed=seed, threads=threads, first=first)
+    return armada.generate_tasks(count, arms=arms, mode=mode, seed=seed, threads=threads, first=first,
+                                 **(layout or {}))
+
+
+def _layout_of(args) -> dict:
+    """generate-tasks' layout flags as generate_tasks keywords (none for the random layout's defaults)."""
+    out = {"layout": args.layout} if args.layout != "random" else {}
+    out.update({k: getattr(args, k) for k in ("spacing", "rows", "columns") if getattr(args, k) is not None})
+    return out
 
 
 def _plan_chunk(tasks, lo: int, hi: int, options: dict, progress=None):
@@ -178,9 +187,17 @@ def _generate_tasks(args) -> int:
     import os
 
     import armada
+    layout = _layout_of(args)
+    try:  # a layout that cannot hold the arms is refused before anything is written
+        options = armada.tasks.sampler_options(None, **layout)
+        for n in range(args.arms[0], args.arms[1] + 1):
+            armada.check_layout(n, options)
+    except ValueError as e:
+        print(f"armada generate-tasks: error: {e}", file=sys.stderr)
+        return 2
     os.makedirs(args.out, exist_ok=True)
     params = {"num": args.num, "arms": list(args.arms), "mode": args.mode, "seed": args.seed, "chunk": args.chunk,
-              "format_version": armada.tasks.VERSION}
+              "format_version": armada.tasks.VERSION, **layout}
     if not _claim_output(args.out, params, "a different data set"):
         return 2
     pending = []  # (chunk, task count) of the chunks still to make
@@ -205,7 +222,7 @@ def _generate_tasks(args) -> int:
         bar.update(1 if args.ray is not None else count)
 
     from .distributed import run_chunks
-    run_chunks(_generate_chunk, [(count, tuple(args.arms), args.mode, args.seed, args.threads, k * args.chunk)
+    run_chunks(_generate_chunk, [(count, tuple(args.arms), args.mode, args.seed, args.threads, k * args.chunk, layout)
                                  for k, count in pending], write, ray_address=args.ray, num_cpus=args.threads or 1)
     bar.close()
     full = armada.TaskSet.load(args.out)
@@ -385,6 +402,12 @@ def main(argv=None) -> int:
     gen.add_argument("--mode", choices=["static", "dynamic"], default="static")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--threads", type=int, default=None, help="threads (default: all cores)")
+    gen.add_argument("--layout", choices=["random", "line", "rows", "grid", "ring"], default="random",
+                     help="how the bases are placed: the paper's random walk (default) or a workcell")
+    gen.add_argument("--spacing", type=float, default=None, help="workcells: distance between neighbouring bases "
+                     "(m, default 0.8, at least 0.3)")
+    gen.add_argument("--rows", type=int, default=None, help="workcells: rows of bases (default: the layout's)")
+    gen.add_argument("--columns", type=int, default=None, help="workcells: bases per row (default: as the arms need)")
     _add_ray_argument(gen)
     gen.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
     gen.add_argument("--jsonl", action="store_true", help="also export tasks.jsonl")

@@ -85,7 +85,8 @@ class Shielded:
             shipped policies, :class:`armada.JacobianBaseline`).
         safety: a :class:`SafetyFilter`, or what makes one (its options, a dict of them, a clearance in m).
 
-    ``arm_steps`` and ``scaled`` count the arm actions filtered and those scaled down (factor < 1).
+    ``arm_steps``, ``scaled`` and ``changed`` count the arm actions filtered, those scaled down
+    (factor < 1), and those the filter changed in any way (scaled, yielding or sliding).
     """
 
     uses_env = False
@@ -98,11 +99,15 @@ class Shielded:
         self.label = getattr(planner, "label", type(planner).__name__) + SafetyFilter.describe(self.safety.options)
         self.arm_steps = 0
         self.scaled = 0
+        self.changed = 0
 
     def act(self, observation: dict) -> np.ndarray:
         """The planner's actions for ``observation``, filtered."""
-        out, applied = self.safety.filter(observation, self.planner.act(observation))
+        proposed = np.asarray(self.planner.act(observation))
+        out, applied = self.safety.filter(observation, proposed)
         active = np.asarray(observation["length"]).reshape(applied.shape) > 0
         self.arm_steps += int(active.sum())
         self.scaled += int((active & (applied < 1)).sum())
+        moved = np.abs(np.asarray(out) - proposed.reshape(np.shape(out))).max(axis=-1) > 1e-9
+        self.changed += int((active & moved.reshape(active.shape)).sum())
         return out

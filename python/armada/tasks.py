@@ -357,14 +357,53 @@ def _arm_range(arms) -> tuple[int, int]:
     return lo, hi
 
 
+_SAMPLER_FIELDS = ("base_step", "min_base_distance", "workspace_radius", "min_speed", "max_speed",
+                   "attempts_per_layout", "max_layouts", "difficulty_grid", "ik_iterations", "layout", "spacing",
+                   "rows", "columns", "shared_targets")
+
+
+def sampler_options(options: "_core.TaskSamplerOptions | None" = None, layout: str | None = None,
+                    spacing: float | None = None, rows: int | None = None,
+                    columns: int | None = None) -> "_core.TaskSamplerOptions":
+    """A copy of ``options`` (None: the defaults) with the layout settings that are not None
+    (see :class:`armada.TaskSamplerOptions`). ValueError for a spacing given with the random layout,
+    which has none (its bases keep ``min_base_distance`` apart)."""
+    out = _core.TaskSamplerOptions()
+    for name in _SAMPLER_FIELDS:
+        if options is not None:
+            setattr(out, name, getattr(options, name))
+    if layout is not None:
+        out.layout = str(layout)
+    if spacing is not None:
+        if out.layout == "random":
+            raise ValueError("the random layout has no spacing (its bases are drawn by a random walk, at least "
+                             "min_base_distance apart); spacing places a workcell's bases: layout line, rows, grid or ring")
+        out.spacing = float(spacing)
+    if rows is not None:
+        out.rows = int(rows)
+    if columns is not None:
+        out.columns = int(columns)
+    return out
+
+
 def generate_tasks(num: int, arms=(1, 4), mode: str = "static", seed: int = 0, threads: int | None = None,
                    first: int = 0, options: "_core.TaskSamplerOptions | None" = None,
-                   progress: bool = False, chunk: int = 2000) -> TaskSet:
+                   progress: bool = False, chunk: int = 2000, *, layout: str | None = None,
+                   spacing: float | None = None, rows: int | None = None, columns: int | None = None) -> TaskSet:
     """Samples ``num`` tasks (paper section 4.1) with arm counts cycling over ``arms``.
 
     Task i depends only on (seed, first + i): the result is bit-identical for any thread count.
-    ``mode`` is "static" or "dynamic" (targets moving along FK of goal -> goal_end). Raises
-    RuntimeError when a task cannot be sampled (an impossible layout for the options).
+    ``mode`` is "static" or "dynamic" (targets moving along FK of goal -> goal_end).
+
+    ``layout`` places the bases: "random" (the default: the paper's random walk) or a workcell,
+    "line", "rows" (facing rows), "grid" or "ring", its neighbouring bases ``spacing`` m apart
+    (default 0.8), with ``rows`` and ``columns`` where the layout has them
+    (:func:`armada.workcell_layout`). A workcell's arms draw their start and target points in the
+    space they share with a neighbour. These override the same fields of ``options``.
+
+    ValueError, before any sampling, where the layout cannot hold the arms (spacing below the
+    bases' ``min_base_distance``, more arms than rows x columns); RuntimeError when a task cannot
+    be sampled within the attempt limits.
     """
     if mode not in ("static", "dynamic"):
         raise ValueError(f"expected mode 'static' or 'dynamic', got {mode!r}")
@@ -372,7 +411,9 @@ def generate_tasks(num: int, arms=(1, 4), mode: str = "static", seed: int = 0, t
         raise ValueError(f"expected num >= 0, got {num}")
     lo, hi = _arm_range(arms)
     threads = 0 if threads is None else int(threads)
-    opts = options or _core.TaskSamplerOptions()
+    opts = sampler_options(options, layout, spacing, rows, columns)
+    for n in range(lo, hi + 1):
+        _core.check_layout(n, opts)
     parts = []
     bar = None
     if progress:
@@ -383,8 +424,10 @@ def generate_tasks(num: int, arms=(1, 4), mode: str = "static", seed: int = 0, t
         raw = _core.sample_tasks(first + start, count, lo, hi, mode == "dynamic", seed, threads, opts)
         bad = np.flatnonzero(~raw["valid"])
         if len(bad):
-            raise RuntimeError(f"could not sample task {first + start + bad[0]}: no collision-free layout found "
-                               f"within the attempt limits (min base distance {opts.min_base_distance} m)")
+            where = (f"min base distance {opts.min_base_distance} m" if opts.layout == "random" else
+                     f"{opts.layout} layout, spacing {opts.spacing} m")
+            raise RuntimeError(f"could not sample task {first + start + bad[0]}: no collision-free configuration "
+                               f"found within the attempt limits ({where})")
         parts.append(TaskSet(raw["arm_counts"], raw["speed"], raw["difficulty"], raw["base_poses"], raw["start"],
                              raw["goal"], raw["goal_end"], raw["target_poses"], dynamic=mode == "dynamic"))
         if bar is not None:

@@ -80,3 +80,124 @@ TEST(TaskSampler, BadInputIsRejected) {
   impossible.max_layouts = 3;
   EXPECT_FALSE(sample_task(ArmModel::ur5(), 3, false, 1, impossible).valid);
 }
+
+namespace {
+TaskSamplerOptions workcell(const std::string& layout, double spacing = 0.8, int rows = 0, int columns = 0) {
+  TaskSamplerOptions o;
+  o.layout = layout;
+  o.spacing = spacing;
+  o.rows = rows;
+  o.columns = columns;
+  return o;
+}
+
+// Distances from each base to its nearest other base.
+std::vector<double> nearest_distances(const std::vector<Pose>& bases) {
+  std::vector<double> out;
+  for (size_t i = 0; i < bases.size(); ++i) {
+    double best = 1e9;
+    for (size_t j = 0; j < bases.size(); ++j) {
+      if (j != i) best = std::min(best, (bases[i].head<3>() - bases[j].head<3>()).norm());
+    }
+    out.push_back(best);
+  }
+  return out;
+}
+}  // namespace
+
+TEST(TaskSampler, WorkcellLayoutsPlaceNeighboursOneSpacingApartAroundTheOrigin) {
+  for (const std::string layout : {"line", "rows", "grid", "ring"}) {
+    for (int n : {2, 7, 16, 64}) {
+      const std::vector<Pose> bases = workcell_layout(n, workcell(layout, 0.9));
+      ASSERT_EQ(static_cast<int>(bases.size()), n) << layout;
+      Vec3 centre = Vec3::Zero();
+      for (const Pose& p : bases) {
+        centre += p.head<3>() / n;
+        EXPECT_DOUBLE_EQ(p[2], 0.0);
+        EXPECT_NEAR(p.tail<4>().norm(), 1.0, 1e-12);
+      }
+      EXPECT_LT(centre.norm(), layout == "grid" || layout == "rows" ? 0.9 : 1e-9) << layout << " " << n;
+      for (double d : nearest_distances(bases)) EXPECT_NEAR(d, 0.9, 1e-9) << layout << " " << n;
+    }
+  }
+  // A line is one row along x; facing rows alternate their yaw; a ring's bases face its centre.
+  const std::vector<Pose> line = workcell_layout(5, workcell("line"));
+  for (int i = 0; i < 5; ++i) EXPECT_NEAR(line[i][0], (i - 2) * 0.8, 1e-12);
+  const std::vector<Pose> rows = workcell_layout(6, workcell("rows"));
+  EXPECT_NEAR(rows[0][6] * rows[0][6] - rows[0][5] * rows[0][5], std::cos(M_PI / 2), 1e-12);
+  EXPECT_LT(rows[0][1], rows[5][1]);
+  EXPECT_NEAR(rows[0][5], -rows[5][5], 1e-12);
+  for (const Pose& p : workcell_layout(12, workcell("ring"))) {
+    const double yaw = 2 * std::atan2(p[5], p[6]);
+    const Vec3 facing(std::cos(yaw), std::sin(yaw), 0);
+    EXPECT_NEAR(facing.dot(-p.head<3>().normalized()), 1.0, 1e-9);
+  }
+}
+
+TEST(TaskSampler, WorkcellTasksAreCollisionFreeWithTargetsInTheSharedSpace) {
+  const ArmModel& m = ArmModel::ur5();
+  for (const std::string layout : {"line", "grid"}) {
+    TaskSamplerOptions o = workcell(layout);
+    const Task t = sample_task(m, 16, false, task_seed(3, 1), o);
+    ASSERT_TRUE(t.valid) << layout;
+    const std::vector<Pose> bases = workcell_layout(16, o);
+    for (int i = 0; i < 16; ++i) EXPECT_EQ(t.base_poses[i], bases[i]);
+    const Team team(m, t.base_poses);
+    auto checker = make_collision_checker(team, "native");
+    EXPECT_FALSE(checker->in_collision(t.start)) << layout;
+    EXPECT_FALSE(checker->in_collision(t.goal)) << layout;
+    for (int i = 0; i < 16; ++i) {
+      // Every target lies within the workspace radius of another base: the space two arms share.
+      double nearest_other = 1e9;
+      for (int j = 0; j < 16; ++j) {
+        if (j != i) nearest_other = std::min(nearest_other, (t.target_poses[i].head<3>() - bases[j].head<3>()).norm());
+      }
+      EXPECT_LT(nearest_other, o.workspace_radius) << layout << " arm " << i;
+      EXPECT_LT((t.target_poses[i].head<3>() - bases[i].head<3>()).norm(), o.workspace_radius + 0.2);
+    }
+    EXPECT_GT(t.difficulty, 0.3);
+  }
+  // Without the shared-space rule the targets spread over each arm's own workspace.
+  TaskSamplerOptions own = workcell("line", 1.6);
+  own.shared_targets = false;
+  int outside = 0;
+  for (std::uint64_t s = 0; s < 4; ++s) {
+    const Task t = sample_task(m, 8, false, task_seed(4, s), own);
+    ASSERT_TRUE(t.valid);
+    for (int i = 0; i < 8; ++i) {
+      double nearest_other = 1e9;
+      for (int j = 0; j < 8; ++j) {
+        if (j != i) nearest_other = std::min(nearest_other, (t.target_poses[i].head<3>() - t.base_poses[j].head<3>()).norm());
+      }
+      outside += nearest_other > own.workspace_radius;
+    }
+  }
+  EXPECT_GT(outside, 4);
+}
+
+TEST(TaskSampler, LayoutsThatCannotHoldTheArmsAreRefusedBeforeSampling) {
+  const auto message = [](int n, const TaskSamplerOptions& o) {
+    try {
+      check_layout(n, o);
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(message(4, workcell("line", 0.2)).find("below the 0.3 m"), std::string::npos);
+  EXPECT_NE(message(8, workcell("grid", 0.8, 2, 3)).find("holds 6 arms, not 8"), std::string::npos);
+  EXPECT_NE(message(9, workcell("rows", 0.8, 2, 4)).find("holds 8 arms, not 9"), std::string::npos);
+  EXPECT_NE(message(5, workcell("line", 0.8, 0, 4)).find("holds 4 arms, not 5"), std::string::npos);
+  EXPECT_NE(message(5, workcell("line", 0.8, 2)).find("one row"), std::string::npos);
+  EXPECT_NE(message(5, workcell("ring", 0.8, 1)).find("no rows or columns"), std::string::npos);
+  EXPECT_NE(message(5, workcell("hexagon")).find("unknown layout 'hexagon'"), std::string::npos);
+  TaskSamplerOptions random;
+  random.columns = 3;
+  EXPECT_NE(message(5, random).find("random layout takes no rows"), std::string::npos);
+  EXPECT_EQ(message(64, workcell("grid", 0.3)), "");
+  EXPECT_EQ(message(8, workcell("grid", 0.8, 2, 4)), "");
+  // sample_tasks refuses before it starts, for any arm count of the range.
+  EXPECT_THROW(sample_tasks(ArmModel::ur5(), 0, 4, 4, 9, false, 1, 1, workcell("rows", 0.8, 2, 4)),
+               std::invalid_argument);
+  EXPECT_THROW(sample_task(ArmModel::ur5(), 3, false, 1, workcell("line", 0.1)), std::invalid_argument);
+}

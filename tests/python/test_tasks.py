@@ -213,3 +213,45 @@ def test_import_original_skips_tasks_that_cannot_be_posed_with_a_reason(small, t
     _write_original(dataclasses.replace(folded, start=start), only_bad / "x.json")
     with pytest.raises(ValueError, match="no task could be posed"):
         armada.TaskSet.from_original(str(only_bad), log=False)
+
+
+def test_workcell_layouts_sample_collision_free_tasks_on_fixed_bases(tmp_path):
+    for layout in ("line", "rows", "grid", "ring"):
+        ts = armada.generate_tasks(2, arms=(16, 16), seed=9, layout=layout, spacing=0.9, threads=1)
+        bases = armada.workcell_layout(16, armada.tasks.sampler_options(layout=layout, spacing=0.9))
+        for t in ts:
+            np.testing.assert_array_equal(t.base_poses, bases)
+            checker = armada.CollisionChecker(armada.Team(t.base_poses))
+            assert not checker.in_collision(t.start) and not checker.in_collision(t.goal)
+            assert t.difficulty > 0.2
+    # The same seed gives the same tasks; the default (random) layout is unchanged by the option.
+    a = armada.generate_tasks(3, arms=(20, 20), seed=2, layout="grid", threads=1)
+    b = armada.generate_tasks(3, arms=(20, 20), seed=2, layout="grid", threads=2)
+    assert a.start.tobytes() == b.start.tobytes()
+    assert (armada.generate_tasks(4, arms=(2, 3), seed=1, threads=1).start.tobytes()
+            == armada.generate_tasks(4, arms=(2, 3), seed=1, threads=1, layout="random").start.tobytes())
+    # The CLI writes a workcell data set and records its layout.
+    out = str(tmp_path / "line")
+    assert cli.main(["generate-tasks", "--out", out, "--num", "2", "--arms", "32", "--layout", "line",
+                     "--spacing", "0.85"]) == 0
+    line = armada.TaskSet.load(out)
+    assert np.allclose(np.diff(line[0].base_poses[:, 0]), 0.85)
+    assert json.load(open(os.path.join(out, "summary.json")))["parameters"]["layout"] == "line"
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(layout="line", spacing=0.2), "below the 0.3 m that two bases need"),
+    (dict(layout="grid", rows=2, columns=3), "holds 6 arms, not 8"),
+    (dict(layout="ring", columns=4), "no rows or columns"),
+    (dict(layout="hexagon"), "unknown layout 'hexagon'"),
+    (dict(spacing=0.5), "random layout has no spacing"),
+])
+def test_a_layout_that_cannot_hold_the_arms_is_refused_with_the_reason(kwargs, message, tmp_path, capsys):
+    with pytest.raises(ValueError, match=message):
+        armada.generate_tasks(100000, arms=(8, 8), **kwargs)
+    if kwargs.get("layout") in ("line", "grid"):
+        flags = [f"--{k}={v}" for k, v in kwargs.items()]
+        out = tmp_path / "bad"
+        assert cli.main(["generate-tasks", "--out", str(out), "--num", "5", "--arms", "8", *flags]) == 2
+        assert message in capsys.readouterr().err
+        assert not out.exists()

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "armada/collision/team.hpp"
@@ -29,7 +30,39 @@ struct TaskSamplerOptions {
   int difficulty_grid = 40;
   /// IK iterations toward each random point.
   int ik_iterations = 100;
+  /// How the bases are placed: "random" (the paper's random walk, base_step and
+  /// min_base_distance), or a workcell's regular layout (see workcell_layout): "line", "rows"
+  /// (facing rows), "grid" or "ring".
+  std::string layout = "random";
+  /// Workcell layouts: distance between neighbouring bases (m), at least min_base_distance.
+  double spacing = 0.8;
+  /// Workcell layouts: rows of bases ("rows": default 2, "grid": default the fewest for
+  /// `columns`; "line": 1); 0 for the default.
+  int rows = 0;
+  /// Workcell layouts: bases per row ("line", "rows", "grid"; 0: as many as the arms need,
+  /// "grid" near square); with both rows and columns set, the cell holds rows x columns arms.
+  int columns = 0;
+  /// Workcell layouts: every start and target point of an arm that has neighbours within two
+  /// workspace radii lies within a neighbour's workspace too (the shared space), so that the
+  /// arms must plan round each other.
+  bool shared_targets = true;
 };
+
+/// Whether options.layout names a workcell layout ("line", "rows", "grid", "ring"); throws
+/// std::invalid_argument naming the choices for an unknown name.
+bool is_workcell(const TaskSamplerOptions& options);
+
+/// Checks that a layout can hold `num_arms` arms before any sampling: the layout's name, the
+/// spacing against min_base_distance, rows and columns against the layout and the arm count.
+/// Throws std::invalid_argument saying why not.
+void check_layout(int num_arms, const TaskSamplerOptions& options);
+
+/// A workcell's bases, centred on the origin, all on z = 0, neighbours `spacing` apart:
+/// "line" along x, yaw 0; "rows": rows along x, `spacing` apart in y, even rows facing +y and
+/// odd rows -y (so that neighbouring rows face each other); "grid": rows along x, yaw 0; "ring":
+/// a circle whose chord between neighbours is `spacing`, each base facing the centre. Filled
+/// row by row. Throws as check_layout.
+std::vector<Pose> workcell_layout(int num_arms, const TaskSamplerOptions& options);
 
 /// One task: bases, start, goal (and the goal path's end for moving targets), target poses.
 struct Task {
@@ -57,7 +90,10 @@ struct Task {
 bool random_walk_layout(int num_arms, const TaskSamplerOptions& options, std::mt19937_64& rng,
                         std::vector<Pose>& base_poses);
 
-/// Samples one task with n arms from its own seed (deterministic for a given seed).
+/// Samples one task with n arms from its own seed (deterministic for a given seed). With a
+/// workcell layout the bases are fixed, and each configuration is drawn arm by arm, each arm's
+/// rejected until it is free of the arms drawn before it (whole-set rejection, as the random
+/// layout uses, would almost never succeed for tens of arms).
 Task sample_task(const ArmModel& model, int num_arms, bool dynamic, std::uint64_t seed,
                  const TaskSamplerOptions& options = {});
 
