@@ -2,6 +2,8 @@
 #include <pybind11/eigen.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
+
 #include "armada/collision/collision_checker.hpp"
 #include "common.hpp"
 
@@ -135,6 +137,27 @@ void init_collision(py::module_& m) {
         for (size_t i = 0; i < flags.size(); ++i) out.mutable_data()[i] = flags[i] != 0;
         return out;
       }, py::arg("Q"), "(n,) bool: which arms are in any collision at Q (n, 6).")
+      .def("moving_arm_collisions", [](PyChecker& c, const py::object& Q, const py::object& samples) {
+        py::ssize_t B;
+        DoubleArray q = c.configurations(Q, false, B);
+        const TeamConfiguration cfg = c.as_config(q.data());
+        DoubleArray s = DoubleArray::ensure(samples);
+        if (!s || s.ndim() != 2 || s.shape(1) != kDof) throw py::value_error("expected samples (K, 6) of the last arm");
+        for (py::ssize_t i = 0; i < s.size(); ++i) {
+          if (!std::isfinite(s.data()[i])) throw py::value_error("expected finite joint positions in the samples");
+        }
+        py::array_t<bool> out(s.shape(0));
+        bool* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          c.checker().moving_arm_collisions(cfg, s.data(), static_cast<size_t>(s.shape(0)), o);
+        }
+        return out;
+      }, py::arg("Q"), py::arg("samples"),
+         "(K,) bool: whether the team's last arm, at each of the K configurations `samples` (K, 6) while the "
+         "others hold Q (n, 6), touches itself, the ground or another arm (colliding_arms' verdict for it); "
+         "the others' contacts among themselves do not count. The native backend checks several samples per "
+         "query (the safety filter's way checks).")
       .def("min_distance", distance_query(&CollisionChecker::min_distance), py::arg("Q"),
          "Smallest signed separation (m) between any two bodies that may collide, the ground "
          "included; <= 0 when in collision.")

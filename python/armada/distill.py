@@ -11,7 +11,8 @@ mixture head's likelihood), round after round (DAgger: Ross, Gordon and Bagnell,
 
     student, report = armada.distill(armada.generate_tasks(12000, arms=(1, 4), seed=1000))
 
-The CLI: ``armada distill --tasks N --out DIR`` (``--resume`` continues a stopped run).
+``research/distill.py --tasks 12000 --out DIR`` runs it with checkpoints (``--resume`` continues
+a stopped run); docs/results/training/distill.md has its results.
 """
 
 from __future__ import annotations

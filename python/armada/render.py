@@ -35,12 +35,17 @@ class Renderer:
         width, height: image size in pixels.
         azimuth, elevation: camera direction in degrees (the camera looks at the team's centre).
         model: the arm model (default: the UR5).
+        zoom: magnification over the default framing, which fits a disk round every base into
+            the image's shorter side (a long line of arms fills a wide image at about 2).
     """
 
     def __init__(self, width: int = 640, height: int = 480, azimuth: float = -60.0, elevation: float = 30.0,
-                 model: _core.ArmModel | None = None):
+                 model: _core.ArmModel | None = None, zoom: float = 1.0):
         if width < 16 or height < 16:
             raise ValueError(f"expected an image of at least 16 x 16 pixels, got {width} x {height}")
+        if not zoom > 0:
+            raise ValueError(f"expected a zoom > 0, got {zoom}")
+        self.zoom = float(zoom)
         self.width, self.height = int(width), int(height)
         self.azimuth, self.elevation = math.radians(azimuth), math.radians(elevation)
         self.model = model or _core.ArmModel.ur5()
@@ -62,7 +67,7 @@ class Renderer:
         self.right = np.cross(self.forward, [0.0, 0.0, 1.0])
         self.right /= np.linalg.norm(self.right)
         self.up = np.cross(self.right, self.forward)
-        self.focal = 0.5 * min(self.width, self.height) / (0.8 * radius / distance)
+        self.focal = self.zoom * 0.5 * min(self.width, self.height) / (0.8 * radius / distance)
         self.ground_centre, self.ground_radius = centre, radius
 
     def project(self, points: np.ndarray):

@@ -340,6 +340,60 @@ TEST(CollisionChecker, BatchedVerdictsAreThoseOfOneByOne) {
   }
 }
 
+TEST(CollisionChecker, MovingArmVerdictsAreColliding_armsVerdictsForTheLastArm) {
+  // moving_arm_collisions checks samples of the last arm against the others held still: each
+  // verdict must be colliding_arms' for that arm, for every team size (the native backend's
+  // copies fill one or two blocks of lanes), sample count (partial last queries included), with
+  // a clearance and on the other backends; the others' contacts among themselves never count.
+  std::mt19937_64 rng(34);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const ArmModel& m = ArmModel::ur5();
+  for (const std::string backend : {"native", "capsules", "exact"}) {
+    for (double clearance : {0.0, 0.03}) {
+      int colliding = 0, free = 0, others_touching = 0;
+      for (int n : {1, 2, 3, 5, 9}) {
+        std::vector<Pose> poses;
+        for (int i = 0; i < n; ++i) poses.push_back(at(0.55 * i, 0.25 * (i % 2), 0.7 * i));
+        const Team team(poses);
+        auto moving = make_clearance_checker(team, clearance, backend);
+        auto single = make_clearance_checker(team, clearance, backend);
+        for (size_t count : {size_t{0}, size_t{1}, size_t{6}, size_t{23}}) {
+          TeamConfiguration Q(n, kDof);
+          for (int i = 0; i < n; ++i) {
+            for (int j = 0; j < kDof; ++j) Q(i, j) = m.home()[j] + 1.2 * u(rng);
+          }
+          std::vector<double> samples(count * kDof);
+          for (size_t i = 0; i < samples.size(); ++i) samples[i] = m.home()[static_cast<int>(i % kDof)] + 1.2 * u(rng);
+          std::unique_ptr<bool[]> out(new bool[count + 1]);
+          out[count] = true;  // past the end: must stay untouched
+          const long long before = moving->checks();
+          moving->moving_arm_collisions(Q, samples.data(), count, out.get());
+          EXPECT_EQ(moving->checks() - before, static_cast<long long>(count));
+          EXPECT_TRUE(out[count]);
+          std::vector<char> flags;
+          for (size_t b = 0; b < count; ++b) {
+            TeamConfiguration q = Q;
+            for (int j = 0; j < kDof; ++j) q(n - 1, j) = samples[b * kDof + j];
+            single->colliding_arms(q, flags);
+            const bool expected = flags[n - 1] != 0;
+            EXPECT_EQ(out[b], expected) << backend << ", clearance " << clearance << ", " << n << " arms, sample " << b;
+            (expected ? colliding : free) += 1;
+            for (int i = 0; i + 1 < n; ++i) others_touching += flags[i] != 0 && !expected;
+          }
+        }
+      }
+      EXPECT_GT(colliding, 10) << backend;
+      EXPECT_GT(free, 10) << backend;
+      EXPECT_GT(others_touching, 0) << backend << ": the case where only the held arms touch went untested";
+    }
+  }
+  auto checker = make_collision_checker(Team({at(0, 0), at(1, 0)}), "native");
+  double sample[kDof] = {0, 0, 0, 0, 0, 0};
+  bool verdict = false;
+  EXPECT_THROW(checker->moving_arm_collisions(TeamConfiguration::Zero(3, kDof), sample, 1, &verdict),
+               std::invalid_argument);
+}
+
 TEST_P(EveryBackend, PoseQueryGivesTheVerdictAndTheForwardKinematics) {
   // in_collision_with_pose: in_collision's verdict, and each arm's frame pose as
   // forward_kinematics computes it (the native backend takes it from its own query).

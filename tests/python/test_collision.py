@@ -116,3 +116,23 @@ def test_bad_input_raises_clear_errors():
         armada.Team(np.zeros((0, 7)))
     with pytest.raises(ValueError, match="resolution"):
         c.motion_in_collision(np.zeros((2, 6)), np.zeros((2, 6)), resolution=0.0)
+
+
+def test_moving_arm_collisions_are_colliding_arms_verdicts_for_the_last_arm():
+    rng = np.random.default_rng(5)
+    model = armada.ArmModel.ur5()
+    poses = np.array([[0.55 * i, 0.2 * (i % 2), 0, 0, 0, 0, 1] for i in range(3)], float)
+    checker = armada.CollisionChecker(armada.Team(poses), clearance=0.02)
+    Q = model.home + rng.uniform(-1.2, 1.2, (3, 6))
+    samples = model.home + rng.uniform(-1.2, 1.2, (17, 6))
+    out = checker.moving_arm_collisions(Q, samples)
+    expected = []
+    for s in samples:
+        q = Q.copy()
+        q[-1] = s
+        expected.append(checker.colliding_arms(q)[-1])
+    assert out.tolist() == expected and 0 < sum(expected) < len(expected)
+    with pytest.raises(ValueError, match="samples"):
+        checker.moving_arm_collisions(Q, samples[:, :5])
+    with pytest.raises(ValueError, match="finite"):
+        checker.moving_arm_collisions(Q, np.full((2, 6), np.nan))

@@ -108,6 +108,19 @@ void CollisionChecker::in_collision_batch(const double* Q, std::size_t count, bo
   }
 }
 
+void CollisionChecker::moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count,
+                                             bool* out) {
+  detail::check_team_configuration(team_.size(), Q);
+  const int last = team_.size() - 1;
+  TeamConfiguration q = Q;
+  std::vector<char> colliding;
+  for (std::size_t b = 0; b < count; ++b) {
+    for (int k = 0; k < kDof; ++k) q(last, k) = samples[b * kDof + k];
+    colliding_arms(q, colliding);
+    out[b] = colliding[last] != 0;
+  }
+}
+
 bool CollisionChecker::in_collision_with_pose(const TeamConfiguration& Q, int frame, std::vector<Transform>& poses) {
   const ArmModel& model = team_.model();
   detail::check_pose_frame(model, frame);
@@ -137,10 +150,10 @@ namespace {
 // the model grown by half the clearance and checked between arms only.
 class ClearanceChecker final : public CollisionChecker {
  public:
-  ClearanceChecker(const Team& team, double clearance, const std::string& backend)
+  ClearanceChecker(const Team& team, const std::string& backend, std::shared_ptr<const ArmModel> grown)
       : CollisionChecker(team),
         base_(make_collision_checker(team, backend)),
-        grown_model_(std::make_unique<ArmModel>(team.model().inflated(0.5 * clearance, true))),
+        grown_model_(std::move(grown)),
         grown_team_(std::make_unique<Team>(*grown_model_, base_poses(team))),
         grown_(make_collision_checker(*grown_team_, "native")) {}
 
@@ -158,6 +171,14 @@ class ClearanceChecker final : public CollisionChecker {
     }
     sync();
     return hit;
+  }
+  void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count,
+                             bool* out) override {
+    base_->moving_arm_collisions(Q, samples, count, out);
+    if (count > near_capacity_) near_flags_ = std::make_unique<bool[]>(near_capacity_ = count);
+    grown_->moving_arm_collisions(Q, samples, count, near_flags_.get());
+    for (std::size_t b = 0; b < count; ++b) out[b] = out[b] || near_flags_[b];
+    sync();
   }
   double min_distance(const TeamConfiguration& Q) override {
     // The grown team's separations are the arms' less the clearance.
@@ -194,22 +215,43 @@ class ClearanceChecker final : public CollisionChecker {
   }
 
   std::unique_ptr<CollisionChecker> base_;
-  std::unique_ptr<ArmModel> grown_model_;
+  std::shared_ptr<const ArmModel> grown_model_;
   std::unique_ptr<Team> grown_team_;
   std::unique_ptr<CollisionChecker> grown_;
   std::vector<char> scratch_;
+  std::unique_ptr<bool[]> near_flags_;  // the grown checker's verdicts of moving_arm_collisions
+  std::size_t near_capacity_ = 0;
 };
 
 }  // namespace
 
-std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance,
-                                                         const std::string& backend) {
+namespace {
+void check_clearance(double clearance) {
   if (!std::isfinite(clearance) || clearance < 0) {
     throw std::invalid_argument("make_clearance_checker: expected a finite clearance >= 0 m, got " +
                                 std::to_string(clearance));
   }
+}
+}  // namespace
+
+std::shared_ptr<const ArmModel> clearance_model(const ArmModel& model, double clearance) {
+  check_clearance(clearance);
+  return std::make_shared<const ArmModel>(model.inflated(0.5 * clearance, true));
+}
+
+std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance,
+                                                         const std::string& backend) {
+  check_clearance(clearance);
   if (clearance == 0) return make_collision_checker(team, backend);
-  return std::make_unique<ClearanceChecker>(team, clearance, backend);
+  return std::make_unique<ClearanceChecker>(team, backend, clearance_model(team.model(), clearance));
+}
+
+std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance, const std::string& backend,
+                                                         std::shared_ptr<const ArmModel> grown) {
+  check_clearance(clearance);
+  if (clearance == 0) return make_collision_checker(team, backend);
+  if (!grown) throw std::invalid_argument("make_clearance_checker: expected the grown model (clearance_model)");
+  return std::make_unique<ClearanceChecker>(team, backend, std::move(grown));
 }
 
 std::vector<std::string> available_collision_backends() {

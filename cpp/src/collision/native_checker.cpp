@@ -63,7 +63,9 @@ class NativeChecker final : public CollisionChecker {
   // several copies of one team, one sample of an edge per copy (see motion_in_collision).
   // With confirm, capsule contacts are confirmed on the convex polytopes (the model must have
   // them); without, the capsules decide.
-  NativeChecker(const Team& team, bool confirm, int group = 0)
+  // With split >= 0, arm pairs join an arm before `split` to one from `split` on only: the
+  // other arms and copies of a moving arm (see moving_arm_collisions).
+  NativeChecker(const Team& team, bool confirm, int group = 0, int split = -1)
       : CollisionChecker(team), caps_(team, confirm), kin_(team), confirm_(confirm) {
     const int n = team.size(), C = caps_.per_arm;
     if (confirm && team.model().convexes().empty()) {
@@ -86,6 +88,12 @@ class NativeChecker final : public CollisionChecker {
     if (group > 0) {
       auto& pairs = caps_.arm_pairs;
       pairs.erase(std::remove_if(pairs.begin(), pairs.end(), [&](const auto& pq) { return pq.first / group != pq.second / group; }),
+                  pairs.end());
+    }
+    if (split >= 0) {
+      auto& pairs = caps_.arm_pairs;
+      pairs.erase(std::remove_if(pairs.begin(), pairs.end(),
+                                 [&](const auto& pq) { return (pq.first < split) == (pq.second < split); }),
                   pairs.end());
     }
     self_axis_.assign(n * F * F, none);
@@ -195,6 +203,41 @@ class NativeChecker final : public CollisionChecker {
       // configurations that needed the stage), as in motion_in_collision.
       exact_queries_ += batch_->exact_queries() - exact_before;
       gjk_queries_ += batch_->gjk_queries() - gjk_before;
+    }
+  }
+
+  // The samples of the moving (last) arm, several per query of a checker over the other arms
+  // and copies of the moving one (arm pairs only between a copy and another arm): the other
+  // arms' kinematics once per query, and as many copies as fill the query's last block of lanes.
+  // Each copy's flag is colliding_arms' for the moving arm at that sample.
+  void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, size_t count, bool* out) override {
+    check_team_configuration(team_.size(), Q);
+    const int others = team_.size() - 1;
+    if (count < 2) return CollisionChecker::moving_arm_collisions(Q, samples, count, out);
+    if (!sweep_) {
+      sweep_copies_ = W - others % W;
+      if (sweep_copies_ < 2) sweep_copies_ += W;
+      std::vector<Pose> poses;
+      for (int arm = 0; arm < others; ++arm) poses.push_back(team_.base_pose(arm));
+      for (int c = 0; c < sweep_copies_; ++c) poses.push_back(team_.base_pose(others));
+      sweep_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, 0, others);
+      sweep_q_.resize(others + sweep_copies_, kDof);
+    }
+    sweep_q_.topRows(others) = Q.topRows(others);
+    for (size_t first = 0; first < count; first += sweep_copies_) {
+      // A last, partial query repeats its last sample.
+      for (int c = 0; c < sweep_copies_; ++c) {
+        const double* q = samples + std::min(first + c, count - 1) * kDof;
+        for (int k = 0; k < kDof; ++k) sweep_q_(others + c, k) = q[k];
+      }
+      const size_t used = std::min<size_t>(sweep_copies_, count - first);
+      checks_ += static_cast<long long>(used);
+      const long long exact_before = sweep_->exact_queries();
+      const long long gjk_before = sweep_->gjk_queries();
+      sweep_->colliding_arms(sweep_q_, sweep_flags_);
+      for (size_t c = 0; c < used; ++c) out[first + c] = sweep_flags_[others + c] != 0;
+      exact_queries_ += sweep_->exact_queries() - exact_before;
+      gjk_queries_ += sweep_->gjk_queries() - gjk_before;
     }
   }
 
@@ -827,6 +870,10 @@ class NativeChecker final : public CollisionChecker {
   int blocks_ = 0;
   PairList self_pairs_, cross_pairs_;
   std::unique_ptr<NativeChecker> batch_;  // copies of the team for batched queries, made on first use
+  std::unique_ptr<NativeChecker> sweep_;  // the other arms and copies of the last, made on first use
+  int sweep_copies_ = 0;
+  TeamConfiguration sweep_q_;
+  std::vector<char> sweep_flags_;
   TeamConfiguration batch_q_, sample_q_;
   std::vector<char> batch_flags_, arm_flags_;
   std::vector<int> order_;

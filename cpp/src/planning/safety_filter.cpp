@@ -243,7 +243,10 @@ SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int le
   const Team team(*model_, bases);  // throws for a bad pose; the checkers keep copies
   Checkers c;
   c.contact = make_collision_checker(team, options_.backend);
-  if (options_.clearance > 0) c.clear = make_clearance_checker(team, options_.clearance, options_.backend);
+  if (options_.clearance > 0) {
+    if (!grown_model_) grown_model_ = clearance_model(*model_, options_.clearance);
+    c.clear = make_clearance_checker(team, options_.clearance, options_.backend, grown_model_);
+  }
   return cache_->teams.emplace(std::move(key), std::move(c)).first->second;
 }
 
@@ -268,7 +271,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     }
     if (lengths[a] > 0) teams[a] = &checkers_for(seq, lengths[a]);
   }
-  std::vector<char> colliding;
+  std::vector<double> way;
   for (int a = 0; a < count; ++a) {
     if (applied) applied[a] = 1.0;
     const int len = lengths[a];
@@ -298,20 +301,29 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     const JointVector q = Q.row(self).transpose();
     // The end of the checked segment first, then (with a resolution) its interior; never the
     // start, the arm's joints now.
+    // Every sample of the way in one batched query of the moving arm against the others.
     const auto passes_at = [&](CollisionChecker& checker, TeamConfiguration& team, double s) {
       const double length = s * options_.reach;
       const int steps = way_steps(length, act, options_.resolution);
-      const auto clear_at = [&](int i) {
-        const double f = length * i / steps;
-        for (int k = 0; k < kDof; ++k) team(self, k) = q[k] + f * act[k];
-        checker.colliding_arms(team, colliding);
-        return !colliding[self];
-      };
-      if (!clear_at(steps)) return false;
-      for (int i = 1; i < steps; ++i) {
-        if (!clear_at(i)) return false;
+      way.resize(static_cast<size_t>(steps) * kDof);
+      if (static_cast<size_t>(steps) > way_hits_capacity_) {
+        way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(steps));
       }
-      return true;
+      for (int i = 1; i <= steps; ++i) {
+        const double f = length * i / steps;
+        for (int k = 0; k < kDof; ++k) way[static_cast<size_t>(i - 1) * kDof + k] = q[k] + f * act[k];
+      }
+      checker.moving_arm_collisions(team, way.data(), static_cast<size_t>(steps), way_hits_.get());
+      // The sample a one-by-one check (the end first, then the interior in order) would have
+      // stopped at, left in the team's row as that check left it.
+      int last = steps;
+      bool pass = !way_hits_[steps - 1];
+      for (int i = 1; pass && i < steps; ++i) {
+        last = i;
+        pass = !way_hits_[i - 1];
+      }
+      for (int k = 0; k < kDof; ++k) team(self, k) = way[static_cast<size_t>(last - 1) * kDof + k];
+      return pass;
     };
     // The first factor that passes: the clearance test, then contact alone; with ahead_too,
     // against the neighbours both where they are and where they are headed.

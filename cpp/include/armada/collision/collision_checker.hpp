@@ -55,6 +55,12 @@ class CollisionChecker {
   /// configurations: a team of n <= 4 arms has 8 / n configurations checked per query. checks()
   /// grows by count.
   virtual void in_collision_batch(const double* Q, std::size_t count, bool* out);
+  /// For a team whose last arm moves while the others hold Q's rows: out[b] is whether the last
+  /// arm at configuration b (the 6 joints at samples + 6 b) touches itself, the ground or another
+  /// arm, which is colliding_arms' verdict for that arm with Q's last row replaced. The other
+  /// arms' contacts among themselves do not count. The native backend checks eight samples per
+  /// query, the other arms' kinematics once for them all. checks() grows by count.
+  virtual void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count, bool* out);
   /// in_collision(Q), also writing the world transform of frame `frame` of every arm i to
   /// poses[i] (resized to the arm count), computed once: the native backend takes it from the
   /// kinematics of its own query, so a caller that needs, say, the end effectors' poses at every
@@ -135,6 +141,15 @@ std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team,
 /// checker. Throws std::invalid_argument for a negative or non-finite clearance.
 std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance,
                                                          const std::string& backend = "native");
+/// make_clearance_checker with the grown model given: `grown` must be
+/// clearance_model(team.model(), clearance), which a caller that makes many checkers of one
+/// model and clearance (the safety filter, one per team it meets) computes once, since growing
+/// a model recomputes every polytope's derived data. The checker shares it.
+std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance, const std::string& backend,
+                                                         std::shared_ptr<const ArmModel> grown);
+/// The model a clearance checker checks between arms: `model` grown by half the clearance,
+/// between arms only (ArmModel::inflated). Throws as make_clearance_checker.
+std::shared_ptr<const ArmModel> clearance_model(const ArmModel& model, double clearance);
 
 /// Squared distance between segments p1-q1 and p2-q2, given the reciprocal squared lengths
 /// inv_a = 1/|q1-p1|^2 and inv_e = 1/|q2-p2|^2 (0, or any finite value, for a point): a

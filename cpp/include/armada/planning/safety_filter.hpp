@@ -138,6 +138,9 @@ class SafetyFilter {
   std::unique_ptr<Cache> cache_;
   long long yields_ = 0;
   long long slides_ = 0;
+  std::shared_ptr<const ArmModel> grown_model_;  // the clearance checkers' model, grown once
+  std::unique_ptr<bool[]> way_hits_;  // the verdicts of a way's samples
+  size_t way_hits_capacity_ = 0;
 };
 
 }  // namespace armada
