@@ -299,10 +299,9 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     const bool yielded = options_.yield_step > 0 && len > 1 && yielding_action(seq, len, Q, act);
     if (yielded) ++yields_;
     const JointVector q = Q.row(self).transpose();
-    // The end of the checked segment first, then (with a resolution) its interior; never the
-    // start, the arm's joints now.
-    // Every sample of the way in one batched query of the moving arm against the others.
-    const auto passes_at = [&](CollisionChecker& checker, TeamConfiguration& team, double s) {
+    // The checked segment's samples, its end and (with a resolution) its interior, never its
+    // start (the arm's joints now), in one batched query of the moving arm against the others.
+    const auto passes_at = [&](CollisionChecker& checker, const TeamConfiguration& team, double s) {
       const double length = s * options_.reach;
       const int steps = way_steps(length, act, options_.resolution);
       way.resize(static_cast<size_t>(steps) * kDof);
@@ -314,16 +313,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
         for (int k = 0; k < kDof; ++k) way[static_cast<size_t>(i - 1) * kDof + k] = q[k] + f * act[k];
       }
       checker.moving_arm_collisions(team, way.data(), static_cast<size_t>(steps), way_hits_.get());
-      // The sample a one-by-one check (the end first, then the interior in order) would have
-      // stopped at, left in the team's row as that check left it.
-      int last = steps;
-      bool pass = !way_hits_[steps - 1];
-      for (int i = 1; pass && i < steps; ++i) {
-        last = i;
-        pass = !way_hits_[i - 1];
-      }
-      for (int k = 0; k < kDof; ++k) team(self, k) = way[static_cast<size_t>(last - 1) * kDof + k];
-      return pass;
+      return std::none_of(way_hits_.get(), way_hits_.get() + steps, [](bool hit) { return hit; });
     };
     // The first factor that passes: the clearance test, then contact alone; with ahead_too,
     // against the neighbours both where they are and where they are headed.
