@@ -25,6 +25,7 @@ nav:
       - Workcells (16-64 arms): results/workcells.md
       - Imitation study: results/training/imitation.md
       - SAC study: results/training/sac.md
+      - Distilling the planner: results/training/distill.md
       - Training history: results/training-history.md
 markdown_extensions:
   - toc:

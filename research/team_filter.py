@@ -36,6 +36,7 @@ def run(policy_path: str | None, arms: int, tasks: int, seed: int, spec, threads
             "timed_out": float(rec["truncated"].mean()), "yields": int(planner.safety.core.yields),
             "slides": int(planner.safety.core.slides),
             "scaled_share": planner.scaled / max(1, planner.arm_steps),
+            "changed_share": planner.changed / max(1, planner.arm_steps),
             "seconds": round(time.perf_counter() - start, 1)}
 
 

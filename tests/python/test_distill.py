@@ -75,25 +75,27 @@ def test_rollouts_store_the_teachers_action_for_every_running_arm():
 
 
 def test_distill_fits_the_student_to_the_teacher_and_resumes(tmp_path):
-    tasks = armada.generate_tasks(8, arms=(1, 2), seed=12)
-    o = DistillOptions(rounds=2, tasks_per_round=4, updates_per_round=40, batch=64, lr=1e-3, num_envs=4)
+    tasks = armada.generate_tasks(6, arms=(1, 2), seed=12)
+    o = DistillOptions(rounds=2, tasks_per_round=3, updates_per_round=20, batch=64, lr=1e-3, num_envs=3,
+                       buffer=20000)
     out = tmp_path / "run"
-    teacher = armada.pretrained_planner(seed=0)
+    teacher = armada.pretrained_planner(seed=0)  # the shipped planner, whose filter's share is counted
     student, report = distill(tasks, DistillOptions(**{**o.__dict__, "rounds": 1}), teacher=teacher, out=out,
                               progress=False)
     rounds = [json.loads(x) for x in (out / "rounds.jsonl").read_text().splitlines()]
-    assert len(rounds) == 1 and rounds[0]["update"] == 40 and 0 <= rounds[0]["filtered"] <= 1
+    assert len(rounds) == 1 and rounds[0]["update"] == 20 and 0 < rounds[0]["filtered"] < 1
     assert (out / "student.armadapl").exists()
     # Resuming continues from the saved student and its rounds.
-    student, report = distill(tasks, o, teacher=teacher, out=out, resume=True, progress=False)
-    assert [r["round"] for r in report["rounds"]] == [1, 2] and report["rounds"][-1]["update"] == 80
+    student, report = distill(tasks, o, teacher=Constant(0.0), out=out, resume=True, progress=False)
+    assert [r["round"] for r in report["rounds"]] == [1, 2] and report["rounds"][-1]["update"] == 40
     assert report["rounds"][-1]["beta"] == 0.0
     # The student learns the teacher's labels: a constant teacher pulls its actions toward the constant.
-    env = armada.VecEnv(num_envs=2, tasks=tasks)
+    one = armada.generate_tasks(4, arms=(1, 1), seed=13)
+    env = armada.VecEnv(num_envs=2, tasks=one)
     obs, _ = env.reset(seed=0)
     before = np.abs(network().act(obs) - 0.05)[obs["length"] > 0].mean()
-    learnt, _ = distill(tasks, DistillOptions(rounds=1, tasks_per_round=8, updates_per_round=150, batch=64, lr=1e-3,
-                                              num_envs=4), teacher=Constant(0.05), progress=False)
+    learnt, _ = distill(one, DistillOptions(rounds=1, tasks_per_round=4, updates_per_round=150, batch=64, lr=1e-3,
+                                            buffer=20000, num_envs=4), teacher=Constant(0.05), progress=False)
     after = np.abs(learnt.act(obs) - 0.05)[obs["length"] > 0].mean()
     assert after < 0.5 * before
 
