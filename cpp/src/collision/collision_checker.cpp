@@ -246,13 +246,6 @@ std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, doubl
   return std::make_unique<ClearanceChecker>(team, backend, clearance_model(team.model(), clearance));
 }
 
-std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance, const std::string& backend,
-                                                         std::shared_ptr<const ArmModel> grown) {
-  check_clearance(clearance);
-  if (clearance == 0) return make_collision_checker(team, backend);
-  if (!grown) throw std::invalid_argument("make_clearance_checker: expected the grown model (clearance_model)");
-  return std::make_unique<ClearanceChecker>(team, backend, std::move(grown));
-}
 
 std::vector<std::string> available_collision_backends() {
   std::vector<std::string> names{"native", "capsules"};

@@ -59,8 +59,13 @@ bool SafetyFilterOptions::operator==(const SafetyFilterOptions& other) const {
   return same;
 }
 
+// A team's checkers: its contact checker, and with a clearance the checker of its grown model
+// between arms only (the clearance test's verdict is contact's or'ed with grown's, as
+// make_clearance_checker's, so that contact's verdicts serve both tests).
 struct SafetyFilter::Checkers {
-  std::unique_ptr<CollisionChecker> contact, clear;
+  std::unique_ptr<CollisionChecker> contact, grown;
+  std::shared_ptr<const ArmModel> grown_model;  // outlives `grown`, whose team refers to it
+  std::unique_ptr<Team> grown_team;
 };
 
 // Keyed by the raw bytes of a sequence's base poses (exactly what the arm observes).
@@ -245,7 +250,9 @@ SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int le
   c.contact = make_collision_checker(team, options_.backend);
   if (options_.clearance > 0) {
     if (!grown_model_) grown_model_ = clearance_model(*model_, options_.clearance);
-    c.clear = make_clearance_checker(team, options_.clearance, options_.backend, grown_model_);
+    c.grown_model = grown_model_;
+    c.grown_team = std::make_unique<Team>(*c.grown_model, bases);
+    c.grown = make_collision_checker(*c.grown_team, "native");
   }
   return cache_->teams.emplace(std::move(key), std::move(c)).first->second;
 }
@@ -315,13 +322,28 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       checker.moving_arm_collisions(team, way.data(), static_cast<size_t>(steps), way_hits_.get());
       return std::none_of(way_hits_.get(), way_hits_.get() + steps, [](bool hit) { return hit; });
     };
+    // Each way's verdict (neighbours now or ahead, factor) for contact and for the grown model,
+    // computed once per action: -1 not yet, 0 blocked, 1 free.
+    const size_t factors = options_.scales.size();
+    std::vector<signed char> memo(4 * factors, -1);
+    const auto way_free = [&](bool grown, bool ahead_of, size_t i) {
+      signed char& v = memo[(grown * 2 + ahead_of) * factors + i];
+      if (v < 0) v = passes_at(grown ? *checkers.grown : *checkers.contact, ahead_of ? ahead : Q, options_.scales[i]);
+      return v == 1;
+    };
+    // The clearance test: contact's way and the grown model's both free.
+    const auto way_passes = [&](bool clearance, bool ahead_of, size_t i) {
+      return way_free(false, ahead_of, i) && (!clearance || way_free(true, ahead_of, i));
+    };
     // The first factor that passes: the clearance test, then contact alone; with ahead_too,
     // against the neighbours both where they are and where they are headed.
     const auto first_passing = [&](bool ahead_too) {
-      for (CollisionChecker* checker : {checkers.clear.get(), checkers.contact.get()}) {
-        if (!checker) continue;
-        for (double s : options_.scales) {
-          if (passes_at(*checker, Q, s) && (!ahead_too || passes_at(*checker, ahead, s))) return s;
+      for (bool clearance : {true, false}) {
+        if (clearance && !checkers.grown) continue;
+        for (size_t i = 0; i < factors; ++i) {
+          if (way_passes(clearance, false, i) && (!ahead_too || way_passes(clearance, true, i))) {
+            return options_.scales[i];
+          }
         }
       }
       return 0.0;
@@ -333,6 +355,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     double chosen = passing();
     // A slid action that fails too is scaled by 0 below, as the original would have been.
     if (chosen == 0.0 && options_.slide > 0 && !yielded && sliding_action(seq, len, Q, options_.scales.back(), act)) {
+      std::fill(memo.begin(), memo.end(), -1);  // a new action
       chosen = passing();
       if (chosen > 0) ++slides_;
     }

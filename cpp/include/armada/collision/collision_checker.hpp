@@ -141,14 +141,10 @@ std::unique_ptr<CollisionChecker> make_collision_checker(const Team& team,
 /// checker. Throws std::invalid_argument for a negative or non-finite clearance.
 std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance,
                                                          const std::string& backend = "native");
-/// make_clearance_checker with the grown model given: `grown` must be
-/// clearance_model(team.model(), clearance), which a caller that makes many checkers of one
-/// model and clearance (the safety filter, one per team it meets) computes once, since growing
-/// a model recomputes every polytope's derived data. The checker shares it.
-std::unique_ptr<CollisionChecker> make_clearance_checker(const Team& team, double clearance, const std::string& backend,
-                                                         std::shared_ptr<const ArmModel> grown);
 /// The model a clearance checker checks between arms: `model` grown by half the clearance,
-/// between arms only (ArmModel::inflated). Throws as make_clearance_checker.
+/// between arms only (ArmModel::inflated). Growing a model recomputes every polytope's derived
+/// data, so a caller that checks many teams of one model and clearance (the safety filter, a
+/// team per neighbourhood it meets) grows it once. Throws as make_clearance_checker.
 std::shared_ptr<const ArmModel> clearance_model(const ArmModel& model, double clearance);
 
 /// Squared distance between segments p1-q1 and p2-q2, given the reciprocal squared lengths
