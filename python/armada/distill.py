@@ -96,26 +96,30 @@ def label_rollouts(student, teacher, tasks: TaskSet, buffer: "_core.ReplayBuffer
         raise ValueError("expected at least one task")
     num_envs = max(1, min(int(num_envs), total))
     env = VecEnv(num_envs=num_envs, tasks=tasks, config=config, threads=1, task_order="sequential")
-    obs, info = env.reset(seed=int(seed))
+    obs, _ = env.reset(seed=int(seed))
     rng = np.random.default_rng(seed)
     by_teacher = rng.random(total) < beta
     recorded = np.zeros(total, bool)
     success = np.zeros(total, bool)
     fresh = np.zeros(num_envs, bool)
-    # Which run of the task list each env's episode is (the env draws keys in env order, wrapping
-    # round the list): only the first run of each task is labelled.
+    # The number of each env's episode: the env draws its keys in env order, wrapping round the
+    # list, so episode i runs task i % total, and episodes below total are each task's first run,
+    # the only ones labelled and recorded.
     episode = np.arange(num_envs)
     started = num_envs
     labels = 0
     counters = (getattr(teacher, "arm_steps", 0), getattr(teacher, "changed", 0))
     while not recorded.all():
-        index = np.asarray(info["task_index"]) % total
         taught = teacher.act(obs)
         own = student.act(obs)
-        drive = np.where(by_teacher[index][:, None, None], taught, own)
+        drive = np.where(by_teacher[episode % total][:, None, None], taught, own)
         length = np.asarray(obs["length"])
-        running = (length > 0) & (~fresh & (episode < total))[:, None]
-        nxt, _, term, trunc, info_next = env.step(drive)
+        first = ~fresh & (episode < total)
+        running = (length > 0) & first[:, None]
+        nxt, _, term, trunc, info = env.step(drive)
+        for e in np.flatnonzero((term | trunc) & first):
+            recorded[episode[e]] = True
+            success[episode[e]] = info["success"][e]
         for e in np.flatnonzero(fresh):  # reset by this step
             episode[e] = started
             started += 1
@@ -125,14 +129,8 @@ def label_rollouts(student, teacher, tasks: TaskSet, buffer: "_core.ReplayBuffer
                    "length": length.reshape(-1)[keep]}
             acts = np.asarray(taught, np.float64).reshape(-1, 6)[keep]
             labels += buffer.add_batch(sub, acts, np.zeros(len(acts)), sub, np.zeros(len(acts), np.uint8))
-        done = (term | trunc) & ~fresh
-        for e in np.flatnonzero(done):
-            k = int(info_next["task_index"][e])
-            if k < total and not recorded[k]:
-                recorded[k] = True
-                success[k] = info_next["success"][e]
         fresh = term | trunc
-        obs, info = nxt, info_next
+        obs = nxt
     student_runs = ~by_teacher
     return {"episodes": total, "student_episodes": int(student_runs.sum()),
             "student_success": float(success[student_runs].mean()) if student_runs.any() else float("nan"),
@@ -191,7 +189,7 @@ def distill(tasks: TaskSet, options: DistillOptions | None = None, student=None,
         policy = _core.Policy.from_arrays(trainer.arrays())
         if o.student_temperature > 0:
             policy.set_sampling(float(o.student_temperature), int(o.seed) + r)
-        beta = o.beta * (1.0 - r / max(1, o.rounds - 1)) if o.rounds > 1 else 0.0
+        beta = o.beta * (1.0 - r / (o.rounds - 1)) if o.rounds > 1 else 0.0
         info = label_rollouts(policy, teacher, tasks.select(idx), buffer, beta, config, o.num_envs, o.seed + r)
         losses = []
         for _ in range(o.updates_per_round):
