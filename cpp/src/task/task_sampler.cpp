@@ -157,7 +157,7 @@ std::vector<Pose> workcell_layout(int n, const TaskSamplerOptions& o) {
     }
     return out;
   }
-  const auto [rows, columns] = cell_shape(n, o);
+  const int columns = cell_shape(n, o).second;
   const int used_rows = (n + columns - 1) / columns;
   for (int k = 0; k < n; ++k) {
     const int row = k / columns, column = k % columns;
@@ -166,7 +166,6 @@ std::vector<Pose> workcell_layout(int n, const TaskSamplerOptions& o) {
     const double yaw = o.layout == "rows" ? (row % 2 == 0 ? 0.5 * M_PI : -0.5 * M_PI) : 0.0;
     pose_at(x, y, yaw);
   }
-  (void)rows;
   return out;
 }
 
@@ -180,11 +179,6 @@ bool in_shared_space(const std::vector<Transform>& bases, int self, const Vec3& 
   return false;
 }
 
-// One configuration of the team from IK toward random points of each arm's hemisphere, seeded
-// at home. An arm whose IK fails, or whose solution touches itself or the ground, draws a new
-// point: those events concern one arm only, so rejecting them arm by arm and then rejecting the
-// whole set for arm-arm contact samples exactly the distribution of whole-set rejection, far
-// faster. Returns false when an arm finds no such point in `tries` draws.
 // A workcell arm's neighbours drawn before it (bases within two reaches), a checker of them and
 // the arm (the arm last), and whether its points must lie in the shared space.
 struct CellArm {
@@ -216,6 +210,11 @@ std::vector<CellArm> cell_arms(const ArmModel& model, const std::vector<Pose>& b
   return cell;
 }
 
+// One configuration of the team from IK toward random points of each arm's hemisphere, seeded
+// at home. An arm whose IK fails, or whose solution touches itself or the ground, draws a new
+// point: those events concern one arm only, so rejecting them arm by arm and then rejecting the
+// whole set for arm-arm contact samples exactly the distribution of whole-set rejection, far
+// faster. Returns false when an arm finds no such point in `tries` draws.
 // `cell` (workcell layouts): arms are drawn in order, each free of the arms before it, and
 // with points in the shared space where CellArm::shared says.
 bool random_configuration(const Team& team, const std::vector<std::unique_ptr<CollisionChecker>>& single,
@@ -295,7 +294,8 @@ Task sample_task(const ArmModel& model, int num_arms, bool dynamic, std::uint64_
     const auto single = single_checkers();
     const std::vector<CellArm> cell = cell_arms(model, bases, o);
     const auto draw = [&](TeamConfiguration& Q) { return random_configuration(team, single, o, rng, Q, &cell); };
-    for (int attempt = 0; attempt < o.max_layouts && !draw_task(draw); ++attempt) {
+    for (int attempt = 0; attempt < o.max_layouts; ++attempt) {
+      if (draw_task(draw)) break;
     }
   }
   for (int layout = 0; layout < o.max_layouts && !task.valid && !is_workcell(o); ++layout) {
@@ -306,7 +306,8 @@ Task sample_task(const ArmModel& model, int num_arms, bool dynamic, std::uint64_
     const auto draw = [&](TeamConfiguration& Q) {
       return random_configuration(team, single, o, rng, Q) && !checker->in_collision(Q);
     };
-    for (int attempt = 0; attempt < o.attempts_per_layout && !draw_task(draw); ++attempt) {
+    for (int attempt = 0; attempt < o.attempts_per_layout; ++attempt) {
+      if (draw_task(draw)) break;
     }
   }
   if (!task.valid) return task;
