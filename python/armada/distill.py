@@ -59,6 +59,10 @@ class DistillOptions:
     """Least variance of a mixture component (rad^2)."""
     max_variance: float = 0.1
     """Largest variance of a mixture component (rad^2)."""
+    filtered_fraction: float = 0.0
+    """Share of each batch drawn from the labels where the teacher's filter changed the action
+    (kept in a buffer of their own); 0: one buffer, every label drawn alike. The filter acts on
+    10-25% of the states, so a fraction above that weights its answers up."""
 
     def __post_init__(self):
         for name in ("rounds", "tasks_per_round", "updates_per_round", "batch", "buffer", "num_envs"):
@@ -68,6 +72,8 @@ class DistillOptions:
             raise ValueError(f"beta must be in [0, 1], got {self.beta}")
         if not float(self.lr) > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
+        if not 0.0 <= float(self.filtered_fraction) < 1.0:
+            raise ValueError(f"filtered_fraction must be in [0, 1), got {self.filtered_fraction}")
         if float(self.student_temperature) < 0:
             raise ValueError(f"student_temperature must be >= 0, got {self.student_temperature}")
 
@@ -82,19 +88,24 @@ class DistillOptions:
 
 
 def label_rollouts(student, teacher, tasks: TaskSet, buffer: "_core.ReplayBuffer", beta: float = 0.0,
-                   config=None, num_envs: int = 32, seed: int = 0) -> dict:
+                   config=None, num_envs: int = 32, seed: int = 0,
+                   filtered: "_core.ReplayBuffer | None" = None) -> dict:
     """Runs every task of ``tasks`` once, each episode driven by ``teacher`` with probability
     ``beta`` and by ``student`` otherwise, and stores every running arm's observation with the
     teacher's action for it in ``buffer``. Both take ``act(obs)`` on :class:`armada.VecEnv`
     observations. Returns counts: episodes, student_episodes, student_success (of the episodes
     the student drove), teacher_success, labels (transitions stored), and where the teacher is a
-    :class:`armada.Shielded`, filtered: the share of its arm actions its filter changed."""
+    :class:`armada.Shielded`, filtered: the share of its arm actions its filter changed. With
+    ``filtered`` (a second buffer; the teacher must be a :class:`armada.Shielded`), the labels
+    whose action the teacher's filter changed go there instead of ``buffer``."""
     from .envs import VecEnv
 
     total = len(tasks)
     if total == 0:
         raise ValueError("expected at least one task")
     num_envs = max(1, min(int(num_envs), total))
+    if filtered is not None and not hasattr(teacher, "last_changed"):
+        raise TypeError(f"a filtered-label buffer needs a Shielded teacher, got {type(teacher).__name__}")
     env = VecEnv(num_envs=num_envs, tasks=tasks, config=config, threads=1, task_order="sequential")
     obs, _ = env.reset(seed=int(seed))
     rng = np.random.default_rng(seed)
@@ -123,12 +134,12 @@ def label_rollouts(student, teacher, tasks: TaskSet, buffer: "_core.ReplayBuffer
         for e in np.flatnonzero(fresh):  # reset by this step
             episode[e] = started
             started += 1
-        if running.any():
-            keep = running.reshape(-1)
-            sub = {"sequence": obs["sequence"].reshape(-1, *obs["sequence"].shape[2:])[keep],
-                   "length": length.reshape(-1)[keep]}
-            acts = np.asarray(taught, np.float64).reshape(-1, 6)[keep]
-            labels += buffer.add_batch(sub, acts, np.zeros(len(acts)), sub, np.zeros(len(acts), np.uint8))
+        if filtered is None:
+            labels += _store(buffer, obs, taught, running)
+        else:
+            changed = np.asarray(teacher.last_changed).reshape(running.shape)
+            labels += _store(buffer, obs, taught, running & ~changed)
+            labels += _store(filtered, obs, taught, running & changed)
         fresh = term | trunc
         obs = nxt
     student_runs = ~by_teacher
@@ -138,6 +149,30 @@ def label_rollouts(student, teacher, tasks: TaskSet, buffer: "_core.ReplayBuffer
             "labels": int(labels),
             "filtered": (getattr(teacher, "changed", 0) - counters[1])
             / max(1, getattr(teacher, "arm_steps", 0) - counters[0])}
+
+
+def _store(buffer, obs, actions, mask) -> int:
+    """Adds the arm slots of a VecEnv step where ``mask`` holds to ``buffer`` as labels."""
+    if not mask.any():
+        return 0
+    keep = mask.reshape(-1)
+    sub = {"sequence": obs["sequence"].reshape(-1, *obs["sequence"].shape[2:])[keep],
+           "length": np.asarray(obs["length"]).reshape(-1)[keep]}
+    acts = np.asarray(actions, np.float64).reshape(-1, 6)[keep]
+    return buffer.add_batch(sub, acts, np.zeros(len(acts)), sub, np.zeros(len(acts), np.uint8))
+
+
+def mixed_batch(buffer, filtered, size: int, fraction: float) -> dict:
+    """A batch of ``size`` labels, ``fraction`` of them from ``filtered`` (when it holds any),
+    padded to one sequence length."""
+    take = int(round(size * fraction)) if filtered is not None and len(filtered) else 0
+    if take == 0:
+        return buffer.sample(size)
+    parts = [buffer.sample(size - take), filtered.sample(take)] if len(buffer) else [filtered.sample(size)]
+    width = max(p["obs"].shape[1] for p in parts)
+    obs = np.concatenate([np.pad(p["obs"], ((0, 0), (0, width - p["obs"].shape[1]), (0, 0))) for p in parts])
+    return {"obs": obs, "length": np.concatenate([p["length"] for p in parts]),
+            "actions": np.concatenate([p["actions"] for p in parts])}
 
 
 def distill(tasks: TaskSet, options: DistillOptions | None = None, student=None, teacher=None, config=None,
@@ -176,6 +211,7 @@ def distill(tasks: TaskSet, options: DistillOptions | None = None, student=None,
     arrays = student.arrays() if isinstance(student, _core.Policy) else dict(student)
     trainer = _learn.BehaviourCloning.from_arrays(arrays, float(o.lr), float(o.min_variance), float(o.max_variance))
     buffer = _core.ReplayBuffer(int(o.buffer), seed=int(o.seed) + len(rounds))
+    filtered = _core.ReplayBuffer(int(o.buffer), seed=int(o.seed) + 7919 + len(rounds)) if o.filtered_fraction > 0 else None
     t0 = time.perf_counter()
     spent = rounds[-1]["seconds"] if rounds else 0.0
     u = rounds[-1]["update"] if rounds else 0
@@ -190,14 +226,16 @@ def distill(tasks: TaskSet, options: DistillOptions | None = None, student=None,
         if o.student_temperature > 0:
             policy.set_sampling(float(o.student_temperature), int(o.seed) + r)
         beta = o.beta * (1.0 - r / (o.rounds - 1)) if o.rounds > 1 else 0.0
-        info = label_rollouts(policy, teacher, tasks.select(idx), buffer, beta, config, o.num_envs, o.seed + r)
+        info = label_rollouts(policy, teacher, tasks.select(idx), buffer, beta, config, o.num_envs, o.seed + r,
+                              filtered)
         losses = []
         for _ in range(o.updates_per_round):
-            b = buffer.sample(o.batch)
+            b = mixed_batch(buffer, filtered, o.batch, o.filtered_fraction)
             losses.append(trainer.update(b["obs"], b["length"], b["actions"]))
             u += 1
         info.update(round=r + 1, beta=beta, update=u, loss=float(np.mean(losses[-log_every:])),
-                    transitions=len(buffer), seconds=spent + time.perf_counter() - t0)
+                    transitions=len(buffer) + (len(filtered) if filtered is not None else 0),
+                    seconds=spent + time.perf_counter() - t0)
         rounds.append(info)
         if out is not None:
             _core.Policy.from_arrays(trainer.arrays()).save(str(out / "student.armadapl"))

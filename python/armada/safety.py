@@ -86,7 +86,9 @@ class Shielded:
         safety: a :class:`SafetyFilter`, or what makes one (its options, a dict of them, a clearance in m).
 
     ``arm_steps``, ``scaled`` and ``changed`` count the arm actions filtered, those scaled down
-    (factor < 1), and those the filter changed in any way (scaled, yielding or sliding).
+    (factor < 1), and those the filter changed in any way (scaled, yielding or sliding);
+    ``last_changed`` flags the arms whose action the last ``act`` changed (shaped as the
+    observation's ``length``).
     """
 
     uses_env = False
@@ -100,6 +102,7 @@ class Shielded:
         self.arm_steps = 0
         self.scaled = 0
         self.changed = 0
+        self.last_changed = np.zeros(0, bool)
 
     def act(self, observation: dict) -> np.ndarray:
         """The planner's actions for ``observation``, filtered."""
@@ -109,5 +112,6 @@ class Shielded:
         self.arm_steps += int(active.sum())
         self.scaled += int((active & (applied < 1)).sum())
         moved = np.abs(np.asarray(out) - proposed.reshape(np.shape(out))).max(axis=-1) > 1e-9
-        self.changed += int((active & moved.reshape(active.shape)).sum())
+        self.last_changed = active & moved.reshape(active.shape)
+        self.changed += int(self.last_changed.sum())
         return out

@@ -8,7 +8,7 @@ import pytest
 
 import armada
 from armada import _core
-from armada.distill import DistillOptions, distill, label_rollouts
+from armada.distill import DistillOptions, distill, label_rollouts, mixed_batch
 
 _learn = pytest.importorskip("armada._learn")
 
@@ -72,6 +72,28 @@ def test_rollouts_store_the_teachers_action_for_every_running_arm():
     all_taught = label_rollouts(network(), teacher, tasks, _core.ReplayBuffer(100000), beta=1.0,
                                 num_envs=3)
     assert all_taught["student_episodes"] == 0 and np.isnan(all_taught["student_success"])
+
+
+def test_labels_the_filter_changed_go_to_their_own_buffer_and_are_weighted_up():
+    tasks = armada.generate_tasks(8, arms=(3, 4), seed=14)
+    plain, kept, changed = (_core.ReplayBuffer(200000, seed=0) for _ in range(3))
+    one = label_rollouts(network(), armada.pretrained_planner(seed=0), tasks, plain, num_envs=4, seed=2)
+    teacher = armada.pretrained_planner(seed=0)
+    split = label_rollouts(network(), teacher, tasks, kept, num_envs=4, seed=2, filtered=changed)
+    # The same episodes: the labels are split between the buffers, the filter's changes in the second
+    # (the teacher also counts its changes on the runs after each task's first, which are not labelled).
+    assert split["labels"] == one["labels"] == len(kept) + len(changed)
+    assert 0 < len(changed) <= teacher.changed
+    batch = mixed_batch(kept, changed, 200, 0.5)
+    assert batch["obs"].shape[0] == batch["length"].shape[0] == batch["actions"].shape[0] == 200
+    assert batch["obs"].shape[1] >= int(batch["length"].max())
+    # Without a filtered buffer, or with an empty one, the batch is the main buffer's alone.
+    assert mixed_batch(kept, None, 50, 0.5)["obs"].shape[0] == 50
+    assert mixed_batch(kept, _core.ReplayBuffer(10), 50, 0.5)["obs"].shape[0] == 50
+    with pytest.raises(TypeError, match="Shielded"):
+        label_rollouts(network(), Constant(0.0), tasks, kept, filtered=changed)
+    with pytest.raises(ValueError, match="filtered_fraction"):
+        DistillOptions(filtered_fraction=1.0)
 
 
 def test_distill_fits_the_student_to_the_teacher_and_resumes(tmp_path):
