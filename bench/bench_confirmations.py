@@ -44,7 +44,7 @@ def uniform_share(tasks, per_task: int, spread: float, seed: int) -> dict:
 
 def episode_share(policy, tasks) -> dict:
     """The share of the env's queries with an exact test along one episode per task."""
-    from armada.baselines import run_episodes
+    from armada.episodes import run_episodes
     out = run_episodes(policy, tasks)
     q = out["collision_queries"]
     return {"queries": q["checks"], "exact_share": q["exact"] / max(q["checks"], 1),

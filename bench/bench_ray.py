@@ -105,8 +105,8 @@ def run(a) -> dict:
     import ray
 
     import armada
-    from armada.cli import _plan_chunk
-    from armada.evaluate import _remote_chunk
+    from armada.expert import plan_range
+    from armada.evaluate import remote_chunk
     n = a.chunks * a.chunk
     tasks = armada.generate_tasks(n, arms=(1, 4), seed=7, threads=1)
     plan_jobs = [(k * a.chunk, (k + 1) * a.chunk, {"threads": 1, "shortcut": True}) for k in range(a.chunks)]
@@ -115,7 +115,7 @@ def run(a) -> dict:
     rows = []
     # What the driver does per chunk on any cluster: write the chunk's file.
     import tempfile
-    chunk = _plan_chunk(tasks, 0, a.chunk, {"threads": 1, "shortcut": True})
+    chunk = plan_range(tasks, 0, a.chunk, {"threads": 1, "shortcut": True})
     with tempfile.TemporaryDirectory() as d:
         t0 = time.perf_counter()
         for k in range(5):
@@ -133,8 +133,8 @@ def run(a) -> dict:
             # Warm the workers: their first task imports armada and builds its caches.
             _measure("warm", _warm, [(k,) for k in range(4 * workers)], [], address)
         for label, fn, jobs, shared in (
-                ("plan-experts", _plan_chunk, plan_jobs, [(0, tasks)]),
-                ("evaluate (baseline)", _remote_chunk, eval_jobs,
+                ("plan-experts", plan_range, plan_jobs, [(0, tasks)]),
+                ("evaluate (baseline)", remote_chunk, eval_jobs,
                  [(0, "baseline"), (1, None), (2, tasks), (3, 0), (4, None)])):
             row = _measure(label, fn, jobs, shared, address)
             row.update(where=where, tasks_per_chunk=a.chunk)

@@ -42,6 +42,7 @@ def resident_mb() -> float:
 def soak(env_steps: int, replay: int, demo_buffer: int, samples: int, progress: bool = True,
          partial=None) -> dict:
     import armada
+    from armada.rollouts import rollout_group
     from armada.train import Trainer, TrainConfig
     from tqdm import tqdm
 
@@ -51,7 +52,7 @@ def soak(env_steps: int, replay: int, demo_buffer: int, samples: int, progress: 
     with tempfile.TemporaryDirectory() as out:
         trainer = Trainer(config, Path(out) / "soak", progress=False)
         trainer.policy = armada.pretrained_policy("ur5")  # act as the shipped policy does
-        trainer.rollouts = trainer._rollouts(env_seed=1)
+        trainer.rollouts = rollout_group(trainer.config, 1, None, trainer.env)
         every = max(1, env_steps // max(1, samples))
         curve, next_sample = [], 0
         t0 = time.perf_counter()
@@ -69,7 +70,7 @@ def soak(env_steps: int, replay: int, demo_buffer: int, samples: int, progress: 
                         partial(summarize(curve, replay, demo_buffer))
                 if steps >= env_steps:
                     break
-                trainer._collect()
+                trainer.collect_round()
                 bar.update(trainer.state["env_steps"] - steps)
         finally:
             bar.close()

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import armada
-from armada.baselines import run_episodes
+from armada.episodes import run_episodes
 
 
 def planners():
@@ -73,7 +73,7 @@ def record_gif(path: str, n: int, layout: str, spacing: float, seed: int) -> dic
     tasks = armada.generate_tasks(1, arms=(n, n), seed=seed, layout=layout, spacing=spacing, threads=1)
     env = armada.MultiArmEnv(tasks=tasks, render_mode="rgb_array")
     from armada.render import Renderer
-    env._renderer = Renderer(1280, 400, azimuth=-90.0, elevation=25.0, zoom=2.3)  # looking across the line
+    env.renderer = Renderer(1280, 400, azimuth=-90.0, elevation=25.0, zoom=2.3)  # looking across the line
     planner = armada.pretrained_planner(seed=0)
     out = record_episode(env, lambda obs: planner.act(obs), path, seed=0, every=2)
     return {"gif": path, "arms": n, "layout": layout, "steps": out["steps"], "success": out["success"],

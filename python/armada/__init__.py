@@ -41,7 +41,8 @@ from .tasks import Task, TaskSet, difficulty_bin, generate_tasks  # noqa: F401
 from ._core import INPUT_FEATURES, BatchedEnv, CurriculumLevel, EnvConfig, Policy  # noqa: F401
 from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
-from .baselines import Homing, JacobianBaseline, ReplanningBiRRT, run_episodes  # noqa: F401
+from .baselines import Homing, JacobianBaseline, ReplanningBiRRT  # noqa: F401
+from .episodes import run_episodes  # noqa: F401
 from .safety import SafetyFilter, Shielded  # noqa: F401
 from .planner import PlannerSpec  # noqa: F401
 from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, decimate_path,  # noqa: F401

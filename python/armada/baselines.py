@@ -7,7 +7,6 @@ decentralized policy has to beat.
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 
@@ -105,110 +104,6 @@ class Homing:
         out, homed = _core.home_near_targets(seq, length, actions, self.radius, self.baseline.options)
         self.homed += homed
         return out
-
-
-def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 1, max_episodes: int | None = None,
-                 progress: bool = False, visited: int = 0, seed: int = 0, recent: int = 0,
-                 recent_window: int = 20) -> dict:
-    """Runs ``policy`` on every task of a TaskSet once, in order, through :class:`armada.VecEnv`.
-    ``policy.act(obs)`` maps observations to (E, A, 6) actions; a planner that needs the env's
-    state instead (``uses_env = True``, as :class:`ReplanningBiRRT`) gets ``act(env)`` and reports
-    its own per-env ``compute_time``.
-
-    Returns per-task arrays: success, collided (any arm), truncated, steps, num_arms,
-    arm_success (the share of the task's arms at their targets and in no collision at the end;
-    a collision ends the episode for every arm, as the env does) and compute_time (seconds: for
-    an observation policy, the time of each batched ``act`` call shared among the envs in
-    proportion to their arm counts, summed over the episode's steps),
-    the summary success rate by arm count, and ``collision_queries``: the env's collision
-    queries (``checks``), how many of them ran an exact polytope test (``exact``) and how many a
-    GJK search (``gjk``).
-
-    With ``visited`` > 0 it also returns ``visited``: per task, an array (k, num_arms, 6) of up
-    to ``visited`` joint configurations the episode passed through, drawn without replacement
-    (``seed``) from its steps before the end (a colliding episode's last state is left out), and
-    ``recent`` more from its last ``recent_window`` of those steps (where it collided or stalled),
-    for labelling the states a policy visits with the expert (DAgger)."""
-    from .envs import VecEnv
-
-    total = len(tasks) if max_episodes is None else min(len(tasks), int(max_episodes))
-    num_envs = max(1, min(num_envs, total))
-    env = VecEnv(num_envs=num_envs, tasks=tasks, config=config, threads=threads, task_order="sequential")
-    obs, info = env.reset(seed=0)
-    uses_env = bool(getattr(policy, "uses_env", False))
-    success = np.zeros(total, bool)
-    collided = np.zeros(total, bool)
-    truncated = np.zeros(total, bool)
-    arm_success = np.zeros(total)
-    steps = np.zeros(total, np.int32)
-    compute_time = np.zeros(total)
-    recorded = np.zeros(total, bool)
-    episode_time = np.zeros(num_envs)
-    fresh = np.zeros(num_envs, bool)  # reset on this step (its action is ignored)
-    visited, recent = int(visited), int(recent)
-    if visited < 0 or recent < 0 or recent_window < 1:
-        raise ValueError(f"expected visited, recent >= 0 and recent_window >= 1, got {visited}, {recent}, {recent_window}")
-    record_states = visited + recent > 0
-    if record_states:
-        rng = np.random.default_rng(seed)
-        history = np.zeros((env.config.max_steps + 1, num_envs, env.max_arms, 6))
-        states = [None] * total
-
-        def record():
-            steps_now = np.minimum(np.asarray(env.core.episode_steps), history.shape[0] - 1)
-            history[steps_now, np.arange(num_envs)] = env.core.joint_positions
-
-        record()
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=total, unit="episode", desc="episodes")
-    while not recorded.all():
-        t0 = time.perf_counter()
-        actions = policy.act(env) if uses_env else policy.act(obs)
-        dt = time.perf_counter() - t0
-        if not uses_env:
-            weight = np.where(fresh, 0, np.maximum(env.core.num_arms, 1)).astype(float)
-            episode_time += dt * weight / max(weight.sum(), 1.0)
-        obs, _, term, trunc, info = env.step(actions)
-        if record_states:
-            record()
-        done = (term | trunc) & ~fresh
-        # A finished env still reports its episode's task index; sequential order wraps around,
-        # so tasks past `total` or already recorded are skipped.
-        for e in np.flatnonzero(done):
-            k = int(info["task_index"][e])
-            if k < total and not recorded[k]:
-                recorded[k] = True
-                success[k] = info["success"][e]
-                collided[k] = term[e] and not info["success"][e]
-                truncated[k] = trunc[e]
-                n = int(info["num_arms"][e])
-                arm_success[k] = float(np.mean(info["reached"][e, :n] & ~info["collided"][e, :n])) if n else 0.0
-                steps[k] = info["episode_steps"][e]
-                compute_time[k] = policy.compute_time[e] if uses_env else episode_time[e]
-                if record_states:
-                    end = int(info["episode_steps"][e]) + (0 if collided[k] else 1)  # steps 0..end-1
-                    first = max(0, end - recent_window)
-                    pick = np.union1d(rng.choice(end, size=min(visited, end), replace=False),
-                                      first + rng.choice(end - first, size=min(recent, end - first), replace=False))
-                    states[k] = history[pick.astype(np.int64), e, :int(info["num_arms"][e])].copy()
-                if bar is not None:
-                    bar.update(1)
-            episode_time[e] = 0.0
-        fresh = term | trunc
-    if bar is not None:
-        bar.close()
-    counts = tasks.arm_counts[:total].astype(int)
-    by_arms = {int(n): float(success[counts == n].mean()) for n in np.unique(counts)}
-    checks, exact, gjk = env.core.collision_queries
-    out = {"success": success, "collided": collided, "truncated": truncated, "steps": steps, "num_arms": counts,
-           "arm_success": arm_success,
-           "compute_time": compute_time, "success_rate": float(success.mean()), "success_by_arms": by_arms,
-           "collision_queries": {"checks": int(checks), "exact": int(exact), "gjk": int(gjk)}}
-    if record_states:
-        out["visited"] = states
-    return out
 
 
 class ReplanningBiRRT:

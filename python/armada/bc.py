@@ -147,7 +147,7 @@ def label_visited_states(policy, tasks: TaskSet, buffer: "_core.ReplayBuffer", s
     executed demonstrations in ``buffer``; with ``window`` > 0, half of the states come from the
     episode's last ``window`` steps. Returns counts: episodes, success (of the rollout), states,
     planned, stored."""
-    from .baselines import run_episodes
+    from .episodes import run_episodes
     from .envs import load_env_config
     cfg = load_env_config(config)
     near = states // 2 if window > 0 else 0

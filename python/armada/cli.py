@@ -19,12 +19,76 @@ import argparse
 import sys
 import time
 
-import numpy as np
+
+
+def _demo_policy(args, n: int):
+    """(label, planner, spec label) of the demo's policy for an n-arm team: --policy, else the
+    shipped policy for that size, each run as its spec says; None without one."""
+    import armada
+    from armada.planner import PlannerSpec
+    from armada.pretrained import load_planner, policy_for_arms, pretrained_planner, pretrained_spec
+    if args.policy:
+        spec = PlannerSpec.from_arguments(args)
+        return args.policy, load_planner(args.policy, spec, seed=args.seed), spec.label() if spec else ""
+    if not armada.available_policies():
+        return None
+    name = policy_for_arms(n)
+    spec = PlannerSpec.from_arguments(args, pretrained_spec(name)) or pretrained_spec(name)
+    return f"shipped {name}", pretrained_planner(name, seed=args.seed, spec=spec), spec.label()
+
+
+def _demo_episode(args, tasks, label: str, act, record: str) -> None:
+    """Runs the demo task with ``act`` (observation -> flat actions) and prints how each arm
+    ended; with ``record`` a path, writes the episode there as an animation."""
+    import armada
+    from armada.render import record_episode
+    env = armada.MultiArmEnv(tasks=tasks, render_mode="rgb_array" if record else None)
+    t0 = time.perf_counter()
+    if record:
+        result = record_episode(env, act, record, seed=args.seed)
+    else:
+        obs, info = env.reset(seed=args.seed)
+        done, steps = False, 0
+        while not done:
+            obs, _, term, trunc, info = env.step(act(obs))
+            done, steps = term or trunc, steps + 1
+        n = int(info["num_arms"])
+        result = {"steps": steps, "success": bool(info["success"]), "collided": info["collided"][:n],
+                  "reached": info["reached"][:n], "position_error": info["position_error"][:n],
+                  "orientation_error": info["orientation_error"][:n]}
+    dt = time.perf_counter() - t0
+    print(f"\n{label}: {'SUCCESS' if result['success'] else 'failure'} after {result['steps']} steps "
+          f"({result['steps'] * 0.05:.2f} s simulated, {dt:.2f} s wall{' incl. drawing' if record else ''})")
+    for i in range(args.arms):
+        state = "COLLIDED" if result["collided"][i] else ("reached" if result["reached"][i] else "not reached")
+        print(f"  arm {i}: {state:11s} position error {100 * result['position_error'][i]:6.2f} cm, "
+              f"orientation error {result['orientation_error'][i]:.3f} rad")
+    if record:
+        print(f"wrote {record} ({len(result['frames'])} frames)")
+
+
+def _demo_success(args, planners: list, shipped: bool) -> None:
+    """Success of each planner over --episodes generated tasks per team size up to --arms (with
+    ``shipped``, the shipped policy trained nearest each size)."""
+    import armada
+    print(f"\nSuccess over {args.episodes} tasks per arm count (2 cm / 0.1 rad, no collision, 500 steps):")
+    for n in range(1, args.arms + 1):
+        ts = armada.generate_tasks(args.episodes, arms=n, seed=args.seed + 1000)
+        per_count = list(planners)
+        if shipped:
+            label, policy_n, _ = _demo_policy(args, n)
+            per_count[0] = (f"decentralized policy ({label})", policy_n, None)
+        for label, planner, _ in per_count:
+            t0 = time.perf_counter()
+            r = armada.run_episodes(planner, ts, num_envs=16, threads=2)
+            dt = time.perf_counter() - t0
+            print(f"  {n} arms, {label:46s}: success {100 * r['success_rate']:5.1f}%  "
+                  f"collision {100 * r['collided'].mean():5.1f}%  truncated {100 * r['truncated'].mean():5.1f}%  "
+                  f"({dt:.2f} s)")
 
 
 def _demo(args) -> int:
     import armada
-    from armada.render import record_episode
 
     # A task from the paper's sampler: random-walk bases, start and goal from IK toward random
     # points of each arm's workspace.
@@ -42,21 +106,8 @@ def _demo(args) -> int:
     # The shipped decentralized policy (every arm runs the same network on its own observation),
     # run as its spec says (sampled, homing, behind its safety filter), beside the no-learning
     # baseline, which steps each arm along its Jacobian ignoring the others.
-    from armada.planner import PlannerSpec
-    from armada.pretrained import load_planner, policy_for_arms, pretrained_planner, pretrained_spec
-
-    def policy_of(n):  # (label, planner, spec label) for an n-arm team, None without one
-        if args.policy:
-            spec = PlannerSpec.from_arguments(args)
-            return args.policy, load_planner(args.policy, spec, seed=args.seed), spec.label() if spec else ""
-        if not armada.available_policies():
-            return None
-        name = policy_for_arms(n)
-        spec = PlannerSpec.from_arguments(args, pretrained_spec(name)) or pretrained_spec(name)
-        return f"shipped {name}", pretrained_planner(name, seed=args.seed, spec=spec), spec.label()
-
     planners = []
-    chosen = policy_of(args.arms)
+    chosen = _demo_policy(args, args.arms)
     if chosen is not None:
         policy = chosen[1]
         planners.append((f"decentralized policy ({chosen[0]}{chosen[2]})", policy,
@@ -66,64 +117,21 @@ def _demo(args) -> int:
     baseline = armada.JacobianBaseline()
     planners.append(("Jacobian baseline (no learning)", baseline, baseline))
     for k, (label, _, act) in enumerate(planners):
-        record = args.out if k == 0 else ""
-        env = armada.MultiArmEnv(tasks=tasks, render_mode="rgb_array" if record else None)
-        t0 = time.perf_counter()
-        if record:
-            result = record_episode(env, act, record, seed=args.seed)
-        else:
-            obs, info = env.reset(seed=args.seed)
-            done, steps = False, 0
-            while not done:
-                obs, _, term, trunc, info = env.step(act(obs))
-                done, steps = term or trunc, steps + 1
-            n = int(info["num_arms"])
-            result = {"steps": steps, "success": bool(info["success"]), "collided": info["collided"][:n],
-                      "reached": info["reached"][:n], "position_error": info["position_error"][:n],
-                      "orientation_error": info["orientation_error"][:n]}
-        dt = time.perf_counter() - t0
-        print(f"\n{label}: {'SUCCESS' if result['success'] else 'failure'} after {result['steps']} steps "
-              f"({result['steps'] * 0.05:.2f} s simulated, {dt:.2f} s wall{' incl. drawing' if record else ''})")
-        for i in range(args.arms):
-            state = "COLLIDED" if result["collided"][i] else ("reached" if result["reached"][i] else "not reached")
-            print(f"  arm {i}: {state:11s} position error {100 * result['position_error'][i]:6.2f} cm, "
-                  f"orientation error {result['orientation_error'][i]:.3f} rad")
-        if record:
-            print(f"wrote {record} ({len(result['frames'])} frames)")
-
+        _demo_episode(args, tasks, label, act, args.out if k == 0 else "")
     if args.episodes > 0:
-        print(f"\nSuccess over {args.episodes} tasks per arm count (2 cm / 0.1 rad, no collision, 500 steps):")
-        for n in range(1, args.arms + 1):
-            ts = armada.generate_tasks(args.episodes, arms=n, seed=args.seed + 1000)
-            per_count = list(planners)
-            if chosen is not None and not args.policy:  # the shipped policy trained nearest this team size
-                label, policy_n, _ = policy_of(n)
-                per_count[0] = (f"decentralized policy ({label})", policy_n, None)
-            for label, planner, _ in per_count:
-                t0 = time.perf_counter()
-                r = armada.run_episodes(planner, ts, num_envs=16, threads=2)
-                dt = time.perf_counter() - t0
-                print(f"  {n} arms, {label:46s}: success {100 * r['success_rate']:5.1f}%  "
-                      f"collision {100 * r['collided'].mean():5.1f}%  truncated {100 * r['truncated'].mean():5.1f}%  "
-                      f"({dt:.2f} s)")
+        _demo_success(args, planners, chosen is not None and not args.policy)
     return 0
 
 
-def _claim_output(out: str, params: dict, holds: str) -> bool:
-    """Records the parameters of a resumable run in out/manifest.json, or checks them against the
-    ones already there (False, with a message, when they differ)."""
-    import json
-    import os
-    manifest = os.path.join(out, "manifest.json")
-    if os.path.exists(manifest):
-        with open(manifest) as f:
-            old = json.load(f)
-        if old != params:
-            print(f"error: {out} holds {holds} {old}; choose another --out", file=sys.stderr)
-            return False
-    else:
-        with open(manifest, "w") as f:
-            json.dump(params, f, indent=2)
+def _claimed(out: str, params: dict, holds: str, command: str) -> bool:
+    """Claims ``out`` for a resumable job (:func:`armada.distributed.claim`); False, with the
+    reason on stderr, where it holds another."""
+    from .distributed import claim
+    try:
+        claim(out, params, holds)
+    except ValueError as e:
+        print(f"armada {command}: error: {e}", file=sys.stderr)
+        return False
     return True
 
 
@@ -142,12 +150,10 @@ def _add_ray_argument(parser, what: str = "the chunks as Ray tasks") -> None:
                              "`ray start` began on this machine, else a local one (pip install \"armada[ray]\")")
 
 
-def _chunk_bar(args, total: int, done: int, chunks: int, desc: str):
-    """The progress bar of a chunked job: tasks locally, chunks as they finish on Ray."""
+def _chunk_bar(args, total: int, desc: str):
+    """The progress bar of a chunked job, in tasks (kept chunks counted as the scan finds them)."""
     from tqdm import tqdm
-    if args.ray is not None:
-        return tqdm(total=chunks, unit="chunk", desc=f"{desc} (ray)")
-    return tqdm(total=total, initial=done, unit="task", desc=desc)
+    return tqdm(total=total, unit="task", desc=desc + (" (ray)" if args.ray is not None else ""))
 
 
 def _generate_chunk(count: int, arms: tuple, mode: str, seed: int, threads, first: int, layout: dict | None = None):
@@ -165,21 +171,6 @@ def _layout_of(args) -> dict:
     return out
 
 
-def _plan_chunk(tasks, lo: int, hi: int, options: dict, progress=None):
-    """One chunk of ``armada plan-experts``: the demonstrations of tasks [lo, hi), planned 500 at a
-    time (``progress(n)`` after each; a Ray task with --ray)."""
-    import armada
-    parts = []
-    for start in range(lo, hi, 500):
-        idx = np.arange(start, min(hi, start + 500))
-        parts.append(armada.plan_experts(tasks, idx, **options))
-        if progress is not None:
-            progress(len(idx))
-    chunk = armada.ExpertSet.concatenate(parts)
-    chunk.meta = parts[0].meta
-    return chunk
-
-
 def _generate_tasks(args) -> int:
     """Chunked, resumable generation: chunk k holds tasks [k*chunk, (k+1)*chunk) and depends only
     on (seed, task index), so an interrupted run resumes by skipping the chunks already written."""
@@ -195,35 +186,22 @@ def _generate_tasks(args) -> int:
     except ValueError as e:
         print(f"armada generate-tasks: error: {e}", file=sys.stderr)
         return 2
-    os.makedirs(args.out, exist_ok=True)
     params = {"num": args.num, "arms": list(args.arms), "mode": args.mode, "seed": args.seed, "chunk": args.chunk,
               "format_version": armada.tasks.VERSION, **layout}
-    if not _claim_output(args.out, params, "a different data set"):
+    if not _claimed(args.out, params, "a different data set", "generate-tasks"):
         return 2
-    pending = []  # (chunk, task count) of the chunks still to make
-    done = 0
-    for k in range((args.num + args.chunk - 1) // args.chunk):
-        path = os.path.join(args.out, f"chunk_{k:06d}.tasks")
-        count = min(args.chunk, args.num - k * args.chunk)
-        if os.path.exists(path):
-            try:
-                if len(armada.TaskSet.load(path)) == count:
-                    done += count
-                    continue
-            except ValueError:
-                pass  # damaged (interrupted write of an older version): regenerate
-        pending.append((k, count))
-    bar = _chunk_bar(args, args.num, done, len(pending), "generate-tasks")
+    counts = [min(args.chunk, args.num - k * args.chunk) for k in range((args.num + args.chunk - 1) // args.chunk)]
+    bar = _chunk_bar(args, args.num, "generate-tasks")
     t0 = time.perf_counter()
 
-    def write(i, ts):
-        k, count = pending[i]
-        ts.save(os.path.join(args.out, f"chunk_{k:06d}.tasks"))
-        bar.update(1 if args.ray is not None else count)
+    def done(k, ts, kept):
+        bar.update(len(ts))
 
-    from .distributed import run_chunks
-    run_chunks(_generate_chunk, [(count, tuple(args.arms), args.mode, args.seed, args.threads, k * args.chunk, layout)
-                                 for k, count in pending], write, ray_address=args.ray, num_cpus=args.threads or 1)
+    from .distributed import run_resumable
+    jobs = [(count, tuple(args.arms), args.mode, args.seed, args.threads, k * args.chunk, layout)
+            for k, count in enumerate(counts)]
+    run_resumable(args.out, ".tasks", counts, _generate_chunk, jobs, armada.TaskSet.load,
+                  lambda ts, path: ts.save(path), done, ray_address=args.ray, num_cpus=args.threads or 1)
     bar.close()
     full = armada.TaskSet.load(args.out)
     summary = full.summary()
@@ -247,41 +225,29 @@ def _plan_experts(args) -> int:
     import armada
 
     tasks = armada.TaskSet.load(args.tasks)
-    os.makedirs(args.out, exist_ok=True)
     params = {"tasks": os.path.abspath(args.tasks), "num_tasks": len(tasks), "backend": args.backend,
               "max_iterations": args.max_iterations, "resolution": args.resolution, "range": args.range,
               "seed": args.seed, "shortcut": args.shortcut, "chunk": args.chunk,
               "format_version": armada.expert.FORMAT_VERSION}
-    if not _claim_output(args.out, params, "demonstrations made with"):
+    if not _claimed(args.out, params, "demonstrations made with", "plan-experts"):
         return 2
-    pending = []  # (chunk, lo, hi) of the chunks still to plan
-    done = 0
-    for k in range((len(tasks) + args.chunk - 1) // args.chunk):
-        path = os.path.join(args.out, f"chunk_{k:06d}.experts")
-        lo, hi = k * args.chunk, min(len(tasks), (k + 1) * args.chunk)
-        if os.path.exists(path):
-            try:
-                if len(armada.ExpertSet.load(path)) == hi - lo:
-                    done += hi - lo
-                    continue
-            except ValueError:
-                pass  # damaged: plan it again
-        pending.append((k, lo, hi))
-    bar = _chunk_bar(args, len(tasks), done, len(pending), "plan-experts")
+    ranges = [(lo, min(len(tasks), lo + args.chunk)) for lo in range(0, len(tasks), args.chunk)]
+    bar = _chunk_bar(args, len(tasks), "plan-experts")
     t0 = time.perf_counter()
     options = dict(threads=args.threads, backend=args.backend, max_iterations=args.max_iterations,
                    resolution=args.resolution, range=args.range, seed=args.seed, shortcut=args.shortcut)
-
-    def write(i, chunk):
-        k = pending[i][0]
-        chunk.save(os.path.join(args.out, f"chunk_{k:06d}.experts"))
-        if args.ray is not None:
-            bar.update(1)
-
-    from .distributed import run_chunks
     local = args.ray is None
-    run_chunks(_plan_chunk, [(lo, hi, options) + ((bar.update,) if local else ()) for _, lo, hi in pending], write,
-               ray_address=args.ray, num_cpus=args.threads or 1, shared=[(0, tasks)])
+
+    def done(k, chunk, kept):
+        if kept or not local:  # a chunk planned here has counted its tasks as it went
+            bar.update(len(chunk))
+
+    from .distributed import run_resumable
+    from .expert import plan_range
+    run_resumable(args.out, ".experts", [hi - lo for lo, hi in ranges], plan_range,
+                  [(lo, hi, options) + ((bar.update,) if local else ()) for lo, hi in ranges], armada.ExpertSet.load,
+                  lambda chunk, path: chunk.save(path), done, ray_address=args.ray, num_cpus=args.threads or 1,
+                  shared=[(0, tasks)])
     bar.close()
     experts = armada.ExpertSet.load(args.out)
     summary = {"by_arm_count": experts.summary(), "parameters": params,
@@ -383,10 +349,9 @@ def _report(args) -> int:
     return 0
 
 
-def main(argv=None) -> int:
+def _demo_arguments(sub) -> None:
+    """``armada demo``'s arguments."""
     from armada.planner import PlannerSpec
-    parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
-    sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="plan a random multi-arm task through the env and animate it")
     demo.add_argument("--arms", type=int, default=4, help="number of arms (default 4)")
     demo.add_argument("--seed", type=int, default=0)
@@ -395,6 +360,10 @@ def main(argv=None) -> int:
                       help="also evaluate the planners on this many tasks per arm count (0: skip)")
     demo.add_argument("--policy", default=None, help="policy file to run (default: the shipped policy)")
     PlannerSpec.add_arguments(demo)
+
+
+def _generate_arguments(sub) -> None:
+    """``armada generate-tasks``' arguments."""
     gen = sub.add_parser("generate-tasks", help="generate a task data set (resumable)")
     gen.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
     gen.add_argument("--num", type=int, required=True, help="number of tasks")
@@ -411,6 +380,10 @@ def main(argv=None) -> int:
     _add_ray_argument(gen)
     gen.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
     gen.add_argument("--jsonl", action="store_true", help="also export tasks.jsonl")
+
+
+def _experts_arguments(sub) -> None:
+    """``armada plan-experts``' arguments."""
     exp = sub.add_parser("plan-experts", help="plan BiRRT demonstrations for a task set (resumable)")
     exp.add_argument("--tasks", required=True, help="task file or directory (armada generate-tasks output)")
     exp.add_argument("--out", required=True, help="output directory (chunk files, manifest, summary)")
@@ -423,6 +396,10 @@ def main(argv=None) -> int:
     exp.add_argument("--seed", type=int, default=0)
     exp.add_argument("--shortcut", action="store_true", help="shortcut the paths")
     exp.add_argument("--chunk", type=int, default=10000, help="tasks per chunk file")
+
+
+def _train_arguments(sub) -> None:
+    """``armada train``'s arguments."""
     tr = sub.add_parser("train", help="train the decentralized policy (SAC + expert demonstrations; resumable)")
     tr.add_argument("--config", default=None, help="preset name in configs/train/ (paper, fast) or a YAML path "
                                                   "(default: fast)")
@@ -439,6 +416,11 @@ def main(argv=None) -> int:
     tr.add_argument("--workers", type=int, default=1,
                     help="rollout workers (Ray actors, each with its own envs: num_envs of the config; needs --ray)")
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _evaluate_arguments(sub) -> None:
+    """``armada evaluate``'s arguments."""
+    from armada.planner import PlannerSpec
     ev = sub.add_parser("evaluate", help="run a planner on a test set (resumable; results.csv, summary.json)")
     ev.add_argument("--planner", choices=["policy", "birrt", "baseline"], default="policy")
     ev.add_argument("--tasks", required=True, help="task file or directory (armada generate-tasks output)")
@@ -452,36 +434,53 @@ def main(argv=None) -> int:
     ev.add_argument("--label", default=None, help="name in tables and legends")
     PlannerSpec.add_arguments(ev)
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _report_arguments(sub) -> None:
+    """``armada report``'s arguments."""
     rep = sub.add_parser("report", help="write Table 1/2 and Fig. 5/6 (markdown + PNG) from result directories")
     rep.add_argument("--results", nargs="+", required=True, help="result directories of armada evaluate")
     rep.add_argument("--out", required=True, help="report directory")
     rep.add_argument("--title", default="armada evaluation")
-    args = parser.parse_args(argv)
-    if args.command == "evaluate":
-        return _evaluate(args)
-    if args.command == "report":
-        return _report(args)
-    if args.command == "train":
-        return _train(args)
+
+
+def _check(args, parser) -> None:
+    """Refuses out-of-range arguments of the parsed command (parser.error: usage, exit 2)."""
     if args.command == "plan-experts":
         if args.chunk < 1 or args.max_iterations < 1 or not args.resolution > 0:
             parser.error("--chunk and --max-iterations must be positive, --resolution > 0")
         if args.backend not in __import__("armada").available_planner_backends():
             parser.error(f"planner backend {args.backend} is not built in")
-        return _plan_experts(args)
-    if args.command == "generate-tasks":
-        if args.num < 1 or args.chunk < 1:
-            parser.error("--num and --chunk must be positive")
-        return _generate_tasks(args)
-    if args.command == "demo":
-        if args.arms < 1:
-            parser.error("--arms must be at least 1")
-        try:
-            return _demo(args)
-        except (ValueError, FileNotFoundError) as e:  # a bad spec or policy file: a message, not a traceback
-            print(f"armada demo: {e}", file=sys.stderr)
-            return 2
-    return 2
+    elif args.command == "generate-tasks" and (args.num < 1 or args.chunk < 1):
+        parser.error("--num and --chunk must be positive")
+    elif args.command == "demo" and args.arms < 1:
+        parser.error("--arms must be at least 1")
+
+
+def _demo_or_message(args) -> int:
+    """``armada demo``: a bad spec or policy file gives a message, not a traceback."""
+    try:
+        return _demo(args)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"armada demo: {e}", file=sys.stderr)
+        return 2
+
+
+#: What each command runs, and the function that adds its arguments.
+COMMANDS = {"demo": (_demo_or_message, _demo_arguments), "generate-tasks": (_generate_tasks, _generate_arguments),
+            "plan-experts": (_plan_experts, _experts_arguments), "train": (_train, _train_arguments),
+            "evaluate": (_evaluate, _evaluate_arguments), "report": (_report, _report_arguments)}
+
+
+def main(argv=None) -> int:
+    """The ``armada`` command: parses ``argv`` (default: the process's) and runs the command named."""
+    parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for _, add_arguments in COMMANDS.values():
+        add_arguments(sub)
+    args = parser.parse_args(argv)
+    _check(args, parser)
+    return COMMANDS[args.command][0](args)
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _core
+from .batches import mixed_batch
 from .tasks import TaskSet
 
 
@@ -160,19 +161,6 @@ def _store(buffer, obs, actions, mask) -> int:
            "length": np.asarray(obs["length"]).reshape(-1)[keep]}
     acts = np.asarray(actions, np.float64).reshape(-1, 6)[keep]
     return buffer.add_batch(sub, acts, np.zeros(len(acts)), sub, np.zeros(len(acts), np.uint8))
-
-
-def mixed_batch(buffer, filtered, size: int, fraction: float) -> dict:
-    """A batch of ``size`` labels, ``fraction`` of them from ``filtered`` (when it holds any),
-    padded to one sequence length."""
-    take = int(round(size * fraction)) if filtered is not None and len(filtered) else 0
-    if take == 0:
-        return buffer.sample(size)
-    parts = [buffer.sample(size - take), filtered.sample(take)] if len(buffer) else [filtered.sample(size)]
-    width = max(p["obs"].shape[1] for p in parts)
-    obs = np.concatenate([np.pad(p["obs"], ((0, 0), (0, width - p["obs"].shape[1]), (0, 0))) for p in parts])
-    return {"obs": obs, "length": np.concatenate([p["length"] for p in parts]),
-            "actions": np.concatenate([p["actions"] for p in parts])}
 
 
 def distill(tasks: TaskSet, options: DistillOptions | None = None, student=None, teacher=None, config=None,

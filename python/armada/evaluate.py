@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -91,7 +92,9 @@ class EvaluationResult:
         """The column bins of this result's table: difficulty bins (static) or speed bands (dynamic)."""
         return SPEED_BANDS if self.dynamic else DIFFICULTY_BINS
 
-    def _bin_mask(self, name: str, lo: float, hi: float) -> np.ndarray:
+    def bin_mask(self, name: str, lo: float, hi: float) -> np.ndarray:
+        """The tasks in bin ``name`` [lo, hi) of :meth:`bins` (the paper's hard bin includes 0.5,
+        the extreme bin is open above)."""
         x = self.records["speed"] if self.dynamic else self.records["difficulty"]
         if not self.dynamic and name == "hard":
             return (x >= lo) & (x <= hi)  # the paper's hard bin includes 0.5
@@ -111,7 +114,7 @@ class EvaluationResult:
             arm = self.records["num_arms"] == n
             cells = []
             for name, lo, hi in self.bins():
-                m = arm & self._bin_mask(name, lo, hi)
+                m = arm & self.bin_mask(name, lo, hi)
                 cells.append(f"{100 * self.success_rate(m):.1f}% ({int(m.sum())})" if m.any() else "- (0)")
             t = float(np.median(self.records["compute_time"][arm]))
             cells.append(f"{100 * self.success_rate(arm):.1f}% ({int(arm.sum())})")
@@ -140,7 +143,7 @@ class EvaluationResult:
                 ax.plot(arms, [stats[n]["success"] for n in arms], "o-", label=res.label)
             else:
                 for name, lo, hi in SPEED_BANDS:
-                    rates = [res.success_rate((res.records["num_arms"] == n) & res._bin_mask(name, lo, hi))
+                    rates = [res.success_rate((res.records["num_arms"] == n) & res.bin_mask(name, lo, hi))
                              for n in arms]
                     ax.plot(arms, rates, "o-", label=f"{res.label}: {name}")
         ax.set_xlabel("arms")
@@ -259,16 +262,17 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
         # A sampling policy restarts its stream at each chunk's seed: a rerun, a resumed chunk
         # and a Ray worker draw the same components.
         sampler.set_sampling(sampler.temperature, int(seed))
-    from .baselines import run_episodes
+    from .episodes import run_episodes
     r = run_episodes(runner, sub, num_envs=num_envs, threads=threads)
     return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
 
 
-def _remote_chunk(planner, arrays, tasks: TaskSet, base_seed: int, spec: dict | None, indices: np.ndarray,
+def remote_chunk(planner, arrays, tasks: TaskSet, base_seed: int, spec: dict | None, indices: np.ndarray,
                   threads: int, num_envs: int, seed: int) -> dict:
-    """One chunk of an evaluation on a Ray worker: the planner is rebuilt there from its name, the
-    policy's arrays (None: the shipped policies, or none), the spec (:meth:`PlannerSpec.to_dict`;
-    None: as recorded) and the evaluation's seed."""
+    """One chunk of an evaluation as a Ray task runs it on a worker: the planner rebuilt there from
+    its name, the policy's arrays (None: the shipped policies, or none), the spec
+    (:meth:`PlannerSpec.to_dict`; None: as recorded) and the evaluation's seed; the outcomes of
+    tasks ``indices`` as :func:`evaluate` records them."""
     policy = _core.Policy.from_arrays(arrays) if arrays is not None else None
     spec = None if spec is None else PlannerSpec.from_dict(spec)
     runner, _, _ = _make_planner(planner, policy, spec, tasks.dynamic, base_seed)
@@ -286,20 +290,6 @@ def _manifest(planner, tasks, ts: TaskSet, spec: PlannerSpec | None, seed: int, 
         from .pretrained import available_policies
         meta["shipped"] = {name: shipped.spec_of(name).to_dict() for name in available_policies()}
     return meta
-
-
-def _claim(out, claim: dict) -> Path:
-    """out/chunks, after recording ``claim`` in out/manifest.json or checking it against the one there."""
-    chunks_dir = Path(out) / "chunks"
-    chunks_dir.mkdir(parents=True, exist_ok=True)
-    manifest = Path(out) / "manifest.json"
-    if manifest.exists():
-        old = json.loads(manifest.read_text())
-        if old != claim:
-            raise ValueError(f"{out} holds another evaluation ({old}); choose another out")
-    else:
-        manifest.write_text(json.dumps(claim, indent=2))
-    return chunks_dir
 
 
 def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int = 2, num_envs: int = 16,
@@ -336,8 +326,11 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     meta = _manifest(planner, tasks, ts, spec, seed, shipped=runner if planner == "policy" and policy is None else None)
     chunks_dir = None
     if out is not None:
-        chunks_dir = _claim(out, {**meta, "label": label, "chunk": int(chunk), "dynamic": ts.dynamic,
-                                  "difficulty_sum": float(ts.difficulty.sum())})
+        from .distributed import claim
+        claim(out, {**meta, "label": label, "chunk": int(chunk), "dynamic": ts.dynamic,
+                    "difficulty_sum": float(ts.difficulty.sum())}, "another evaluation")
+        chunks_dir = Path(out) / "chunks"
+        chunks_dir.mkdir(exist_ok=True)
     parts = _run_chunks(planner, runner, ts, chunks_dir, chunk, threads, num_envs, seed, label, progress,
                         ray_address, policy, spec)
     records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -349,6 +342,22 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
     return result
 
 
+def _load_part(path: str) -> dict:
+    """The outcomes of an evaluation chunk from its file."""
+    try:
+        with np.load(path) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, EOFError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{path}: damaged evaluation chunk ({e})") from None
+
+
+def _save_part(part: dict, path: str) -> None:
+    """Writes an evaluation chunk's outcomes (atomically)."""
+    tmp = path[:-len(".npz")] + f".tmp{os.getpid()}.npz"
+    np.savez(tmp, **part)
+    os.replace(tmp, path)
+
+
 def _run_chunks(planner, runner, ts: TaskSet, chunks_dir, chunk: int, threads: int, num_envs: int, seed: int,
                 label: str, progress: bool, ray_address, policy, spec: PlannerSpec | None) -> list:
     """Every chunk's outcomes, in order: read from ``chunks_dir`` where written, else run (here or
@@ -358,33 +367,20 @@ def _run_chunks(planner, runner, ts: TaskSet, chunks_dir, chunk: int, threads: i
         from tqdm import tqdm
         bar = tqdm(total=len(ts), unit="task", desc=f"evaluate {label}")
     starts = list(range(0, len(ts), chunk))
+    sizes = [min(len(ts), start + chunk) - start for start in starts]
     parts = [None] * len(starts)
-    pending = []  # chunk numbers still to run
-    for c, start in enumerate(starts):
-        path = chunks_dir / f"chunk-{c:05d}.npz" if chunks_dir is not None else None
-        if path is not None and path.exists():
-            with np.load(path) as z:
-                parts[c] = {k: z[k] for k in z.files}
-            if bar is not None:
-                bar.update(min(len(ts), start + chunk) - start)
-        else:
-            pending.append(c)
 
-    def write(i, part):
-        c = pending[i]
-        if chunks_dir is not None:
-            path = chunks_dir / f"chunk-{c:05d}.npz"
-            tmp = path.with_suffix(".tmp.npz")
-            np.savez(tmp, **part)
-            os.replace(tmp, path)
+    def done(c, part, kept):
         parts[c] = part
         if bar is not None:
             bar.update(len(part["success"]))
 
-    from .distributed import run_chunks
-    jobs = [(np.arange(starts[c], min(len(ts), starts[c] + chunk)), threads, num_envs, seed + starts[c]) for c in pending]
+    from .distributed import run_resumable
+    jobs = [(np.arange(start, start + n), threads, num_envs, seed + start) for start, n in zip(starts, sizes)]
+    resumable = dict(load=_load_part, save=_save_part, on_result=done, count=lambda part: len(part["success"]))
     if ray_address is None:
-        run_chunks(lambda indices, *rest: _run_chunk(planner, runner, ts, indices, *rest), jobs, write)
+        run_resumable(chunks_dir, ".npz", sizes, lambda indices, *rest: _run_chunk(planner, runner, ts, indices, *rest),
+                      jobs, **resumable)
     else:
         if not isinstance(planner, str):
             raise ValueError("evaluate on Ray takes a planner name ('policy', 'birrt', 'baseline'), not an object")
@@ -392,8 +388,9 @@ def _run_chunks(planner, runner, ts: TaskSet, chunks_dir, chunk: int, threads: i
         # workers' machines), its sampling, homing and filter as the spec.
         from .pretrained import sampling_policy
         arrays = sampling_policy(runner).arrays() if planner == "policy" and policy is not None else None
-        run_chunks(_remote_chunk, jobs, write, ray_address=ray_address, num_cpus=threads,
-                   shared=[(0, planner), (1, arrays), (2, ts), (3, seed), (4, None if spec is None else spec.to_dict())])
+        run_resumable(chunks_dir, ".npz", sizes, remote_chunk, jobs, ray_address=ray_address, num_cpus=threads,
+                      shared=[(0, planner), (1, arrays), (2, ts), (3, seed), (4, None if spec is None else spec.to_dict())],
+                      **resumable)
     if bar is not None:
         bar.close()
     return parts

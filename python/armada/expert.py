@@ -181,3 +181,18 @@ def plan_experts(tasks: TaskSet, indices=None, threads: int | None = None, backe
     out = ExpertSet.concatenate(parts)
     out.meta = meta
     return out
+
+
+def plan_range(tasks, lo: int, hi: int, options: dict, progress=None) -> ExpertSet:
+    """The demonstrations of tasks [lo, hi) of ``tasks`` (:func:`plan_experts` with ``options``),
+    planned 500 at a time, ``progress(n)`` called after each: one chunk of ``armada
+    plan-experts`` (a Ray task with --ray)."""
+    parts = []
+    for start in range(lo, hi, 500):
+        idx = np.arange(start, min(hi, start + 500))
+        parts.append(plan_experts(tasks, idx, **options))
+        if progress is not None:
+            progress(len(idx))
+    chunk = ExpertSet.concatenate(parts)
+    chunk.meta = parts[0].meta
+    return chunk

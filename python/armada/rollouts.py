@@ -72,13 +72,13 @@ def planned_source(tasks, keys, starts=None, dynamic: bool = False):
 class RolloutWorker:
     """Steps a VecEnv of the training config with the actor's exploratory actions.
 
-    ``config``: a :class:`armada.train.TrainConfig` or its dict; ``index``: the worker's number
+    ``config``: a :class:`armada.TrainConfig` or its dict; ``index``: the worker's number
     (worker 0 draws its noise from the run's seed, as the single-machine loop always has);
     ``env_seed``: the seed of its env's task streams; ``state``: a :meth:`state` it continues
     from; ``env``: an existing VecEnv to step (the learner's own, on the local path)."""
 
     def __init__(self, config, index: int = 0, env_seed: int = 0, state: dict | None = None, env=None):
-        from .train import TrainConfig
+        from .train_config import TrainConfig
         c = config if isinstance(config, TrainConfig) else TrainConfig.from_dict(dict(config))
         self.config = c
         self.index = int(index)
@@ -253,6 +253,19 @@ class RolloutWorker:
         return {"keys": keys, "starts": None if starts is None else [list(q) for q in starts],
                 "actions": raw["actions"], "action_counts": raw["action_counts"],
                 "planned": int(raw["success"].sum()), "tolerances": tolerances}
+
+
+def rollout_group(config, env_seed: int, states, env, ray_address: str | None = None, workers: int = 1, log=print):
+    """The rollout group of a run with ``config``: one :class:`RolloutWorker` on the learner's
+    ``env`` (:class:`LocalRollouts`), or, with ``ray_address``, ``workers`` Ray actors
+    (:class:`RayRollouts`, their placement reported through ``log``); ``states``: the workers'
+    states a resumed run continues from (None: fresh)."""
+    states = list(states or [])
+    if ray_address is None:
+        return LocalRollouts(RolloutWorker(config, 0, env_seed, states[0] if states else None, env=env), states)
+    group = RayRollouts(config, workers, ray_address, env_seed, states, num_cpus=config.env_threads, log=log)
+    log(f"{workers} rollout worker(s) on Ray, on {len(set(group.nodes))} node(s)")
+    return group
 
 
 class LocalRollouts:

@@ -277,27 +277,10 @@ class TaskSet:
         counts, speeds, difficulties, modes = [], [], [], set()
         skipped = []
         for fn in files:
-            try:
-                with open(fn) as f:
-                    d = json.load(f)
-                n = len(d["start_config"])
-                bases = np.array([list(p[0]) + list(p[1]) for p in d["base_poses"]], dtype=np.float64)
-                start = np.array(d["start_config"], dtype=np.float64)
-                goal = np.array(d["goal_config"], dtype=np.float64)
-                targets = np.array([list(p[0]) + list(p[1]) for p in d["target_eff_poses"]], dtype=np.float64)
-                sgc = d.get("start_goal_config")
-                dynamic = sgc is not None and all(c is not None for c in sgc)
-            except (KeyError, TypeError, IndexError, ValueError) as e:
-                raise ValueError(f"{fn}: not a task file of the original format ({type(e).__name__}: {e})") from None
-            for name, arr, width in (("base_poses", bases, 7), ("start_config", start, 6), ("goal_config", goal, 6),
-                                     ("target_eff_poses", targets, 7)):
-                if arr.shape != (n, width):
-                    raise ValueError(f"{fn}: expected {name} of shape ({n}, {width}), got {arr.shape}")
-            if "ur5_count" in d and int(d["ur5_count"]) != n:
-                raise ValueError(f"{fn}: ur5_count {d['ur5_count']} but {n} start configurations")
+            d, bases, start, goal, targets, goal_start = _read_original(fn)
+            n, dynamic = len(start), goal_start is not None
             modes.add(dynamic)
             if dynamic:
-                goal_start = np.array(sgc, dtype=np.float64).reshape(n, 6)
                 goal, goal_end = goal_start, goal
                 targets = np.array([model.ee_pose(q, b) for q, b in zip(goal, bases)])
             else:
@@ -342,7 +325,34 @@ class TaskSet:
                                     "speed": t.speed, "difficulty": t.difficulty, "dynamic": t.dynamic}) + "\n")
 
 
-def _arm_range(arms) -> tuple[int, int]:
+def _read_original(fn: str):
+    """One task file of the original format: (its dict, bases (n, 7), start, goal (n, 6), targets
+    (n, 7), the moving targets' start configuration (n, 6) or None for a static task);
+    ValueError naming the file where it is not one."""
+    try:
+        with open(fn) as f:
+            d = json.load(f)
+        n = len(d["start_config"])
+        bases = np.array([list(p[0]) + list(p[1]) for p in d["base_poses"]], dtype=np.float64)
+        start = np.array(d["start_config"], dtype=np.float64)
+        goal = np.array(d["goal_config"], dtype=np.float64)
+        targets = np.array([list(p[0]) + list(p[1]) for p in d["target_eff_poses"]], dtype=np.float64)
+        sgc = d.get("start_goal_config")
+        goal_start = np.array(sgc, dtype=np.float64).reshape(n, 6) if sgc is not None and \
+            all(c is not None for c in sgc) else None
+    except (KeyError, TypeError, IndexError, ValueError) as e:
+        raise ValueError(f"{fn}: not a task file of the original format ({type(e).__name__}: {e})") from None
+    for name, arr, width in (("base_poses", bases, 7), ("start_config", start, 6), ("goal_config", goal, 6),
+                             ("target_eff_poses", targets, 7)):
+        if arr.shape != (n, width):
+            raise ValueError(f"{fn}: expected {name} of shape ({n}, {width}), got {arr.shape}")
+    if "ur5_count" in d and int(d["ur5_count"]) != n:
+        raise ValueError(f"{fn}: ur5_count {d['ur5_count']} but {n} start configurations")
+    return d, bases, start, goal, targets, goal_start
+
+
+def arm_range(arms) -> tuple[int, int]:
+    """Team sizes given as N or (min, max), as (min, max); ValueError outside 1..255."""
     if isinstance(arms, (int, np.integer)):
         lo = hi = int(arms)
     else:
@@ -409,7 +419,7 @@ def generate_tasks(num: int, arms=(1, 4), mode: str = "static", seed: int = 0, t
         raise ValueError(f"expected mode 'static' or 'dynamic', got {mode!r}")
     if num < 0:
         raise ValueError(f"expected num >= 0, got {num}")
-    lo, hi = _arm_range(arms)
+    lo, hi = arm_range(arms)
     threads = 0 if threads is None else int(threads)
     opts = sampler_options(options, layout, spacing, rows, columns)
     for n in range(lo, hi + 1):

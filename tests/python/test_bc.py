@@ -349,7 +349,7 @@ def test_trace_timeouts_script_describes_the_short_arms(tmp_path):
 
 
 def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path):
-    from armada.evaluate import _remote_chunk
+    from armada.evaluate import remote_chunk
     p = armada.Policy.random(hidden=16, mlp=[16], seed=1, components=3)
     tasks = armada.generate_tasks(12, arms=(2, 2), seed=3)
     det = armada.evaluate("policy", tasks, policy=p, progress=False, threads=1)
@@ -363,13 +363,13 @@ def test_a_sampling_policy_draws_components_and_evaluates_reproducibly(tmp_path)
     np.testing.assert_array_equal(a.records["steps"], b.records["steps"])  # each chunk restarts at its seed
     # A Ray worker gets the policy's arrays and the spec, and draws the same (chunk 1: tasks 4-7, seed 4).
     sampled = armada.PlannerSpec(temperature=1.0)
-    remote = _remote_chunk("policy", p.arrays(), tasks, 0, sampled.to_dict(), np.arange(4, 8), 1, 16, 4)
+    remote = remote_chunk("policy", p.arrays(), tasks, 0, sampled.to_dict(), np.arange(4, 8), 1, 16, 4)
     np.testing.assert_array_equal(remote["steps"], a.records["steps"][4:8])
     # ... and the homing radius too.
     homing = sampled.replace(homing=0.05)
     homed = armada.evaluate("policy", tasks, policy=p, chunk=4, progress=False, threads=1, spec=homing)
     assert "homing within 5 cm" in homed.label and homed.meta["spec"]["homing"] == 0.05
-    remote = _remote_chunk("policy", p.arrays(), tasks, 0, homing.to_dict(), np.arange(4, 8), 1, 16, 4)
+    remote = remote_chunk("policy", p.arrays(), tasks, 0, homing.to_dict(), np.arange(4, 8), 1, 16, 4)
     np.testing.assert_array_equal(remote["steps"], homed.records["steps"][4:8])
     with pytest.raises(ValueError, match="temperature"):
         p.set_sampling(-0.5)

@@ -8,7 +8,8 @@ import pytest
 
 import armada
 from armada import _core
-from armada.distill import DistillOptions, distill, label_rollouts, mixed_batch
+from armada.batches import mixed_batch
+from armada.distill import DistillOptions, distill, label_rollouts
 
 _learn = pytest.importorskip("armada._learn")
 
@@ -86,7 +87,8 @@ def test_labels_the_filter_changed_go_to_their_own_buffer_and_are_weighted_up():
     assert 0 < len(changed) <= teacher.changed
     batch = mixed_batch(kept, changed, 200, 0.5)
     assert batch["obs"].shape[0] == batch["length"].shape[0] == batch["actions"].shape[0] == 200
-    assert batch["obs"].shape[1] >= int(batch["length"].max())
+    assert batch["obs"].shape[1] >= int(batch["length"].max()) and batch["extra"].sum() == 100
+    np.testing.assert_array_equal(batch["extra"][:100], 1.0)  # the filtered labels first
     # Without a filtered buffer, or with an empty one, the batch is the main buffer's alone.
     assert mixed_batch(kept, None, 50, 0.5)["obs"].shape[0] == 50
     assert mixed_batch(kept, _core.ReplayBuffer(10), 50, 0.5)["obs"].shape[0] == 50

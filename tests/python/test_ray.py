@@ -73,7 +73,7 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
                                    "--safety-reach", "0.43", "--safety-lead", "2", "--safety-resolution", "0.05",
                                    "--safety-yield-step", "1", "--safety-slide", "0.5", "--ray"]),
     ]), tmp_path)
-    assert "generate-tasks (ray)" in r.stderr and "chunk" in r.stderr, "the bar counts chunks on Ray"
+    assert "generate-tasks (ray)" in r.stderr, "the bar says the chunks run on Ray"
     assert cli.main(gen + ["--out", str(tmp_path / "tasks")]) == 0
     for k in range(3):
         assert (tmp_path / f"ray-tasks/chunk_{k:06d}.tasks").read_bytes() == \
@@ -205,13 +205,13 @@ def test_a_killed_rollout_worker_is_replaced_and_training_goes_on(tmp_path):
         from armada.train import TrainConfig, Trainer
         class KillOnce(Trainer):
             killed = False
-            def _collect(self):
+            def collect_round(self):
                 if not self.killed and self.state["rounds"] == 10:
                     pid = self.rollouts.pids()[1]
                     os.kill(pid, signal.SIGKILL)
                     self.killed = True
                     print("killed", pid)
-                super()._collect()
+                super().collect_round()
         cfg = TrainConfig.from_yaml({str(tmp_path / "tiny.yaml")!r})
         t = KillOnce(cfg, {str(tmp_path / "run")!r}, progress=False, ray_address="", workers=2)
         s = t.run()

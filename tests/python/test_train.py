@@ -245,11 +245,11 @@ def test_warm_start_demonstrations_carry_the_training_rewards(tmp_path):
     training env's rewards: the team-reward env (no per-arm reach reward) stays so."""
     from armada.train import Trainer
     team = Trainer(TrainConfig.from_dict({**TINY, "env": "team-2cm"}), out=tmp_path / "a", progress=False)
-    judged = team.judged_config()
+    judged = team.expert.judged_config()
     assert judged.reach_reward == 0.0 and judged.team_reward == 1.0 and not judged.curriculum.enabled
     assert (judged.position_tolerance, judged.orientation_tolerance) == (0.02, 0.1)
     paper = Trainer(TrainConfig.from_dict({**TINY, "env": "curriculum"}), out=tmp_path / "b", progress=False)
-    assert paper.judged_config().reach_reward == 0.01 and not paper.judged_config().curriculum.enabled
+    assert paper.expert.judged_config().reach_reward == 0.01 and not paper.expert.judged_config().curriculum.enabled
 
 
 def test_a_run_continues_from_its_small_state_on_a_fresh_machine(tmp_path):

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import _core
-from ..tasks import TaskSet, _arm_range
+from ..tasks import TaskSet, arm_range
 
 #: Floats per element of an arm's observation sequence (see ``armada.envs`` for the layout).
 OBSERVATION_SIZE = 107
@@ -50,7 +50,7 @@ def task_source(tasks=None, arms=(1, 4), mode: str = "static"):
     if tasks is None:
         if mode not in ("static", "dynamic"):
             raise ValueError(f"expected mode 'static' or 'dynamic', got {mode!r}")
-        lo, hi = _arm_range(arms)
+        lo, hi = arm_range(arms)
         return _core.TaskSamplerSource(lo, hi, mode == "dynamic")
     if isinstance(tasks, (str, os.PathLike)):
         tasks = TaskSet.load(str(tasks))
@@ -138,9 +138,9 @@ def single_env(num_arms, tasks, config, mode):
 def draw_env(owner, e: int = 0):
     """An RGB frame of env e of ``owner.core``, drawn by the owner's renderer (made on first use)."""
     from ..render import Renderer
-    if getattr(owner, "_renderer", None) is None:
-        owner._renderer = Renderer()
+    if getattr(owner, "renderer", None) is None:
+        owner.renderer = Renderer()
     c = owner.core
     n = int(c.num_arms[e])
-    return owner._renderer.draw_team(c.base_poses[e, :n], c.joint_positions[e, :n], c.target_poses[e, :n],
+    return owner.renderer.draw_team(c.base_poses[e, :n], c.joint_positions[e, :n], c.target_poses[e, :n],
                                      c.collided[e, :n])

@@ -32,7 +32,7 @@ class MultiArmParallelEnv(ParallelEnv):
         self.possible_agents = [f"arm_{i}" for i in range(self.max_arms)]
         self.agents = []
         self.render_mode = render_mode
-        self._renderer = None
+        self.renderer = None
         self._rng = np.random.default_rng()
 
     @functools.lru_cache(maxsize=None)

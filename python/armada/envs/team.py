@@ -38,7 +38,7 @@ class MultiArmEnv(gym.Env):
         limit = self.config.action_limit
         self.action_space = spaces.Box(-limit, limit, (A * 6,), np.float32)
         self.render_mode = render_mode
-        self._renderer = None
+        self.renderer = None
         self._done = True
 
     def _observation(self) -> dict:

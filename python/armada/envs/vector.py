@@ -69,7 +69,7 @@ class VecEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._started = False
-        self._renderer = None
+        self.renderer = None
 
     def _observation(self) -> dict:
         if self.copy:
