@@ -55,35 +55,8 @@ auto distance_query(double (CollisionChecker::*query)(const TeamConfiguration&))
   };
 }
 
-}  // namespace
-
-void init_collision(py::module_& m) {
-  py::class_<Team>(m, "Team", "A team of arms of one model at fixed base poses [x, y, z, qx, qy, qz, qw].")
-      .def(py::init([](const py::object& poses, const ArmModel* model) {
-             return Team(model ? *model : ArmModel::ur5(), base_poses(poses));
-           }),
-           py::arg("base_poses"), py::arg("model") = nullptr, py::keep_alive<1, 3>(),
-           "A team from base poses (n, 7); the model defaults to the UR5.")
-      .def_property_readonly("size", &Team::size, "Number of arms.")
-      .def("__len__", &Team::size)
-      .def_property_readonly("model", &Team::model, py::return_value_policy::reference_internal,
-                             "The arm model shared by every arm.")
-      .def_property_readonly("base_poses", [](const Team& t) {
-        py::array_t<double> out({static_cast<py::ssize_t>(t.size()), py::ssize_t{7}});
-        for (int i = 0; i < t.size(); ++i) Eigen::Map<Pose>(out.mutable_data(i, 0)) = t.base_pose(i);
-        return out;
-      }, "Base poses (n, 7).")
-      .def("may_interact", &Team::may_interact, py::arg("i"), py::arg("j"),
-           "Whether arms i and j are within twice the model's reach (the static broad phase).")
-      .def("__repr__", [](const Team& t) { return "Team(" + std::to_string(t.size()) + " arms)"; });
-
-  m.def("available_collision_backends", &available_collision_backends,
-        "Backends compiled into this build: 'native' and 'capsules', and when found at build time 'exact' "
-        "and 'bullet' (Bullet) and 'fcl' (FCL).");
-
-  py::class_<PyChecker>(m, "CollisionChecker",
-                        "Checks a team's composite configurations Q (n, 6) for self, arm-arm and "
-                        "ground collisions. One instance is not thread-safe; make one per thread.")
+void define_checker_queries(py::class_<PyChecker>& c) {
+  c
       .def(py::init<const Team&, const std::string&, double>(), py::arg("team"), py::arg("backend") = "native",
            py::arg("clearance") = 0.0,
            "A checker for `team`. Backends: 'native' (default: SIMD capsules as the broad phase, every "
@@ -136,7 +109,11 @@ void init_collision(py::module_& m) {
         py::array_t<bool> out(static_cast<py::ssize_t>(flags.size()));
         for (size_t i = 0; i < flags.size(); ++i) out.mutable_data()[i] = flags[i] != 0;
         return out;
-      }, py::arg("Q"), "(n,) bool: which arms are in any collision at Q (n, 6).")
+      }, py::arg("Q"), "(n,) bool: which arms are in any collision at Q (n, 6).");
+}
+
+void define_checker_distances_and_motions(py::class_<PyChecker>& c) {
+  c
       .def("moving_arm_collisions", [](PyChecker& c, const py::object& Q, const py::object& samples) {
         py::ssize_t B;
         DoubleArray q = c.configurations(Q, false, B);
@@ -175,6 +152,39 @@ void init_collision(py::module_& m) {
         return c.checker().motion_in_collision(ca, cb, resolution);
       }, py::arg("Qa"), py::arg("Qb"), py::arg("resolution") = 0.05,
          "Whether the straight joint-space edge Qa -> Qb collides, sampled at `resolution` rad (max-norm).");
+}
+
+}  // namespace
+
+void init_collision(py::module_& m) {
+  py::class_<Team>(m, "Team", "A team of arms of one model at fixed base poses [x, y, z, qx, qy, qz, qw].")
+      .def(py::init([](const py::object& poses, const ArmModel* model) {
+             return Team(model ? *model : ArmModel::ur5(), base_poses(poses));
+           }),
+           py::arg("base_poses"), py::arg("model") = nullptr, py::keep_alive<1, 3>(),
+           "A team from base poses (n, 7); the model defaults to the UR5.")
+      .def_property_readonly("size", &Team::size, "Number of arms.")
+      .def("__len__", &Team::size)
+      .def_property_readonly("model", &Team::model, py::return_value_policy::reference_internal,
+                             "The arm model shared by every arm.")
+      .def_property_readonly("base_poses", [](const Team& t) {
+        py::array_t<double> out({static_cast<py::ssize_t>(t.size()), py::ssize_t{7}});
+        for (int i = 0; i < t.size(); ++i) Eigen::Map<Pose>(out.mutable_data(i, 0)) = t.base_pose(i);
+        return out;
+      }, "Base poses (n, 7).")
+      .def("may_interact", &Team::may_interact, py::arg("i"), py::arg("j"),
+           "Whether arms i and j are within twice the model's reach (the static broad phase).")
+      .def("__repr__", [](const Team& t) { return "Team(" + std::to_string(t.size()) + " arms)"; });
+
+  m.def("available_collision_backends", &available_collision_backends,
+        "Backends compiled into this build: 'native' and 'capsules', and when found at build time 'exact' "
+        "and 'bullet' (Bullet) and 'fcl' (FCL).");
+
+  py::class_<PyChecker> py_checker(m, "CollisionChecker",
+                        "Checks a team's composite configurations Q (n, 6) for self, arm-arm and "
+                        "ground collisions. One instance is not thread-safe; make one per thread.");
+  define_checker_queries(py_checker);
+  define_checker_distances_and_motions(py_checker);
 }
 
 }  // namespace armada::bindings

@@ -37,9 +37,8 @@ std::vector<T> to_vector(const py::object& obj, const char* name, py::ssize_t wi
   return out;
 }
 
-}  // namespace
-
-void init_env(py::module_& m) {
+// The env's options: EnvConfig and its curriculum.
+void init_env_config(py::module_& m) {
   py::class_<CurriculumLevel>(m, "CurriculumLevel", "Reach tolerances of one curriculum level.")
       .def(py::init<double, double>(), py::arg("position_tolerance"), py::arg("orientation_tolerance"))
       .def_readwrite("position_tolerance", &CurriculumLevel::position_tolerance, "Position tolerance (m).")
@@ -84,6 +83,10 @@ void init_env(py::module_& m) {
       .def_readwrite("curriculum", &EnvConfig::curriculum, "The tolerance curriculum (training).")
       .def("__repr__", [](const EnvConfig& c) { return "EnvConfig:\n" + c.to_yaml(); });
 
+}
+
+// The sources of episodes: a task list, or the sampler drawing tasks from keys.
+void init_task_sources(py::module_& m) {
   py::class_<TaskSource, std::shared_ptr<TaskSource>>(m, "TaskSource", "A source of episodes for the batched env.")
       .def_property_readonly("size", &TaskSource::size, "Number of tasks, -1 for the unbounded sampler.")
       .def_property_readonly("max_arms", &TaskSource::max_arms, "Largest arm count.")
@@ -140,6 +143,50 @@ void init_env(py::module_& m) {
            py::arg("arms_min"), py::arg("arms_max"), py::arg("dynamic") = false,
            py::arg("options") = TaskSamplerOptions{});
 
+}
+
+// BatchedEnv's buffers as zero-copy numpy views.
+void define_batched_env_views(py::class_<BatchedEnv>& batched) {
+  // Zero-copy views of the buffers: name, buffer, whether it has an arm axis, the trailing dims
+  // (0: max_arms), dtype and doc.
+  auto add_view = [&batched](const char* name, auto getter, bool per_arm, std::vector<py::ssize_t> tail,
+                             const char* dtype, const char* doc) {
+    batched.def_property_readonly(name, [getter, per_arm, tail, dtype](py::object self) {
+      auto& env = self.cast<BatchedEnv&>();
+      std::vector<py::ssize_t> shape{env.num_envs()};
+      if (per_arm) shape.push_back(env.max_arms());
+      for (py::ssize_t t : tail) shape.push_back(t ? t : env.max_arms());  // 0 stands for max_arms
+      return view(self, (env.*getter)(), shape, dtype);
+    }, doc);
+  };
+  add_view("observations", &BatchedEnv::observations, true, {0, obs::kElementSize}, nullptr,
+           "Observations (num_envs, max_arms, max_arms, 107) float32: each arm slot's neighbour sequence.");
+  add_view("lengths", &BatchedEnv::lengths, true, {}, nullptr,
+           "Sequence length of every arm slot (num_envs, max_arms) int32; 0 for empty slots.");
+  add_view("num_arms", &BatchedEnv::num_arms, false, {}, nullptr, "Arm count of every env (num_envs,) int32.");
+  add_view("rewards", &BatchedEnv::rewards, true, {}, nullptr, "Per-arm rewards of the latest step.");
+  add_view("terminated", &BatchedEnv::terminated, false, {}, "bool", "Episode ended by collision or success.");
+  add_view("truncated", &BatchedEnv::truncated, false, {}, "bool", "Episode hit max_steps.");
+  add_view("success", &BatchedEnv::success, false, {}, "bool", "Every arm reached its target, no collision.");
+  add_view("collided", &BatchedEnv::collided, true, {}, "bool", "Per-arm collision flags.");
+  add_view("reached", &BatchedEnv::reached, true, {}, "bool", "Per-arm within-tolerance flags.");
+  add_view("position_error", &BatchedEnv::position_error, true, {}, nullptr, "Per-arm position error (m).");
+  add_view("orientation_error", &BatchedEnv::orientation_error, true, {}, nullptr,
+           "Per-arm orientation error (rad).");
+  add_view("episode_steps", &BatchedEnv::episode_steps, false, {}, nullptr, "Actions taken in each episode.");
+  add_view("task_keys", &BatchedEnv::task_keys, false, {}, nullptr,
+           "Task index (task list) or key (sampler) of each env's episode, uint64.");
+  add_view("joint_positions", &BatchedEnv::joint_positions, true, {kDof}, nullptr,
+           "Joint positions (num_envs, max_arms, 6).");
+  add_view("ee_poses", &BatchedEnv::ee_poses, true, {7}, nullptr, "World end-effector poses (num_envs, max_arms, 7).");
+  add_view("target_poses", &BatchedEnv::target_poses, true, {7}, nullptr, "World target poses (num_envs, max_arms, 7).");
+  add_view("base_poses", &BatchedEnv::base_poses, true, {7}, nullptr, "World base poses (num_envs, max_arms, 7).");
+  add_view("goal_configurations", &BatchedEnv::goal_configurations, true, {kDof}, nullptr,
+           "Configurations whose end effectors are the current targets (num_envs, max_arms, 6).");
+}
+
+// The batched env: construction, reset, step and its counters.
+void init_batched_env(py::module_& m) {
   py::class_<BatchedEnv> batched(m, "BatchedEnv",
                          "Many multi-arm envs stepped at once in C++. Its buffers are exposed as numpy views "
                          "(rewritten in place by every reset and step; copy what you keep).");
@@ -199,43 +246,15 @@ void init_env(py::module_& m) {
       .def_property_readonly("orientation_tolerance", [](const BatchedEnv& env) {
         return env.data(0).orientation_tolerance;
       }, "Orientation tolerance in force (rad).");
+  define_batched_env_views(batched);
+}
 
-  // Zero-copy views of the buffers: name, buffer, whether it has an arm axis, the trailing dims
-  // (0: max_arms), dtype and doc.
-  auto add_view = [&batched](const char* name, auto getter, bool per_arm, std::vector<py::ssize_t> tail,
-                             const char* dtype, const char* doc) {
-    batched.def_property_readonly(name, [getter, per_arm, tail, dtype](py::object self) {
-      auto& env = self.cast<BatchedEnv&>();
-      std::vector<py::ssize_t> shape{env.num_envs()};
-      if (per_arm) shape.push_back(env.max_arms());
-      for (py::ssize_t t : tail) shape.push_back(t ? t : env.max_arms());  // 0 stands for max_arms
-      return view(self, (env.*getter)(), shape, dtype);
-    }, doc);
-  };
-  add_view("observations", &BatchedEnv::observations, true, {0, obs::kElementSize}, nullptr,
-           "Observations (num_envs, max_arms, max_arms, 107) float32: each arm slot's neighbour sequence.");
-  add_view("lengths", &BatchedEnv::lengths, true, {}, nullptr,
-           "Sequence length of every arm slot (num_envs, max_arms) int32; 0 for empty slots.");
-  add_view("num_arms", &BatchedEnv::num_arms, false, {}, nullptr, "Arm count of every env (num_envs,) int32.");
-  add_view("rewards", &BatchedEnv::rewards, true, {}, nullptr, "Per-arm rewards of the latest step.");
-  add_view("terminated", &BatchedEnv::terminated, false, {}, "bool", "Episode ended by collision or success.");
-  add_view("truncated", &BatchedEnv::truncated, false, {}, "bool", "Episode hit max_steps.");
-  add_view("success", &BatchedEnv::success, false, {}, "bool", "Every arm reached its target, no collision.");
-  add_view("collided", &BatchedEnv::collided, true, {}, "bool", "Per-arm collision flags.");
-  add_view("reached", &BatchedEnv::reached, true, {}, "bool", "Per-arm within-tolerance flags.");
-  add_view("position_error", &BatchedEnv::position_error, true, {}, nullptr, "Per-arm position error (m).");
-  add_view("orientation_error", &BatchedEnv::orientation_error, true, {}, nullptr,
-           "Per-arm orientation error (rad).");
-  add_view("episode_steps", &BatchedEnv::episode_steps, false, {}, nullptr, "Actions taken in each episode.");
-  add_view("task_keys", &BatchedEnv::task_keys, false, {}, nullptr,
-           "Task index (task list) or key (sampler) of each env's episode, uint64.");
-  add_view("joint_positions", &BatchedEnv::joint_positions, true, {kDof}, nullptr,
-           "Joint positions (num_envs, max_arms, 6).");
-  add_view("ee_poses", &BatchedEnv::ee_poses, true, {7}, nullptr, "World end-effector poses (num_envs, max_arms, 7).");
-  add_view("target_poses", &BatchedEnv::target_poses, true, {7}, nullptr, "World target poses (num_envs, max_arms, 7).");
-  add_view("base_poses", &BatchedEnv::base_poses, true, {7}, nullptr, "World base poses (num_envs, max_arms, 7).");
-  add_view("goal_configurations", &BatchedEnv::goal_configurations, true, {kDof}, nullptr,
-           "Configurations whose end effectors are the current targets (num_envs, max_arms, 6).");
+}  // namespace
+
+void init_env(py::module_& m) {
+  init_env_config(m);
+  init_task_sources(m);
+  init_batched_env(m);
 }
 
 }  // namespace armada::bindings

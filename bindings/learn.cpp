@@ -91,13 +91,10 @@ struct PyReplayBuffer {
   PyReplayBuffer(long capacity, long elements, std::uint64_t seed) : buffer(capacity, elements), rng(seed) {}
 };
 
-void init_learn(py::module_& m) {
-  m.attr("INPUT_FEATURES") = features::names(features::kAll);
-  // A mixture head's logit = MIXTURE_LOGIT_SCALE * tanh(output) (learn/policy.hpp).
-  m.attr("MIXTURE_LOGIT_SCALE") = kMixtureLogitScale;
-  py::class_<PyReplayBuffer>(m, "ReplayBuffer",
-                             "Transitions of variable-length neighbour sequences kept in C++ without padding; "
-                             "the oldest are evicted when full.")
+namespace {
+
+void define_replay_buffer_storage(py::class_<PyReplayBuffer>& c) {
+  c
       .def(py::init([](long capacity, long elements, std::uint64_t seed) {
              if (capacity < 1) throw py::value_error("expected capacity >= 1");
              return std::make_unique<PyReplayBuffer>(capacity, elements > 0 ? elements : 8 * capacity, seed);
@@ -158,7 +155,11 @@ void init_learn(py::module_& m) {
                                   n.data(), nl.data(), t.data());
       }, py::arg("obs"), py::arg("actions"), py::arg("rewards"), py::arg("next_obs"), py::arg("terminal"),
          "Adds every arm slot's transition of a batched env step (per-arm rewards and terminal flags); "
-         "slots with an empty sequence are skipped. Returns the number added.")
+         "slots with an empty sequence are skipped. Returns the number added.");
+}
+
+void define_replay_buffer_sampling(py::class_<PyReplayBuffer>& c) {
+  c
       .def("sample", [](PyReplayBuffer& b, int batch) {
         if (batch < 1) throw py::value_error("expected batch >= 1");
         if (b.buffer.size() == 0) throw py::value_error("the replay buffer is empty");
@@ -211,10 +212,10 @@ void init_learn(py::module_& m) {
          py::arg("config") = EnvConfig{},
          "Executes each task's demonstration actions through the env and stores every arm's transitions; "
          "returns how many executions reached the targets.");
+}
 
-  py::class_<Policy>(m, "Policy",
-                     "The decentralized policy's forward pass in Eigen (no libtorch), batched over every arm "
-                     "of every env: LSTM over each arm's neighbour sequence, then an MLP with tanh layers.")
+void define_policy_construction(py::class_<Policy>& c) {
+  c
       .def_static("load", &Policy::load, py::arg("path"), "Loads a policy file (ARMADAPL format).")
       .def_static("random", [](int hidden, const std::vector<int>& mlp, std::uint64_t seed,
                                const std::vector<std::string>& feature_names, int components) {
@@ -283,7 +284,11 @@ void init_learn(py::module_& m) {
       .def_property_readonly("components", &Policy::components,
                              "Gaussians in the action head: 1 (the paper's), or K > 1 for a mixture whose "
                              "outputs are K means, K spreads and K logits; act() takes the likeliest "
-                             "component's mean.")
+                             "component's mean.");
+}
+
+void define_policy_inference(py::class_<Policy>& c) {
+  c
       .def("set_sampling", &Policy::set_sampling, py::arg("temperature"), py::arg("seed") = 0,
            "Sets act()'s sampling temperature and reseeds its random stream. 0 (the default): deterministic, "
            "the likeliest component's mean. T > 0 with a mixture head: each arm draws its component with "
@@ -315,6 +320,25 @@ void init_learn(py::module_& m) {
       }, py::arg("observations"), py::arg("lengths") = py::none(),
          "Deterministic actions (..., 6) for every arm (a mixture head: its likeliest component's mean): an observation dict from VecEnv (-> (E, A, 6)) or "
          "MultiArmEnv (-> (A, 6)), or observations (..., S, 107) and lengths.");
+}
+
+}  // namespace
+
+void init_learn(py::module_& m) {
+  m.attr("INPUT_FEATURES") = features::names(features::kAll);
+  // A mixture head's logit = MIXTURE_LOGIT_SCALE * tanh(output) (learn/policy.hpp).
+  m.attr("MIXTURE_LOGIT_SCALE") = kMixtureLogitScale;
+  py::class_<PyReplayBuffer> py_replay_buffer(m, "ReplayBuffer",
+                             "Transitions of variable-length neighbour sequences kept in C++ without padding; "
+                             "the oldest are evicted when full.");
+  define_replay_buffer_storage(py_replay_buffer);
+  define_replay_buffer_sampling(py_replay_buffer);
+
+  py::class_<Policy> policy(m, "Policy",
+                     "The decentralized policy's forward pass in Eigen (no libtorch), batched over every arm "
+                     "of every env: LSTM over each arm's neighbour sequence, then an MLP with tanh layers.");
+  define_policy_construction(policy);
+  define_policy_inference(policy);
 }
 
 }  // namespace armada::bindings

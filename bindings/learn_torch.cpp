@@ -194,56 +194,8 @@ class BehaviourCloning {
   std::unique_ptr<torch::optim::Adam> optimizer_;
 };
 
-}  // namespace
-
-PYBIND11_MODULE(_learn, m) {
-  m.doc() = "armada learning kernels (libtorch): the actor network; SAC kernels follow.";
-  py::class_<TorchActor>(m, "TorchActor", "The actor network in libtorch, from a policy's arrays.")
-      .def(py::init<const py::dict&>(), py::arg("arrays"))
-      .def("forward", &TorchActor::forward, py::arg("sequences"), py::arg("lengths"),
-           "Outputs (N, 12) for sequences (N, S, 107) with lengths (N,) >= 1 (packed LSTM).");
-  py::class_<BehaviourCloning>(m, "BehaviourCloning",
-                               "Behaviour cloning of the actor: MSE of its action mean to expert actions, or "
-                               "with a mixture head the actions' negative log-likelihood; Adam.")
-      .def(py::init<int, const std::vector<int>&, double, std::uint64_t, const std::vector<std::string>&, int,
-                    double, double>(),
-           py::arg("hidden") = 256, py::arg("widths") = std::vector<int>{128, 64, 12}, py::arg("lr") = 1e-3,
-           py::arg("seed") = 0, py::arg("features") = std::vector<std::string>{}, py::arg("components") = 1,
-           py::arg("min_variance") = 1e-4, py::arg("max_variance") = 0.1,
-           "``features`` names the input features the network derives from each element (armada.INPUT_FEATURES). "
-           "``components`` > 1 makes the head a mixture of that many Gaussians (the last width must then be "
-           "13 * components), fitted by likelihood with variances in [min_variance, max_variance].")
-      .def_static("from_arrays", [](const py::dict& arrays, double lr, double min_variance, double max_variance) {
-             return std::make_unique<BehaviourCloning>(arrays, lr, min_variance, max_variance);
-           }, py::arg("arrays"), py::arg("lr") = 1e-3, py::arg("min_variance") = 1e-4, py::arg("max_variance") = 0.1,
-           "A cloner that starts from a policy's network (armada.Policy.arrays()): its architecture, input "
-           "features, head and weights; Adam starts afresh.")
-      .def("update", &BehaviourCloning::update, py::arg("sequences"), py::arg("lengths"), py::arg("actions"),
-           "One gradient step on a batch; returns the loss (MSE, or the mixture's mean negative log-likelihood).")
-      .def("arrays", &BehaviourCloning::arrays, "The actor's weights (armada.Policy.from_arrays names).");
-  py::class_<armada::SacOptions>(m, "SacOptions", "Options of the SAC learner (defaults: the paper's).")
-      .def(py::init<>())
-      .def_readwrite("hidden", &armada::SacOptions::hidden)
-      .def_readwrite("actor_widths", &armada::SacOptions::actor_widths)
-      .def_readwrite("critic_widths", &armada::SacOptions::critic_widths)
-      .def_readwrite("critic_layer_norm", &armada::SacOptions::critic_layer_norm)
-      .def_readwrite("actor_lr", &armada::SacOptions::actor_lr)
-      .def_readwrite("critic_lr", &armada::SacOptions::critic_lr)
-      .def_readwrite("gamma", &armada::SacOptions::gamma)
-      .def_readwrite("tau", &armada::SacOptions::tau)
-      .def_readwrite("alpha", &armada::SacOptions::alpha)
-      .def_readwrite("min_variance", &armada::SacOptions::min_variance)
-      .def_readwrite("max_variance", &armada::SacOptions::max_variance)
-      .def_readwrite("components", &armada::SacOptions::components,
-                     "Gaussians in the actor's head (1: the paper's; K > 1: a mixture, whose last actor width is 13 K).")
-      .def_readwrite("bc_weight", &armada::SacOptions::bc_weight)
-      .def_readwrite("bc_normalize_q", &armada::SacOptions::bc_normalize_q)
-      .def_property("features",
-                    [](const armada::SacOptions& o) { return armada::features::names(o.features); },
-                    [](armada::SacOptions& o, const std::vector<std::string>& names) { o.features = armada::features::parse(names); },
-                    "Names of the input features of the actor and the critics (armada.INPUT_FEATURES).")
-      .def_readwrite("seed", &armada::SacOptions::seed);
-  py::class_<armada::Sac>(m, "Sac", "The SAC learner: actor, twin critics with Polyak targets, Adam.")
+void define_sac_updates(py::class_<armada::Sac>& c) {
+  c
       .def(py::init<const armada::SacOptions&>(), py::arg("options") = armada::SacOptions{})
       .def("update", [](armada::Sac& sac, const py::dict& b, bool update_actor) {
         auto obs = float_tensor(b, "obs", 3), next = float_tensor(b, "next_obs", 3);
@@ -293,6 +245,59 @@ PYBIND11_MODULE(_learn, m) {
       .def("actor_arrays", [](armada::Sac& sac) { return named_arrays(*sac.actor(), sac.options().components); },
            "The actor's weights (armada.Policy.from_arrays names).")
       .def_property_readonly("updates", &armada::Sac::updates);
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_learn, m) {
+  m.doc() = "armada learning kernels (libtorch): the actor network; SAC kernels follow.";
+  py::class_<TorchActor>(m, "TorchActor", "The actor network in libtorch, from a policy's arrays.")
+      .def(py::init<const py::dict&>(), py::arg("arrays"))
+      .def("forward", &TorchActor::forward, py::arg("sequences"), py::arg("lengths"),
+           "Outputs (N, 12) for sequences (N, S, 107) with lengths (N,) >= 1 (packed LSTM).");
+  py::class_<BehaviourCloning>(m, "BehaviourCloning",
+                               "Behaviour cloning of the actor: MSE of its action mean to expert actions, or "
+                               "with a mixture head the actions' negative log-likelihood; Adam.")
+      .def(py::init<int, const std::vector<int>&, double, std::uint64_t, const std::vector<std::string>&, int,
+                    double, double>(),
+           py::arg("hidden") = 256, py::arg("widths") = std::vector<int>{128, 64, 12}, py::arg("lr") = 1e-3,
+           py::arg("seed") = 0, py::arg("features") = std::vector<std::string>{}, py::arg("components") = 1,
+           py::arg("min_variance") = 1e-4, py::arg("max_variance") = 0.1,
+           "``features`` names the input features the network derives from each element (armada.INPUT_FEATURES). "
+           "``components`` > 1 makes the head a mixture of that many Gaussians (the last width must then be "
+           "13 * components), fitted by likelihood with variances in [min_variance, max_variance].")
+      .def_static("from_arrays", [](const py::dict& arrays, double lr, double min_variance, double max_variance) {
+             return std::make_unique<BehaviourCloning>(arrays, lr, min_variance, max_variance);
+           }, py::arg("arrays"), py::arg("lr") = 1e-3, py::arg("min_variance") = 1e-4, py::arg("max_variance") = 0.1,
+           "A cloner that starts from a policy's network (armada.Policy.arrays()): its architecture, input "
+           "features, head and weights; Adam starts afresh.")
+      .def("update", &BehaviourCloning::update, py::arg("sequences"), py::arg("lengths"), py::arg("actions"),
+           "One gradient step on a batch; returns the loss (MSE, or the mixture's mean negative log-likelihood).")
+      .def("arrays", &BehaviourCloning::arrays, "The actor's weights (armada.Policy.from_arrays names).");
+  py::class_<armada::SacOptions>(m, "SacOptions", "Options of the SAC learner (defaults: the paper's).")
+      .def(py::init<>())
+      .def_readwrite("hidden", &armada::SacOptions::hidden)
+      .def_readwrite("actor_widths", &armada::SacOptions::actor_widths)
+      .def_readwrite("critic_widths", &armada::SacOptions::critic_widths)
+      .def_readwrite("critic_layer_norm", &armada::SacOptions::critic_layer_norm)
+      .def_readwrite("actor_lr", &armada::SacOptions::actor_lr)
+      .def_readwrite("critic_lr", &armada::SacOptions::critic_lr)
+      .def_readwrite("gamma", &armada::SacOptions::gamma)
+      .def_readwrite("tau", &armada::SacOptions::tau)
+      .def_readwrite("alpha", &armada::SacOptions::alpha)
+      .def_readwrite("min_variance", &armada::SacOptions::min_variance)
+      .def_readwrite("max_variance", &armada::SacOptions::max_variance)
+      .def_readwrite("components", &armada::SacOptions::components,
+                     "Gaussians in the actor's head (1: the paper's; K > 1: a mixture, whose last actor width is 13 K).")
+      .def_readwrite("bc_weight", &armada::SacOptions::bc_weight)
+      .def_readwrite("bc_normalize_q", &armada::SacOptions::bc_normalize_q)
+      .def_property("features",
+                    [](const armada::SacOptions& o) { return armada::features::names(o.features); },
+                    [](armada::SacOptions& o, const std::vector<std::string>& names) { o.features = armada::features::parse(names); },
+                    "Names of the input features of the actor and the critics (armada.INPUT_FEATURES).")
+      .def_readwrite("seed", &armada::SacOptions::seed);
+  py::class_<armada::Sac> sac(m, "Sac", "The SAC learner: actor, twin critics with Polyak targets, Adam.");
+  define_sac_updates(sac);
   m.def("set_num_threads", [](int n) { torch::set_num_threads(n); }, py::arg("threads"),
         "Sets libtorch's intra-op thread count.");
   m.def("torch_version", [] { return std::string(TORCH_VERSION); });

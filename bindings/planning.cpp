@@ -197,11 +197,8 @@ void init_safety_filter(py::module_& m) {
          "not a pose.");
 }
 
-}  // namespace
-
-void init_planning(py::module_& m) {
-  init_baseline(m);
-  init_safety_filter(m);
+// The centralized expert: BiRRT and its options and results.
+void init_birrt(py::module_& m) {
   py::class_<BiRRTOptions>(m, "BiRRTOptions", "Options of the BiRRT expert.")
       .def(py::init<>())
       .def_readwrite("max_iterations", &BiRRTOptions::max_iterations, "Random samples before giving up.")
@@ -277,7 +274,104 @@ void init_planning(py::module_& m) {
                              "The options in force (range resolved).");
 
   m.def("available_planner_backends", &available_planner_backends, "Planner backends compiled in.");
+}
 
+// The demonstrations of tasks `keys` of a source, planned (and executed) on a thread pool.
+std::vector<ExpertDemo> plan_expert_demos(const TaskSource& tasks, const py::object& keys, const EnvConfig& config,
+                                          const std::string& backend, const BiRRTOptions& birrt,
+                                          const ExpertActionOptions& actions, bool execute, int threads,
+                                          double retry_resolution) {
+  py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast> k =
+      py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(keys);
+  if (!k || k.ndim() != 1) throw py::value_error("expected keys as a 1-d array of task indices");
+  std::vector<std::uint64_t> key_list(k.data(), k.data() + k.size());
+  if (tasks.size() >= 0) {
+    for (auto key : key_list) {
+      if (key >= static_cast<std::uint64_t>(tasks.size())) {
+        throw py::value_error("expected task indices below " + std::to_string(tasks.size()) + ", got " +
+                              std::to_string(key));
+      }
+    }
+  }
+  ExpertOptions o;
+  o.backend = backend;
+  o.birrt = birrt;
+  o.actions = actions;
+  o.execute = execute;
+  o.retry_resolution = retry_resolution;
+  py::gil_scoped_release release;
+  return plan_experts(tasks, key_list, config, o, threads);
+}
+
+// plan_experts' flat arrays: per-task fields, waypoint rows and (with return_actions) action rows.
+py::dict expert_arrays(const std::vector<ExpertDemo>& demos, bool return_actions) {
+  const py::ssize_t K = static_cast<py::ssize_t>(demos.size());
+  py::ssize_t way_rows = 0, act_rows = 0;
+  for (const auto& d : demos) {
+    way_rows += static_cast<py::ssize_t>(d.waypoints.size() / kDof);
+    act_rows += static_cast<py::ssize_t>(d.actions.size() / kDof);
+  }
+  py::array_t<std::uint64_t> task_index(K);
+  py::array_t<std::int32_t> num_arms(K), iterations(K), waypoint_counts(K), steps(K), action_counts(K);
+  py::array_t<std::int64_t> checks(K);
+  py::array_t<bool> success(K), executed(K), reached(K), collided(K), retried(K), cleared(K);
+  py::array_t<double> seconds(K), length(K), raw_length(K);
+  py::list status;
+  py::array_t<double> waypoints({way_rows, py::ssize_t{kDof}});
+  py::array_t<double> action_rows({return_actions ? act_rows : 0, py::ssize_t{kDof}});
+  py::ssize_t w = 0, a = 0;
+  for (py::ssize_t i = 0; i < K; ++i) {
+    const ExpertDemo& d = demos[i];
+    task_index.mutable_data()[i] = d.task_key;
+    num_arms.mutable_data()[i] = d.num_arms;
+    iterations.mutable_data()[i] = d.plan.iterations;
+    checks.mutable_data()[i] = d.plan.collision_checks;
+    success.mutable_data()[i] = d.plan.success;
+    seconds.mutable_data()[i] = d.plan.seconds;
+    length.mutable_data()[i] = d.plan.path_length;
+    raw_length.mutable_data()[i] = d.plan.raw_path_length;
+    executed.mutable_data()[i] = d.executed;
+    reached.mutable_data()[i] = d.reached;
+    collided.mutable_data()[i] = d.collided;
+    retried.mutable_data()[i] = d.retried;
+    cleared.mutable_data()[i] = d.cleared;
+    steps.mutable_data()[i] = d.steps;
+    status.append(d.plan.status);
+    const int dof = std::max(1, d.num_arms * kDof);
+    waypoint_counts.mutable_data()[i] = static_cast<std::int32_t>(d.waypoints.size() / dof);
+    action_counts.mutable_data()[i] = static_cast<std::int32_t>(d.actions.size() / dof);
+    std::copy(d.waypoints.begin(), d.waypoints.end(), waypoints.mutable_data() + w * kDof);
+    w += static_cast<py::ssize_t>(d.waypoints.size() / kDof);
+    if (return_actions) {
+      std::copy(d.actions.begin(), d.actions.end(), action_rows.mutable_data() + a * kDof);
+      a += static_cast<py::ssize_t>(d.actions.size() / kDof);
+    }
+  }
+  py::dict out;
+  out["task_index"] = task_index;
+  out["num_arms"] = num_arms;
+  out["status"] = status;
+  out["success"] = success;
+  out["iterations"] = iterations;
+  out["collision_checks"] = checks;
+  out["seconds"] = seconds;
+  out["path_length"] = length;
+  out["raw_path_length"] = raw_length;
+  out["executed"] = executed;
+  out["reached"] = reached;
+  out["collided"] = collided;
+  out["retried"] = retried;
+  out["cleared"] = cleared;
+  out["steps"] = steps;
+  out["waypoint_counts"] = waypoint_counts;
+  out["waypoints"] = waypoints;
+  out["action_counts"] = action_counts;
+  if (return_actions) out["actions"] = action_rows;
+  return out;
+}
+
+// Demonstrations: paths to env actions, and the batched planning of tasks.
+void init_expert(py::module_& m) {
   m.def("path_to_actions", [](const py::object& path, double angle_tolerance, double max_step,
                               const EnvConfig& config) {
     int n = 0;
@@ -306,92 +400,9 @@ void init_planning(py::module_& m) {
                            const std::string& backend, const BiRRTOptions& birrt,
                            const ExpertActionOptions& actions, bool execute, int threads, bool return_actions,
                            double retry_resolution) {
-    py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast> k =
-        py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(keys);
-    if (!k || k.ndim() != 1) throw py::value_error("expected keys as a 1-d array of task indices");
-    std::vector<std::uint64_t> key_list(k.data(), k.data() + k.size());
-    if (tasks.size() >= 0) {
-      for (auto key : key_list) {
-        if (key >= static_cast<std::uint64_t>(tasks.size())) {
-          throw py::value_error("expected task indices below " + std::to_string(tasks.size()) + ", got " +
-                                std::to_string(key));
-        }
-      }
-    }
-    ExpertOptions o;
-    o.backend = backend;
-    o.birrt = birrt;
-    o.actions = actions;
-    o.execute = execute;
-    o.retry_resolution = retry_resolution;
-    std::vector<ExpertDemo> demos;
-    {
-      py::gil_scoped_release release;
-      demos = plan_experts(tasks, key_list, config, o, threads);
-    }
-    const py::ssize_t K = static_cast<py::ssize_t>(demos.size());
-    py::ssize_t way_rows = 0, act_rows = 0;
-    for (const auto& d : demos) {
-      way_rows += static_cast<py::ssize_t>(d.waypoints.size() / kDof);
-      act_rows += static_cast<py::ssize_t>(d.actions.size() / kDof);
-    }
-    py::array_t<std::uint64_t> task_index(K);
-    py::array_t<std::int32_t> num_arms(K), iterations(K), waypoint_counts(K), steps(K), action_counts(K);
-    py::array_t<std::int64_t> checks(K);
-    py::array_t<bool> success(K), executed(K), reached(K), collided(K), retried(K), cleared(K);
-    py::array_t<double> seconds(K), length(K), raw_length(K);
-    py::list status;
-    py::array_t<double> waypoints({way_rows, py::ssize_t{kDof}});
-    py::array_t<double> action_rows({return_actions ? act_rows : 0, py::ssize_t{kDof}});
-    py::ssize_t w = 0, a = 0;
-    for (py::ssize_t i = 0; i < K; ++i) {
-      const ExpertDemo& d = demos[i];
-      task_index.mutable_data()[i] = d.task_key;
-      num_arms.mutable_data()[i] = d.num_arms;
-      iterations.mutable_data()[i] = d.plan.iterations;
-      checks.mutable_data()[i] = d.plan.collision_checks;
-      success.mutable_data()[i] = d.plan.success;
-      seconds.mutable_data()[i] = d.plan.seconds;
-      length.mutable_data()[i] = d.plan.path_length;
-      raw_length.mutable_data()[i] = d.plan.raw_path_length;
-      executed.mutable_data()[i] = d.executed;
-      reached.mutable_data()[i] = d.reached;
-      collided.mutable_data()[i] = d.collided;
-      retried.mutable_data()[i] = d.retried;
-      cleared.mutable_data()[i] = d.cleared;
-      steps.mutable_data()[i] = d.steps;
-      status.append(d.plan.status);
-      const int dof = std::max(1, d.num_arms * kDof);
-      waypoint_counts.mutable_data()[i] = static_cast<std::int32_t>(d.waypoints.size() / dof);
-      action_counts.mutable_data()[i] = static_cast<std::int32_t>(d.actions.size() / dof);
-      std::copy(d.waypoints.begin(), d.waypoints.end(), waypoints.mutable_data() + w * kDof);
-      w += static_cast<py::ssize_t>(d.waypoints.size() / kDof);
-      if (return_actions) {
-        std::copy(d.actions.begin(), d.actions.end(), action_rows.mutable_data() + a * kDof);
-        a += static_cast<py::ssize_t>(d.actions.size() / kDof);
-      }
-    }
-    py::dict out;
-    out["task_index"] = task_index;
-    out["num_arms"] = num_arms;
-    out["status"] = status;
-    out["success"] = success;
-    out["iterations"] = iterations;
-    out["collision_checks"] = checks;
-    out["seconds"] = seconds;
-    out["path_length"] = length;
-    out["raw_path_length"] = raw_length;
-    out["executed"] = executed;
-    out["reached"] = reached;
-    out["collided"] = collided;
-    out["retried"] = retried;
-    out["cleared"] = cleared;
-    out["steps"] = steps;
-    out["waypoint_counts"] = waypoint_counts;
-    out["waypoints"] = waypoints;
-    out["action_counts"] = action_counts;
-    if (return_actions) out["actions"] = action_rows;
-    return out;
+    return expert_arrays(plan_expert_demos(tasks, keys, config, backend, birrt, actions, execute, threads,
+                                           retry_resolution),
+                         return_actions);
   }, py::arg("tasks"), py::arg("keys"), py::arg("config") = EnvConfig{}, py::arg("backend") = "native",
      py::arg("birrt") = BiRRTOptions{}, py::arg("actions") = ExpertActionOptions{}, py::arg("execute") = true,
      py::arg("threads") = 0, py::arg("return_actions") = false, py::arg("retry_resolution") = 0.01,
@@ -407,6 +418,15 @@ void init_planning(py::module_& m) {
     return path_array(decimate_path(flat, n * kDof, angle_tolerance), n);
   }, py::arg("path"), py::arg("angle_tolerance") = 0.01,
      "The path without the interior waypoints where it turns by less than the angle tolerance.");
+}
+
+}  // namespace
+
+void init_planning(py::module_& m) {
+  init_baseline(m);
+  init_safety_filter(m);
+  init_birrt(m);
+  init_expert(m);
 }
 
 }  // namespace armada::bindings

@@ -38,24 +38,8 @@ py::array batched(const ArmModel& model, const py::object& q_obj, const py::obje
   return std::move(out);
 }
 
-}  // namespace
-
-void init_robot(py::module_& m) {
-  py::class_<IkResult>(m, "IkResult", "Outcome of ArmModel.ik.")
-      .def_readonly("q", &IkResult::q, "Final joint configuration (6,), within the joint limits.")
-      .def_readonly("success", &IkResult::success, "Whether both errors are within tolerance.")
-      .def_readonly("position_error", &IkResult::position_error, "Final position error (m).")
-      .def_readonly("orientation_error", &IkResult::orientation_error, "Final orientation error (rad).")
-      .def_readonly("iterations", &IkResult::iterations, "Iterations used.")
-      .def("__repr__", [](const IkResult& r) {
-        return "IkResult(success=" + std::string(r.success ? "True" : "False") +
-               ", position_error=" + std::to_string(r.position_error) +
-               ", orientation_error=" + std::to_string(r.orientation_error) + ")";
-      });
-
-  py::class_<ArmModel>(m, "ArmModel",
-                       "An arm type: kinematic chain, joint limits, home, reference points and "
-                       "capsule collision model. Poses are [x, y, z, qx, qy, qz, qw].")
+void define_arm_model_properties(py::class_<ArmModel>& c) {
+  c
       .def_static("ur5", &ArmModel::ur5, py::return_value_policy::reference,
                   "The shipped UR5 model (configs/robot/ur5.yaml, compiled in).")
       .def_static("from_yaml", &ArmModel::from_yaml_file, py::arg("path"),
@@ -119,7 +103,11 @@ void init_robot(py::module_& m) {
           Eigen::Map<Pose>{o} = transform_to_pose(d.frames[f]);
         });
       }, py::arg("frame"), py::arg("q"), py::arg("base_pose") = py::none(),
-         "World pose of any frame by name (e.g. 'tool0'); shapes as ee_pose.")
+         "World pose of any frame by name (e.g. 'tool0'); shapes as ee_pose.");
+}
+
+void define_arm_model_queries(py::class_<ArmModel>& c) {
+  c
       .def("link_positions", [](const ArmModel& a, const py::object& q, const py::object& base) {
         const py::ssize_t n = static_cast<py::ssize_t>(a.reference_points().size());
         return batched(a, q, base, {n, 3}, [&a](const ArmData& d, double* o) {
@@ -190,6 +178,28 @@ void init_robot(py::module_& m) {
       .def("__repr__", [](const ArmModel& a) {
         return "ArmModel(" + a.name() + ", " + std::to_string(a.capsules().size()) + " capsules)";
       });
+}
+
+}  // namespace
+
+void init_robot(py::module_& m) {
+  py::class_<IkResult>(m, "IkResult", "Outcome of ArmModel.ik.")
+      .def_readonly("q", &IkResult::q, "Final joint configuration (6,), within the joint limits.")
+      .def_readonly("success", &IkResult::success, "Whether both errors are within tolerance.")
+      .def_readonly("position_error", &IkResult::position_error, "Final position error (m).")
+      .def_readonly("orientation_error", &IkResult::orientation_error, "Final orientation error (rad).")
+      .def_readonly("iterations", &IkResult::iterations, "Iterations used.")
+      .def("__repr__", [](const IkResult& r) {
+        return "IkResult(success=" + std::string(r.success ? "True" : "False") +
+               ", position_error=" + std::to_string(r.position_error) +
+               ", orientation_error=" + std::to_string(r.orientation_error) + ")";
+      });
+
+  py::class_<ArmModel> arm_model(m, "ArmModel",
+                       "An arm type: kinematic chain, joint limits, home, reference points and "
+                       "capsule collision model. Poses are [x, y, z, qx, qy, qz, qw].");
+  define_arm_model_properties(arm_model);
+  define_arm_model_queries(arm_model);
 }
 
 }  // namespace armada::bindings

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Sets up a fresh Debian 12 machine for armada: system packages, then a virtual environment at
 # .venv in the repository root with armada installed editable with its test extras.
-# Usage: scripts/install.sh            (idempotent; re-running only rebuilds what changed)
+# Usage: scripts/install.sh [--tests]  (idempotent; re-running only rebuilds what changed)
+#   --tests: also build the C++ library's test and benchmark tree (build/cpp-tests), which
+#   scripts/test.sh then only rebuilds where the sources changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,3 +32,7 @@ fi
 echo "[install] building and installing armada (editable, with test extras)"
 .venv/bin/python -m pip install -q --no-build-isolation -e ".[test]"
 .venv/bin/python -c "import armada; print('[install] armada', armada.__version__, 'backends', armada.available_collision_backends())"
+if [ "${1:-}" = "--tests" ]; then
+  echo "[install] building the C++ library, its tests and benchmarks (build/cpp-tests)"
+  scripts/test.sh --build-only
+fi

@@ -1,20 +1,25 @@
 #!/usr/bin/env bash
 # Runs every test: the C++ GoogleTest suite (optionally under ASan+UBSan), the CMake consumer
 # project against an installed armada, the benchmark smoke run, and the Python tests.
-# Usage: scripts/test.sh [--sanitize]
+# Usage: scripts/test.sh [--sanitize | --build-only]
+#   --build-only: configure and build the C++ tree (library, tests, benchmarks) and stop; the
+#   install script runs it, so that the test command's build is incremental.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS="${JOBS:-2}"
 SANITIZE=OFF
 BUILD=build/cpp-tests
-if [ "${1:-}" = "--sanitize" ]; then
+BUILD_ONLY=0
+if [ "${1:-}" = "--build-only" ]; then
+  BUILD_ONLY=1
+elif [ "${1:-}" = "--sanitize" ]; then
   SANITIZE=ON
   BUILD=build/cpp-asan
   # Fewer agreement samples under the (10x slower) sanitizers.
   export ARMADA_AGREEMENT_SAMPLES="${ARMADA_AGREEMENT_SAMPLES:-10000}"
 fi
 
-if [ "$SANITIZE" = OFF ]; then
+if [ "$SANITIZE" = OFF ] && [ "$BUILD_ONLY" = 0 ]; then
   echo "== lint (ruff: pyproject.toml's rules)"
   .venv/bin/ruff check python tests bench scripts research
 fi
@@ -23,6 +28,9 @@ echo "== C++ build ($BUILD, sanitizers $SANITIZE, warnings as errors)"
 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DARMADA_BUILD_TESTS=ON -DARMADA_BUILD_BENCHMARKS=ON \
       -DARMADA_SANITIZE=$SANITIZE -DARMADA_WERROR=ON -DCMAKE_INSTALL_PREFIX="$PWD/$BUILD/install" >/dev/null
 cmake --build "$BUILD" -j "$JOBS"
+if [ "$BUILD_ONLY" = 1 ]; then
+  exit 0
+fi
 echo "== C++ tests"
 (cd "$BUILD" && ctest --output-on-failure -j "$JOBS")
 
@@ -57,8 +65,8 @@ OMP_NUM_THREADS=2 .venv/bin/python bench/bench_sac.py --smoke --out "$BUILD/benc
 .venv/bin/python bench/bench_hot_path.py --smoke --before "$BUILD/bench/bench_env" --after "$BUILD/bench/bench_env" \
   --collision "$BUILD/bench/bench_collision" --out "$BUILD/bench_hot_path_smoke.json"
 
-echo "== Python tests"
-.venv/bin/python -m pytest -q tests/python
+echo "== Python tests ($JOBS workers; the tests of one file run in one worker)"
+.venv/bin/python -m pytest -q -n "$JOBS" --dist loadfile tests/python
 
 echo "== docs site (mkdocs, warnings as errors)"
 .venv/bin/mkdocs build --strict --quiet --site-dir "$PWD/$BUILD/site"

@@ -104,3 +104,28 @@ def test_no_import_cycle_among_the_modules():
         if m not in state:
             visit(m, [])
     assert "armada.train" in graph and graph["armada.train"], "the graph holds the package's imports"
+
+
+def binding_functions(path):
+    """(name, lines) of every function defined at file scope in a C++ binding file (its signature
+    from the first column to the closing brace there)."""
+    lines = path.read_text().splitlines()
+    start = None
+    for k, line in enumerate(lines):
+        head = line[:1]
+        if start is None and head.isalpha() and not line.startswith(("namespace", "using", "struct", "class",
+                                                                      "template", "static_assert")):
+            start = k
+        elif start is not None and line.startswith("}"):
+            yield lines[start].split("(")[0], k - start + 1
+            start = None
+        elif start is not None and line.endswith(";") and k == start:
+            start = None  # a declaration or a file-scope variable, not a definition
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "bindings").glob("*.cpp")), ids=lambda p: p.name)
+def test_every_binding_function_fits_its_room(path):
+    found = list(binding_functions(path))
+    assert found, f"{path.name}: no function found (the scan is broken)"
+    long = [(name, n) for name, n in found if n > 80]
+    assert not long, f"{path.name}: functions over 80 lines: {long}"
