@@ -66,9 +66,6 @@ struct SafetyFilter::Checkers {
   std::unique_ptr<CollisionChecker> contact, grown;
   std::shared_ptr<const ArmModel> grown_model;  // outlives `grown`, whose team refers to it
   std::unique_ptr<Team> grown_team;
-  // The observing arm alone (self and ground contact), where the grown model's verdict between
-  // arms implies contact's: set only when the backend's geometry between arms is the exact one.
-  std::unique_ptr<CollisionChecker> alone;
 };
 
 // Keyed by the raw bytes of a sequence's base poses (exactly what the arm observes).
@@ -256,13 +253,6 @@ SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int le
     c.grown_model = grown_model_;
     c.grown_team = std::make_unique<Team>(*c.grown_model, bases);
     c.grown = make_collision_checker(*c.grown_team, "native");
-    // The grown model is the exact polytopes grown by half the clearance: two arms that touch
-    // in the exact geometry overlap there too, so a way the grown team finds free between arms
-    // is free between arms in contact's geometry (native or exact), and only the arm's own
-    // self and ground contacts remain to check.
-    if (options_.backend == "native" || options_.backend == "exact") {
-      c.alone = make_collision_checker(Team(*model_, {bases.back()}), options_.backend);
-    }
   }
   return cache_->teams.emplace(std::move(key), std::move(c)).first->second;
 }
@@ -288,6 +278,11 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     }
     if (lengths[a] > 0) teams[a] = &checkers_for(seq, lengths[a]);
   }
+  // The grown model is the exact polytopes grown by half the clearance: two arms that touch in
+  // the exact geometry overlap there too, so where contact's geometry between arms is the exact
+  // one (native, exact), a way the grown team finds free between arms is free between arms in
+  // contact's geometry, and only the arm's own self and ground contacts remain to check.
+  const bool grown_implies_contact = options_.backend == "native" || options_.backend == "exact";
   std::vector<double> way;
   for (int a = 0; a < count; ++a) {
     if (applied) applied[a] = 1.0;
@@ -337,7 +332,8 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     // blocked, 1 free.
     const size_t factors = options_.scales.size();
     std::vector<signed char> memo(5 * factors, -1);
-    const TeamConfiguration own = Q.row(self);
+    CollisionChecker* alone = nullptr;  // the arm by itself (pair_checker's), fetched at first use
+    TeamConfiguration own;
     const auto way_free = [&](bool grown, bool ahead_of, size_t i) {
       signed char& v = memo[(grown * 2 + ahead_of) * factors + i];
       if (v < 0) v = passes_at(grown ? *checkers.grown : *checkers.contact, ahead_of ? ahead : Q, options_.scales[i]);
@@ -345,14 +341,20 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     };
     const auto own_way_free = [&](size_t i) {
       signed char& v = memo[4 * factors + i];
-      if (v < 0) v = passes_at(*checkers.alone, own, options_.scales[i]);
+      if (v < 0) {
+        if (!alone) {
+          alone = &pair_checker(seq, -1, self);
+          own = Q.row(self);
+        }
+        v = passes_at(*alone, own, options_.scales[i]);
+      }
       return v == 1;
     };
-    // The clearance test: contact's way and the grown model's both free (with `alone`: the
-    // grown model's way and the arm's own, the same verdict with one query between arms; the
-    // grown one first, as the one that blocks where arms are close).
+    // The clearance test: contact's way and the grown model's both free (where the grown model
+    // implies contact between arms: the grown way and the arm's own, the same verdict with one
+    // query between arms; the grown one first, as the one that blocks where arms are close).
     const auto way_passes = [&](bool clearance, bool ahead_of, size_t i) {
-      if (clearance && checkers.alone) return way_free(true, ahead_of, i) && own_way_free(i);
+      if (clearance && grown_implies_contact) return way_free(true, ahead_of, i) && own_way_free(i);
       return way_free(false, ahead_of, i) && (!clearance || way_free(true, ahead_of, i));
     };
     // The first factor that passes: the clearance test, then contact alone; with ahead_too,
