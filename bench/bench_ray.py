@@ -82,13 +82,13 @@ def _rollouts(where: str, workers, rounds: int) -> dict:
             "demonstrations_per_s": got["demonstrations"] / dt, "mb_per_round": got["bytes"] / rounds / 1e6}
 
 
-def _training(where: str, workers, updates: int, tmp: str) -> dict:
+def _training(where: str, workers, updates: int, tmp: str, warmup: int = 2000) -> dict:
     """A real training run's rates: the fast preset's SAC loop (its envs, rounds, batch and
     network; no warm start, so the policy starts untrained and fails often, as a run from scratch
     does) for ``updates`` updates, the rollouts local or on ``workers`` Ray actors."""
     from armada.train import TrainConfig, Trainer
     cfg = TrainConfig.from_yaml("fast").replace(
-        prefill_demonstrations=0, bc_updates=0, bc_dagger_rounds=0, critic_warmup_updates=0, warmup=2000,
+        prefill_demonstrations=0, bc_updates=0, bc_dagger_rounds=0, critic_warmup_updates=0, warmup=warmup,
         total_updates=updates, eval_every=0, eval_tasks=0, checkpoint_every=10**6, torch_threads=1,
         demo_buffer=200_000)
     out = os.path.join(tmp, where.replace(" ", "_").replace(",", ""))
@@ -124,7 +124,7 @@ def run(a) -> dict:
     rows.append({"job": "driver writes one plan-experts chunk", "where": "driver", "tasks_per_chunk": a.chunk,
                  "seconds_per_chunk": write_s})
     print(f"{'driver':18s} {'write a chunk':20s} {1e3 * write_s:8.2f} ms per chunk ({a.chunk} tasks)", flush=True)
-    for workers in [None, 1, 2]:
+    for workers in [None, *a.workers]:
         where = "local" if workers is None else f"ray, {workers} worker{'s' * (workers > 1)}"
         address = None
         if workers is not None:
@@ -146,7 +146,7 @@ def run(a) -> dict:
               f"({row['demonstrations_per_s']:.1f} demonstrations/s, {row['mb_per_round']:.2f} MB per round)",
               flush=True)
         with tempfile.TemporaryDirectory() as d:
-            row = _training(where, workers, a.updates, d)
+            row = _training(where, workers, a.updates, d, warmup=a.warmup)
         rows.append(row)
         print(f"{where:18s} {'training':20s} {row['env_steps_per_s']:8.0f} env steps/s, "
               f"{row['updates_per_s']:.2f} updates/s (updates {row['update_share']:.0%} of the wall time, "
@@ -168,12 +168,15 @@ def main(argv=None) -> int:
     p.add_argument("--overhead-chunks", type=int, default=200)
     p.add_argument("--rounds", type=int, default=300, help="training rollout rounds")
     p.add_argument("--updates", type=int, default=300, help="updates of the training measurement")
+    p.add_argument("--warmup", type=int, default=2000, help="env steps before the training measurement's updates")
+    p.add_argument("--workers", type=int, nargs="+", default=[1, 2], help="Ray worker counts to measure")
     p.add_argument("--out", default=None)
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--in-namespace", action="store_true", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     if a.smoke:
-        a.chunks, a.chunk, a.overhead_chunks, a.rounds, a.updates = 2, 5, 4, 3, 3
+        # Two workers run every code path one worker does; one Ray start is the smoke run's main cost.
+        a.chunks, a.chunk, a.overhead_chunks, a.rounds, a.updates, a.workers, a.warmup = 2, 5, 4, 3, 3, [2], 200
     if not a.in_namespace:
         cmd = ["unshare", "--net", "--pid", "--mount-proc", "--fork", "bash", "-c",
                "ip link set lo up && exec \"$0\" \"$@\"", sys.executable, os.path.abspath(__file__), "--in-namespace",

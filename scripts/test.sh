@@ -45,28 +45,49 @@ cmake --build "$BUILD/consumer" -j "$JOBS"
 "$BUILD/consumer/armada_consumer"
 "$BUILD/consumer/armada_learn_consumer" "$BUILD/consumer"
 
-echo "== benchmark smoke run"
-.venv/bin/python bench/run_benchmarks.py --smoke --binary "$BUILD/bench/bench_collision" --out "$BUILD/bench_smoke.json"
+echo "== benchmark smoke runs and the docs site ($JOBS at a time; each one's output in $BUILD/smoke/NAME.log)"
+mkdir -p "$BUILD/smoke"
+SMOKES=(  # the longest first
+  "bench_ray"
+  "docs"
+  "run_benchmarks --binary $BUILD/bench/bench_collision"
+  "bench_agreement --binary $BUILD/tests/cpp/armada_tests"
+  "bench_tasks" "bench_task_memory" "bench_planning" "bench_policy" "bench_inference" "bench_safety"
+  "bench_workcell" "bench_sac" "bench_env --binary $BUILD/bench/bench_env" "bench_confirmations"
+  "bench_soak"
+  # The A/B script against itself (a real comparison needs a build of the earlier commit: see its docstring).
+  "bench_hot_path --before $BUILD/bench/bench_env --after $BUILD/bench/bench_env --collision $BUILD/bench/bench_collision"
+)
+smoke() {  # NAME [ARGS...]: one benchmark's smoke run on one thread (or "docs": the docs site, warnings as errors)
+  local name=$1; shift
+  local cmd=(.venv/bin/python "bench/$name.py" --smoke "$@" --out "$BUILD/smoke/$name.json")
+  if [ "$name" = docs ]; then
+    cmd=(.venv/bin/mkdocs build --strict --quiet --site-dir "$PWD/$BUILD/site")
+  fi
+  if OMP_NUM_THREADS=1 "${cmd[@]}" >"$BUILD/smoke/$name.log" 2>&1; then
+    echo "   $name: ok"
+  else
+    echo "   $name: FAILED"; cat "$BUILD/smoke/$name.log"; return 1
+  fi
+}
+running=0
+failed=0
+for entry in "${SMOKES[@]}"; do
+  if [ "$running" -ge "$JOBS" ]; then
+    wait -n || failed=1
+    running=$((running - 1))
+  fi
+  # shellcheck disable=SC2086  # each entry is a name and its arguments, split on spaces
+  smoke $entry &
+  running=$((running + 1))
+done
+while [ "$running" -gt 0 ]; do
+  wait -n || failed=1
+  running=$((running - 1))
+done
+if [ "$failed" != 0 ]; then
+  echo "a benchmark smoke run or the docs build failed"; exit 1
+fi
 
-.venv/bin/python bench/bench_agreement.py --smoke --binary "$BUILD/tests/cpp/armada_tests" --out "$BUILD/bench_agreement_smoke.json"
-.venv/bin/python bench/bench_tasks.py --smoke --out "$BUILD/bench_tasks_smoke.json"
-.venv/bin/python bench/bench_task_memory.py --smoke --out "$BUILD/bench_task_memory_smoke.json"
-.venv/bin/python bench/bench_planning.py --smoke --out "$BUILD/bench_planning_smoke.json"
-OMP_NUM_THREADS=1 .venv/bin/python bench/bench_policy.py --smoke --out "$BUILD/bench_policy_smoke.json"
-.venv/bin/python bench/bench_inference.py --smoke --out "$BUILD/bench_inference_smoke.json"
-.venv/bin/python bench/bench_safety.py --smoke --out "$BUILD/bench_safety_smoke.json"
-.venv/bin/python bench/bench_workcell.py --smoke --out "$BUILD/bench_workcell_smoke.json"
-OMP_NUM_THREADS=2 .venv/bin/python bench/bench_sac.py --smoke --out "$BUILD/bench_sac_smoke.json"
-.venv/bin/python bench/bench_env.py --smoke --binary "$BUILD/bench/bench_env" --out "$BUILD/bench_env_smoke.json"
-.venv/bin/python bench/bench_confirmations.py --smoke --out "$BUILD/bench_confirmations_smoke.json"
-.venv/bin/python bench/bench_ray.py --smoke --out "$BUILD/bench_ray_smoke.json"
-.venv/bin/python bench/bench_soak.py --smoke --out "$BUILD/bench_soak_smoke.json"
-# The A/B script against itself (a real comparison needs a build of the earlier commit: see its docstring).
-.venv/bin/python bench/bench_hot_path.py --smoke --before "$BUILD/bench/bench_env" --after "$BUILD/bench/bench_env" \
-  --collision "$BUILD/bench/bench_collision" --out "$BUILD/bench_hot_path_smoke.json"
-
-echo "== Python tests ($JOBS workers; the tests of one file run in one worker)"
-.venv/bin/python -m pytest -q -n "$JOBS" --dist loadfile tests/python
-
-echo "== docs site (mkdocs, warnings as errors)"
-.venv/bin/mkdocs build --strict --quiet --site-dir "$PWD/$BUILD/site"
+echo "== Python tests ($JOBS workers; the tests of one file run in one worker, the longest files first)"
+.venv/bin/python -m pytest -q -n "$JOBS" --dist loadfile --no-loadscope-reorder tests/python

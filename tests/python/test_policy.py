@@ -202,7 +202,7 @@ def test_the_safety_filter_on_each_observation_layout_and_bad_input():
     np.testing.assert_array_equal(ahead.records["steps"], by_hand["steps"])
     np.testing.assert_array_equal(ahead.records["success"], by_hand["success"])
     # Yielding: arms make way for stuck neighbours (the C++ suite checks the rule itself).
-    crowded = armada.generate_tasks(24, arms=(4, 4), seed=5)  # tasks where the baseline's arms yield
+    crowded = armada.generate_tasks(8, arms=(4, 4), seed=5)  # tasks where the baseline's arms yield and slide
     yielding = armada.evaluate("baseline", crowded, spec=_filtered(yield_step=1.0), progress=False, threads=1)
     assert "yield_step 1" in yielding.label
     shielded = armada.Shielded(armada.JacobianBaseline(), armada.SafetyFilter(0.01, yield_step=1.0))

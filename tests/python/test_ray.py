@@ -1,6 +1,6 @@
 """Chunked batch jobs on Ray (armada.distributed, ``--ray``): the same output as the local run, a
 killed worker loses no chunk, and a real two-node cluster (``ray start --head`` and a second
-``ray start --address``) runs plan-experts.
+``ray start --address``) runs plan-experts and training.
 
 Every test runs Ray inside namespaces of its own (``unshare --net --pid --mount-proc --fork``):
 only loopback exists there, so Ray cannot bind the machine's address, and when the namespace's
@@ -65,14 +65,20 @@ def test_batch_jobs_on_ray_match_the_local_run(tmp_path):
     gen = ["generate-tasks", "--num", "60", "--chunk", "20", "--seed", "3", "--arms", "1-3", "--threads", "1"]
     plan = ["plan-experts", "--chunk", "20", "--threads", "1"]
     ev = ["evaluate", "--planner", "baseline", "--chunk", "20", "--threads", "1", "--quiet"]
-    r = in_namespace(" && ".join([
-        "armada " + " ".join(gen + ["--out", "ray-tasks", "--ray"]),
-        "armada " + " ".join(plan + ["--tasks", "ray-tasks", "--out", "ray-experts", "--ray"]),
-        "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval", "--ray"]),
-        "armada " + " ".join(ev + ["--tasks", "ray-tasks", "--out", "ray-eval-safe", "--safety-clearance", "0.01",
-                                   "--safety-reach", "0.43", "--safety-lead", "2", "--safety-resolution", "0.05",
-                                   "--safety-yield-step", "1", "--safety-slide", "0.5", "--ray"]),
-    ]), tmp_path)
+    # One process runs the four jobs on one Ray instance (each `armada` run would start its own).
+    jobs = [gen + ["--out", "ray-tasks", "--ray"],
+            plan + ["--tasks", "ray-tasks", "--out", "ray-experts", "--ray"],
+            ev + ["--tasks", "ray-tasks", "--out", "ray-eval", "--ray"],
+            ev + ["--tasks", "ray-tasks", "--out", "ray-eval-safe", "--safety-clearance", "0.01", "--safety-reach",
+                  "0.43", "--safety-lead", "2", "--safety-resolution", "0.05", "--safety-yield-step", "1",
+                  "--safety-slide", "0.5", "--ray"]]
+    r = in_namespace(python(f"""
+        import ray
+        from armada import cli
+        for argv in {jobs!r}:
+            assert cli.main(argv) == 0, argv
+        ray.shutdown()
+    """), tmp_path)
     assert "generate-tasks (ray)" in r.stderr, "the bar says the chunks run on Ray"
     assert cli.main(gen + ["--out", str(tmp_path / "tasks")]) == 0
     for k in range(3):
@@ -119,30 +125,6 @@ def test_a_killed_worker_loses_no_chunk(tmp_path):
         want = armada.generate_tasks(10, arms=(1, 3), seed=5, threads=1, first=10 * k)
         np.testing.assert_array_equal(got.start, want.start)
         np.testing.assert_array_equal(got.base_poses, want.base_poses)
-
-
-def test_plan_experts_across_a_head_and_a_second_node(tmp_path):
-    assert cli.main(["generate-tasks", "--num", "40", "--chunk", "10", "--seed", "4", "--arms", "2-3",
-                     "--out", str(tmp_path / "tasks")]) == 0
-    nodes = python("""
-        import ray
-        ray.init(address="127.0.0.1:6390", log_to_driver=False)
-        alive = [n for n in ray.nodes() if n["Alive"]]
-        assert len(alive) == 2, alive
-        assert {n["NodeManagerAddress"] for n in alive} == {"127.0.0.1"}, alive
-        print("nodes", len(alive))
-    """)
-    r = in_namespace(" && ".join([
-        "trap 'ray stop --force >/dev/null 2>&1' EXIT",
-        "ray start --head --port=6390 --num-cpus=1 --include-dashboard=false --disable-usage-stats >/dev/null",
-        "ray start --address=127.0.0.1:6390 --num-cpus=1 --disable-usage-stats >/dev/null",
-        nodes,
-        "armada plan-experts --tasks tasks --out ray-experts --chunk 10 --threads 1 --ray 127.0.0.1:6390",
-    ]), tmp_path)
-    assert "nodes 2" in r.stdout
-    assert cli.main(["plan-experts", "--tasks", str(tmp_path / "tasks"), "--out", str(tmp_path / "experts"),
-                     "--chunk", "10", "--threads", "1"]) == 0
-    same_experts(armada.ExpertSet.load(str(tmp_path / "ray-experts")), armada.ExpertSet.load(str(tmp_path / "experts")))
 
 
 # A training run of every phase in seconds, for the rollout workers' tests.
@@ -225,15 +207,33 @@ def test_a_killed_rollout_worker_is_replaced_and_training_goes_on(tmp_path):
     assert state["worker_restarts"] == 1 and len(state["workers"]) == 2
 
 
-def test_training_across_a_head_and_a_second_node(tmp_path):
-    """Two one-CPU nodes and two one-CPU rollout workers: one worker on each node."""
+def test_plan_experts_and_training_across_a_head_and_a_second_node(tmp_path):
+    """One cluster of two one-CPU nodes (``ray start --head`` and a second ``ray start --address``)
+    runs plan-experts, with the local run's demonstrations, and a training run whose two one-CPU
+    rollout workers take one node each."""
+    assert cli.main(["generate-tasks", "--num", "40", "--chunk", "10", "--seed", "4", "--arms", "2-3",
+                     "--out", str(tmp_path / "tasks")]) == 0
     _tiny_config(tmp_path)
+    nodes = python("""
+        import ray
+        ray.init(address="127.0.0.1:6390", log_to_driver=False)
+        alive = [n for n in ray.nodes() if n["Alive"]]
+        assert len(alive) == 2, alive
+        assert {n["NodeManagerAddress"] for n in alive} == {"127.0.0.1"}, alive
+        print("nodes", len(alive))
+    """)
     r = in_namespace(" && ".join([
         "trap 'ray stop --force >/dev/null 2>&1' EXIT",
-        "ray start --head --port=6391 --num-cpus=1 --include-dashboard=false --disable-usage-stats >/dev/null",
-        "ray start --address=127.0.0.1:6391 --num-cpus=1 --disable-usage-stats >/dev/null",
-        "armada train --config tiny.yaml --out run --ray 127.0.0.1:6391 --workers 2 --quiet",
+        "ray start --head --port=6390 --num-cpus=1 --include-dashboard=false --disable-usage-stats >/dev/null",
+        "ray start --address=127.0.0.1:6390 --num-cpus=1 --disable-usage-stats >/dev/null",
+        nodes,
+        "armada plan-experts --tasks tasks --out ray-experts --chunk 10 --threads 1 --ray 127.0.0.1:6390",
+        "armada train --config tiny.yaml --out run --ray 127.0.0.1:6390 --workers 2 --quiet",
     ]), tmp_path)
+    assert "nodes 2" in r.stdout
+    assert cli.main(["plan-experts", "--tasks", str(tmp_path / "tasks"), "--out", str(tmp_path / "experts"),
+                     "--chunk", "10", "--threads", "1"]) == 0
+    same_experts(armada.ExpertSet.load(str(tmp_path / "ray-experts")), armada.ExpertSet.load(str(tmp_path / "experts")))
     assert "60 updates" in r.stdout and "2 rollout worker(s) on 2 Ray node(s)" in r.stdout, r.stdout
     armada.Policy.load(str(tmp_path / "run" / "policy.armadapl"))
 
