@@ -22,6 +22,7 @@ nav:
   - Results:
       - Overview: results/README.md
       - Evaluation report: results/report.md
+      - Planner studies: results/planners.md
       - Workcells (16-64 arms): results/workcells.md
       - Imitation study: results/training/imitation.md
       - SAC study: results/training/sac.md
