@@ -47,38 +47,41 @@ cmake --build "$BUILD/consumer" -j "$JOBS"
 
 echo "== benchmark smoke runs and the docs site ($JOBS at a time; each one's output in $BUILD/smoke/NAME.log)"
 mkdir -p "$BUILD/smoke"
-SMOKES=(  # the longest first
-  "bench_ray"
-  "docs"
-  "run_benchmarks --binary $BUILD/bench/bench_collision"
-  "bench_agreement --binary $BUILD/tests/cpp/armada_tests"
-  "bench_tasks" "bench_task_memory" "bench_planning" "bench_policy" "bench_inference" "bench_safety"
-  "bench_workcell" "bench_sac" "bench_env --binary $BUILD/bench/bench_env" "bench_confirmations"
-  "bench_soak"
-  # The A/B script against itself (a real comparison needs a build of the earlier commit: see its docstring).
-  "bench_hot_path --before $BUILD/bench/bench_env --after $BUILD/bench/bench_env --collision $BUILD/bench/bench_collision"
-)
-smoke() {  # NAME [ARGS...]: one benchmark's smoke run on one thread (or "docs": the docs site, warnings as errors)
+logged() {  # NAME CMD...: runs CMD, its output in $BUILD/smoke/NAME.log, printed if it fails
   local name=$1; shift
-  local cmd=(.venv/bin/python "bench/$name.py" --smoke "$@" --out "$BUILD/smoke/$name.json")
-  if [ "$name" = docs ]; then
-    cmd=(.venv/bin/mkdocs build --strict --quiet --site-dir "$PWD/$BUILD/site")
-  fi
-  if OMP_NUM_THREADS=1 "${cmd[@]}" >"$BUILD/smoke/$name.log" 2>&1; then
+  if "$@" >"$BUILD/smoke/$name.log" 2>&1; then
     echo "   $name: ok"
   else
     echo "   $name: FAILED"; cat "$BUILD/smoke/$name.log"; return 1
   fi
 }
+smoke() {  # NAME [ARGS...]: bench/NAME.py's smoke run, with OpenMP on one thread (two run side by side)
+  local name=$1; shift
+  logged "$name" env OMP_NUM_THREADS=1 .venv/bin/python "bench/$name.py" --smoke "$@" --out "$BUILD/smoke/$name.json"
+}
+docs() {  # the docs site, warnings as errors
+  logged docs .venv/bin/mkdocs build --strict --quiet --site-dir "$PWD/$BUILD/site"
+}
+JOBS_LIST=(  # one command each, the longest first
+  "smoke bench_ray"
+  "docs"
+  "smoke run_benchmarks --binary $BUILD/bench/bench_collision"
+  "smoke bench_agreement --binary $BUILD/tests/cpp/armada_tests"
+  "smoke bench_tasks" "smoke bench_task_memory" "smoke bench_planning" "smoke bench_policy" "smoke bench_inference"
+  "smoke bench_safety" "smoke bench_workcell" "smoke bench_sac" "smoke bench_env --binary $BUILD/bench/bench_env"
+  "smoke bench_confirmations" "smoke bench_soak"
+  # The A/B script against itself (a real comparison needs a build of the earlier commit: see its docstring).
+  "smoke bench_hot_path --before $BUILD/bench/bench_env --after $BUILD/bench/bench_env --collision $BUILD/bench/bench_collision"
+)
 running=0
 failed=0
-for entry in "${SMOKES[@]}"; do
+for entry in "${JOBS_LIST[@]}"; do
   if [ "$running" -ge "$JOBS" ]; then
     wait -n || failed=1
     running=$((running - 1))
   fi
-  # shellcheck disable=SC2086  # each entry is a name and its arguments, split on spaces
-  smoke $entry &
+  # shellcheck disable=SC2086  # each entry is a function and its arguments, split on spaces
+  $entry &
   running=$((running + 1))
 done
 while [ "$running" -gt 0 ]; do
