@@ -12,7 +12,7 @@ from pathlib import Path
 from .train_config import TrainConfig
 
 #: Options a resumed run may change: its budget and the threads it runs on, never what it learns.
-RESUMABLE_CHANGES = ("torch_threads", "env_threads", "time_limit", "total_updates", "checkpoint_every",
+RESUMABLE_CHANGES = ("torch_threads", "env_threads", "time_limit", "total_updates", "total_env_steps", "checkpoint_every",
                      "keep_checkpoints", "checkpoint_demonstrations")
 
 #: The files of a run that a fresh machine needs to continue it (the rest is rebuilt): paths

@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _core
 from .baselines import Homing
-from .envs import VecEnv, load_env_config
+from .envs import VecEnv
 
 #: Times in a row one worker may be replaced before the run gives up on it.
 MAX_REPLACEMENTS = 3
@@ -82,9 +82,9 @@ class RolloutWorker:
         c = config if isinstance(config, TrainConfig) else TrainConfig.from_dict(dict(config))
         self.config = c
         self.index = int(index)
-        self.env = env if env is not None else VecEnv(num_envs=c.num_envs, config=c.env, arms=tuple(c.arms),
+        self.env = env if env is not None else VecEnv(num_envs=c.num_envs, config=c.env_config(), arms=tuple(c.arms),
                                                       mode=c.mode, max_arms=int(c.arms[1]), threads=c.env_threads)
-        self.expert_config = load_env_config(c.env)
+        self.expert_config = c.env_config()
         self.rng = np.random.default_rng(c.seed if self.index == 0 else [c.seed, self.index])
         self.pending_failures: list = []
         self.pending_visited: list = []

@@ -143,7 +143,7 @@ class Trainer:
         self.sac = _learn.Sac(c.sac_options())
         self.buffers = RunBuffers(c)
         self.replay, self.demos = self.buffers.replay, self.buffers.demos
-        self.env = VecEnv(num_envs=c.num_envs, config=c.env, arms=tuple(c.arms), mode=c.mode,
+        self.env = VecEnv(num_envs=c.num_envs, config=c.env_config(), arms=tuple(c.arms), mode=c.mode,
                           max_arms=int(c.arms[1]), threads=c.env_threads)
         self.state = _fresh_state()
         self.timer = Profile(self.state)
@@ -249,8 +249,12 @@ class Trainer:
             self.policy = _core.Policy.from_arrays(self._arrays)
 
     def _out_of_time(self, t0: float) -> bool:
-        """True past time_limit, or once a stop was asked for (SIGINT / SIGTERM, see run)."""
+        """True past time_limit or total_env_steps, or once a stop was asked for (SIGINT / SIGTERM,
+        see run)."""
         if self._stop.requested:
+            return True
+        steps = self.config.total_env_steps
+        if steps and self.state["env_steps"] >= steps:
             return True
         limit = self.config.time_limit
         return bool(limit) and self.state["wall_time"] + time.perf_counter() - t0 >= limit

@@ -44,6 +44,46 @@ def _legacy_planner(data: dict) -> dict:
     return data
 
 
+def _env_with(config, changes: dict):
+    """The env config ``config`` (a preset name or YAML path) with the fields of ``changes`` set:
+    ValueError naming a field it does not have or a value it refuses."""
+    from .envs import load_env_config
+    if not changes:
+        return load_env_config(config)
+    import yaml
+    from ._core import EnvConfig
+    base = yaml.safe_load(load_env_config(config).to_yaml()) or {}
+    unknown = sorted(set(changes) - (set(base) - {"curriculum"}))
+    if unknown:
+        raise ValueError(f"env_set: unknown env config fields {unknown}; expected some of "
+                         f"{sorted(set(base) - {'curriculum'})}")
+    try:
+        return EnvConfig.from_yaml_string(yaml.safe_dump({**base, **changes}))
+    except ValueError as e:
+        raise ValueError(f"env_set: {e}") from None
+
+
+def _with_base(data: dict, path: Path, seen: list) -> dict:
+    """A preset's options on top of those of the preset its ``base`` key names (a preset name in
+    configs/train/ or a path relative to the file; bases may have bases). ValueError for a cycle."""
+    import yaml
+    if "base" not in data:
+        return data
+    data = dict(data)
+    name = str(data.pop("base"))
+    base = Path(name) if Path(name).suffix else config_dir() / "train" / f"{name}.yaml"
+    if base.suffix and not base.is_absolute() and not base.exists():
+        base = path.parent / base
+    if not base.exists():
+        raise FileNotFoundError(f"{path}: expected base to name a training preset or file, got {name!r}")
+    if base.resolve() in seen:
+        raise ValueError(f"{path}: the bases form a cycle through {base}")
+    parent = yaml.safe_load(base.read_text()) or {}
+    if not isinstance(parent, dict):
+        raise ValueError(f"{base}: expected a mapping of options")
+    return {**_with_base(parent, base, [*seen, base.resolve()]), **data}
+
+
 @dataclass
 class TrainConfig:
     """Options of :func:`train` (the defaults are the ``paper`` preset, configs/train/paper.yaml)."""
@@ -52,6 +92,10 @@ class TrainConfig:
     env: str = "curriculum"
     """Env config: a preset name in configs/env/ or a YAML path (the curriculum preset tightens the
     tolerances as the policy succeeds)."""
+    env_set: dict = field(default_factory=dict)
+    """EnvConfig fields set on top of both ``env`` and ``eval_config`` (names and values as in an
+    env YAML, e.g. ``{team_reward: 0.0}``): the ablations' rewards and observation
+    (``paper-selfish``, ``paper-individualistic``). Empty: the presets as they are."""
     arms: list = field(default_factory=lambda: [1, 4])
     """Arm counts of the training tasks, [min, max] (sampled online)."""
     mode: str = "static"
@@ -171,6 +215,9 @@ class TrainConfig:
     # -- budget and bookkeeping ----------------------------------------------------------------
     total_updates: int = 190_000
     """SAC updates to run (the warm-start steps are not counted)."""
+    total_env_steps: int = 0
+    """Env steps of SAC's rollouts after which the run ends, like total_updates (0: no limit):
+    with time_limit, the same budget for runs that differ in cost per update (Table 2's rows)."""
     time_limit: float = 0.0
     """Wall-clock seconds of training, summed over resumes (0: no limit)."""
     log_every: int = 10
@@ -204,7 +251,7 @@ class TrainConfig:
         data = yaml.safe_load(p.read_text()) or {}
         if not isinstance(data, dict):
             raise ValueError(f"{p}: expected a mapping of options")
-        return cls.from_dict(data)
+        return cls.from_dict(_with_base(data, p, [p.resolve()]))
 
     @classmethod
     def from_dict(cls, data: dict) -> "TrainConfig":
@@ -263,7 +310,7 @@ class TrainConfig:
                 raise ValueError(f"expected {name} >= 1, got {getattr(self, name)}")
         for name in ("warmup", "updates_per_round", "demo_buffer", "prefill_demonstrations", "bc_updates",
                      "bc_dagger_rounds", "bc_dagger_updates", "critic_warmup_updates", "total_updates", "eval_every",
-                     "eval_tasks"):
+                     "eval_tasks", "total_env_steps"):
             if int(getattr(self, name)) < 0:
                 raise ValueError(f"expected {name} >= 0, got {getattr(self, name)}")
         if self.expert_from not in ("start", "visited", "both"):
@@ -278,6 +325,10 @@ class TrainConfig:
             raise ValueError(f"expected expert_attempts >= 1, got {self.expert_attempts}")
         if not (math.isfinite(self.expert_clearance) and self.expert_clearance >= 0):
             raise ValueError(f"expected expert_clearance >= 0 m, got {self.expert_clearance}")
+        if not isinstance(self.env_set, dict):
+            raise ValueError(f"expected env_set to be a mapping of env config fields, got {self.env_set!r}")
+        if self.env_set:
+            self.env_config()  # unknown fields and values out of range raise here
         if not isinstance(self.planner, PlannerSpec):
             raise ValueError(f"expected planner to be a PlannerSpec, got {type(self.planner).__name__}")
         if self.bc_lr < 0:
@@ -313,6 +364,14 @@ class TrainConfig:
             raise ValueError(f"unknown input features {unknown}; expected some of {INPUT_FEATURES}")
         if self.alpha < 0 or self.bc_weight < 0 or self.time_limit < 0:
             raise ValueError("expected alpha, bc_weight and time_limit >= 0")
+
+    def env_config(self):
+        """The training env's config: ``env`` with ``env_set`` on top (an armada.EnvConfig)."""
+        return _env_with(self.env, self.env_set)
+
+    def eval_env_config(self):
+        """The evaluations' env config: ``eval_config`` with ``env_set`` on top."""
+        return _env_with(self.eval_config, self.env_set)
 
     def sac_options(self):
         """The learner's options (armada._learn.SacOptions)."""

@@ -34,7 +34,7 @@ class HeldOut:
         if self.safety is None:
             self.safety = c.planner.safety_filter()
         planner = c.planner.build(policy, seed=EVAL_SEED, safety_filter=self.safety)
-        result = run_episodes(planner, self.tasks, config=c.eval_config, num_envs=min(32, c.eval_tasks),
+        result = run_episodes(planner, self.tasks, config=c.eval_env_config(), num_envs=min(32, c.eval_tasks),
                               threads=c.env_threads)
         out = {"eval_success": float(result["success"].mean()), "eval_collision": float(result["collided"].mean())}
         for n, rate in result["success_by_arms"].items():

@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from .envs import load_env_config
 
 # Keys of the TaskSamplerSource reserved for the warm-start demonstrations (the envs draw theirs
 # from seeded 64-bit streams; these keys sit apart from the evaluation's generate_tasks seed).
@@ -26,7 +25,7 @@ class ExpertFeed:
         self.config = config
         self.env = env
         self.state = state
-        self.expert_config = load_env_config(config.env)
+        self.expert_config = config.env_config()
 
     def _count(self, tasks: int, planned: int, stored: int) -> None:
         self.state["expert_tasks"] += int(tasks)
@@ -65,7 +64,7 @@ class ExpertFeed:
         """The env config of the warm start's rollouts and demonstrations: the training env's
         rewards (what the critics learn from) at the evaluation's tolerances, without the
         curriculum."""
-        final, judged = load_env_config(self.config.env), load_env_config(self.config.eval_config)
+        final, judged = self.config.env_config(), self.config.eval_env_config()
         final.position_tolerance, final.orientation_tolerance = judged.position_tolerance, judged.orientation_tolerance
         curriculum = final.curriculum
         curriculum.enabled = False
@@ -95,7 +94,7 @@ class ExpertFeed:
         curriculum's loose first levels they would stop 10 cm short). ``bar``: a progress bar
         updated per task."""
         c = self.config
-        final = load_env_config(c.eval_config)
+        final = c.eval_env_config()
         tolerances = (final.position_tolerance, final.orientation_tolerance)
         for start in range(0, c.prefill_demonstrations, 500):
             n = min(500, c.prefill_demonstrations - start)
