@@ -78,7 +78,7 @@ void init_env_config(py::module_& m) {
       .def_readwrite("orientation_tolerance", &EnvConfig::orientation_tolerance,
                      "Reach tolerance on orientation (rad).")
       .def_readwrite("observation_radius", &EnvConfig::observation_radius,
-                     "Arms within this base distance are observed (m).")
+                     "Arms within this base distance are observed (m); 0: each arm observes itself alone.")
       .def_readwrite("collision_backend", &EnvConfig::collision_backend, "native, fcl or bullet.")
       .def_readwrite("curriculum", &EnvConfig::curriculum, "The tolerance curriculum (training).")
       .def("__repr__", [](const EnvConfig& c) { return "EnvConfig:\n" + c.to_yaml(); });

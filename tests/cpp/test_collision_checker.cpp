@@ -300,37 +300,67 @@ TEST(CollisionChecker, NativeMotionCheckAgreesWithCheckingEverySample) {
   EXPECT_GT(free, 30);
 }
 
+// n arms 0.8 m apart along x, alternately 0.3 m off the line and turned 0.7 rad more each.
+Team zigzag_team(int n) {
+  std::vector<Pose> poses;
+  for (int i = 0; i < n; ++i) poses.push_back(at(0.8 * i, 0.3 * (i % 2), 0.7 * i));
+  return Team(poses);
+}
+
+// `count` configurations of n arms (in_collision_batch's layout): home plus U(-scale, scale) rad.
+std::vector<double> random_batch(int n, size_t count, double scale, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-scale, scale);
+  std::vector<double> Q(count * n * kDof);
+  for (size_t b = 0; b < count; ++b) {
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < kDof; ++j) Q[(b * n + i) * kDof + j] = ArmModel::ur5().home()[j] + u(rng);
+    }
+  }
+  return Q;
+}
+
 TEST(CollisionChecker, BatchedVerdictsAreThoseOfOneByOne) {
   // in_collision_batch fills the native backend's lanes with several configurations of a small
   // team; every verdict must be in_collision's, for every team size, batch length (partial
-  // last batches included) and backend.
+  // last batches included) and backend. in_collision_batch_with_pose (an env's substeps in one
+  // query) gives in_collision_with_pose's verdicts and poses, bit for bit from 2 arms on (a lone
+  // arm's own query uses the scalar kinematics: its poses agree to rounding).
   std::mt19937_64 rng(33);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const int ee = ArmModel::ur5().end_effector();
   for (const std::string backend : {"native", "capsules", "exact"}) {
     int colliding = 0, free = 0;
     for (int n : {1, 2, 3, 4, 5}) {
-      std::vector<Pose> poses;
-      for (int i = 0; i < n; ++i) poses.push_back(at(0.8 * i, 0.3 * (i % 2), 0.7 * i));
-      const Team team(poses);
+      const Team team = zigzag_team(n);
       auto batched = make_collision_checker(team, backend);
       auto single = make_collision_checker(team, backend);
+      EXPECT_EQ(batched->batch_width(), backend == std::string("exact") || n > 4 ? 1 : 8 / n) << backend << ", " << n;
       for (size_t count : {size_t{0}, size_t{1}, size_t{7}, size_t{40}}) {
-        std::vector<double> Q(count * n * kDof);
-        for (size_t b = 0; b < count; ++b) {
-          for (int i = 0; i < n; ++i) {
-            for (int j = 0; j < kDof; ++j) Q[(b * n + i) * kDof + j] = ArmModel::ur5().home()[j] + 1.2 * u(rng);
-          }
-        }
-        std::unique_ptr<bool[]> out(new bool[count + 1]);
-        out[count] = true;  // past the end: must stay untouched
-        const long long before = batched->checks();
+        const std::vector<double> Q = random_batch(n, count, 1.2, rng);
+        std::unique_ptr<bool[]> out(new bool[count + 1]), with_pose(new bool[count + 1]);
+        out[count] = with_pose[count] = true;  // past the end: must stay untouched
+        long long before = batched->checks();
         batched->in_collision_batch(Q.data(), count, out.get());
         EXPECT_EQ(batched->checks() - before, static_cast<long long>(count));
-        EXPECT_TRUE(out[count]);
+        before = batched->checks();
+        std::vector<Transform> got, expected_poses;
+        batched->in_collision_batch_with_pose(Q.data(), count, ee, with_pose.get(), got);
+        EXPECT_EQ(batched->checks() - before, static_cast<long long>(count));
+        EXPECT_TRUE(out[count] && with_pose[count]);
+        ASSERT_EQ(got.size(), count * n);
         for (size_t b = 0; b < count; ++b) {
           const TeamConfiguration q = Eigen::Map<const TeamConfiguration>(Q.data() + b * n * kDof, n, kDof);
           const bool expected = single->in_collision(q);
           EXPECT_EQ(out[b], expected) << backend << ", " << n << " arms, configuration " << b << " of " << count;
+          EXPECT_EQ(single->in_collision_with_pose(q, ee, expected_poses), expected);
+          EXPECT_EQ(with_pose[b], expected) << backend << ", " << n << " arms, configuration " << b << " of " << count;
+          for (int i = 0; i < n; ++i) {
+            const Transform& g = got[b * n + i];
+            if (n > 1) {
+              EXPECT_TRUE(g.t == expected_poses[i].t && g.R == expected_poses[i].R) << backend << ", " << n << " arms";
+            } else {
+              EXPECT_LT((g.t - expected_poses[i].t).norm() + (g.R - expected_poses[i].R).norm(), 1e-12);
+            }
+          }
           (expected ? colliding : free) += 1;
         }
       }
@@ -338,6 +368,12 @@ TEST(CollisionChecker, BatchedVerdictsAreThoseOfOneByOne) {
     EXPECT_GT(colliding, 20) << backend;
     EXPECT_GT(free, 20) << backend;
   }
+  // A frame outside the model is refused.
+  auto checker = make_collision_checker(zigzag_team(2), "native");
+  std::vector<double> Q(2 * kDof, 0.0);
+  bool out[1];
+  std::vector<Transform> poses;
+  EXPECT_THROW(checker->in_collision_batch_with_pose(Q.data(), 1, 99, out, poses), std::invalid_argument);
 }
 
 TEST(CollisionChecker, MovingArmVerdictsAreColliding_armsVerdictsForTheLastArm) {

@@ -60,6 +60,8 @@ TEST(EnvConfig, BadInputIsRejectedWithTheKeyNamed) {
   EXPECT_NE(message("kp: fast").find("kp"), std::string::npos);
   EXPECT_NE(message("kp: 2").find("kp"), std::string::npos);
   EXPECT_NE(message("substeps: 0").find("substeps"), std::string::npos);
+  EXPECT_NE(message("observation_radius: -0.5").find("observation_radius"), std::string::npos);
+  EXPECT_EQ(message("observation_radius: 0"), "no error");  // each arm observes itself alone
   EXPECT_NE(message("collision_backend: ode").find("collision_backend"), std::string::npos);
   EXPECT_NE(message("curriculum: {enabled: true}").find("levels"), std::string::npos);
   EXPECT_NE(message("curriculum: {levels: [[0.1]]}").find("level"), std::string::npos);

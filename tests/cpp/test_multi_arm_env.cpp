@@ -3,8 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 #include <stdexcept>
 
+#include "armada/task/task_sampler.hpp"
 #include "env_test_util.hpp"
 
 using namespace armada;
@@ -205,6 +207,15 @@ TEST(MultiArmEnv, NeighboursAreSortedByDecreasingDistanceAndLimitedToTheRadius) 
   EXPECT_EQ(d.neighbours[0 * d.capacity + 2], 0);
   EXPECT_EQ(d.sequence_length[3], 1);
   EXPECT_EQ(d.neighbours[3 * d.capacity + 0], 3);
+  // Radius 0 (Table 2's individualistic ablation): every arm observes itself alone.
+  EnvConfig alone;
+  alone.observation_radius = 0;
+  MultiArmEnv solo(alone);
+  solo.reset(make_task({base_at(0, 0), base_at(0.7, 0), base_at(0, 1.5)}, at_home(3), at_home(3)));
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(solo.data().sequence_length[i], 1);
+    EXPECT_EQ(solo.data().neighbours[i * solo.data().capacity], i);
+  }
 }
 
 TEST(MultiArmEnv, DynamicTargetsMoveAtTheTaskSpeedAndStopAtTheEnd) {
@@ -245,4 +256,110 @@ TEST(MultiArmEnv, BadTasksAreRejected) {
   EnvConfig bad;
   bad.kp = -1;
   EXPECT_THROW(MultiArmEnv{bad}, std::invalid_argument);
+}
+
+namespace {
+// The env's checker one configuration per query (batch_width 1): the env then judges substep by
+// substep, as before it checked the substeps of a step together.
+class OneAtATime final : public CollisionChecker {
+ public:
+  explicit OneAtATime(std::unique_ptr<CollisionChecker> inner) : CollisionChecker(inner->team()), inner_(std::move(inner)) {}
+  bool in_collision(const TeamConfiguration& Q) override { return inner_->in_collision(Q); }
+  bool in_collision_with_pose(const TeamConfiguration& Q, int frame, std::vector<Transform>& poses) override {
+    return inner_->in_collision_with_pose(Q, frame, poses);
+  }
+  bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) override {
+    return inner_->colliding_arms(Q, colliding);
+  }
+  double min_distance(const TeamConfiguration& Q) override { return inner_->min_distance(Q); }
+  double arm_distance(const TeamConfiguration& Q) override { return inner_->arm_distance(Q); }
+  const char* backend() const override { return inner_->backend(); }
+
+ private:
+  std::unique_ptr<CollisionChecker> inner_;
+};
+
+// Arm i's observation with env_observe's cache forgotten: every field computed afresh.
+std::vector<float> fresh_observation(const EnvModel& model, const EnvData& d) {
+  d.observation_cache.episode = -1;
+  std::vector<float> out(static_cast<size_t>(d.num_arms) * d.num_arms * obs::kElementSize);
+  std::vector<std::int32_t> lengths(d.num_arms);
+  env_observe(model, d, out.data(), d.num_arms, lengths.data());
+  return out;
+}
+}  // namespace
+
+// The substeps of a step are checked together where the checker has SIMD lanes to spare (teams
+// of up to 4 arms), and observations reuse the previous step's fields: neither changes a bit of
+// what the env computes. Two envs step the same tasks and actions, one checking a
+// configuration per query and observing afresh; every field agrees exactly, at every step,
+// with small and large actions (collisions and reaching both occur), static and moving targets.
+TEST(MultiArmEnv, BatchedSubstepsAndCachedObservationsChangeNothing) {
+  const ArmModel& arm = ArmModel::ur5();
+  EnvConfig config;
+  config.position_tolerance = 0.05;  // reaching happens within a random walk's episodes too
+  const EnvModel model(config, arm);
+  std::mt19937_64 rng(11);
+  int steps = 0, collisions = 0, successes = 0;
+  for (int arms : {1, 2, 3, 4, 6}) {
+    for (bool dynamic : {false, true}) {
+      const std::vector<Task> tasks = sample_tasks(arm, 0, 6, arms, arms, dynamic, 90 + arms, 1);
+      for (size_t t = 0; t < tasks.size(); ++t) {
+        const double scale = t % 2 ? 1.0 : 0.05;
+        std::uniform_real_distribution<double> u(-scale, scale);
+        EnvData batched, reference;
+        env_reset(model, batched, tasks[t]);
+        env_reset(model, reference, tasks[t]);
+        reference.checker = std::make_unique<OneAtATime>(make_collision_checker(*reference.team, "native"));
+        std::vector<float> obs(static_cast<size_t>(arms) * arms * obs::kElementSize);
+        std::vector<std::int32_t> lengths(arms);
+        for (int step = 0; step < 120 && !batched.done; ++step) {
+          // A goal-directed step now and then, so that arms reach their targets.
+          std::vector<double> a(static_cast<size_t>(arms) * kDof);
+          for (int i = 0; i < arms; ++i) {
+            for (int k = 0; k < kDof; ++k) {
+              a[i * kDof + k] = step % 3 == 0 ? (tasks[t].goal(i, k) - batched.q(i, k)) : u(rng);
+            }
+          }
+          const StepOutcome x = env_step(model, batched, a.data());
+          const StepOutcome y = env_step(model, reference, a.data());
+          ++steps;
+          collisions += x.collided;
+          successes += x.success;
+          ASSERT_EQ(x.terminated, y.terminated);
+          ASSERT_EQ(x.truncated, y.truncated);
+          ASSERT_EQ(x.collided, y.collided);
+          ASSERT_EQ(x.success, y.success);
+          ASSERT_TRUE(batched.q == reference.q) << arms << " arms, task " << t << ", step " << step;
+          ASSERT_EQ(batched.reward, reference.reward);
+          ASSERT_EQ(batched.collided, reference.collided);
+          ASSERT_EQ(batched.reached, reference.reached);
+          if (arms > 1) {
+            ASSERT_EQ(batched.position_error, reference.position_error);
+            ASSERT_EQ(batched.orientation_error, reference.orientation_error);
+          } else {
+            // A lone arm's query takes its kinematics from forward_kinematics, a batch of its
+            // substeps from the vector code (TeamKinematics::compute_block): the end effector's
+            // pose may differ in its last bits.
+            ASSERT_NEAR(batched.position_error[0], reference.position_error[0], 1e-12);
+            ASSERT_NEAR(batched.orientation_error[0], reference.orientation_error[0], 1e-12);
+          }
+          for (int i = 0; i < arms; ++i) {
+            ASSERT_EQ(batched.reached[i] != 0, batched.position_error[i] < batched.position_tolerance &&
+                                                   batched.orientation_error[i] < batched.orientation_tolerance);
+          }
+          env_observe(model, batched, obs.data(), arms, lengths.data());
+          ASSERT_EQ(obs, fresh_observation(model, reference)) << arms << " arms, task " << t << ", step " << step;
+          // A second call in the same step gives the same observation (from the cache).
+          std::vector<float> again(obs.size());
+          env_observe(model, batched, again.data(), arms, lengths.data());
+          ASSERT_EQ(obs, again);
+        }
+      }
+    }
+  }
+  // Both regimes occurred.
+  EXPECT_GT(collisions, 5);
+  EXPECT_GT(successes, 2);
+  EXPECT_GT(steps, 1000);
 }

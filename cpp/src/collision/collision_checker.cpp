@@ -121,6 +121,20 @@ void CollisionChecker::moving_arm_collisions(const TeamConfiguration& Q, const d
   }
 }
 
+void CollisionChecker::in_collision_batch_with_pose(const double* Q, std::size_t count, int frame, bool* out,
+                                                   std::vector<Transform>& poses) {
+  detail::check_pose_frame(team_.model(), frame);
+  const int n = team_.size();
+  TeamConfiguration q(n, kDof);
+  std::vector<Transform> one;
+  poses.resize(count * static_cast<std::size_t>(n));
+  for (std::size_t b = 0; b < count; ++b) {
+    q = Eigen::Map<const TeamConfiguration>(Q + b * static_cast<std::size_t>(n) * kDof, n, kDof);
+    out[b] = in_collision_with_pose(q, frame, one);
+    std::copy(one.begin(), one.end(), poses.begin() + static_cast<std::ptrdiff_t>(b * n));
+  }
+}
+
 bool CollisionChecker::in_collision_with_pose(const TeamConfiguration& Q, int frame, std::vector<Transform>& poses) {
   const ArmModel& model = team_.model();
   detail::check_pose_frame(model, frame);

@@ -97,7 +97,6 @@ class NativeChecker final : public CollisionChecker {
                   pairs.end());
     }
     self_axis_.assign(n * F * F, none);
-    cross_axis_.assign(caps_.arm_pairs.size() * F * F, none);
     if (C > kMaxCapsules) {
       throw std::invalid_argument("the native collision backend supports at most 64 capsules per arm, the model has " +
                                   std::to_string(C));
@@ -139,14 +138,6 @@ class NativeChecker final : public CollisionChecker {
     loaded_.assign(n, 0);
     arm_lo_.assign(n, Vec3::Zero());
     arm_hi_.assign(n, Vec3::Zero());
-    for (int arm = 0; arm < n; ++arm) {
-      for (auto [a, b] : caps_.self_pairs) self_pairs_.add(offset(arm, a), offset(arm, b), a, b, radius_);
-    }
-    for (auto [p, q] : caps_.arm_pairs) {
-      for (int a = 0; a < C; ++a) {
-        for (int b = 0; b < C; ++b) cross_pairs_.add(offset(p, a), offset(q, b), a, b, radius_);
-      }
-    }
   }
 
   const char* backend() const override { return confirm_ ? "native" : "capsules"; }
@@ -185,6 +176,32 @@ class NativeChecker final : public CollisionChecker {
   void in_collision_batch(const double* Q, size_t count, bool* out) override {
     const int n = team_.size(), copies = W / n;
     if (copies < 2 || count < 2) return CollisionChecker::in_collision_batch(Q, count, out);
+    batch_copies(Q, count, [&](size_t b, int) { out[b] = batch_flags_[b % copies] != 0; });
+  }
+
+  // As in_collision_batch, with the poses of frame `frame` that in_collision_with_pose gives:
+  // both take them from arm_frames after the query's kinematics (each SIMD lane computes its
+  // arm alone, so a configuration's frames do not depend on the lane it is in).
+  void in_collision_batch_with_pose(const double* Q, size_t count, int frame, bool* out,
+                                    std::vector<Transform>& poses) override {
+    check_pose_frame(team_.model(), frame);
+    const int n = team_.size(), copies = W / n;
+    if (copies < 2 || count < 2 || frame >= team_.model().collision_frame_count()) {
+      return CollisionChecker::in_collision_batch_with_pose(Q, count, frame, out, poses);
+    }
+    poses.resize(count * static_cast<size_t>(n));
+    batch_copies(Q, count, [&](size_t b, int c) {
+      out[b] = batch_flags_[c] != 0;
+      for (int arm = 0; arm < n; ++arm) poses[b * n + arm] = batch_->arm_frames(c * n + arm).frames[frame];
+    });
+  }
+
+  // The configurations of a batch (in_collision_batch's layout) W / n at a time through the
+  // checker over copies of the team: after each query, take(b, c) for every configuration b it
+  // held (copy c; batch_flags_[c] its verdict).
+  template <typename Take>
+  void batch_copies(const double* Q, size_t count, Take&& take) {
+    const int n = team_.size(), copies = W / n;
     make_batch(copies);
     const size_t stride = static_cast<size_t>(n) * kDof;
     for (size_t first = 0; first < count; first += copies) {
@@ -198,13 +215,15 @@ class NativeChecker final : public CollisionChecker {
       const long long exact_before = batch_->exact_queries();
       const long long gjk_before = batch_->gjk_queries();
       batch_->copy_verdicts(batch_q_, n, batch_flags_);
-      for (size_t c = 0; c < used; ++c) out[first + c] = batch_flags_[c] != 0;
+      for (size_t c = 0; c < used; ++c) take(first + c, static_cast<int>(c));
       // The exact-stage counters count the copy checker's queries (one per batch of
       // configurations that needed the stage), as in motion_in_collision.
       exact_queries_ += batch_->exact_queries() - exact_before;
       gjk_queries_ += batch_->gjk_queries() - gjk_before;
     }
   }
+
+  int batch_width() const override { return std::max(1, W / team_.size()); }
 
   // The samples of the moving (last) arm, several per query of a checker over the other arms
   // and copies of the moving one (arm pairs only between a copy and another arm): the other
@@ -309,6 +328,7 @@ class NativeChecker final : public CollisionChecker {
     if (confirm_) return exact_min_distance(arms_only);
     double best = std::numeric_limits<double>::infinity();
     const int C = caps_.per_arm;
+    make_pair_lists();
     if (!arms_only) {
       for (int arm = 0; arm < team_.size(); ++arm) {
         for (int g : caps_.ground_capsules) best = std::min(best, ground_gap(arm, g));
@@ -327,6 +347,23 @@ class NativeChecker final : public CollisionChecker {
       best = std::min(best, pairs_min_distance(cross_pairs_, a * block, block));
     }
     return best;
+  }
+
+  // The capsule pair lists of the capsule model's distance queries, made on first use (an env
+  // or a planner that only asks for verdicts never needs them, and a team's checker is made
+  // per episode).
+  void make_pair_lists() {
+    if (pair_lists_made_) return;
+    pair_lists_made_ = true;
+    const int C = caps_.per_arm;
+    for (int arm = 0; arm < team_.size(); ++arm) {
+      for (auto [a, b] : caps_.self_pairs) self_pairs_.add(offset(arm, a), offset(arm, b), a, b, radius_);
+    }
+    for (auto [p, q] : caps_.arm_pairs) {
+      for (int a = 0; a < C; ++a) {
+        for (int b = 0; b < C; ++b) cross_pairs_.add(offset(p, a), offset(q, b), a, b, radius_);
+      }
+    }
   }
 
   // The checker over `copies` copies of this team (arm pairs only within a copy) that
@@ -428,8 +465,13 @@ class NativeChecker final : public CollisionChecker {
     if (cross_stamp_[key] != cross_now_) {
       note_exact();
       bool searched;
+      const size_t block = static_cast<size_t>(frame_count_) * frame_count_;
+      if (cross_axis_.size() < (pair + 1) * block) {
+        // Kept axes of the arm pairs up to this one, made on first use (NaN: none yet).
+        cross_axis_.resize((pair + 1) * block, Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
+      }
       cross_result_[key] = touch(convex(fa), arm_frames(p).frames[fa], convex(fb), arm_frames(q).frames[fb],
-                                 cross_axis_[pair * frame_count_ * frame_count_ + key], searched);
+                                 cross_axis_[pair * block + key], searched);
       if (searched) note_gjk();
       cross_stamp_[key] = cross_now_;
     }
@@ -868,7 +910,8 @@ class NativeChecker final : public CollisionChecker {
   int suffix_from_ = 0;  // the smallest suffix start any row uses (C: none)
   std::vector<char> loaded_;        // whether an arm's float copies are current
   int blocks_ = 0;
-  PairList self_pairs_, cross_pairs_;
+  PairList self_pairs_, cross_pairs_;  // see make_pair_lists
+  bool pair_lists_made_ = false;
   std::unique_ptr<NativeChecker> batch_;  // copies of the team for batched queries, made on first use
   std::unique_ptr<NativeChecker> sweep_;  // the other arms and copies of the last, made on first use
   int sweep_copies_ = 0;

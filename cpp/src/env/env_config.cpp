@@ -138,7 +138,7 @@ void EnvConfig::validate() const {
   if (!finite(collision_penalty) || !finite(reach_reward) || !finite(team_reward)) fail("expected finite rewards");
   if (!positive(position_tolerance)) fail("expected position_tolerance > 0");
   if (!positive(orientation_tolerance)) fail("expected orientation_tolerance > 0");
-  if (!positive(observation_radius)) fail("expected observation_radius > 0");
+  if (!(finite(observation_radius) && observation_radius >= 0)) fail("expected observation_radius >= 0");
   {
     const auto names = available_collision_backends();
     if (std::find(names.begin(), names.end(), collision_backend) == names.end()) {

@@ -10,12 +10,32 @@ namespace armada {
 
 namespace {
 
-// Angle 2 acos|<qa, qb>| between two rotations, from the trace of Ra^T Rb: |<qa, qb>|^2 =
-// (1 + trace) / 4. No quaternion conversion, so it is cheap enough for every substep.
-double orientation_error(const Mat3& a, const Mat3& b) {
+// |<qa, qb>| between two rotations, from the trace of Ra^T Rb: |<qa, qb>|^2 = (1 + trace) / 4.
+// The angle between them is 2 acos of it (orientation_error).
+double orientation_cos(const Mat3& a, const Mat3& b) {
   const double trace = a.cwiseProduct(b).sum();
-  const double c = std::sqrt(std::clamp((1.0 + trace) * 0.25, 0.0, 1.0));
-  return 2.0 * std::acos(c);
+  return std::sqrt(std::clamp((1.0 + trace) * 0.25, 0.0, 1.0));
+}
+double orientation_error(double cos_half) { return 2.0 * std::acos(cos_half); }
+
+// Whether orientation_error(c) < the tolerance in force, mostly without the arc cosine: acos
+// falls with a slope of at least 1, so a c above cos(tolerance / 2) by 1e-9 is within it (its
+// half angle is 1e-9 rad or more below half the tolerance, far beyond any rounding), one below
+// by as much is not, and only those between get the exact test.
+bool orientation_within(EnvData& d, double c) {
+  if (d.cos_half_tolerance_of != d.orientation_tolerance) {
+    d.cos_half_tolerance = std::cos(0.5 * d.orientation_tolerance);
+    d.cos_half_tolerance_of = d.orientation_tolerance;
+  }
+  constexpr double kMargin = 1e-9;
+  if (c > d.cos_half_tolerance + kMargin) return true;
+  if (c < d.cos_half_tolerance - kMargin) return false;
+  return orientation_error(c) < d.orientation_tolerance;
+}
+
+// The orientation errors of the latest judged substep, from the cosines judge kept.
+void finish_errors(EnvData& d) {
+  for (int i = 0; i < d.num_arms; ++i) d.orientation_error[i] = orientation_error(d.orientation_cos[i]);
 }
 
 // Writes a pose of a world transform T expressed in the frame whose inverse is `inv`.
@@ -84,22 +104,27 @@ void update_dynamic_targets(const EnvModel& model, EnvData& d) {
   }
 }
 
-// Collision and reach of every arm at configuration d.q: fills the per-arm flags and errors
-// and returns (any collision, all within tolerance).
-std::pair<bool, bool> evaluate(const EnvModel& model, EnvData& d) {
-  // One kinematics per arm serves both: the checker's query leaves the end effectors' poses.
-  const bool hit = d.checker->in_collision_with_pose(d.q, model.arm->end_effector(), d.ee_now);
+// Collision and reach of every arm at configuration d.q, given the checker's verdict `hit` on
+// it and the end effectors' poses in d.ee_now: fills the per-arm flags and errors and returns
+// (any collision, all within tolerance).
+std::pair<bool, bool> judge(EnvData& d, bool hit) {
   if (hit) d.checker->colliding_arms(d.q, d.collided);
   else std::fill(d.collided.begin(), d.collided.begin() + d.num_arms, 0);
   bool all = true;
   for (int i = 0; i < d.num_arms; ++i) {
     const Transform& ee = d.ee_now[i];
     d.position_error[i] = (ee.t - d.target[i].t).norm();
-    d.orientation_error[i] = orientation_error(ee.R, d.target[i].R);
-    d.reached[i] = d.position_error[i] < d.position_tolerance && d.orientation_error[i] < d.orientation_tolerance;
+    d.orientation_cos[i] = orientation_cos(ee.R, d.target[i].R);
+    // The orientation errors themselves are computed once the step is judged (finish_errors).
+    d.reached[i] = d.position_error[i] < d.position_tolerance && orientation_within(d, d.orientation_cos[i]);
     all = all && d.reached[i];
   }
   return {hit, all};
+}
+
+// judge at configuration d.q, after one query for the verdict and the end effectors' poses.
+std::pair<bool, bool> evaluate(const EnvModel& model, EnvData& d) {
+  return judge(d, d.checker->in_collision_with_pose(d.q, model.arm->end_effector(), d.ee_now));
 }
 
 }  // namespace
@@ -130,6 +155,7 @@ void env_reset(const EnvModel& model, EnvData& d, const Task& task) {
   }
 
   d.task = task;
+  ++d.episode;
   d.team = std::make_unique<Team>(arm, task.base_poses);
   if (d.checker) {
     d.past_checks += d.checker->checks(), d.past_exact_queries += d.checker->exact_queries();
@@ -152,6 +178,7 @@ void env_reset(const EnvModel& model, EnvData& d, const Task& task) {
   d.reached.assign(n, 0);
   d.position_error.assign(n, 0.0);
   d.orientation_error.assign(n, 0.0);
+  d.orientation_cos.assign(n, 1.0);
   d.steps = 0;
   d.done = false;
   d.last = StepOutcome{};
@@ -206,6 +233,7 @@ void env_reset(const EnvModel& model, EnvData& d, const Task& task) {
     d.sequence_length[i] = k;
   }
   evaluate(model, d);
+  finish_errors(d);
 }
 
 void joint_substep(const EnvModel& model, TeamConfiguration& q, const TeamConfiguration& target) {
@@ -244,9 +272,8 @@ StepOutcome env_step(const EnvModel& model, EnvData& d, const double* actions) {
 
   std::fill(d.reward.begin(), d.reward.end(), 0.0);
   StepOutcome out;
-  for (int s = 0; s < c.substeps; ++s) {
-    joint_substep(model, d.q, d.joint_target);
-    const auto [hit, all] = evaluate(model, d);
+  // Rewards of one substep judged (hit, all); true when it ends the episode.
+  auto substep_ends = [&](bool hit, bool all) {
     for (int i = 0; i < n; ++i) {
       if (d.collided[i]) d.reward[i] += c.collision_penalty;
       if (d.reached[i]) d.reward[i] += c.reach_reward;
@@ -256,9 +283,44 @@ StepOutcome env_step(const EnvModel& model, EnvData& d, const double* actions) {
     if (hit || all) {
       out.terminated = true;
       out.success = all && !hit;
-      break;
     }
+    return out.terminated;
+  };
+  // The joint control does not depend on what the checks find, so the substeps' configurations
+  // are known in advance: a checker that checks several configurations per query (a small
+  // team's SIMD lanes) gets batch_width of them at once, and they are judged in order, as if
+  // one at a time, until one ends the episode.
+  const int width = d.checker->batch_width();
+  const size_t row = static_cast<size_t>(n) * kDof;
+  for (int s = 0; s < c.substeps;) {
+    const int m = std::min(width, c.substeps - s);
+    if (m < 2) {
+      joint_substep(model, d.q, d.joint_target);
+      const auto [hit, all] = evaluate(model, d);
+      if (substep_ends(hit, all)) break;
+      ++s;
+      continue;
+    }
+    d.substep_q.resize(m * row);
+    if (d.substep_hit_capacity < m) d.substep_hit.reset(new bool[m]), d.substep_hit_capacity = m;
+    TeamConfiguration q = d.q;
+    for (int k = 0; k < m; ++k) {
+      joint_substep(model, q, d.joint_target);
+      std::copy(q.data(), q.data() + row, d.substep_q.data() + k * row);
+    }
+    d.checker->in_collision_batch_with_pose(d.substep_q.data(), static_cast<size_t>(m), model.arm->end_effector(),
+                                            d.substep_hit.get(), d.substep_ee);
+    bool ended = false;
+    for (int k = 0; k < m && !ended; ++k) {
+      d.q = Eigen::Map<const TeamConfiguration>(d.substep_q.data() + k * row, n, kDof);
+      std::copy(d.substep_ee.begin() + k * n, d.substep_ee.begin() + (k + 1) * n, d.ee_now.begin());
+      const auto [hit, all] = judge(d, d.substep_hit[k]);
+      ended = substep_ends(hit, all);
+    }
+    if (ended) break;
+    s += m;
   }
+  finish_errors(d);
   compute_arm_state(model, d, d.q);
   out.truncated = !out.terminated && d.steps >= c.max_steps;
   d.done = out.terminated || out.truncated;
@@ -271,6 +333,15 @@ void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_ca
   if (seq_capacity < n) throw std::invalid_argument("env observe: expected seq_capacity >= the arm count");
   const int np = static_cast<int>(model.arm->reference_points().size());
   const size_t row = static_cast<size_t>(seq_capacity) * obs::kElementSize;
+  // What the cache holds of this episode: every field of this step, or the t fields of the
+  // previous step (this step's t-1 fields) and the fields that hold for the episode.
+  EnvData::ObservationCache& cache = d.observation_cache;
+  const bool episode = cache.episode == d.episode && cache.elements.size() == static_cast<size_t>(n) * n * obs::kElementSize;
+  const bool same = episode && cache.steps == d.steps;
+  const bool next = episode && cache.steps == d.steps - 1;
+  const bool fixed_targets = d.target_arc_length.empty();
+  if (!episode) cache.elements.assign(static_cast<size_t>(n) * n * obs::kElementSize, 0.0f);
+  auto copy = [](const float* from, int offset, int size, float* to) { std::copy(from + offset, from + offset + size, to + offset); };
   for (int i = 0; i < n; ++i) {
     float* seq = out + i * row;
     const Transform& inv = d.base_inv[i];
@@ -279,26 +350,49 @@ void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_ca
     for (int k = 0; k < len; ++k) {
       const int j = d.neighbours[i * d.capacity + k];
       float* e = seq + k * obs::kElementSize;
+      float* c = cache.elements.data() + (static_cast<size_t>(i) * n + k) * obs::kElementSize;
+      if (same) {
+        std::copy(c, c + obs::kElementSize, e);
+        continue;
+      }
       for (int m = 0; m < kDof; ++m) {
         e[obs::kJointsPrev + m] = static_cast<float>(d.q_prev(j, m));
         e[obs::kJoints + m] = static_cast<float>(d.q(j, m));
       }
-      write_pose(inv, d.ee_prev[j], e + obs::kEndEffectorPrev);
-      write_pose(inv, d.ee[j], e + obs::kEndEffector);
-      write_pose(inv, d.target_prev[j], e + obs::kTargetPrev);
-      write_pose(inv, d.target[j], e + obs::kTarget);
-      for (int p = 0; p < np; ++p) {
-        const Vec3 a = inv.apply(d.links_prev[j * np + p]);
-        const Vec3 b = inv.apply(d.links[j * np + p]);
-        for (int m = 0; m < 3; ++m) {
-          e[obs::kLinksPrev + 3 * p + m] = static_cast<float>(a[m]);
-          e[obs::kLinks + 3 * p + m] = static_cast<float>(b[m]);
+      if (next) {
+        // The previous step's t is this step's t-1 (env_step moves every "now" to "prev").
+        std::copy(c + obs::kEndEffector, c + obs::kEndEffector + 7, e + obs::kEndEffectorPrev);
+        std::copy(c + obs::kTarget, c + obs::kTarget + 7, e + obs::kTargetPrev);
+        std::copy(c + obs::kLinks, c + obs::kLinks + 3 * np, e + obs::kLinksPrev);
+      } else {
+        write_pose(inv, d.ee_prev[j], e + obs::kEndEffectorPrev);
+        write_pose(inv, d.target_prev[j], e + obs::kTargetPrev);
+        for (int p = 0; p < np; ++p) {
+          const Vec3 a = inv.apply(d.links_prev[j * np + p]);
+          for (int m = 0; m < 3; ++m) e[obs::kLinksPrev + 3 * p + m] = static_cast<float>(a[m]);
         }
       }
-      write_pose(inv, d.base[j], e + obs::kBase);
+      write_pose(inv, d.ee[j], e + obs::kEndEffector);
+      if (episode && fixed_targets) {
+        copy(c, obs::kTarget, 7, e);
+      } else {
+        write_pose(inv, d.target[j], e + obs::kTarget);
+      }
+      for (int p = 0; p < np; ++p) {
+        const Vec3 b = inv.apply(d.links[j * np + p]);
+        for (int m = 0; m < 3; ++m) e[obs::kLinks + 3 * p + m] = static_cast<float>(b[m]);
+      }
+      if (episode) {
+        copy(c, obs::kBase, 7, e);
+      } else {
+        write_pose(inv, d.base[j], e + obs::kBase);
+      }
+      std::copy(e, e + obs::kElementSize, c);
     }
     std::fill(seq + len * obs::kElementSize, seq + row, 0.0f);
   }
+  cache.episode = d.episode;
+  cache.steps = d.steps;
 }
 
 StepOutcome MultiArmEnv::step(const TeamConfiguration& actions) {

@@ -67,6 +67,17 @@ class CollisionChecker {
   /// substep does not compute the arms' kinematics twice; other backends run forward kinematics.
   /// Throws std::invalid_argument for a frame outside the model's frames.
   virtual bool in_collision_with_pose(const TeamConfiguration& Q, int frame, std::vector<Transform>& poses);
+  /// in_collision_with_pose for each of `count` configurations (laid out as in_collision_batch's):
+  /// out[b] is configuration b's verdict and poses[b * n + i] (poses resized to count * n) the
+  /// world transform of frame `frame` of arm i at it, both equal to in_collision_with_pose's bit
+  /// for bit. The native backend fills its SIMD lanes across configurations (batch_width() of
+  /// them per query), so that an env checks the substeps of a step together. checks() grows by
+  /// count. Throws as in_collision_with_pose.
+  virtual void in_collision_batch_with_pose(const double* Q, std::size_t count, int frame, bool* out,
+                                            std::vector<Transform>& poses);
+  /// How many configurations one query of in_collision_batch and in_collision_batch_with_pose
+  /// checks for the price of one: 8 / n for the native backend's teams of n <= 4 arms, else 1.
+  virtual int batch_width() const { return 1; }
   /// Sets colliding[i] to whether arm i is in any collision; returns whether any arm is.
   virtual bool colliding_arms(const TeamConfiguration& Q, std::vector<char>& colliding) = 0;
   /// The smallest signed separation (m) between two bodies that may collide, the ground

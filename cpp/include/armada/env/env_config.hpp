@@ -49,7 +49,8 @@ struct EnvConfig {
   double position_tolerance = 0.02;
   /// Reach tolerance on orientation (rad), used when the curriculum is off.
   double orientation_tolerance = 0.1;
-  /// An arm observes the arms whose bases lie within this distance of its own (m).
+  /// An arm observes the arms whose bases lie within this distance of its own (m); 0: itself alone
+  /// (the individualistic ablation).
   double observation_radius = 1.7;
   /// Collision backend of every env: "native", "fcl" or "bullet".
   std::string collision_backend = "native";

@@ -87,6 +87,10 @@ struct EnvData {
   double position_tolerance = 0.02;
   /// See position_tolerance.
   double orientation_tolerance = 0.1;
+  /// Per arm, the cosine of half the orientation error at the latest judged substep.
+  std::vector<double> orientation_cos;
+  /// cos(orientation_tolerance / 2), and the tolerance it was computed for.
+  double cos_half_tolerance = 1, cos_half_tolerance_of = -1;
   /// Dynamic targets: cumulative end-effector path length (m) at evenly spaced progress values
   /// along goal -> goal_end, of the arm whose target travels farthest; empty for static tasks.
   std::vector<double> target_arc_length;
@@ -94,6 +98,23 @@ struct EnvData {
   StepOutcome last;
   /// Kinematic scratch.
   std::unique_ptr<ArmData> scratch;
+  /// The configurations, verdicts and end-effector poses of the substeps a step checks in one
+  /// batched query (CollisionChecker::batch_width of them).
+  std::vector<double> substep_q;
+  std::vector<Transform> substep_ee;
+  std::unique_ptr<bool[]> substep_hit;
+  int substep_hit_capacity = 0;
+  /// Episodes begun (env_reset counts them): tells env_observe's cache one episode from the next.
+  long long episode = 0;
+  /// env_observe's latest elements (arm i's element k at (i * num_arms + k) * 107) and the
+  /// episode and step they are of: the next step's t-1 fields are their t fields, and the base
+  /// poses (and static targets) hold for the whole episode, so those are copied, not recomputed.
+  struct ObservationCache {
+    std::vector<float> elements;
+    long long episode = -1;
+    int steps = -1;
+  };
+  mutable ObservationCache observation_cache;
 };
 
 /// Starts an episode on `task`: builds the team and checker, sets q to task.start, computes
