@@ -115,6 +115,8 @@ class NativeChecker final : public CollisionChecker {
     // Stage 1 buffers: capsule boxes of every block of arms, lanes that hold a real arm, and the
     // squared contact distance of each self pair.
     blocks_ = (n + W - 1) / W;
+    if (confirm) frame_rows_.resize(static_cast<size_t>(blocks_) * kin_.frame_row_doubles());
+    rows_stamp_.assign(blocks_, 0u);
     lane_valid_.assign(blocks_, 0u);
     for (int arm = 0; arm < n; ++arm) lane_valid_[arm / W] |= 1u << (arm % W);
     // Self pairs by their first capsule; a row whose partners are exactly the capsules from
@@ -192,7 +194,7 @@ class NativeChecker final : public CollisionChecker {
     poses.resize(count * static_cast<size_t>(n));
     batch_copies(Q, count, [&](size_t b, int c) {
       out[b] = batch_flags_[c] != 0;
-      for (int arm = 0; arm < n; ++arm) poses[b * n + arm] = batch_->arm_frames(c * n + arm).frames[frame];
+      for (int arm = 0; arm < n; ++arm) poses[b * n + arm] = batch_->frame_pose(c * n + arm, frame);
     });
   }
 
@@ -300,7 +302,7 @@ class NativeChecker final : public CollisionChecker {
     if (frame >= team_.model().collision_frame_count()) return CollisionChecker::in_collision_with_pose(Q, frame, poses);
     const bool hit = in_collision(Q);
     poses.resize(team_.size());
-    for (int arm = 0; arm < team_.size(); ++arm) poses[arm] = arm_frames(arm).frames[frame];
+    for (int arm = 0; arm < team_.size(); ++arm) poses[arm] = frame_pose(arm, frame);
     return hit;
   }
 
@@ -400,7 +402,7 @@ class NativeChecker final : public CollisionChecker {
     query_gjk_ = false;
     if (++stamp_ == 0) {
       // The stamps wrapped around: forget every cached result.
-      for (auto* v : {&arm_stamp_, &self_stamp_, &ground_stamp_}) std::fill(v->begin(), v->end(), 0u);
+      for (auto* v : {&arm_stamp_, &self_stamp_, &ground_stamp_, &rows_stamp_}) std::fill(v->begin(), v->end(), 0u);
       stamp_ = 1;
     }
   }
@@ -409,11 +411,27 @@ class NativeChecker final : public CollisionChecker {
   // block), else by forward_kinematics.
   const ArmData& arm_frames(int arm) {
     if (arm_stamp_[arm] != stamp_) {
-      forward_kinematics(team_.model(), team_.base(arm), query_->row(arm).transpose(), arm_frames_[arm],
-                         team_.model().collision_frame_count());
+      if (rows_stamp_[arm / W] == stamp_) {
+        const double* rows = frame_rows_.data() + static_cast<size_t>(arm / W) * kin_.frame_row_doubles();
+        for (int f = 0; f < team_.model().collision_frame_count(); ++f) {
+          arm_frames_[arm].frames[f] = TeamKinematics::frame_of(rows, f, arm % W);
+        }
+      } else {
+        forward_kinematics(team_.model(), team_.base(arm), query_->row(arm).transpose(), arm_frames_[arm],
+                           team_.model().collision_frame_count());
+      }
       arm_stamp_[arm] = stamp_;
     }
     return arm_frames_[arm];
+  }
+  // Frame `frame` (a collision frame) of an arm at this query: arm_frames(arm).frames[frame],
+  // without copying the arm's other frames out of its block's rows.
+  Transform frame_pose(int arm, int frame) {
+    if (arm_stamp_[arm] != stamp_ && rows_stamp_[arm / W] == stamp_) {
+      return TeamKinematics::frame_of(frame_rows_.data() + static_cast<size_t>(arm / W) * kin_.frame_row_doubles(), frame,
+                                      arm % W);
+    }
+    return arm_frames(arm).frames[frame];
   }
   const ConvexSpec& convex(int frame) const { return team_.model().convexes()[team_.model().convex_of_frame(frame)]; }
   void note_exact() {
@@ -574,10 +592,18 @@ class NativeChecker final : public CollisionChecker {
   void prepare_block(int block, const TeamConfiguration& Q) {
     // With confirmation, the block's frames are kept for the exact tests (copied from the
     // vectorized kinematics instead of recomputed per arm).
+    // A block of several arms leaves its frames in its rows (arm_frames copies an arm's out when
+    // an exact test needs them); a lone arm's come from forward_kinematics into its ArmData.
     ArmData* frames = confirm_ ? arm_frames_.data() + block * W : nullptr;
-    kin_.compute_block(block, Q, capsules_ + block * kin_.block_capsule_doubles(), frames);
+    double* rows = confirm_ ? frame_rows_.data() + static_cast<size_t>(block) * kin_.frame_row_doubles() : nullptr;
+    kin_.compute_block(block, Q, capsules_ + block * kin_.block_capsule_doubles(), frames, rows);
     if (frames) {
-      for (int arm = block * W; arm < std::min(team_.size(), (block + 1) * W); ++arm) arm_stamp_[arm] = stamp_;
+      const int first = block * W, count = std::min(W, team_.size() - first);
+      if (count == 1) {
+        arm_stamp_[first] = stamp_;
+      } else {
+        rows_stamp_[block] = stamp_;
+      }
     }
     block_boxes(block);
   }
@@ -931,6 +957,10 @@ class NativeChecker final : public CollisionChecker {
   bool query_gjk_ = false;                // whether this query has run a GJK search
   unsigned stamp_ = 0, cross_now_ = 0;
   std::vector<ArmData> arm_frames_;
+  // With confirmation, each block's frames in the kinematics' row layout (prepare_block), and the
+  // query whose they are.
+  std::vector<double, Eigen::aligned_allocator<double>> frame_rows_;
+  std::vector<unsigned> rows_stamp_;
   std::vector<unsigned> arm_stamp_, self_stamp_, ground_stamp_, cross_stamp_;
   std::vector<char> self_result_, ground_result_, cross_result_;
   // The axis that last separated each self link pair (indexed as self_stamp_) and each link

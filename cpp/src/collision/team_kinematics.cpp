@@ -46,7 +46,8 @@ void TeamKinematics::compute(const TeamConfiguration& Q, double* capsules) const
   for (int block = 0; block < blocks_; ++block) compute_block(block, Q, capsules + block * block_capsule_doubles());
 }
 
-void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double* block_out, ArmData* frames) const {
+void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double* block_out, ArmData* frames,
+                                   double* frame_rows) const {
   const int first = block * W, count = std::min(W, arms_ - first);
   if (count == 1) {
     // A lone arm (a one-arm team, or the last of 9 or 17): forward_kinematics does one arm in
@@ -69,7 +70,9 @@ void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double
   const size_t frame_doubles = static_cast<size_t>(kRowsPerFrame) * W;
   if (scratch.size() < frame_count_ * frame_doubles) scratch.resize(frame_count_ * frame_doubles);
   const double* base = bases_.data() + block * frame_doubles;
-  auto frame = [&](int f) -> double* { return f == 0 ? const_cast<double*>(base) : scratch.data() + f * frame_doubles; };
+  double* rows = frame_rows ? frame_rows : scratch.data();
+  if (frame_rows) std::copy(base, base + frame_doubles, frame_rows);
+  auto frame = [&](int f) -> double* { return f == 0 ? const_cast<double*>(base) : rows + f * frame_doubles; };
 
   alignas(64) double angles[kDof * W] = {}, sines[kDof * W], cosines[kDof * W], PRbuf[9 * W];
   for (int k = 0; k < count; ++k) {
@@ -144,16 +147,9 @@ void TeamKinematics::compute_block(int block, const TeamConfiguration& Q, double
     }
   }
 
-  if (frames) {
+  if (frames && !frame_rows) {
     for (int f = 0; f < frame_count_; ++f) {
-      const double* F = frame(f);
-      for (int k = 0; k < count; ++k) {
-        Transform& T = frames[k].frames[f];
-        for (int i = 0; i < 3; ++i) {
-          for (int j = 0; j < 3; ++j) T.R(i, j) = F[(3 * i + j) * W + k];
-          T.t[i] = F[(9 + i) * W + k];
-        }
-      }
+      for (int k = 0; k < count; ++k) frames[k].frames[f] = f == 0 ? frame_of(base, 0, k) : frame_of(rows, f, k);
     }
   }
   // Capsule end points: R_frame * p + t_frame for both ends.

@@ -48,7 +48,25 @@ class TeamKinematics {
   /// checked here).
   /// With `frames`, the world transform of every frame through the last that carries a capsule
   /// is also written to frames[k].frames for each arm 8 * block + k of the block.
-  void compute_block(int block, const TeamConfiguration& Q, double* block_out, ArmData* frames = nullptr) const;
+  /// With `frame_rows` (frame_row_doubles() doubles, 64-byte aligned) and more than one arm in
+  /// the block, the frames go there instead, in the kinematics' own layout (see frame_of), and
+  /// `frames` is left alone: a caller that needs few arms' frames copies only those. A lone arm
+  /// (forward_kinematics) still writes `frames`.
+  void compute_block(int block, const TeamConfiguration& Q, double* block_out, ArmData* frames = nullptr,
+                     double* frame_rows = nullptr) const;
+  /// Doubles of one block's frames in the row layout of compute_block's frame_rows.
+  size_t frame_row_doubles() const { return static_cast<size_t>(frame_count_) * kRowsPerFrame * kLanes; }
+  /// Frame f of lane k from a block's frame_rows: the transform compute_block's `frames` would
+  /// hold, bit for bit.
+  static Transform frame_of(const double* frame_rows, int f, int k) {
+    const double* F = frame_rows + static_cast<size_t>(f) * kRowsPerFrame * kLanes;
+    Transform T;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) T.R(i, j) = F[(3 * i + j) * kLanes + k];
+      T.t[i] = F[(9 + i) * kLanes + k];
+    }
+    return T;
+  }
 
  private:
   // Frame f of a block: 12 rows of kLanes (rotation row-major, then origin).
