@@ -2,6 +2,8 @@
 change the paper describes, and each change does what it says to the rewards, the observation,
 the demonstrations or the updates."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -146,3 +148,29 @@ def test_total_env_steps_ends_the_run(tmp_path):
     summary = train(TrainConfig.from_dict({**TINY, "total_updates": 10_000, "total_env_steps": 400}),
                     out=tmp_path / "run", progress=False)
     assert 400 <= summary["env_steps"] < 400 + 8 * 4 and summary["updates"] < 10_000
+
+
+def test_table2_study_trains_evaluates_and_tabulates_rows(tmp_path):
+    """research/table2.py in a tiny smoke mode: two rows trained at one budget, evaluated on the
+    same tasks in their own envs, and tabulated beside the paper."""
+    import importlib.util
+    from pathlib import Path
+    spec = importlib.util.spec_from_file_location("table2", Path(__file__).parents[2] / "research" / "table2.py")
+    table2 = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table2)
+    runs, tasks = tmp_path / "runs", armada.generate_tasks(8, arms=(1, 2), seed=9, threads=1)
+    tiny = {**TINY, "demo_buffer": 5000, "prefill_demonstrations": 20, "bc_updates": 20, "eval_tasks": 0, "total_updates": 0}
+    for row in ("bc", "individualistic"):
+        table2.train_row(row, runs, hours=0.05, env_steps=300, smoke=tiny if row == "bc" else
+                         {**TINY, "eval_tasks": 0})
+    results = tmp_path / "table2.jsonl"
+    for row in ("bc", "individualistic"):
+        r = table2.evaluate_row(row, runs, tasks, num_envs=4)
+        assert r["tasks"] == 8 and set(r["success_by_arms"]) == {1, 2} and r["budget"]["total_env_steps"] == 300
+        results.open("a").write(json.dumps(r) + "\n")
+    bc = json.loads(results.read_text().splitlines()[0])
+    assert bc["updates"] == 0 and bc["bc_steps"] == 20 and bc["env_steps"] == 0
+    solo = json.loads(results.read_text().splitlines()[1])
+    assert 300 <= solo["env_steps"] < 300 + 8 * 4 and solo["updates"] > 0
+    text = table2.table(results)
+    assert "No RL (BC)" in text and "Individualistic" in text and "0.403 / 0.685 / 0.645 / 0.852" in text
