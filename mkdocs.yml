@@ -27,6 +27,7 @@ nav:
       - Imitation study: results/training/imitation.md
       - SAC study: results/training/sac.md
       - Distilling the planner: results/training/distill.md
+      - Table 2 ablations: results/training/table2.md
       - Training history: results/training-history.md
 markdown_extensions:
   - toc:

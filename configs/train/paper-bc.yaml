@@ -11,3 +11,6 @@ prefill_demonstrations: 12000
 bc_updates: 190000
 bc_lr: 5.0e-4
 total_updates: 0
+# The demonstration buffer (2.6 GB) stays out of the checkpoints; a resume replans its
+# demonstrations from their task keys (about a minute) instead of writing it every 200 steps.
+checkpoint_demonstrations: false

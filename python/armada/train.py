@@ -251,13 +251,9 @@ class Trainer:
     def _out_of_time(self, t0: float) -> bool:
         """True past time_limit or total_env_steps, or once a stop was asked for (SIGINT / SIGTERM,
         see run)."""
-        if self._stop.requested:
-            return True
-        steps = self.config.total_env_steps
-        if steps and self.state["env_steps"] >= steps:
-            return True
-        limit = self.config.time_limit
-        return bool(limit) and self.state["wall_time"] + time.perf_counter() - t0 >= limit
+        c, s = self.config, self.state
+        return (self._stop.requested or (bool(c.total_env_steps) and s["env_steps"] >= c.total_env_steps)
+                or (bool(c.time_limit) and s["wall_time"] + time.perf_counter() - t0 >= c.time_limit))
 
     def _stopped_summary(self, t0: float) -> dict:
         """Checkpoints a run stopped on a signal and returns its state, ``stopped`` set."""

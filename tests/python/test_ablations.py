@@ -18,7 +18,8 @@ CHANGES = {
     "paper-no-expert": {"expert_on_failure": False},
     "paper-selfish": {"env_set": {"reach_reward": 0.1, "collision_penalty": -0.05, "team_reward": 0.0}},
     "paper-individualistic": {"env_set": {"observation_radius": 0.0}},
-    "paper-bc": {"demo_buffer": 1_000_000, "prefill_demonstrations": 12_000, "bc_updates": 190_000, "total_updates": 0},
+    "paper-bc": {"demo_buffer": 1_000_000, "prefill_demonstrations": 12_000, "bc_updates": 190_000, "total_updates": 0,
+                 "checkpoint_demonstrations": False},
 }
 # A run of a few seconds (as test_train's), without a warm start.
 TINY = dict(arms=[1, 1], num_envs=8, hidden=16, actor_widths=[16, 12], critic_widths=[16], batch=32, replay=5000,
