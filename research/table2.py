@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 import armada
+from armada.checkpoints import Checkpoints
 from armada.train import TrainConfig, train
 
 #: Rows: name -> (training preset, the paper's Table 2 row at 1 / 2 / 3 / 4 arms, or None).
@@ -49,7 +50,7 @@ LABELS = {"ours": "Ours (paper preset)", "no-expert": "No expert", "bc": "No RL 
 
 
 def budget(hours: float, env_steps: int) -> dict:
-    """The options every row shares: the budget, one thread, the run's own held-out checks."""
+    """The options every row shares: the budget and one thread."""
     return {"time_limit": float(hours) * 3600.0, "total_env_steps": int(env_steps), "torch_threads": 1,
             "env_threads": 1}
 
@@ -68,14 +69,14 @@ def train_row(row: str, runs: Path, hours: float, env_steps: int, smoke: dict | 
 def evaluate_row(row: str, runs: Path, tasks, num_envs: int = 16) -> dict:
     """Row ``row``'s final policy on ``tasks`` in its own evaluation env: success per size."""
     run = runs / row
-    config = TrainConfig.from_yaml(run / "config.yaml") if (run / "config.yaml").exists() else None
-    if config is None:
+    if not (run / "config.yaml").exists():
         raise FileNotFoundError(f"{run}: no training run (train the row first)")
+    config = TrainConfig.from_yaml(run / "config.yaml")
     policy = armada.Policy.load(str(run / "policy.armadapl"))
     ts = armada.TaskSet.load(tasks) if isinstance(tasks, (str, Path)) else tasks
     t0 = time.perf_counter()
     result = run_policy(policy, ts, config.eval_env_config(), num_envs)
-    state = json.loads((run / "checkpoints" / (run / "checkpoints" / "latest").read_text() / "state.json").read_text())
+    state = json.loads((Checkpoints(run / "checkpoints", config.keep_checkpoints).latest() / "state.json").read_text())
     return {"row": row, "preset": ROWS[row][0], "paper": ROWS[row][1], **result,
             "updates": state["updates"], "bc_steps": state["bc_steps"], "env_steps": state["env_steps"],
             "wall_time_h": state["wall_time"] / 3600.0, "eval_seconds": time.perf_counter() - t0,
@@ -85,11 +86,8 @@ def evaluate_row(row: str, runs: Path, tasks, num_envs: int = 16) -> dict:
 def run_policy(policy, tasks, env_config, num_envs: int) -> dict:
     """Success overall and per team size of ``policy`` (its action mean) on ``tasks``."""
     out = armada.run_episodes(policy, tasks, config=env_config, num_envs=num_envs)
-    arms = np.asarray(out["num_arms"])
-    success = np.asarray(out["success"], dtype=float)
-    by_size = {int(n): float(success[arms == n].mean()) for n in sorted(set(arms.tolist()))}
-    return {"success": float(success.mean()), "success_by_arms": by_size,
-            "collided": float(np.asarray(out["collided"], dtype=float).mean())}
+    return {"success": float(np.mean(out["success"])), "success_by_arms": out["success_by_arms"],
+            "collided": float(np.mean(out["collided"]))}
 
 
 def table(path: Path) -> str:

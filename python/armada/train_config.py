@@ -53,10 +53,10 @@ def _env_with(config, changes: dict):
     import yaml
     from ._core import EnvConfig
     base = yaml.safe_load(load_env_config(config).to_yaml()) or {}
-    unknown = sorted(set(changes) - (set(base) - {"curriculum"}))
+    fields = set(base) - {"curriculum"}
+    unknown = sorted(set(changes) - fields)
     if unknown:
-        raise ValueError(f"env_set: unknown env config fields {unknown}; expected some of "
-                         f"{sorted(set(base) - {'curriculum'})}")
+        raise ValueError(f"env_set: unknown env config fields {unknown}; expected some of {sorted(fields)}")
     try:
         return EnvConfig.from_yaml_string(yaml.safe_dump({**base, **changes}))
     except ValueError as e:

@@ -178,7 +178,7 @@ class NativeChecker final : public CollisionChecker {
   void in_collision_batch(const double* Q, size_t count, bool* out) override {
     const int n = team_.size(), copies = W / n;
     if (copies < 2 || count < 2) return CollisionChecker::in_collision_batch(Q, count, out);
-    batch_copies(Q, count, [&](size_t b, int) { out[b] = batch_flags_[b % copies] != 0; });
+    batch_copies(Q, count, out, [](size_t, int) {});
   }
 
   // As in_collision_batch, with the poses of frame `frame` that in_collision_with_pose gives:
@@ -192,17 +192,16 @@ class NativeChecker final : public CollisionChecker {
       return CollisionChecker::in_collision_batch_with_pose(Q, count, frame, out, poses);
     }
     poses.resize(count * static_cast<size_t>(n));
-    batch_copies(Q, count, [&](size_t b, int c) {
-      out[b] = batch_flags_[c] != 0;
+    batch_copies(Q, count, out, [&](size_t b, int c) {
       for (int arm = 0; arm < n; ++arm) poses[b * n + arm] = batch_->frame_pose(c * n + arm, frame);
     });
   }
 
   // The configurations of a batch (in_collision_batch's layout) W / n at a time through the
-  // checker over copies of the team: after each query, take(b, c) for every configuration b it
-  // held (copy c; batch_flags_[c] its verdict).
+  // checker over copies of the team: after each query, out[b] is the verdict of every
+  // configuration b it held, and take(b, c) runs for it (c: its copy in the query).
   template <typename Take>
-  void batch_copies(const double* Q, size_t count, Take&& take) {
+  void batch_copies(const double* Q, size_t count, bool* out, Take&& take) {
     const int n = team_.size(), copies = W / n;
     make_batch(copies);
     const size_t stride = static_cast<size_t>(n) * kDof;
@@ -217,7 +216,10 @@ class NativeChecker final : public CollisionChecker {
       const long long exact_before = batch_->exact_queries();
       const long long gjk_before = batch_->gjk_queries();
       batch_->copy_verdicts(batch_q_, n, batch_flags_);
-      for (size_t c = 0; c < used; ++c) take(first + c, static_cast<int>(c));
+      for (size_t c = 0; c < used; ++c) {
+        out[first + c] = batch_flags_[c] != 0;
+        take(first + c, static_cast<int>(c));
+      }
       // The exact-stage counters count the copy checker's queries (one per batch of
       // configurations that needed the stage), as in motion_in_collision.
       exact_queries_ += batch_->exact_queries() - exact_before;
@@ -412,7 +414,7 @@ class NativeChecker final : public CollisionChecker {
   const ArmData& arm_frames(int arm) {
     if (arm_stamp_[arm] != stamp_) {
       if (rows_stamp_[arm / W] == stamp_) {
-        const double* rows = frame_rows_.data() + static_cast<size_t>(arm / W) * kin_.frame_row_doubles();
+        const double* rows = block_rows(arm / W);
         for (int f = 0; f < team_.model().collision_frame_count(); ++f) {
           arm_frames_[arm].frames[f] = TeamKinematics::frame_of(rows, f, arm % W);
         }
@@ -428,11 +430,12 @@ class NativeChecker final : public CollisionChecker {
   // without copying the arm's other frames out of its block's rows.
   Transform frame_pose(int arm, int frame) {
     if (arm_stamp_[arm] != stamp_ && rows_stamp_[arm / W] == stamp_) {
-      return TeamKinematics::frame_of(frame_rows_.data() + static_cast<size_t>(arm / W) * kin_.frame_row_doubles(), frame,
-                                      arm % W);
+      return TeamKinematics::frame_of(block_rows(arm / W), frame, arm % W);
     }
     return arm_frames(arm).frames[frame];
   }
+  // A block's frames in the kinematics' row layout (with confirmation; see prepare_block).
+  double* block_rows(int block) { return frame_rows_.data() + static_cast<size_t>(block) * kin_.frame_row_doubles(); }
   const ConvexSpec& convex(int frame) const { return team_.model().convexes()[team_.model().convex_of_frame(frame)]; }
   void note_exact() {
     if (!query_exact_) query_exact_ = true, ++exact_queries_;
@@ -590,12 +593,11 @@ class NativeChecker final : public CollisionChecker {
   }
   // Stage 1 for one block of arms (after begin_query).
   void prepare_block(int block, const TeamConfiguration& Q) {
-    // With confirmation, the block's frames are kept for the exact tests (copied from the
-    // vectorized kinematics instead of recomputed per arm).
-    // A block of several arms leaves its frames in its rows (arm_frames copies an arm's out when
-    // an exact test needs them); a lone arm's come from forward_kinematics into its ArmData.
+    // With confirmation, the block's frames are kept for the exact tests: a block of several
+    // arms leaves them in its rows (arm_frames copies an arm's out when an exact test needs
+    // them), a lone arm's come from forward_kinematics into its ArmData.
     ArmData* frames = confirm_ ? arm_frames_.data() + block * W : nullptr;
-    double* rows = confirm_ ? frame_rows_.data() + static_cast<size_t>(block) * kin_.frame_row_doubles() : nullptr;
+    double* rows = confirm_ ? block_rows(block) : nullptr;
     kin_.compute_block(block, Q, capsules_ + block * kin_.block_capsule_doubles(), frames, rows);
     if (frames) {
       const int first = block * W, count = std::min(W, team_.size() - first);

@@ -303,10 +303,10 @@ StepOutcome env_step(const EnvModel& model, EnvData& d, const double* actions) {
     }
     d.substep_q.resize(m * row);
     if (d.substep_hit_capacity < m) d.substep_hit.reset(new bool[m]), d.substep_hit_capacity = m;
-    TeamConfiguration q = d.q;
+    // d.q runs ahead through the batch here; the judging below sets it to each substep in turn.
     for (int k = 0; k < m; ++k) {
-      joint_substep(model, q, d.joint_target);
-      std::copy(q.data(), q.data() + row, d.substep_q.data() + k * row);
+      joint_substep(model, d.q, d.joint_target);
+      std::copy(d.q.data(), d.q.data() + row, d.substep_q.data() + k * row);
     }
     d.checker->in_collision_batch_with_pose(d.substep_q.data(), static_cast<size_t>(m), model.arm->end_effector(),
                                             d.substep_hit.get(), d.substep_ee);
@@ -336,12 +336,12 @@ void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_ca
   // What the cache holds of this episode: every field of this step, or the t fields of the
   // previous step (this step's t-1 fields) and the fields that hold for the episode.
   EnvData::ObservationCache& cache = d.observation_cache;
-  const bool episode = cache.episode == d.episode && cache.elements.size() == static_cast<size_t>(n) * n * obs::kElementSize;
+  const size_t cached = static_cast<size_t>(n) * n * obs::kElementSize;
+  const bool episode = cache.episode == d.episode && cache.elements.size() == cached;
   const bool same = episode && cache.steps == d.steps;
   const bool next = episode && cache.steps == d.steps - 1;
   const bool fixed_targets = d.target_arc_length.empty();
-  if (!episode) cache.elements.assign(static_cast<size_t>(n) * n * obs::kElementSize, 0.0f);
-  auto copy = [](const float* from, int offset, int size, float* to) { std::copy(from + offset, from + offset + size, to + offset); };
+  if (!episode) cache.elements.assign(cached, 0.0f);
   for (int i = 0; i < n; ++i) {
     float* seq = out + i * row;
     const Transform& inv = d.base_inv[i];
@@ -351,8 +351,10 @@ void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_ca
       const int j = d.neighbours[i * d.capacity + k];
       float* e = seq + k * obs::kElementSize;
       float* c = cache.elements.data() + (static_cast<size_t>(i) * n + k) * obs::kElementSize;
+      // `size` cached floats from offset `from` of the element to offset `to` of this one.
+      auto reuse = [&](int from, int to, int size) { std::copy(c + from, c + from + size, e + to); };
       if (same) {
-        std::copy(c, c + obs::kElementSize, e);
+        reuse(0, 0, obs::kElementSize);
         continue;
       }
       for (int m = 0; m < kDof; ++m) {
@@ -361,9 +363,9 @@ void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_ca
       }
       if (next) {
         // The previous step's t is this step's t-1 (env_step moves every "now" to "prev").
-        std::copy(c + obs::kEndEffector, c + obs::kEndEffector + 7, e + obs::kEndEffectorPrev);
-        std::copy(c + obs::kTarget, c + obs::kTarget + 7, e + obs::kTargetPrev);
-        std::copy(c + obs::kLinks, c + obs::kLinks + 3 * np, e + obs::kLinksPrev);
+        reuse(obs::kEndEffector, obs::kEndEffectorPrev, 7);
+        reuse(obs::kTarget, obs::kTargetPrev, 7);
+        reuse(obs::kLinks, obs::kLinksPrev, 3 * np);
       } else {
         write_pose(inv, d.ee_prev[j], e + obs::kEndEffectorPrev);
         write_pose(inv, d.target_prev[j], e + obs::kTargetPrev);
@@ -374,7 +376,7 @@ void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_ca
       }
       write_pose(inv, d.ee[j], e + obs::kEndEffector);
       if (episode && fixed_targets) {
-        copy(c, obs::kTarget, 7, e);
+        reuse(obs::kTarget, obs::kTarget, 7);
       } else {
         write_pose(inv, d.target[j], e + obs::kTarget);
       }
@@ -383,7 +385,7 @@ void env_observe(const EnvModel& model, const EnvData& d, float* out, int seq_ca
         for (int m = 0; m < 3; ++m) e[obs::kLinks + 3 * p + m] = static_cast<float>(b[m]);
       }
       if (episode) {
-        copy(c, obs::kBase, 7, e);
+        reuse(obs::kBase, obs::kBase, 7);
       } else {
         write_pose(inv, d.base[j], e + obs::kBase);
       }
