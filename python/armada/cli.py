@@ -466,10 +466,13 @@ def _demo_or_message(args) -> int:
         return 2
 
 
+from armada.pick_and_place import batch as _pick_and_place  # noqa: E402 (imports no physics)
+
 #: What each command runs, and the function that adds its arguments.
 COMMANDS = {"demo": (_demo_or_message, _demo_arguments), "generate-tasks": (_generate_tasks, _generate_arguments),
             "plan-experts": (_plan_experts, _experts_arguments), "train": (_train, _train_arguments),
-            "evaluate": (_evaluate, _evaluate_arguments), "report": (_report, _report_arguments)}
+            "evaluate": (_evaluate, _evaluate_arguments), "report": (_report, _report_arguments),
+            "pick-and-place": (_pick_and_place.command, _pick_and_place.add_arguments)}
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,475 @@
+"""Bin pick-and-place runs (the paper's section 5.2): four arms pick an object each off the
+floor and drop it into the shared tote, each arm on its own schedule, the planner moving every
+arm between phases.
+
+One run, as the paper and the original's demo describe it:
+
+- The scene of :mod:`armada.pick_and_place.scene`; each arm's object (drawn from the seven) lies
+  upright on the floor at its spot, turned at random about z; its grasp is one of the object's
+  stored grasps that the arm reaches (IK for the grasp and the pre-grasp, neither touching the
+  floor or the other objects).
+- Initial joints: home + U(-0.4, 0.4) rad per joint, redrawn until the team is free of contacts
+  with every end effector above 0.2 m.
+- Each arm in turn of its own: the planner to the pre-grasp pose (5 cm / 0.2 rad), a joint move
+  to the pre-grasp and then the grasp configuration, close (the object is then held by a fixed
+  constraint, as the original did), lift 0.3 m, the planner to its dump pose above the tote,
+  lower 5 cm, release, open, lift, and the planner back home. An arm that a controller moves is
+  still its neighbours' neighbour, with its controller's goal as its target.
+- Success: every object inside the tote's footprint at the end, and no arm touched another arm,
+  the floor or the tote. A run also records whether an object was knocked (moved 3 cm or tilted
+  0.35 rad before its arm grasped it), which the original's rule discards.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .observe import TeamObserver
+from .scene import (BASE_HEIGHT, BASES, DUMP_POINTS, OBJECT_SPOTS, ARM_FORCES, add_arm, add_object, add_tote,
+                    arm_layout, check_object, grasp_to_ee, link_shapes, object_names, object_rest_height,
+                    pose_transform, scene_data, transform, transform_pose, yaw_pose)
+
+# The env's control (configs/env/default.yaml): 12 substeps of 1/240 s per action, q <- q + kp
+# (target - q) per substep within the joint velocity limits.
+SUBSTEPS, DT, KP = 12, 1.0 / 240.0, 0.02
+VELOCITY = (3.15, 3.15, 3.15, 3.2, 3.2, 3.2)
+
+
+@dataclass
+class PickAndPlaceOptions:
+    """What a run may vary. Tolerances are (m, rad)."""
+    objects: tuple = ()                  # the objects to draw from (default: all seven)
+    planner: str = "shipped"             # "shipped": pretrained_planner(); "joint": a straight joint
+                                         # move to the target's IK solution, avoiding nothing (tests)
+    arms: tuple = (0, 1, 2, 3)           # the arms that pick (the others hold their start, objectless)
+    planner_tolerance: tuple = (0.05, 0.2)
+    planner_steps: int = 400             # steps (0.05 s each) a planner phase may take
+    max_seconds: float = 120.0           # simulated time a run may take
+    lift: float = 0.3
+    lower: float = 0.05
+    knock_distance: float = 0.03
+    knock_tilt: float = 0.35
+    video_every: int = 0                 # keep a frame every this many steps (0: none)
+    video_size: tuple = (480, 360)
+
+    def __post_init__(self):
+        self.objects = tuple(check_object(o) for o in self.objects) or tuple(object_names())
+        if self.planner not in ("shipped", "joint"):
+            raise ValueError(f"unknown planner {self.planner!r}: expected 'shipped' or 'joint'")
+        self.arms = tuple(sorted({int(a) for a in self.arms}))
+        if not self.arms or not all(0 <= a < len(BASES) for a in self.arms):
+            raise ValueError(f"arms must be a non-empty subset of 0..{len(BASES) - 1}, got {self.arms}")
+        if self.planner_steps < 1 or self.max_seconds <= 0:
+            raise ValueError("planner_steps and max_seconds must be positive")
+
+
+def _ik(model, pose_row, seed, base, tries: int = 4):
+    """An IK solution for a world pose row, from ``seed`` and then from home and fixed
+    perturbations of it; None when none converges."""
+    home = np.asarray(model.home, dtype=float)
+    offsets = np.random.default_rng(0).uniform(-1.0, 1.0, (tries, 6))
+    for start in [np.asarray(seed, dtype=float), home] + [home + d for d in offsets]:
+        r = model.ik(pose_row, seed=start, base_pose=base)
+        if r.success:
+            return np.asarray(r.q)
+    return None
+
+
+class Run:
+    """One seeded run in its own PyBullet client."""
+
+    def __init__(self, seed: int, options: PickAndPlaceOptions, planner=None):
+        import pybullet as p
+        from pybullet_utils import bullet_client
+        from .. import ArmModel, pretrained_planner
+        self.p = p
+        self.pb = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.options, self.seed = options, seed
+        self.rng = np.random.default_rng(seed)
+        self.model = ArmModel.ur5()
+        if planner is None and options.planner == "shipped":
+            planner = pretrained_planner()
+        self.planner = planner
+        pb = self.pb
+        pb.setGravity(0, 0, -9.81)
+        pb.setTimeStep(DT)
+        self.plane = pb.createMultiBody(0, pb.createCollisionShape(p.GEOM_PLANE))
+        self.tote = add_tote(pb)
+        shapes = link_shapes(pb)
+        self.bases = np.array([yaw_pose(x, y, BASE_HEIGHT, math.pi if x < 0 else 0.0) for x, y in BASES])
+        self.arms = [add_arm(pb, shapes, b) for b in self.bases]
+        self.home = np.asarray(self.model.home, dtype=float)
+        self.observer = TeamObserver(self.bases)
+        self.events: list = []
+        self.frames: list = []
+        self.steps = 0
+
+    # --- the scene -------------------------------------------------------------------------
+    def q(self) -> np.ndarray:
+        return np.array([[s[0] for s in self.pb.getJointStates(a.body, a.arm_joints)] for a in self.arms])
+
+    def set_q(self, i: int, q) -> None:
+        for k, j in enumerate(self.arms[i].arm_joints):
+            self.pb.resetJointState(self.arms[i].body, j, float(q[k]))
+
+    def set_fingers(self, i: int, closure: float, reset: bool = False) -> None:
+        a = self.arms[i]
+        targets = [closure * m for m in a.finger_multipliers]
+        if reset:
+            for j, t in zip(a.finger_joints, targets):
+                self.pb.resetJointState(a.body, j, t)
+        self.pb.setJointMotorControlArray(a.body, a.finger_joints, self.p.POSITION_CONTROL, targetPositions=targets,
+                                          forces=[20.0] * len(targets))
+
+    def touching(self, a: int, b: int) -> bool:
+        """Whether bodies a and b are in contact (a contact point at no positive distance; the
+        points Bullet keeps within its contact margin but apart do not count)."""
+        return any(c[8] <= 0.0 for c in self.pb.getContactPoints(a, b))
+
+    def arm_contacts(self) -> list:
+        """Contacts of arms with another arm, the floor or the tote, as (cause, arm) pairs."""
+        out = []
+        for i, a in enumerate(self.arms):
+            for j in range(i + 1, len(self.arms)):
+                if self.touching(a.body, self.arms[j].body):
+                    out.append(("arm-arm", i))
+            if self.touching(a.body, self.plane):
+                out.append(("arm-floor", i))
+            if self.touching(a.body, self.tote):
+                out.append(("arm-tote", i))
+        return out
+
+    def free(self) -> bool:
+        self.pb.performCollisionDetection()
+        return not self.arm_contacts()
+
+    # --- setting up -----------------------------------------------------------------------
+    def place_objects(self) -> None:
+        """Each arm's object at its spot, drawn with its yaw; redrawn (another yaw, after three
+        tries another object) until the arm reaches one of its grasps. Sets self.grasps."""
+        names = self.options.objects
+        self.object_names, self.objects = [None] * len(self.arms), [None] * len(self.arms)
+        self.grasps = [None] * len(self.arms)
+        for i, (x, y) in enumerate(OBJECT_SPOTS):
+            if i not in self.options.arms:
+                continue
+            for attempt in range(30):
+                if attempt % 3 == 0:
+                    self.object_names[i] = str(names[self.rng.integers(len(names))])
+                name = self.object_names[i]
+                if self.objects[i] is not None:
+                    self.pb.removeBody(self.objects[i])
+                pose = yaw_pose(x, y, object_rest_height(name) + 0.002, self.rng.uniform(0, 2 * math.pi))
+                self.objects[i] = add_object(self.pb, name, pose)
+                self.grasps[i] = self.choose_grasp(i)
+                if self.grasps[i] is not None:
+                    break
+            else:
+                raise RuntimeError(f"arm {i} reaches no grasp of any object drawn for it")
+        for _ in range(120):  # settle
+            self.pb.stepSimulation()
+        self.object_start = [self.object_pose(k) if o is not None else None for k, o in enumerate(self.objects)]
+
+    def object_pose(self, k: int) -> np.ndarray:
+        """World pose row of arm k's object."""
+        pos, orn = self.pb.getBasePositionAndOrientation(self.objects[k])
+        return np.concatenate([pos, orn])
+
+    def choose_grasp(self, i: int):
+        """A grasp of arm i's object that the arm reaches: (pre-grasp q, grasp q, grasp world 4x4)."""
+        name = self.object_names[i]
+        g = scene_data()["grasps"][name]
+        T_o = pose_transform(self.object_pose(i))
+        base = self.bases[i]
+        for k in self.rng.permutation(len(g["grasp"])):
+            T_g = T_o @ pose_transform(g["grasp"][k])
+            T_p = T_o @ pose_transform(g["pre_grasp"][k])
+            if T_g[2, 3] < 0.03:
+                continue
+            q_pre = _ik(self.model, transform_pose(grasp_to_ee(T_p)), self.home, base)
+            if q_pre is None:
+                continue
+            q_grasp = _ik(self.model, transform_pose(grasp_to_ee(T_g)), q_pre, base)
+            if q_grasp is None or np.abs(q_grasp - q_pre).max() > 0.6:
+                continue
+            if self.clear_at(i, q_pre) and self.clear_at(i, q_grasp, own_object=True):
+                return q_pre, q_grasp, T_g
+        return None
+
+    def clear_at(self, i: int, q, own_object: bool = False) -> bool:
+        """Whether arm i at q (fingers open, the others where they are) touches nothing but,
+        with own_object, its own object."""
+        saved = [s[0] for s in self.pb.getJointStates(self.arms[i].body, self.arms[i].arm_joints)]
+        self.set_q(i, q)
+        self.pb.performCollisionDetection()
+        body = self.arms[i].body
+        hit = self.touching(body, self.plane) or self.touching(body, self.tote)
+        for k, o in enumerate(self.objects):
+            if o is not None and (k != i or not own_object) and self.touching(body, o):
+                hit = True
+        self.set_q(i, saved)
+        return not hit
+
+    def draw_start(self) -> np.ndarray:
+        for _ in range(1000):
+            q = self.home + self.rng.uniform(-0.4, 0.4, (len(self.arms), 6))
+            for i in range(len(self.arms)):
+                self.set_q(i, q[i])
+            ee_high = all(self.model.ee_pose(q[i], self.bases[i])[2] > 0.2 for i in range(len(self.arms)))
+            if ee_high and self.free():
+                return q
+        raise RuntimeError("no collision-free start configuration found")
+
+    # --- stepping -------------------------------------------------------------------------
+    def step(self, joint_targets: np.ndarray) -> None:
+        """One action of 12 substeps: each arm's joints follow the env's position control
+        toward joint_targets; contacts are checked at every substep."""
+        q_ref = self.q()
+        lim = np.asarray(VELOCITY) * DT
+        for _ in range(SUBSTEPS):
+            q_ref = q_ref + np.clip(KP * (joint_targets - q_ref), -lim, lim)
+            for i, a in enumerate(self.arms):
+                self.pb.setJointMotorControlArray(a.body, a.arm_joints, self.p.POSITION_CONTROL,
+                                                  targetPositions=q_ref[i].tolist(), forces=list(ARM_FORCES),
+                                                  positionGains=[0.3] * 6)
+            self.pb.stepSimulation()
+            for cause, arm in self.arm_contacts():
+                self.events.append({"cause": cause, "arm": arm, "time": round(self.time(), 3)})
+        self.steps += 1
+        if self.options.video_every and self.steps % self.options.video_every == 0:
+            self.frames.append(self.render())
+
+    def time(self) -> float:
+        return self.steps * SUBSTEPS * DT
+
+    def render(self) -> np.ndarray:
+        w, h = self.options.video_size
+        view = self.pb.computeViewMatrix([2.2, -2.2, 2.0], [0, 0, 0.2], [0, 0, 1])
+        proj = self.pb.computeProjectionMatrixFOV(45, w / h, 0.1, 10)
+        img = self.pb.getCameraImage(w, h, view, proj, renderer=self.p.ER_TINY_RENDERER)[2]
+        return np.asarray(img, np.uint8).reshape(h, w, 4)[:, :, :3]
+
+    def close(self) -> None:
+        self.pb.disconnect()
+
+
+def dump_pose(i: int, bases: np.ndarray) -> np.ndarray:
+    """Arm i's gripper pose above the tote: at its dump point, approaching straight down, its
+    fingers across the line from the arm's base."""
+    point = np.asarray(DUMP_POINTS[i])
+    out = point[:2] - bases[i][:2]
+    out /= np.linalg.norm(out)
+    x = np.array([0.0, 0.0, -1.0])
+    y = np.array([-out[1], out[0], 0.0])
+    return transform(point, R=np.column_stack([x, y, np.cross(x, y)]))
+
+
+class ArmScript:
+    """One arm's schedule: a list of phases, each a planner phase (a target pose), a joint move
+    (a configuration), or a gripper action."""
+
+    def __init__(self, run: Run, i: int, grasp=None):
+        """Arm i's schedule for its grasp (pre-grasp q, grasp q, grasp world 4x4); none for an
+        arm without an object (it holds where it is)."""
+        self.run, self.i = run, i
+        self.k, self.count, self.constraint = 0, 0, None
+        self.grasped_at = None
+        self.phases = []
+        if grasp is None:
+            return
+        o = run.options
+        q_pre, q_grasp, T_grasp = grasp
+        lift = T_grasp.copy()
+        lift[2, 3] += o.lift
+        dump = dump_pose(i, run.bases)
+        low = dump.copy()
+        low[2, 3] -= o.lower
+        dump_ee = transform_pose(grasp_to_ee(dump))
+        plans = [("plan", "to pre-grasp", run.model.ee_pose(q_pre, run.bases[i])), ("plan", "to dump", dump_ee),
+                 ("plan", "home", run.model.ee_pose(run.home, run.bases[i]))]
+        if o.planner == "joint":  # straight joint moves to the targets' IK solutions
+            q_dump = _ik(run.model, dump_ee, q_grasp, run.bases[i])
+            if q_dump is None:
+                raise RuntimeError(f"arm {i}: no IK solution for its dump pose")
+            plans = [("joint", name, q) for (_, name, _), q in zip(plans, (q_pre, q_dump, run.home))]
+        self.phases = [plans[0], ("joint", "pre-grasp", q_pre), ("joint", "grasp", q_grasp),
+                       ("close", "close", None), ("cartesian", "lift", lift), plans[1],
+                       ("cartesian", "lower", low), ("open", "release", None),
+                       ("cartesian", "lift after release", dump), plans[2], ("joint", "home", run.home)]
+
+    @property
+    def done(self) -> bool:
+        return self.k >= len(self.phases)
+
+    @property
+    def phase(self) -> str:
+        return "done" if self.done else self.phases[self.k][1]
+
+    def planning(self) -> bool:
+        return not self.done and self.phases[self.k][0] == "plan"
+
+    def target(self, q_i) -> np.ndarray:
+        """The arm's target pose (what its neighbours observe; the planner's goal in a plan phase)."""
+        if self.done:
+            return self.run.model.ee_pose(q_i, self.run.bases[self.i])
+        kind, _, goal = self.phases[self.k]
+        if kind == "plan":
+            return np.asarray(goal)
+        if kind == "joint":
+            return self.run.model.ee_pose(goal, self.run.bases[self.i])
+        if kind == "cartesian":
+            return transform_pose(grasp_to_ee(goal))
+        return self.run.model.ee_pose(q_i, self.run.bases[self.i])
+
+    def joint_goal(self, q_i) -> np.ndarray:
+        """The joint target of a controller phase."""
+        kind, _, goal = self.phases[self.k] if not self.done else ("hold", "", None)
+        if kind == "joint":
+            return np.asarray(goal)
+        if kind == "cartesian":
+            q = _ik(self.run.model, transform_pose(grasp_to_ee(goal)), q_i, self.run.bases[self.i])
+            return q if q is not None else q_i
+        return q_i
+
+    def advance(self, q_i) -> None:
+        """Moves to the next phase when this one is complete."""
+        if self.done:
+            return
+        kind, _, goal = self.phases[self.k]
+        o = self.run.options
+        self.count += 1
+        finished = False
+        if kind == "plan":
+            pose = self.run.model.ee_pose(q_i, self.run.bases[self.i])
+            err_p = np.linalg.norm(pose[:3] - goal[:3])
+            err_o = 2 * math.acos(min(1.0, abs(float(np.dot(pose[3:], goal[3:])))))
+            finished = err_p <= o.planner_tolerance[0] and err_o <= o.planner_tolerance[1]
+            if not finished and self.count >= o.planner_steps:
+                raise TimeoutError(f"arm {self.i}: the planner did not reach its {self.phase} target in "
+                                   f"{o.planner_steps} steps")
+        elif kind == "joint":
+            finished = np.abs(np.asarray(goal) - q_i).max() < 0.01 or self.count >= 100
+        elif kind == "cartesian":
+            T_now = pose_transform(self.run.model.ee_pose(q_i, self.run.bases[self.i])) @ arm_layout().grasp_in_ee
+            finished = np.linalg.norm(T_now[:3, 3] - goal[:3, 3]) < 0.01 or self.count >= 100
+        elif kind == "close":
+            self.run.set_fingers(self.i, scene_data()["gripper"]["closed"])
+            if self.count == 8:
+                self.attach()
+            finished = self.count >= 10
+        elif kind == "open":
+            if self.count == 1:
+                self.detach()
+            self.run.set_fingers(self.i, 0.0)
+            finished = self.count >= 8
+        if finished:
+            self.k, self.count = self.k + 1, 0
+
+    def attach(self) -> None:
+        run, a = self.run, self.run.arms[self.i]
+        obj = run.objects[self.i]
+        ls = run.pb.getLinkState(a.body, a.gripper_link, computeForwardKinematics=True)
+        T_link = transform(ls[4], quat=ls[5])
+        T_obj = pose_transform(run.object_pose(self.i))
+        rel = np.linalg.inv(T_link) @ T_obj
+        self.constraint = run.pb.createConstraint(a.body, a.gripper_link, obj, -1, run.p.JOINT_FIXED, [0, 0, 0],
+                                                  rel[:3, 3].tolist(), [0, 0, 0],
+                                                  parentFrameOrientation=transform_pose(rel)[3:].tolist())
+        run.pb.changeConstraint(self.constraint, maxForce=200)
+        self.grasped_at = run.time()
+
+    def detach(self) -> None:
+        if self.constraint is not None:
+            self.run.pb.removeConstraint(self.constraint)
+            self.constraint = None
+
+
+def _knocked(run: Run, scripts) -> list:
+    """Objects moved or tilted before their arm grasped them."""
+    out = []
+    o = run.options
+    for k, s in enumerate(scripts):
+        if s.grasped_at is not None or s.k >= 3 or run.objects[k] is None:
+            continue
+        now, start = run.object_pose(k), run.object_start[k]
+        # The angle between the object's up axes (a turn about the vertical is no knock).
+        up_now, up_start = pose_transform(now)[:3, 2], pose_transform(start)[:3, 2]
+        tilt = math.acos(max(-1.0, min(1.0, float(np.dot(up_now, up_start)))))
+        if np.linalg.norm(now[:3] - start[:3]) > o.knock_distance or tilt > o.knock_tilt:
+            out.append(k)
+    return out
+
+
+def in_tote(run: Run, k: int) -> bool:
+    t = scene_data()["tote"]
+    pos = run.object_pose(k)[:3]
+    lo, hi = t["footprint"]["lo"], t["footprint"]["hi"]
+    return bool(lo[0] < pos[0] < hi[0] and lo[1] < pos[1] < hi[1] and pos[2] < t["height"] + 0.1)
+
+
+def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planner=None) -> dict:
+    """One seeded run: its row (objects, outcome and its cause, steps, simulated and wall
+    seconds, and the frames with ``options.video_every``)."""
+    if isinstance(options, dict):
+        options = PickAndPlaceOptions(**options)
+    options = options or PickAndPlaceOptions()
+    wall = time.perf_counter()
+    run = Run(seed, options, planner)
+    try:
+        q0 = run.draw_start()
+        run.place_objects()
+        grasps = run.grasps
+        for i in range(len(run.arms)):
+            run.set_fingers(i, 0.0, reset=True)
+        scripts = [ArmScript(run, i, grasps[i]) for i in range(len(run.arms))]
+        run.observer.reset(q0, np.array([s.target(q0[i]) for i, s in enumerate(scripts)]))
+        cause, knocked = None, set()
+        max_steps = int(options.max_seconds / (SUBSTEPS * DT))
+        while not all(s.done for s in scripts):
+            q = run.q()
+            targets = np.array([s.target(q[i]) for i, s in enumerate(scripts)])
+            obs = run.observer.observe(q, targets)
+            planned = [i for i, s in enumerate(scripts) if s.planning()]
+            joint_targets = np.array([s.joint_goal(q[i]) for i, s in enumerate(scripts)])
+            if planned:
+                actions = np.asarray(run.planner.act(obs), dtype=float).reshape(len(run.arms), 6)
+                for i in planned:
+                    joint_targets[i] = q[i] + np.clip(actions[i], -1.0, 1.0)
+            run.step(joint_targets)
+            if run.events:
+                cause = run.events[0]["cause"]
+                break
+            knocked.update(_knocked(run, scripts))
+            q = run.q()
+            try:
+                for i, s in enumerate(scripts):
+                    s.advance(q[i])
+            except TimeoutError as e:
+                cause = f"timeout: {e}"
+                break
+            if run.steps >= max_steps:
+                cause = f"timeout: the run took more than {options.max_seconds:g} s"
+                break
+        for _ in range(120):  # let released objects settle
+            run.pb.stepSimulation()
+        placed = [in_tote(run, k) for k in options.arms]
+        if cause is None and not all(placed):
+            cause = "object outside the tote"
+        row = {"seed": seed, "objects": run.object_names, "success": cause is None, "cause": cause or "",
+               "in_tote": placed, "knocked": sorted(knocked),
+               "hit_tote": any(e["cause"] == "arm-tote" for e in run.events),
+               "phases": [s.phase for s in scripts], "steps": run.steps, "sim_seconds": round(run.time(), 3),
+               "wall_seconds": round(time.perf_counter() - wall, 3)}
+        if options.video_every:
+            row["frames"] = run.frames
+        return row
+    finally:
+        run.close()
+
+
+def options_dict(options: PickAndPlaceOptions) -> dict:
+    return asdict(options)
