@@ -54,7 +54,8 @@ def pick_and_place(runs: int, seed: int = 0, out=None, options: PickAndPlaceOpti
     if int(runs) < 1:
         raise ValueError(f"runs must be at least 1, got {runs}")
     options = options or PickAndPlaceOptions()
-    params = {"runs": int(runs), "seed": int(seed), "options": asdict(options)}
+    # As JSON keeps them (tuples become lists), so that a rerun's parameters compare equal.
+    params = json.loads(json.dumps({"runs": int(runs), "seed": int(seed), "options": asdict(options)}))
     done: dict = {}
     if out is not None:
         claim(out, params, MANIFEST_KIND)

@@ -46,6 +46,7 @@ class PickAndPlaceOptions:
     planner: str = "shipped"             # "shipped": pretrained_planner(); "joint": a straight joint
                                          # move to the target's IK solution, avoiding nothing (tests)
     arms: tuple = (0, 1, 2, 3)           # the arms that pick (the others hold their start, objectless)
+    homing: float | None = None          # the shipped planner's homing radius (m); None: the shipped spec's
     planner_tolerance: tuple = (0.05, 0.2)
     planner_steps: int = 400             # steps (0.05 s each) a planner phase may take
     max_seconds: float = 120.0           # simulated time a run may take
@@ -65,6 +66,8 @@ class PickAndPlaceOptions:
             raise ValueError(f"arms must be a non-empty subset of 0..{len(BASES) - 1}, got {self.arms}")
         if self.planner_steps < 1 or self.max_seconds <= 0:
             raise ValueError("planner_steps and max_seconds must be positive")
+        if self.homing is not None and not self.homing >= 0:
+            raise ValueError(f"homing must be a radius >= 0 (m), got {self.homing}")
 
 
 def _ik(model, pose_row, seed, base, tries: int = 4):
@@ -92,7 +95,9 @@ class Run:
         self.rng = np.random.default_rng(seed)
         self.model = ArmModel.ur5()
         if planner is None and options.planner == "shipped":
-            planner = pretrained_planner()
+            from ..pretrained import pretrained_spec
+            spec = pretrained_spec() if options.homing is None else pretrained_spec().replace(homing=options.homing)
+            planner = pretrained_planner(spec=spec)
         self.planner = planner
         pb = self.pb
         pb.setGravity(0, 0, -9.81)
@@ -179,26 +184,45 @@ class Run:
         pos, orn = self.pb.getBasePositionAndOrientation(self.objects[k])
         return np.concatenate([pos, orn])
 
-    def choose_grasp(self, i: int):
-        """A grasp of arm i's object that the arm reaches: (pre-grasp q, grasp q, grasp world 4x4)."""
+    def choose_grasp(self, i: int, candidates: int = 24):
+        """A grasp of arm i's object that the arm reaches: (pre-grasp q, grasp q, grasp world 4x4).
+
+        Each stored grasp and its turn by pi about the approach (the same grasp for the
+        two-finger gripper) is a candidate; of up to ``candidates`` that the arm reaches (IK for
+        both poses, neither touching the floor, the tote or another object), the one whose
+        pre-grasp end-effector pose is nearest the arm's current one in orientation (then in
+        position) is chosen: the planner's targets are then like those it was trained on."""
         name = self.object_names[i]
         g = scene_data()["grasps"][name]
         T_o = pose_transform(self.object_pose(i))
         base = self.bases[i]
+        q_now = self.q()[i]
+        now = self.model.ee_pose(q_now, base)
+        flip = transform(R=np.diag([1.0, -1.0, -1.0]))
+        best, found = None, 0
         for k in self.rng.permutation(len(g["grasp"])):
-            T_g = T_o @ pose_transform(g["grasp"][k])
-            T_p = T_o @ pose_transform(g["pre_grasp"][k])
-            if T_g[2, 3] < 0.03:
-                continue
-            q_pre = _ik(self.model, transform_pose(grasp_to_ee(T_p)), self.home, base)
-            if q_pre is None:
-                continue
-            q_grasp = _ik(self.model, transform_pose(grasp_to_ee(T_g)), q_pre, base)
-            if q_grasp is None or np.abs(q_grasp - q_pre).max() > 0.6:
-                continue
-            if self.clear_at(i, q_pre) and self.clear_at(i, q_grasp, own_object=True):
-                return q_pre, q_grasp, T_g
-        return None
+            for turn in (np.eye(4), flip):
+                T_g = T_o @ pose_transform(g["grasp"][k]) @ turn
+                T_p = T_o @ pose_transform(g["pre_grasp"][k]) @ turn
+                if T_g[2, 3] < 0.03:
+                    continue
+                pre_ee = transform_pose(grasp_to_ee(T_p))
+                q_pre = _ik(self.model, pre_ee, q_now, base, tries=1)
+                if q_pre is None:
+                    continue
+                q_grasp = _ik(self.model, transform_pose(grasp_to_ee(T_g)), q_pre, base, tries=0)
+                if q_grasp is None or np.abs(q_grasp - q_pre).max() > 0.6:
+                    continue
+                if not (self.clear_at(i, q_pre) and self.clear_at(i, q_grasp, own_object=True)):
+                    continue
+                turn_angle = 2 * math.acos(min(1.0, abs(float(np.dot(pre_ee[3:], now[3:])))))
+                score = (turn_angle, float(np.linalg.norm(pre_ee[:3] - now[:3])))
+                if best is None or score < best[0]:
+                    best = (score, (q_pre, q_grasp, T_g))
+                found += 1
+            if found >= candidates:
+                break
+        return None if best is None else best[1]
 
     def clear_at(self, i: int, q, own_object: bool = False) -> bool:
         """Whether arm i at q (fingers open, the others where they are) touches nothing but,
