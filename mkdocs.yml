@@ -16,6 +16,7 @@ nav:
       - Evaluation: guides/evaluation.md
       - Cluster (Ray): guides/cluster.md
       - Collision model: guides/collision.md
+      - Pick-and-place (Bullet): guides/pick_and_place.md
       - C++ API: guides/cpp.md
       - Hardening: guides/hardening.md
   - API reference: api.md
@@ -24,6 +25,7 @@ nav:
       - Evaluation report: results/report.md
       - Planner studies: results/planners.md
       - Workcells (16-64 arms): results/workcells.md
+      - Pick-and-place: results/pick_and_place.md
       - Imitation study: results/training/imitation.md
       - SAC study: results/training/sac.md
       - Distilling the planner: results/training/distill.md

@@ -109,6 +109,9 @@ def add_arguments(sub) -> None:
     p.add_argument("--objects", nargs="+", default=(), help="objects to draw from (default: all seven)")
     p.add_argument("--planner", choices=["shipped", "joint"], default="shipped",
                    help="shipped: pretrained_planner(); joint: straight joint moves, avoiding nothing")
+    p.add_argument("--homing", type=float, default=None, metavar="M",
+                   help="the shipped planner's homing radius (m; default: the shipped spec's)")
+    p.add_argument("--no-shield", action="store_true", help="run the planner without the scene shield")
     p.add_argument("--video", default=None, metavar="PATH", help="write a .gif or .mp4 of the first run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
@@ -118,7 +121,8 @@ def add_arguments(sub) -> None:
 def command(args: argparse.Namespace) -> int:
     """Runs ``armada pick-and-place``."""
     try:
-        options = PickAndPlaceOptions(objects=tuple(args.objects), planner=args.planner)
+        options = PickAndPlaceOptions(objects=tuple(args.objects), planner=args.planner, homing=args.homing,
+                                      shield=not args.no_shield)
         result = pick_and_place(args.runs, args.seed, args.out, options,
                                 ray_address=LOCAL if args.ray is None else args.ray, progress=not args.quiet,
                                 video=args.video)

@@ -16,21 +16,24 @@ One run, as the paper and the original's demo describe it:
   lower 5 cm, release, open, lift, and the planner back home. An arm that a controller moves is
   still its neighbours' neighbour, with its controller's goal as its target.
 - Success: every object inside the tote's footprint at the end, and no arm touched another arm,
-  the floor or the tote. A run also records whether an object was knocked (moved 3 cm or tilted
-  0.35 rad before its arm grasped it), which the original's rule discards.
+  the floor or the tote. A run also records whether an object was knocked (touched before its
+  arm grasped it by another arm or a held object, or by its own arm on the planner's way to the
+  pre-grasp), which the original's rule discards.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
 from .observe import TeamObserver
-from .scene import (BASE_HEIGHT, BASES, DUMP_POINTS, OBJECT_SPOTS, ARM_FORCES, add_arm, add_object, add_tote,
-                    arm_layout, check_object, grasp_to_ee, link_shapes, object_names, object_rest_height,
+from .script import ArmScript, solve_ik
+from .shield import SceneShield
+from .scene import (BASE_HEIGHT, BASES, OBJECT_SPOTS, ARM_FORCES, add_arm, add_object, add_tote,
+                    check_object, grasp_to_ee, link_shapes, object_names, object_rest_height,
                     pose_transform, scene_data, transform, transform_pose, yaw_pose)
 
 # The env's control (configs/env/default.yaml): 12 substeps of 1/240 s per action, q <- q + kp
@@ -47,13 +50,12 @@ class PickAndPlaceOptions:
                                          # move to the target's IK solution, avoiding nothing (tests)
     arms: tuple = (0, 1, 2, 3)           # the arms that pick (the others hold their start, objectless)
     homing: float | None = None          # the shipped planner's homing radius (m); None: the shipped spec's
+    shield: bool = True                  # the scene shield (shield.py) behind the planner
     planner_tolerance: tuple = (0.05, 0.2)
     planner_steps: int = 400             # steps (0.05 s each) a planner phase may take
     max_seconds: float = 120.0           # simulated time a run may take
     lift: float = 0.3
     lower: float = 0.05
-    knock_distance: float = 0.03
-    knock_tilt: float = 0.35
     video_every: int = 0                 # keep a frame every this many steps (0: none)
     video_size: tuple = (480, 360)
 
@@ -68,18 +70,6 @@ class PickAndPlaceOptions:
             raise ValueError("planner_steps and max_seconds must be positive")
         if self.homing is not None and not self.homing >= 0:
             raise ValueError(f"homing must be a radius >= 0 (m), got {self.homing}")
-
-
-def _ik(model, pose_row, seed, base, tries: int = 4):
-    """An IK solution for a world pose row, from ``seed`` and then from home and fixed
-    perturbations of it; None when none converges."""
-    home = np.asarray(model.home, dtype=float)
-    offsets = np.random.default_rng(0).uniform(-1.0, 1.0, (tries, 6))
-    for start in [np.asarray(seed, dtype=float), home] + [home + d for d in offsets]:
-        r = model.ik(pose_row, seed=start, base_pose=base)
-        if r.success:
-            return np.asarray(r.q)
-    return None
 
 
 class Run:
@@ -115,13 +105,17 @@ class Run:
 
     # --- the scene -------------------------------------------------------------------------
     def q(self) -> np.ndarray:
+        """Every arm's joint positions (n, 6), as the physics has them."""
         return np.array([[s[0] for s in self.pb.getJointStates(a.body, a.arm_joints)] for a in self.arms])
 
     def set_q(self, i: int, q) -> None:
+        """Puts arm i's joints at q (a reset: no dynamics)."""
         for k, j in enumerate(self.arms[i].arm_joints):
             self.pb.resetJointState(self.arms[i].body, j, float(q[k]))
 
     def set_fingers(self, i: int, closure: float, reset: bool = False) -> None:
+        """Drives arm i's six finger joints together to ``closure`` (rad of finger_joint, each
+        joint by its mimic multiplier); with reset, puts them there first."""
         a = self.arms[i]
         targets = [closure * m for m in a.finger_multipliers]
         if reset:
@@ -149,6 +143,7 @@ class Run:
         return out
 
     def free(self) -> bool:
+        """Whether no arm touches another arm, the floor or the tote."""
         self.pb.performCollisionDetection()
         return not self.arm_contacts()
 
@@ -207,10 +202,10 @@ class Run:
                 if T_g[2, 3] < 0.03:
                     continue
                 pre_ee = transform_pose(grasp_to_ee(T_p))
-                q_pre = _ik(self.model, pre_ee, q_now, base, tries=1)
+                q_pre = solve_ik(self.model, pre_ee, q_now, base, tries=1)
                 if q_pre is None:
                     continue
-                q_grasp = _ik(self.model, transform_pose(grasp_to_ee(T_g)), q_pre, base, tries=0)
+                q_grasp = solve_ik(self.model, transform_pose(grasp_to_ee(T_g)), q_pre, base, tries=0)
                 if q_grasp is None or np.abs(q_grasp - q_pre).max() > 0.6:
                     continue
                 if not (self.clear_at(i, q_pre) and self.clear_at(i, q_grasp, own_object=True)):
@@ -239,6 +234,7 @@ class Run:
         return not hit
 
     def draw_start(self) -> np.ndarray:
+        """Draws and sets the team's start: home + U(-0.4, 0.4) rad per joint until free, every end effector above 0.2 m."""
         for _ in range(1000):
             q = self.home + self.rng.uniform(-0.4, 0.4, (len(self.arms), 6))
             for i in range(len(self.arms)):
@@ -249,7 +245,7 @@ class Run:
         raise RuntimeError("no collision-free start configuration found")
 
     # --- stepping -------------------------------------------------------------------------
-    def step(self, joint_targets: np.ndarray) -> None:
+    def step(self, joint_targets: np.ndarray, on_substep=None) -> None:
         """One action of 12 substeps: each arm's joints follow the env's position control
         toward joint_targets; contacts are checked at every substep."""
         q_ref = self.q()
@@ -263,14 +259,18 @@ class Run:
             self.pb.stepSimulation()
             for cause, arm in self.arm_contacts():
                 self.events.append({"cause": cause, "arm": arm, "time": round(self.time(), 3)})
+            if on_substep is not None:
+                on_substep()
         self.steps += 1
         if self.options.video_every and self.steps % self.options.video_every == 0:
             self.frames.append(self.render())
 
     def time(self) -> float:
+        """Simulated seconds since the run began."""
         return self.steps * SUBSTEPS * DT
 
     def render(self) -> np.ndarray:
+        """An RGB frame (h, w, 3) of the scene (PyBullet's software renderer)."""
         w, h = self.options.video_size
         view = self.pb.computeViewMatrix([2.2, -2.2, 2.0], [0, 0, 0.2], [0, 0, 1])
         proj = self.pb.computeProjectionMatrixFOV(45, w / h, 0.1, 10)
@@ -278,157 +278,30 @@ class Run:
         return np.asarray(img, np.uint8).reshape(h, w, 4)[:, :, :3]
 
     def close(self) -> None:
+        """Disconnects the physics client."""
         self.pb.disconnect()
 
 
-def dump_pose(i: int, bases: np.ndarray) -> np.ndarray:
-    """Arm i's gripper pose above the tote: at its dump point, approaching straight down, its
-    fingers across the line from the arm's base."""
-    point = np.asarray(DUMP_POINTS[i])
-    out = point[:2] - bases[i][:2]
-    out /= np.linalg.norm(out)
-    x = np.array([0.0, 0.0, -1.0])
-    y = np.array([-out[1], out[0], 0.0])
-    return transform(point, R=np.column_stack([x, y, np.cross(x, y)]))
-
-
-class ArmScript:
-    """One arm's schedule: a list of phases, each a planner phase (a target pose), a joint move
-    (a configuration), or a gripper action."""
-
-    def __init__(self, run: Run, i: int, grasp=None):
-        """Arm i's schedule for its grasp (pre-grasp q, grasp q, grasp world 4x4); none for an
-        arm without an object (it holds where it is)."""
-        self.run, self.i = run, i
-        self.k, self.count, self.constraint = 0, 0, None
-        self.grasped_at = None
-        self.phases = []
-        if grasp is None:
-            return
-        o = run.options
-        q_pre, q_grasp, T_grasp = grasp
-        lift = T_grasp.copy()
-        lift[2, 3] += o.lift
-        dump = dump_pose(i, run.bases)
-        low = dump.copy()
-        low[2, 3] -= o.lower
-        dump_ee = transform_pose(grasp_to_ee(dump))
-        plans = [("plan", "to pre-grasp", run.model.ee_pose(q_pre, run.bases[i])), ("plan", "to dump", dump_ee),
-                 ("plan", "home", run.model.ee_pose(run.home, run.bases[i]))]
-        if o.planner == "joint":  # straight joint moves to the targets' IK solutions
-            q_dump = _ik(run.model, dump_ee, q_grasp, run.bases[i])
-            if q_dump is None:
-                raise RuntimeError(f"arm {i}: no IK solution for its dump pose")
-            plans = [("joint", name, q) for (_, name, _), q in zip(plans, (q_pre, q_dump, run.home))]
-        self.phases = [plans[0], ("joint", "pre-grasp", q_pre), ("joint", "grasp", q_grasp),
-                       ("close", "close", None), ("cartesian", "lift", lift), plans[1],
-                       ("cartesian", "lower", low), ("open", "release", None),
-                       ("cartesian", "lift after release", dump), plans[2], ("joint", "home", run.home)]
-
-    @property
-    def done(self) -> bool:
-        return self.k >= len(self.phases)
-
-    @property
-    def phase(self) -> str:
-        return "done" if self.done else self.phases[self.k][1]
-
-    def planning(self) -> bool:
-        return not self.done and self.phases[self.k][0] == "plan"
-
-    def target(self, q_i) -> np.ndarray:
-        """The arm's target pose (what its neighbours observe; the planner's goal in a plan phase)."""
-        if self.done:
-            return self.run.model.ee_pose(q_i, self.run.bases[self.i])
-        kind, _, goal = self.phases[self.k]
-        if kind == "plan":
-            return np.asarray(goal)
-        if kind == "joint":
-            return self.run.model.ee_pose(goal, self.run.bases[self.i])
-        if kind == "cartesian":
-            return transform_pose(grasp_to_ee(goal))
-        return self.run.model.ee_pose(q_i, self.run.bases[self.i])
-
-    def joint_goal(self, q_i) -> np.ndarray:
-        """The joint target of a controller phase."""
-        kind, _, goal = self.phases[self.k] if not self.done else ("hold", "", None)
-        if kind == "joint":
-            return np.asarray(goal)
-        if kind == "cartesian":
-            q = _ik(self.run.model, transform_pose(grasp_to_ee(goal)), q_i, self.run.bases[self.i])
-            return q if q is not None else q_i
-        return q_i
-
-    def advance(self, q_i) -> None:
-        """Moves to the next phase when this one is complete."""
-        if self.done:
-            return
-        kind, _, goal = self.phases[self.k]
-        o = self.run.options
-        self.count += 1
-        finished = False
-        if kind == "plan":
-            pose = self.run.model.ee_pose(q_i, self.run.bases[self.i])
-            err_p = np.linalg.norm(pose[:3] - goal[:3])
-            err_o = 2 * math.acos(min(1.0, abs(float(np.dot(pose[3:], goal[3:])))))
-            finished = err_p <= o.planner_tolerance[0] and err_o <= o.planner_tolerance[1]
-            if not finished and self.count >= o.planner_steps:
-                raise TimeoutError(f"arm {self.i}: the planner did not reach its {self.phase} target in "
-                                   f"{o.planner_steps} steps")
-        elif kind == "joint":
-            finished = np.abs(np.asarray(goal) - q_i).max() < 0.01 or self.count >= 100
-        elif kind == "cartesian":
-            T_now = pose_transform(self.run.model.ee_pose(q_i, self.run.bases[self.i])) @ arm_layout().grasp_in_ee
-            finished = np.linalg.norm(T_now[:3, 3] - goal[:3, 3]) < 0.01 or self.count >= 100
-        elif kind == "close":
-            self.run.set_fingers(self.i, scene_data()["gripper"]["closed"])
-            if self.count == 8:
-                self.attach()
-            finished = self.count >= 10
-        elif kind == "open":
-            if self.count == 1:
-                self.detach()
-            self.run.set_fingers(self.i, 0.0)
-            finished = self.count >= 8
-        if finished:
-            self.k, self.count = self.k + 1, 0
-
-    def attach(self) -> None:
-        run, a = self.run, self.run.arms[self.i]
-        obj = run.objects[self.i]
-        ls = run.pb.getLinkState(a.body, a.gripper_link, computeForwardKinematics=True)
-        T_link = transform(ls[4], quat=ls[5])
-        T_obj = pose_transform(run.object_pose(self.i))
-        rel = np.linalg.inv(T_link) @ T_obj
-        self.constraint = run.pb.createConstraint(a.body, a.gripper_link, obj, -1, run.p.JOINT_FIXED, [0, 0, 0],
-                                                  rel[:3, 3].tolist(), [0, 0, 0],
-                                                  parentFrameOrientation=transform_pose(rel)[3:].tolist())
-        run.pb.changeConstraint(self.constraint, maxForce=200)
-        self.grasped_at = run.time()
-
-    def detach(self) -> None:
-        if self.constraint is not None:
-            self.run.pb.removeConstraint(self.constraint)
-            self.constraint = None
-
-
-def _knocked(run: Run, scripts) -> list:
-    """Objects moved or tilted before their arm grasped them."""
-    out = []
-    o = run.options
+def _knocked(run: Run, scripts) -> set:
+    """Objects knocked before their arm grasped them: touched by another arm or by a held
+    object, or by their own arm while the planner brought it to the pre-grasp (its joint moves
+    to the grasp and the closing fingers may touch it: that is the grasp)."""
+    out = set()
     for k, s in enumerate(scripts):
-        if s.grasped_at is not None or s.k >= 3 or run.objects[k] is None:
+        obj = run.objects[k]
+        if obj is None or s.grasped_at is not None:
             continue
-        now, start = run.object_pose(k), run.object_start[k]
-        # The angle between the object's up axes (a turn about the vertical is no knock).
-        up_now, up_start = pose_transform(now)[:3, 2], pose_transform(start)[:3, 2]
-        tilt = math.acos(max(-1.0, min(1.0, float(np.dot(up_now, up_start)))))
-        if np.linalg.norm(now[:3] - start[:3]) > o.knock_distance or tilt > o.knock_tilt:
-            out.append(k)
+        for j, a in enumerate(run.arms):
+            if (j != k or s.k < 1) and run.touching(a.body, obj):
+                out.add(k)
+        for m, held in enumerate(scripts):
+            if held.constraint is not None and m != k and run.touching(run.objects[m], obj):
+                out.add(k)
     return out
 
 
 def in_tote(run: Run, k: int) -> bool:
+    """Whether arm k's object lies inside the tote's footprint, at most 10 cm above its rim."""
     t = scene_data()["tote"]
     pos = run.object_pose(k)[:3]
     lo, hi = t["footprint"]["lo"], t["footprint"]["hi"]
@@ -443,6 +316,7 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
     options = options or PickAndPlaceOptions()
     wall = time.perf_counter()
     run = Run(seed, options, planner)
+    shield = None
     try:
         q0 = run.draw_start()
         run.place_objects()
@@ -450,6 +324,7 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
         for i in range(len(run.arms)):
             run.set_fingers(i, 0.0, reset=True)
         scripts = [ArmScript(run, i, grasps[i]) for i in range(len(run.arms))]
+        shield = SceneShield(run) if options.shield and options.planner == "shipped" else None
         run.observer.reset(q0, np.array([s.target(q0[i]) for i, s in enumerate(scripts)]))
         cause, knocked = None, set()
         max_steps = int(options.max_seconds / (SUBSTEPS * DT))
@@ -461,13 +336,14 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
             joint_targets = np.array([s.joint_goal(q[i]) for i, s in enumerate(scripts)])
             if planned:
                 actions = np.asarray(run.planner.act(obs), dtype=float).reshape(len(run.arms), 6)
+                if shield is not None:
+                    actions = shield.filter(run, scripts, q, np.clip(actions, -1.0, 1.0), planned)
                 for i in planned:
                     joint_targets[i] = q[i] + np.clip(actions[i], -1.0, 1.0)
-            run.step(joint_targets)
+            run.step(joint_targets, lambda: knocked.update(_knocked(run, scripts)))
             if run.events:
                 cause = run.events[0]["cause"]
                 break
-            knocked.update(_knocked(run, scripts))
             q = run.q()
             try:
                 for i, s in enumerate(scripts):
@@ -486,14 +362,14 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
         row = {"seed": seed, "objects": run.object_names, "success": cause is None, "cause": cause or "",
                "in_tote": placed, "knocked": sorted(knocked),
                "hit_tote": any(e["cause"] == "arm-tote" for e in run.events),
-               "phases": [s.phase for s in scripts], "steps": run.steps, "sim_seconds": round(run.time(), 3),
+               "phases": [s.phase for s in scripts], "steps": run.steps,
+               "shield": {"scaled": shield.scaled, "stopped": shield.stops} if shield is not None else None,
+               "sim_seconds": round(run.time(), 3),
                "wall_seconds": round(time.perf_counter() - wall, 3)}
         if options.video_every:
             row["frames"] = run.frames
         return row
     finally:
         run.close()
-
-
-def options_dict(options: PickAndPlaceOptions) -> dict:
-    return asdict(options)
+        if shield is not None:
+            shield.close()

@@ -79,6 +79,7 @@ def check_object(name: str) -> str:
 # ---------------------------------------------------------------------------------------------
 
 def rpy_matrix(rpy) -> np.ndarray:
+    """Rotation matrix of URDF roll, pitch, yaw (fixed axes x, y, z)."""
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -87,6 +88,7 @@ def rpy_matrix(rpy) -> np.ndarray:
 
 
 def quat_matrix(q) -> np.ndarray:
+    """Rotation matrix of an xyzw quaternion."""
     x, y, z, w = np.asarray(q, dtype=float) / np.linalg.norm(q)
     return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                      [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
@@ -113,6 +115,7 @@ def matrix_quat(R) -> np.ndarray:
 
 
 def transform(xyz=(0, 0, 0), R=None, quat=None, rpy=None) -> np.ndarray:
+    """4x4 transform of a translation and a rotation (a matrix, an xyzw quaternion or roll, pitch, yaw)."""
     T = np.eye(4)
     if R is not None:
         T[:3, :3] = R
@@ -136,6 +139,7 @@ def transform_pose(T) -> np.ndarray:
 
 
 def yaw_pose(x, y, z, yaw) -> np.ndarray:
+    """Pose row of a position turned by yaw about z."""
     return np.array([x, y, z, 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)])
 
 
@@ -338,13 +342,14 @@ def object_rest_height(name: str) -> float:
     return -float(np.min(np.asarray(scene_data()["objects"][name]["hull"])[:, 2]))
 
 
-def add_object(pb, name: str, pose: np.ndarray) -> int:
-    """A dynamic object (its hull, mass and friction) at pose (a pose row)."""
+def add_object(pb, name: str, pose: np.ndarray, mass: float | None = None) -> int:
+    """A dynamic object (its hull, mass and friction) at pose (a pose row); ``mass`` 0 makes it
+    static."""
     o = scene_data()["objects"][check_object(name)]
     col = pb.createCollisionShape(pb.GEOM_MESH, vertices=o["hull"])
     vis = pb.createVisualShape(pb.GEOM_MESH, vertices=o["hull"], indices=_hull_indices(np.asarray(o["hull"])),
                                rgbaColor=OBJECT_COLORS.get(name, [0.6, 0.6, 0.6, 1]))
-    body = pb.createMultiBody(baseMass=o["mass"], baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
-                              basePosition=list(pose[:3]), baseOrientation=list(pose[3:7]))
+    body = pb.createMultiBody(baseMass=o["mass"] if mass is None else mass, baseCollisionShapeIndex=col,
+                              baseVisualShapeIndex=vis, basePosition=list(pose[:3]), baseOrientation=list(pose[3:7]))
     pb.changeDynamics(body, -1, lateralFriction=o["friction"], localInertiaDiagonal=o["inertia"])
     return body

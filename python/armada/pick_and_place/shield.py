@@ -1,0 +1,119 @@
+"""The scene shield: what the planner's own filter cannot see in this scene, checked on a
+kinematic copy of the physics scene.
+
+The shipped planner's team filter knows the UR5 arms alone. Here each arm also carries a
+gripper (and, while it holds one, an object), and the tote and the objects on the floor are in
+the way. The shield scales a planner-driven arm's action by the first of (1, 1/2, 1/4) whose
+configuration a few substeps on keeps the arm (gripper and held object included) ``clearance``
+from the tote, the other arms (theirs included) and the objects it is not picking, and off the
+floor; it stops the arm where none does. The copy is a second PyBullet client without dynamics,
+synchronised from the physics each step, so checking never disturbs the simulation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .scene import add_arm, add_object, add_tote, link_shapes, pose_transform, transform_pose
+
+# The share of an action's joint step an env step reaches is about 0.215 (12 substeps at Kp
+# 0.02); the shield checks a little past it.
+REACH = 0.3
+
+
+class SceneShield:
+    """A kinematic copy of a :class:`~armada.pick_and_place.run.Run`'s scene for contact checks."""
+
+    def __init__(self, run, clearance: float = 0.01, scales=(1.0, 0.5, 0.25)):
+        import pybullet as p
+        from pybullet_utils import bullet_client
+        self.pb = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.clearance, self.scales = float(clearance), tuple(scales)
+        self.plane = self.pb.createMultiBody(0, self.pb.createCollisionShape(p.GEOM_PLANE))
+        self.tote = add_tote(self.pb)
+        shapes = link_shapes(self.pb)
+        self.arms = [add_arm(self.pb, shapes, a.base_pose) for a in run.arms]
+        # Objects as static copies (mass 0): the shield only asks for distances.
+        self.objects = [None if o is None else add_object(self.pb, name, run.object_pose(k), mass=0.0)
+                        for k, (o, name) in enumerate(zip(run.objects, run.object_names))]
+        self.stops = self.scaled = 0
+
+    def close(self) -> None:
+        """Disconnects the copy's client."""
+        self.pb.disconnect()
+
+    def _set(self, i: int, q) -> None:
+        a = self.arms[i]
+        for k, j in enumerate(a.arm_joints):
+            self.pb.resetJointState(a.body, j, float(q[k]))
+
+    def sync(self, run, scripts) -> None:
+        """Copies every arm's joints and fingers and every object's pose from the physics."""
+        for i, a in enumerate(run.arms):
+            self._set(i, run.q()[i])
+            for j in a.finger_joints:
+                self.pb.resetJointState(self.arms[i].body, j, run.pb.getJointState(a.body, j)[0])
+        for k, o in enumerate(self.objects):
+            if o is not None:
+                pose = run.object_pose(k)
+                self.pb.resetBasePositionAndOrientation(o, pose[:3].tolist(), pose[3:].tolist())
+        self.held = {}
+        for i, s in enumerate(scripts):
+            if s.constraint is not None:  # the object rides on the gripper: keep their relative pose
+                self.held[i] = np.linalg.inv(self._gripper(i)) @ pose_transform(run.object_pose(i))
+
+    def _gripper(self, i: int) -> np.ndarray:
+        ls = self.pb.getLinkState(self.arms[i].body, self.arms[i].gripper_link, computeForwardKinematics=True)
+        T = np.eye(4)
+        T[:3, 3] = ls[4]
+        from .scene import quat_matrix
+        T[:3, :3] = quat_matrix(ls[5])
+        return T
+
+    def _near(self, a: int, b: int, distance: float) -> bool:
+        return bool(self.pb.getClosestPoints(a, b, distance))
+
+    def clear(self, i: int, q, picking: int | None) -> bool:
+        """Whether arm i at q keeps clear of the scene (the others where they are)."""
+        self._set(i, q)
+        body, c = self.arms[i].body, self.clearance
+        moved = []
+        if i in self.held:
+            pose = transform_pose(self._gripper(i) @ self.held[i])
+            self.pb.resetBasePositionAndOrientation(self.objects[i], pose[:3].tolist(), pose[3:].tolist())
+            moved.append(self.objects[i])
+        ok = not (self._near(body, self.plane, 0.0) or self._near(body, self.tote, c))
+        for j, other in enumerate(self.arms):
+            if ok and j != i:
+                ok = not self._near(body, other.body, c)
+                for m in moved:
+                    ok = ok and not self._near(m, other.body, c)
+        for k, o in enumerate(self.objects):
+            if ok and o is not None and k not in self.held:
+                # The arm's own object: contact only (its pre-grasp lies close to it).
+                ok = not self._near(body, o, 0.0 if k == picking else c)
+        for m in moved:
+            ok = ok and not (self._near(m, self.tote, 0.0) or self._near(m, self.plane, 0.0))
+        return ok
+
+    def filter(self, run, scripts, q: np.ndarray, actions: np.ndarray, planned: list) -> np.ndarray:
+        """The planned arms' actions, each scaled (or stopped) as the scene allows; the other
+        arms' rows are returned as they are."""
+        self.sync(run, scripts)
+        out = np.array(actions, dtype=float)
+        for i in planned:
+            picking = i if scripts[i].constraint is None else None
+            for s in self.scales:
+                if self.clear(i, q[i] + REACH * s * out[i], picking):
+                    if s < 1:
+                        self.scaled += 1
+                    out[i] *= s
+                    break
+            else:
+                self.stops += 1
+                out[i] = 0.0
+            self._set(i, q[i])
+            if i in self.held:
+                pose = transform_pose(self._gripper(i) @ self.held[i])
+                self.pb.resetBasePositionAndOrientation(self.objects[i], pose[:3].tolist(), pose[3:].tolist())
+        return out
