@@ -167,3 +167,34 @@ def test_command_refuses_bad_input(capsys):
     assert "unknown object 'anvil'" in capsys.readouterr().err
     with pytest.raises(ValueError, match="arms must be"):
         PickAndPlaceOptions(arms=(5,))
+
+
+def test_shield_stops_moves_into_the_tote_and_lets_an_arm_back_away():
+    from armada.pick_and_place.run import Run
+    from armada.pick_and_place.script import ArmScript, solve_ik
+    from armada.pick_and_place.shield import SceneShield
+    run = Run(4, PickAndPlaceOptions(planner="joint", arms=(0,)))
+    q = run.draw_start()
+    run.place_objects()
+    shield = SceneShield(run)
+    try:
+        scripts = [ArmScript(run, i, run.grasps[i]) for i in range(4)]
+        shield.sync(run, scripts)
+        assert shield.clear(0, q[0], picking=0)
+        # The gripper straight down into the tote's floor near its corner.
+        down = S.transform([0.25, 0.25, 0.02], R=np.diag([1.0, -1.0, -1.0]) @ S.rpy_matrix([0, -np.pi / 2, 0]))
+        inside = solve_ik(run.model, S.transform_pose(S.grasp_to_ee(down)), q[0], run.bases[0])
+        assert inside is not None
+        assert shield.blocker(0, inside, picking=0) in ("tote", "floor")
+        # From there, a step back toward the start is allowed (it does not bring the arm nearer).
+        now = shield.gaps(0, inside, picking=0)
+        assert shield.blocker(0, inside + 0.3 * (q[0] - inside), picking=0, now=now) is None
+        # The filter stops (or scales) an action that drives the arm into the tote.
+        action = np.zeros((4, 6))
+        action[0] = (inside - q[0]) / 0.3
+        out = shield.filter(run, scripts, q, action, [0])
+        assert np.abs(out[0]).max() < np.abs(action[0]).max()
+        assert np.array_equal(out[1:], action[1:])
+    finally:
+        shield.close()
+        run.close()

@@ -363,7 +363,8 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
                "in_tote": placed, "knocked": sorted(knocked),
                "hit_tote": any(e["cause"] == "arm-tote" for e in run.events),
                "phases": [s.phase for s in scripts], "steps": run.steps,
-               "shield": {"scaled": shield.scaled, "stopped": shield.stops} if shield is not None else None,
+               "shield": None if shield is None else {"scaled": shield.scaled, "stopped": shield.stops,
+                                                      "blocked_by": shield.blocked_by},
                "sim_seconds": round(run.time(), 3),
                "wall_seconds": round(time.perf_counter() - wall, 3)}
         if options.video_every:

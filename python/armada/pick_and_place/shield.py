@@ -6,7 +6,8 @@ gripper (and, while it holds one, an object), and the tote and the objects on th
 the way. The shield scales a planner-driven arm's action by the first of (1, 1/2, 1/4) whose
 configuration a few substeps on keeps the arm (gripper and held object included) ``clearance``
 from the tote, the other arms (theirs included) and the objects it is not picking, and off the
-floor; it stops the arm where none does. The copy is a second PyBullet client without dynamics,
+floor; it stops the arm where none does. An arm already too near something may still move
+where that gap does not shrink (so that it can back away). The copy is a second PyBullet client without dynamics,
 synchronised from the physics each step, so checking never disturbs the simulation.
 """
 
@@ -37,6 +38,7 @@ class SceneShield:
         self.objects = [None if o is None else add_object(self.pb, name, run.object_pose(k), mass=0.0)
                         for k, (o, name) in enumerate(zip(run.objects, run.object_names))]
         self.stops = self.scaled = 0
+        self.blocked_by: dict = {}
 
     def close(self) -> None:
         """Disconnects the copy's client."""
@@ -70,31 +72,47 @@ class SceneShield:
         T[:3, :3] = quat_matrix(ls[5])
         return T
 
-    def _near(self, a: int, b: int, distance: float) -> bool:
-        return bool(self.pb.getClosestPoints(a, b, distance))
+    def _gap(self, a: int, b: int, distance: float) -> float:
+        """The smallest distance between bodies a and b where it is at most ``distance``, else inf."""
+        points = self.pb.getClosestPoints(a, b, distance)
+        return min((p[8] for p in points), default=float("inf"))
+
+    def gaps(self, i: int, q, picking: int | None) -> dict:
+        """What arm i at q comes near (the others where they are), by kind: the smallest gap to
+        the floor, the tote, the other arms, the objects on the floor, its own object, and of
+        its held object to the tote or the floor, each where within its threshold."""
+        self._set(i, q)
+        body, c = self.arms[i].body, self.clearance
+        held = None
+        if i in self.held:
+            held = self.objects[i]
+            pose = transform_pose(self._gripper(i) @ self.held[i])
+            self.pb.resetBasePositionAndOrientation(held, pose[:3].tolist(), pose[3:].tolist())
+        out = {"floor": self._gap(body, self.plane, 0.0), "tote": self._gap(body, self.tote, c)}
+        out["arm"] = min([self._gap(body, other.body, c) for j, other in enumerate(self.arms) if j != i] +
+                         [self._gap(held, other.body, c) for j, other in enumerate(self.arms)
+                          if j != i and held is not None], default=float("inf"))
+        for k, o in enumerate(self.objects):
+            if o is not None and k not in self.held:
+                # The arm's own object: contact only (its pre-grasp lies close to it).
+                kind = "own object" if k == picking else "object"
+                out[kind] = min(out.get(kind, float("inf")), self._gap(body, o, 0.0 if k == picking else c))
+        if held is not None:
+            out["held object"] = min(self._gap(held, self.tote, 0.0), self._gap(held, self.plane, 0.0))
+        return out
+
+    def blocker(self, i: int, q, picking: int | None, now: dict | None = None) -> str | None:
+        """What arm i at q would come too near (None: nothing). With ``now`` (the gaps at its
+        current joints), a kind it is already too near blocks only a move that brings it nearer
+        still, so that an arm in contact may back away."""
+        for kind, gap in self.gaps(i, q, picking).items():
+            if gap < float("inf") and (now is None or gap < now.get(kind, float("inf")) - 1e-6):
+                return kind
+        return None
 
     def clear(self, i: int, q, picking: int | None) -> bool:
         """Whether arm i at q keeps clear of the scene (the others where they are)."""
-        self._set(i, q)
-        body, c = self.arms[i].body, self.clearance
-        moved = []
-        if i in self.held:
-            pose = transform_pose(self._gripper(i) @ self.held[i])
-            self.pb.resetBasePositionAndOrientation(self.objects[i], pose[:3].tolist(), pose[3:].tolist())
-            moved.append(self.objects[i])
-        ok = not (self._near(body, self.plane, 0.0) or self._near(body, self.tote, c))
-        for j, other in enumerate(self.arms):
-            if ok and j != i:
-                ok = not self._near(body, other.body, c)
-                for m in moved:
-                    ok = ok and not self._near(m, other.body, c)
-        for k, o in enumerate(self.objects):
-            if ok and o is not None and k not in self.held:
-                # The arm's own object: contact only (its pre-grasp lies close to it).
-                ok = not self._near(body, o, 0.0 if k == picking else c)
-        for m in moved:
-            ok = ok and not (self._near(m, self.tote, 0.0) or self._near(m, self.plane, 0.0))
-        return ok
+        return self.blocker(i, q, picking) is None
 
     def filter(self, run, scripts, q: np.ndarray, actions: np.ndarray, planned: list) -> np.ndarray:
         """The planned arms' actions, each scaled (or stopped) as the scene allows; the other
@@ -103,14 +121,17 @@ class SceneShield:
         out = np.array(actions, dtype=float)
         for i in planned:
             picking = i if scripts[i].constraint is None else None
+            now = self.gaps(i, q[i], picking)
             for s in self.scales:
-                if self.clear(i, q[i] + REACH * s * out[i], picking):
+                why = self.blocker(i, q[i] + REACH * s * out[i], picking, now)
+                if why is None:
                     if s < 1:
                         self.scaled += 1
                     out[i] *= s
                     break
             else:
                 self.stops += 1
+                self.blocked_by[why] = self.blocked_by.get(why, 0) + 1
                 out[i] = 0.0
             self._set(i, q[i])
             if i in self.held:
