@@ -194,7 +194,7 @@ class Run:
         q_now = self.q()[i]
         now = self.model.ee_pose(q_now, base)
         flip = transform(R=np.diag([1.0, -1.0, -1.0]))
-        best, found = None, 0
+        found = []
         for k in self.rng.permutation(len(g["grasp"])):
             for turn in (np.eye(4), flip):
                 T_g = T_o @ pose_transform(g["grasp"][k]) @ turn
@@ -211,13 +211,43 @@ class Run:
                 if not (self.clear_at(i, q_pre) and self.clear_at(i, q_grasp, own_object=True)):
                     continue
                 turn_angle = 2 * math.acos(min(1.0, abs(float(np.dot(pre_ee[3:], now[3:])))))
-                score = (turn_angle, float(np.linalg.norm(pre_ee[:3] - now[:3])))
-                if best is None or score < best[0]:
-                    best = (score, (q_pre, q_grasp, T_g))
-                found += 1
-            if found >= candidates:
+                found.append(((turn_angle, float(np.linalg.norm(pre_ee[:3] - now[:3]))), (q_pre, q_grasp, T_g)))
+            if len(found) >= candidates:
                 break
-        return None if best is None else best[1]
+        if not found:
+            return None
+        found.sort(key=lambda c: c[0])
+        if self.planner is not None:
+            # The planner's own judgement: the candidate it brings the arm to fastest, alone.
+            steps = self.rehearse(i, q_now, [c[1][0] for c in found])
+            return found[int(np.argmin(steps))][1]
+        return found[0][1]
+
+    def rehearse(self, i: int, q_now, goals, horizon: int = 150) -> np.ndarray:
+        """Steps the planner takes to bring arm i alone (the env's kinematics, no scene) from
+        q_now to within the planner tolerance of each goal configuration's end-effector pose, in
+        one batched rollout over the goals; ``horizon`` + 1 where it does not within ``horizon``
+        (ties keep the goals' order)."""
+        from .. import EnvConfig, TaskSet, VecEnv
+        n = len(goals)
+        goals = np.asarray(goals, dtype=float)
+        targets = np.array([self.model.ee_pose(g, self.bases[i]) for g in goals])
+        tasks = TaskSet(np.ones(n), np.zeros(n), np.zeros(n), np.repeat(self.bases[i][None], n, 0),
+                        np.repeat(np.asarray(q_now, dtype=float)[None], n, 0), goals, goals, targets, False)
+        tol_p, tol_o = self.options.planner_tolerance
+        config = EnvConfig()
+        config.position_tolerance, config.orientation_tolerance, config.max_steps = tol_p, tol_o, horizon
+        env = VecEnv(num_envs=n, tasks=tasks, config=config, task_order="sequential")
+        obs, _ = env.reset(seed=0)
+        steps = np.full(n, horizon + 1)
+        running = np.ones(n, bool)  # an env that ended starts another task: its later steps do not count
+        for t in range(horizon):
+            obs, _, terminated, truncated, info = env.step(self.planner.act(obs))
+            steps[running & info["success"]] = t + 1
+            running &= ~(terminated | truncated)
+            if not running.any():
+                break
+        return steps
 
     def clear_at(self, i: int, q, own_object: bool = False) -> bool:
         """Whether arm i at q (fingers open, the others where they are) touches nothing but,
