@@ -144,6 +144,12 @@ def test_a_seeded_run_ends_with_a_cause_and_reruns_the_same(tmp_path):
     kept = pick_and_place(1, seed=7, out=tmp_path / "a", options=options, progress=False)
     assert kept["rows"] == a["rows"]
     assert json.loads((tmp_path / "a" / "summary.json").read_text())["runs"] == 1
+    # The study prints the results page's table from the run's summary, and draws the scene.
+    study = os.path.join(ROOT, "research", "pick_and_place.py")
+    out = subprocess.run([sys.executable, study, "--table", str(tmp_path / "a"), "--picture", str(tmp_path / "s.png"),
+                          "--seed", "7"], check=True, capture_output=True, text=True).stdout
+    assert "| shipped (shipped spec, shield) | 1 |" in out
+    assert (tmp_path / "s.png").stat().st_size > 10_000
 
 
 def test_summary_counts_every_run_and_the_original_rule():
