@@ -41,11 +41,12 @@ def run(binary: str, filt: str, min_time: float) -> list[dict]:
     return out
 
 
-def env_rows(binary: str, smoke: bool) -> dict:
+def env_rows(binary: str, smoke: bool, filt: str | None = None, min_time: float = 0.5) -> dict:
     """name -> (value, unit): arm-steps/s of BM_EnvStep (1 thread), tasks/s of BM_PlanExperts."""
-    filt = "arms:1/threads:1/large:0|PlanExperts/arms:1/" if smoke else "threads:1/|PlanExperts"
+    if filt is None:
+        filt = "arms:1/threads:1/large:0|PlanExperts/arms:1/" if smoke else "threads:1/|PlanExperts"
     rows = {}
-    for b in run(binary, filt, 0.01 if smoke else 0.5):
+    for b in run(binary, filt, 0.01 if smoke else min_time):
         name = b.get("run_name", b["name"])
         m = re.match(r"BM_EnvStep/arms:(\d+)/threads:1/large:(\d)", name)
         if m:
@@ -64,6 +65,9 @@ def main(argv=None) -> int:
     p.add_argument("--collision", required=True, help="bench_collision of this build")
     p.add_argument("--rounds", type=int, default=3, help="alternating runs of each build")
     p.add_argument("--change", default="", help="what differs between the builds (recorded)")
+    p.add_argument("--filter", default=None,
+                   help="benchmark filter of the env rows (default: every 1-thread BM_EnvStep row and BM_PlanExperts)")
+    p.add_argument("--min-time", type=float, default=0.5, help="seconds per benchmark per round")
     p.add_argument("--out", required=True)
     p.add_argument("--smoke", action="store_true")
     a = p.parse_args(argv)
@@ -73,8 +77,9 @@ def main(argv=None) -> int:
     rounds = 1 if a.smoke else a.rounds
     samples: dict = {"before": {}, "after": {}}
     for r in range(rounds):
-        for which in ("before", "after"):
-            for name, v in env_rows(getattr(a, which), a.smoke).items():
+        # ABBA: the order turns each round, so a steady drift favours neither build.
+        for which in (("before", "after") if r % 2 == 0 else ("after", "before")):
+            for name, v in env_rows(getattr(a, which), a.smoke, a.filter, a.min_time).items():
                 samples[which].setdefault(name, []).append(v)
             print(f"round {r + 1}/{rounds}: {which} done", flush=True)
     rows = []
@@ -82,8 +87,12 @@ def main(argv=None) -> int:
         before, after = samples["before"].get(name), samples["after"][name]
         row = {"what": name, "after": statistics.median(after), "after_runs": after}
         if before:
+            # Each round's own ratio as well: the builds of a round ran back to back, so the
+            # median of those ratios cancels a machine whose speed drifts from round to round.
+            ratios = sorted(x / y for x, y in zip(after, before))
             row.update(before=statistics.median(before), before_runs=before,
-                       speedup=statistics.median(after) / statistics.median(before))
+                       speedup=statistics.median(after) / statistics.median(before),
+                       round_ratios=ratios, median_round_ratio=statistics.median(ratios))
         rows.append(row)
     batch = []
     filt = "Batch/arms:2/batched:(0|1)/configs:0" if a.smoke else "InCollisionBatch"
@@ -106,7 +115,8 @@ def main(argv=None) -> int:
     write_json(a.out, result)
     for row in rows:
         print(f"  {row['what']:58s} before {row.get('before', float('nan')):12.1f}  after {row['after']:12.1f}"
-              f"  {row.get('speedup', float('nan')):.3f}x")
+              f"  {row.get('speedup', float('nan')):.3f}x (median of round ratios "
+              f"{row.get('median_round_ratio', float('nan')):.3f}x)")
     for e in pairs:
         print(f"  in_collision batch of 128, {e['arms']} arms, {e['configurations']:14s} {e['speedup']:.2f}x")
     if a.smoke and not (rows and pairs):
