@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = ["load_stl", "load_stl_triangles", "surface_points", "convex_polytope", "slab_vertices", "fit_link",
-           "fit_urdf", "main"]
+           "fit_urdf", "parse_floats", "main"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -329,7 +329,8 @@ def fit_link(name: str, points: np.ndarray, max_capsules: int = 3, min_gain: flo
 # URDF reading
 # ----------------------------------------------------------------------------------------------
 
-def _floats(text, n=3, default=0.0):
+def parse_floats(text, n=3, default=0.0):
+    """The n numbers of a URDF attribute such as xyz="0 0 1" (n defaults where it is absent)."""
     if text is None:
         return [default] * n
     vals = [float(v) for v in text.split()]
@@ -375,9 +376,9 @@ def read_urdf(path: str, mesh_margin: float = 0.001) -> dict:
         lim = j.find("limit")
         out_joints.append({
             "name": j.get("name"), "parent": j.find("parent").get("link"), "child": j.find("child").get("link"),
-            "xyz": _floats(o.get("xyz") if o is not None else None),
-            "rpy": _floats(o.get("rpy") if o is not None else None),
-            "axis": _floats(j.find("axis").get("xyz") if j.find("axis") is not None else None, default=0.0),
+            "xyz": parse_floats(o.get("xyz") if o is not None else None),
+            "rpy": parse_floats(o.get("rpy") if o is not None else None),
+            "axis": parse_floats(j.find("axis").get("xyz") if j.find("axis") is not None else None, default=0.0),
             "lower": float(lim.get("lower")), "upper": float(lim.get("upper")),
             "velocity": float(lim.get("velocity")),
         })
@@ -390,16 +391,16 @@ def read_urdf(path: str, mesh_margin: float = 0.001) -> dict:
             continue
         o = j.find("origin")
         fixed.append({"name": child, "parent": parent,
-                      "xyz": _floats(o.get("xyz") if o is not None else None),
-                      "rpy": _floats(o.get("rpy") if o is not None else None)})
+                      "xyz": parse_floats(o.get("xyz") if o is not None else None),
+                      "rpy": parse_floats(o.get("rpy") if o is not None else None)})
 
     geometry, margins, inertial = {}, {}, {}
     for name, element in links.items():
         pts, margin = [], 0.0
         for col in element.findall("collision"):
             o = col.find("origin")
-            xyz = _floats(o.get("xyz") if o is not None else None)
-            rpy = _floats(o.get("rpy") if o is not None else None)
+            xyz = parse_floats(o.get("xyz") if o is not None else None)
+            rpy = parse_floats(o.get("rpy") if o is not None else None)
             g = col.find("geometry")
             if g.find("mesh") is not None:
                 m = g.find("mesh")
@@ -407,10 +408,10 @@ def read_urdf(path: str, mesh_margin: float = 0.001) -> dict:
                 fn = fn.split("://", 1)[-1] if "://" in fn else fn
                 v = load_stl(os.path.join(base_dir, fn))
                 margin = max(margin, mesh_margin)
-                v = v * np.asarray(_floats(m.get("scale"), default=1.0) if m.get("scale") else [1.0] * 3)
+                v = v * np.asarray(parse_floats(m.get("scale"), default=1.0) if m.get("scale") else [1.0] * 3)
                 pts.append(v @ rpy_matrix(rpy).T + xyz)
             elif g.find("box") is not None:
-                pts.append(box_corners(_floats(g.find("box").get("size")), xyz, rpy))
+                pts.append(box_corners(parse_floats(g.find("box").get("size")), xyz, rpy))
             elif g.find("cylinder") is not None:
                 c = g.find("cylinder")
                 pts.append(cylinder_points(float(c.get("radius")), float(c.get("length")), xyz, rpy))
@@ -422,7 +423,7 @@ def read_urdf(path: str, mesh_margin: float = 0.001) -> dict:
             margins[name] = margin
         ine = element.find("inertial")
         if ine is not None and ine.find("origin") is not None:
-            inertial[name] = _floats(ine.find("origin").get("xyz"))
+            inertial[name] = parse_floats(ine.find("origin").get("xyz"))
     return {"name": root.get("name"), "root": root_link, "joints": out_joints, "fixed": fixed,
             "geometry": geometry, "margins": margins, "inertial": inertial}
 

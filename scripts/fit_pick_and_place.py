@@ -33,7 +33,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from fit_capsules import _floats, convex_polytope, load_stl  # noqa: E402
+from fit_capsules import convex_polytope, load_stl, parse_floats, rpy_matrix  # noqa: E402
 
 from armada.pick_and_place.scene import reduce_hull  # noqa: E402
 
@@ -83,7 +83,7 @@ def _hull(points: np.ndarray, reduce: bool = True) -> list:
 
 def _origin(element) -> tuple[list, list]:
     o = element.find("origin") if element is not None else None
-    return (_floats(o.get("xyz") if o is not None else None), _floats(o.get("rpy") if o is not None else None))
+    return (parse_floats(o.get("xyz") if o is not None else None), parse_floats(o.get("rpy") if o is not None else None))
 
 
 def _inertial(link) -> dict:
@@ -122,13 +122,12 @@ def fit_gripper(urdf: str) -> dict:
             xyz, rpy = _origin(col)
             g = col.find("geometry")
             if g.find("box") is not None:
-                entry["box"] = {"size": _floats(g.find("box").get("size")), "xyz": xyz, "rpy": rpy}
+                entry["box"] = {"size": parse_floats(g.find("box").get("size")), "xyz": xyz, "rpy": rpy}
             else:
                 m = g.find("mesh")
                 path = os.path.join(base_dir, m.get("filename"))
                 pts = load_dae(path) if path.endswith(".dae") else load_stl(path)
-                pts = pts * np.asarray(_floats(m.get("scale"), default=1.0) if m.get("scale") else [1.0] * 3)
-                from fit_capsules import rpy_matrix
+                pts = pts * np.asarray(parse_floats(m.get("scale"), default=1.0) if m.get("scale") else [1.0] * 3)
                 entry["hull"] = _hull(pts @ rpy_matrix(rpy).T + xyz)
         return entry
 
@@ -140,8 +139,9 @@ def fit_gripper(urdf: str) -> dict:
             child = j.find("child").get("link")
             xyz, rpy = _origin(j)
             lim, mimic = j.find("limit"), j.find("mimic")
+            axis = parse_floats(j.find("axis").get("xyz")) if j.find("axis") is not None else [0, 0, 1]
             entry = {"name": j.get("name"), "type": j.get("type"), "parent": parent, "child": child, "xyz": xyz,
-                     "rpy": rpy, "axis": _floats(j.find("axis").get("xyz")) if j.find("axis") is not None else [0, 0, 1]}
+                     "rpy": rpy, "axis": axis}
             if j.get("type") == "revolute":
                 entry.update(lower=float(lim.get("lower")), upper=float(lim.get("upper")),
                              effort=float(lim.get("effort")), velocity=float(lim.get("velocity")),
@@ -167,7 +167,7 @@ def fit_objects(folder: str) -> dict:
         link = root.find("link")
         mesh = link.find("collision").find("geometry").find("mesh")
         verts, _ = load_obj(os.path.join(d, mesh.get("filename")))
-        scale = np.asarray(_floats(mesh.get("scale"), default=1.0) if mesh.get("scale") else [1.0] * 3)
+        scale = np.asarray(parse_floats(mesh.get("scale"), default=1.0) if mesh.get("scale") else [1.0] * 3)
         hull = _hull(verts * scale)
         friction = link.find("contact/lateral_friction")
         out[name] = {"hull": hull, **_inertial(link),
@@ -196,7 +196,7 @@ def fit_tote(folder: str) -> dict:
     """The tote's collision proxy as convex parts (hulls in the tote frame) and its footprint."""
     root = ET.parse(os.path.join(folder, "tote.urdf")).getroot()
     mesh = root.find("link/collision/geometry/mesh")
-    scale = np.asarray(_floats(mesh.get("scale")))
+    scale = np.asarray(parse_floats(mesh.get("scale")))
     verts, faces = load_obj(os.path.join(folder, mesh.get("filename")))
     verts = verts[sorted({v for face in faces for v in face})] * scale
     lo, hi = verts.min(axis=0), verts.max(axis=0)

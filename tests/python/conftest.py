@@ -20,8 +20,8 @@ def ur5_urdf():
 # file after its first, so the third and fourth are quick ones: the worker that runs test_ray.py
 # does not hold a long file back behind it.
 LONGEST_FIRST = ("test_ray.py", "test_policy.py", "test_rooms.py", "test_robot.py", "test_train.py", "test_bc.py",
-                 "test_golden.py", "test_notebooks.py", "test_pretrained.py", "test_fit_capsules.py",
-                 "test_distill.py")
+                 "test_golden.py", "test_notebooks.py", "test_pretrained.py", "test_pick_and_place.py",
+                 "test_fit_capsules.py", "test_distill.py")
 
 
 def pytest_collection_modifyitems(config, items):
