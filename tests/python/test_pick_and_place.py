@@ -204,3 +204,20 @@ def test_shield_stops_moves_into_the_tote_and_lets_an_arm_back_away():
     finally:
         shield.close()
         run.close()
+
+
+def test_planner_legs_are_valid_tasks_of_the_protocols_targets():
+    from armada.pick_and_place.legs import planner_legs
+    tasks = planner_legs(2, seed=300)
+    assert len(tasks) == len(tasks.legs) >= 1 and set(tasks.legs) <= {"pre-grasp", "dump", "home"}
+    model = armada.ArmModel.ur5()
+    for k in range(len(tasks)):
+        t = tasks[k]
+        checker = armada.CollisionChecker(armada.Team(t.base_poses))
+        assert not checker.in_collision(t.start) and not checker.in_collision(t.goal)
+        for i in range(4):
+            assert np.allclose(t.target_poses[i][:3], model.ee_pose(t.goal[i], t.base_poses[i])[:3])
+    with pytest.raises(ValueError, match="count must be"):
+        planner_legs(0)
+    with pytest.raises(ValueError, match="unknown legs"):
+        planner_legs(1, legs=("lunch",))
