@@ -6,7 +6,8 @@ gripper (and, while it holds one, an object), and the tote and the objects on th
 the way. The shield scales a planner-driven arm's action by the first of (1, 1/2, 1/4) whose
 configuration a few substeps on keeps the arm (gripper and held object included) ``clearance``
 from the tote, the other arms (theirs included) and the objects it is not picking, and off the
-floor; it stops the arm where none does. An arm already too near something may still move
+floor and its own object (which it may touch within ``approach`` of its target, as its grasp
+will); it stops the arm where none does. An arm already too near something may still move
 where that gap does not shrink (so that it can back away). The copy is a second PyBullet client without dynamics,
 synchronised from the physics each step, so checking never disturbs the simulation.
 """
@@ -25,11 +26,11 @@ REACH = 0.3
 class SceneShield:
     """A kinematic copy of a :class:`~armada.pick_and_place.run.Run`'s scene for contact checks."""
 
-    def __init__(self, run, clearance: float = 0.01, scales=(1.0, 0.5, 0.25)):
+    def __init__(self, run, clearance: float = 0.01, scales=(1.0, 0.5, 0.25), approach: float = 0.1):
         import pybullet as p
         from pybullet_utils import bullet_client
         self.pb = bullet_client.BulletClient(connection_mode=p.DIRECT)
-        self.clearance, self.scales = float(clearance), tuple(scales)
+        self.clearance, self.scales, self.approach = float(clearance), tuple(scales), float(approach)
         self.plane = self.pb.createMultiBody(0, self.pb.createCollisionShape(p.GEOM_PLANE))
         self.tote = add_tote(self.pb)
         shapes = link_shapes(self.pb)
@@ -101,11 +102,13 @@ class SceneShield:
             out["held object"] = min(self._gap(held, self.tote, 0.0), self._gap(held, self.plane, 0.0))
         return out
 
-    def blocker(self, i: int, q, picking: int | None, now: dict | None = None) -> str | None:
-        """What arm i at q would come too near (None: nothing). With ``now`` (the gaps at its
-        current joints), a kind it is already too near blocks only a move that brings it nearer
-        still, so that an arm in contact may back away."""
+    def blocker(self, i: int, q, picking: int | None, now: dict | None = None, ignore=()) -> str | None:
+        """What arm i at q would come too near (None: nothing), of the kinds not in ``ignore``.
+        With ``now`` (the gaps at its current joints), a kind it is already too near blocks only
+        a move that brings it nearer still, so that an arm in contact may back away."""
         for kind, gap in self.gaps(i, q, picking).items():
+            if kind in ignore:
+                continue
             if gap < float("inf") and (now is None or gap < now.get(kind, float("inf")) - 1e-6):
                 return kind
         return None
@@ -122,8 +125,12 @@ class SceneShield:
         for i in planned:
             picking = i if scripts[i].constraint is None else None
             now = self.gaps(i, q[i], picking)
+            # Near its pre-grasp an arm may touch its own object, as its grasp will.
+            ee = run.model.ee_pose(q[i], run.bases[i])[:3]
+            near = np.linalg.norm(ee - scripts[i].target(q[i])[:3]) < self.approach
+            ignore = ("own object",) if near else ()
             for s in self.scales:
-                why = self.blocker(i, q[i] + REACH * s * out[i], picking, now)
+                why = self.blocker(i, q[i] + REACH * s * out[i], picking, now, ignore)
                 if why is None:
                     if s < 1:
                         self.scaled += 1
