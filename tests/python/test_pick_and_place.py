@@ -185,7 +185,7 @@ def test_shield_stops_moves_into_the_tote_and_lets_an_arm_back_away():
     shield = SceneShield(run)
     try:
         scripts = [ArmScript(run, i, run.grasps[i]) for i in range(4)]
-        shield.sync(run, scripts)
+        shield.sync(run, scripts, run.q())
         assert shield.clear(0, q[0], picking=0)
         # The gripper straight down into the tote's floor near its corner.
         down = S.transform([0.25, 0.25, 0.02], R=np.diag([1.0, -1.0, -1.0]) @ S.rpy_matrix([0, -np.pi / 2, 0]))

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._core import EnvConfig
 from .observe import TeamObserver
 from .script import ArmScript, solve_ik
 from .shield import SceneShield
@@ -36,10 +37,11 @@ from .scene import (BASE_HEIGHT, BASES, OBJECT_SPOTS, ARM_FORCES, add_arm, add_o
                     check_object, grasp_to_ee, link_shapes, object_names, object_rest_height,
                     pose_transform, scene_data, transform, transform_pose, yaw_pose)
 
-# The env's control (configs/env/default.yaml): 12 substeps of 1/240 s per action, q <- q + kp
-# (target - q) per substep within the joint velocity limits.
-SUBSTEPS, DT, KP = 12, 1.0 / 240.0, 0.02
-VELOCITY = (3.15, 3.15, 3.15, 3.2, 3.2, 3.2)
+# The env's control (EnvConfig's defaults): 12 substeps of 1/240 s per action, q <- q + kp
+# (target - q) per substep within the joint velocity limits, each joint step of an action within
+# the action limit.
+_CONTROL = EnvConfig()
+SUBSTEPS, DT, KP, ACTION_LIMIT = _CONTROL.substeps, _CONTROL.substep_dt, _CONTROL.kp, _CONTROL.action_limit
 
 
 @dataclass
@@ -183,10 +185,11 @@ class Run:
         """A grasp of arm i's object that the arm reaches: (pre-grasp q, grasp q, grasp world 4x4).
 
         Each stored grasp and its turn by pi about the approach (the same grasp for the
-        two-finger gripper) is a candidate; of up to ``candidates`` that the arm reaches (IK for
-        both poses, neither touching the floor, the tote or another object), the one whose
-        pre-grasp end-effector pose is nearest the arm's current one in orientation (then in
-        position) is chosen: the planner's targets are then like those it was trained on."""
+        two-finger gripper) is a candidate. Of up to ``candidates`` that the arm reaches (IK for
+        both poses, neither touching the floor, the tote or another object), the one the planner
+        reaches fastest in its rehearsal (:meth:`rehearse`) is chosen; without a planner, or
+        where it reaches none, the one whose pre-grasp end-effector pose is nearest the arm's
+        current one in orientation (then in position)."""
         name = self.object_names[i]
         g = scene_data()["grasps"][name]
         T_o = pose_transform(self.object_pose(i))
@@ -264,7 +267,8 @@ class Run:
         return not hit
 
     def draw_start(self) -> np.ndarray:
-        """Draws and sets the team's start: home + U(-0.4, 0.4) rad per joint until free, every end effector above 0.2 m."""
+        """Draws and sets the team's start: home + U(-0.4, 0.4) rad per joint until free, every
+        end effector above 0.2 m."""
         for _ in range(1000):
             q = self.home + self.rng.uniform(-0.4, 0.4, (len(self.arms), 6))
             for i in range(len(self.arms)):
@@ -279,7 +283,7 @@ class Run:
         """One action of 12 substeps: each arm's joints follow the env's position control
         toward joint_targets; contacts are checked at every substep."""
         q_ref = self.q()
-        lim = np.asarray(VELOCITY) * DT
+        lim = np.asarray(self.model.velocity_limits) * DT
         for _ in range(SUBSTEPS):
             q_ref = q_ref + np.clip(KP * (joint_targets - q_ref), -lim, lim)
             for i, a in enumerate(self.arms):
@@ -365,11 +369,12 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
             planned = [i for i, s in enumerate(scripts) if s.planning()]
             joint_targets = np.array([s.joint_goal(q[i]) for i, s in enumerate(scripts)])
             if planned:
-                actions = np.asarray(run.planner.act(obs), dtype=float).reshape(len(run.arms), 6)
-                if shield is not None:
-                    actions = shield.filter(run, scripts, q, np.clip(actions, -1.0, 1.0), planned)
+                actions = np.clip(np.asarray(run.planner.act(obs), dtype=float).reshape(len(run.arms), 6),
+                                  -ACTION_LIMIT, ACTION_LIMIT)
+                if shield is not None:  # it only scales actions: they stay within the limit
+                    actions = shield.filter(run, scripts, q, actions, planned)
                 for i in planned:
-                    joint_targets[i] = q[i] + np.clip(actions[i], -1.0, 1.0)
+                    joint_targets[i] = q[i] + actions[i]
             run.step(joint_targets, lambda: knocked.update(_knocked(run, scripts)))
             if run.events:
                 cause = run.events[0]["cause"]

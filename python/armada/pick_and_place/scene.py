@@ -133,6 +133,12 @@ def pose_transform(pose) -> np.ndarray:
     return transform(pose[:3], quat=pose[3:7])
 
 
+def link_transform(pb, body: int, link: int) -> np.ndarray:
+    """World 4x4 transform of a multibody link's frame (its URDF frame, not its centre of mass)."""
+    state = pb.getLinkState(body, link, computeForwardKinematics=True)
+    return transform(state[4], quat=state[5])
+
+
 def transform_pose(T) -> np.ndarray:
     """Pose row [x, y, z, qx, qy, qz, qw] of a 4x4 transform."""
     return np.concatenate([T[:3, 3], matrix_quat(T[:3, :3])])

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from .scene import DUMP_POINTS, arm_layout, grasp_to_ee, pose_transform, scene_data, transform, transform_pose
+from .scene import (DUMP_POINTS, arm_layout, grasp_to_ee, link_transform, pose_transform, scene_data, transform,
+                    transform_pose)
 
 
 def solve_ik(model, pose_row, seed, base, tries: int = 4):
@@ -152,8 +153,7 @@ class ArmScript:
         """Holds the arm's object: a fixed constraint from the gripper to it at their relative pose."""
         run, a = self.run, self.run.arms[self.i]
         obj = run.objects[self.i]
-        ls = run.pb.getLinkState(a.body, a.gripper_link, computeForwardKinematics=True)
-        T_link = transform(ls[4], quat=ls[5])
+        T_link = link_transform(run.pb, a.body, a.gripper_link)
         T_obj = pose_transform(run.object_pose(self.i))
         rel = np.linalg.inv(T_link) @ T_obj
         self.constraint = run.pb.createConstraint(a.body, a.gripper_link, obj, -1, run.p.JOINT_FIXED, [0, 0, 0],

@@ -8,15 +8,16 @@ configuration a few substeps on keeps the arm (gripper and held object included)
 from the tote, the other arms (theirs included) and the objects it is not picking, and off the
 floor and its own object (which it may touch within ``approach`` of its target, as its grasp
 will); it stops the arm where none does. An arm already too near something may still move
-where that gap does not shrink (so that it can back away). The copy is a second PyBullet client without dynamics,
-synchronised from the physics each step, so checking never disturbs the simulation.
+where that gap does not shrink (so that it can back away). The copy is a second PyBullet
+client without dynamics, synchronised from the physics each step, so checking never disturbs
+the simulation.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .scene import add_arm, add_object, add_tote, link_shapes, pose_transform, transform_pose
+from .scene import add_arm, add_object, add_tote, link_shapes, link_transform, pose_transform, transform_pose
 
 # The share of an action's joint step an env step reaches is about 0.215 (12 substeps at Kp
 # 0.02); the shield checks a little past it.
@@ -50,10 +51,11 @@ class SceneShield:
         for k, j in enumerate(a.arm_joints):
             self.pb.resetJointState(a.body, j, float(q[k]))
 
-    def sync(self, run, scripts) -> None:
-        """Copies every arm's joints and fingers and every object's pose from the physics."""
+    def sync(self, run, scripts, q: np.ndarray) -> None:
+        """Copies every arm's joints (q, as the physics has them) and fingers and every object's
+        pose from the physics."""
         for i, a in enumerate(run.arms):
-            self._set(i, run.q()[i])
+            self._set(i, q[i])
             for j in a.finger_joints:
                 self.pb.resetJointState(self.arms[i].body, j, run.pb.getJointState(a.body, j)[0])
         for k, o in enumerate(self.objects):
@@ -66,12 +68,7 @@ class SceneShield:
                 self.held[i] = np.linalg.inv(self._gripper(i)) @ pose_transform(run.object_pose(i))
 
     def _gripper(self, i: int) -> np.ndarray:
-        ls = self.pb.getLinkState(self.arms[i].body, self.arms[i].gripper_link, computeForwardKinematics=True)
-        T = np.eye(4)
-        T[:3, 3] = ls[4]
-        from .scene import quat_matrix
-        T[:3, :3] = quat_matrix(ls[5])
-        return T
+        return link_transform(self.pb, self.arms[i].body, self.arms[i].gripper_link)
 
     def _gap(self, a: int, b: int, distance: float) -> float:
         """The smallest distance between bodies a and b where it is at most ``distance``, else inf."""
@@ -120,7 +117,7 @@ class SceneShield:
     def filter(self, run, scripts, q: np.ndarray, actions: np.ndarray, planned: list) -> np.ndarray:
         """The planned arms' actions, each scaled (or stopped) as the scene allows; the other
         arms' rows are returned as they are."""
-        self.sync(run, scripts)
+        self.sync(run, scripts, q)
         out = np.array(actions, dtype=float)
         for i in planned:
             picking = i if scripts[i].constraint is None else None
