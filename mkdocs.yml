@@ -24,6 +24,7 @@ nav:
       - Overview: results/README.md
       - Evaluation report: results/report.md
       - Planner studies: results/planners.md
+      - Deadlocks and escaping: results/deadlocks.md
       - Workcells (16-64 arms): results/workcells.md
       - Pick-and-place: results/pick_and_place.md
       - Imitation study: results/training/imitation.md

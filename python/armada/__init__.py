@@ -20,11 +20,12 @@ public classes:
   :data:`INPUT_FEATURES` names the features a network may derive from each observation element
   (``"relative_target"``: the target relative to the end effector; ``"joint_sincos"``).
 - :class:`JacobianBaseline` -- the no-learning planner; :class:`Homing` gives any planner's arms
-  its step near their targets; :class:`SafetyFilter` and :class:`Shielded` scale any planner's
-  actions down where an arm would come near a neighbour (decentralized); :mod:`armada.render`
-  draws teams and writes episodes as GIF / MP4.
-- :class:`PlannerSpec` -- how a policy runs as a planner (sampling temperature, homing, safety
-  filter), in one spec that records, evaluation, training, Ray and the CLI take whole.
+  its step near their targets, :class:`Escape` to arms that make no progress;
+  :class:`SafetyFilter` and :class:`Shielded` scale any planner's actions down where an arm
+  would come near a neighbour (decentralized); :mod:`armada.render` draws teams and writes
+  episodes as GIF / MP4.
+- :class:`PlannerSpec` -- how a policy runs as a planner (sampling temperature, homing, escape,
+  safety filter), in one spec that records, evaluation, training, Ray and the CLI take whole.
 - :func:`pretrained_policy` -- the shipped, trained policy; :func:`pretrained_planner` -- that policy
   run as it is shipped (its :func:`pretrained_spec`: sampled, homing, behind its safety
   filter); :mod:`armada.train` trains new ones (SAC with expert demonstrations, needs
@@ -42,6 +43,7 @@ from ._core import INPUT_FEATURES, BatchedEnv, CurriculumLevel, EnvConfig, Polic
 from . import envs  # noqa: F401  (registers armada/MultiArm-v0 with Gymnasium)
 from .envs import MultiArmEnv, VecEnv, load_env_config, make_env, parallel_env  # noqa: F401
 from .baselines import Homing, JacobianBaseline, ReplanningBiRRT  # noqa: F401
+from .escape import Escape  # noqa: F401
 from .episodes import run_episodes  # noqa: F401
 from .safety import SafetyFilter, Shielded  # noqa: F401
 from .planner import PlannerSpec  # noqa: F401
@@ -56,7 +58,7 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "random_layout", "sample_free_configuration", "TaskSamplerOptions", "layout_difficulty",
            "workcell_layout", "check_layout", "Task",
            "TaskSet", "difficulty_bin", "generate_tasks", "BatchedEnv", "CurriculumLevel", "EnvConfig", "envs",
-           "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline", "Homing",
+           "MultiArmEnv", "VecEnv", "load_env_config", "make_env", "parallel_env", "JacobianBaseline", "Homing", "Escape",
            "run_episodes", "SafetyFilter", "Shielded", "PlannerSpec", "Policy", "INPUT_FEATURES", "ReplanningBiRRT",
            "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",

@@ -335,6 +335,12 @@ def _evaluate(args) -> int:
     print(f"{result.label}: {len(result)} {'dynamic' if result.dynamic else 'static'} tasks, "
           f"success {100 * result.success_rate():.1f}%; results in {args.out}")
     print(result.table())
+    stats = result.by_arms()
+    if stats and "deadlocked" in next(iter(stats.values())):
+        print("deadlocks (episodes in which two or more arms stood held by each other for 20 steps / that ended "
+              "in one / that ended with an arm held): "
+              + ", ".join(f"{n} arms {100 * v['deadlocked']:.1f}% / {100 * v['deadlock_at_end']:.1f}% / "
+                          f"{100 * v['held_at_end']:.1f}%" for n, v in stats.items()))
     return 0
 
 

@@ -7,6 +7,8 @@ import time
 
 import numpy as np
 
+from .deadlocks import DeadlockWatch
+
 
 class _VisitedStates:
     """The joint configurations of every env's episode so far (one row per step), and the
@@ -34,6 +36,19 @@ class _VisitedStates:
         return self.history[pick.astype(np.int64), e, :arms].copy()
 
 
+def _record(out: dict, k: int, e: int, term: bool, trunc: bool, info: dict, compute_time: float, watch) -> int:
+    """Writes env ``e``'s finished episode into row ``k`` of ``out``; returns its arm count."""
+    n = int(info["num_arms"][e])
+    out["success"][k] = info["success"][e]
+    out["collided"][k] = term and not info["success"][e]
+    out["truncated"][k] = trunc
+    out["arm_success"][k] = float(np.mean(info["reached"][e, :n] & ~info["collided"][e, :n])) if n else 0.0
+    out["steps"][k] = info["episode_steps"][e]
+    out["compute_time"][k] = compute_time
+    out["deadlock_steps"][k], out["deadlock_at_end"][k], out["held_at_end"][k] = watch.end(e)
+    return n
+
+
 def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 1, max_episodes: int | None = None,
                  progress: bool = False, visited: int = 0, seed: int = 0, recent: int = 0,
                  recent_window: int = 20) -> dict:
@@ -46,10 +61,11 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     arm_success (the share of the task's arms at their targets and in no collision at the end;
     a collision ends the episode for every arm, as the env does) and compute_time (seconds: for
     an observation policy, the time of each batched ``act`` call shared among the envs in
-    proportion to their arm counts, summed over the episode's steps),
-    the summary success rate by arm count, and ``collision_queries``: the env's collision
-    queries (``checks``), how many of them ran an exact polytope test (``exact``) and how many a
-    GJK search (``gjk``).
+    proportion to their arm counts, summed over the episode's steps), deadlock_steps,
+    deadlock_at_end and held_at_end (:class:`armada.deadlocks.DeadlockWatch`), the summary
+    success rate by arm count, and
+    ``collision_queries``: the env's collision queries (``checks``), how many of them ran an exact
+    polytope test (``exact``) and how many a GJK search (``gjk``).
 
     With ``visited`` > 0 it also returns ``visited``: per task, an array (k, num_arms, 6) of up
     to ``visited`` joint configurations the episode passed through, drawn without replacement
@@ -67,11 +83,14 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
     obs, info = env.reset(seed=0)
     uses_env = bool(getattr(policy, "uses_env", False))
     out = {"success": np.zeros(total, bool), "collided": np.zeros(total, bool), "truncated": np.zeros(total, bool),
-           "steps": np.zeros(total, np.int32), "arm_success": np.zeros(total), "compute_time": np.zeros(total)}
+           "steps": np.zeros(total, np.int32), "arm_success": np.zeros(total), "compute_time": np.zeros(total),
+           "deadlock_steps": np.zeros(total, np.int64), "deadlock_at_end": np.zeros(total, bool),
+           "held_at_end": np.zeros(total, bool)}
     recorded = np.zeros(total, bool)
     episode_time = np.zeros(num_envs)
     fresh = np.zeros(num_envs, bool)  # reset on this step (its action is ignored)
     states = _VisitedStates(env, visited, recent, recent_window, seed) if visited + recent > 0 else None
+    watch = DeadlockWatch(num_envs)
     found = [None] * total
     from tqdm import tqdm
     bar = tqdm(total=total, unit="episode", desc="episodes", disable=not progress)
@@ -85,22 +104,20 @@ def run_episodes(policy, tasks, config=None, num_envs: int = 16, threads: int = 
         obs, _, term, trunc, info = env.step(actions)
         if states is not None:
             states.record()
+        watch.update(obs, info, skip=fresh)
         # A finished env still reports its episode's task index; sequential order wraps around,
         # so tasks past `total` or already recorded are skipped.
         for e in np.flatnonzero((term | trunc) & ~fresh):
             k = int(info["task_index"][e])
             if k < total and not recorded[k]:
                 recorded[k] = True
-                n = int(info["num_arms"][e])
-                out["success"][k] = info["success"][e]
-                out["collided"][k] = term[e] and not info["success"][e]
-                out["truncated"][k] = trunc[e]
-                out["arm_success"][k] = float(np.mean(info["reached"][e, :n] & ~info["collided"][e, :n])) if n else 0.0
-                out["steps"][k] = info["episode_steps"][e]
-                out["compute_time"][k] = policy.compute_time[e] if uses_env else episode_time[e]
+                n = _record(out, k, e, bool(term[e]), bool(trunc[e]), info,
+                            policy.compute_time[e] if uses_env else episode_time[e], watch)
                 if states is not None:
                     found[k] = states.sample(e, int(info["episode_steps"][e]), bool(out["collided"][k]), n)
                 bar.update(1)
+            else:
+                watch.end(e)
             episode_time[e] = 0.0
         fresh = term | trunc
     bar.close()

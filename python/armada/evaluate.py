@@ -41,6 +41,11 @@ from .tasks import DIFFICULTY_BINS, TaskSet
 #: speed (m/s), then the outcome (success, collided, truncated, steps) and compute_time (s).
 FIELDS = ("task_index", "num_arms", "difficulty", "speed", "success", "collided", "truncated", "steps",
           "compute_time")
+#: Optional per-task columns, present where the planner ran through the env's observations
+#: (not BiRRT's own executions, nor results saved before them): the steps at which a deadlock
+#: stood, whether one stood at the episode's end, and whether any arm was held there
+#: (:class:`armada.deadlocks.DeadlockWatch`).
+DEADLOCK_FIELDS = ("deadlock_steps", "deadlock_at_end", "held_at_end")
 PLANNERS = ("policy", "birrt", "baseline")
 #: Target speed bands of the paper's Fig. 6 (m/s): slow 1-5, medium 5-10, fast 10-15 cm/s.
 SPEED_BANDS = (("slow", 0.0, 0.05), ("medium", 0.05, 0.10), ("fast", 0.10, 1.0))
@@ -55,6 +60,8 @@ class EvaluationResult:
         if missing:
             raise ValueError(f"expected the result columns {missing}")
         self.records = {f: np.asarray(records[f]) for f in FIELDS}
+        if all(f in records for f in DEADLOCK_FIELDS):
+            self.records.update({f: np.asarray(records[f]) for f in DEADLOCK_FIELDS})
         self.label = label
         self.dynamic = bool(dynamic)
         self.meta = dict(meta or {})
@@ -76,8 +83,11 @@ class EvaluationResult:
         return sorted(int(n) for n in np.unique(self.records["num_arms"]))
 
     def by_arms(self) -> dict:
-        """Per arm count: tasks, success, collision and time-out rates, and the mean and median
-        compute time (s)."""
+        """Per arm count: tasks, success, collision and time-out rates, the mean and median
+        compute time (s), and where the result has them (:data:`DEADLOCK_FIELDS`) the share of
+        episodes in which a deadlock stood (``deadlocked``), of those that ended in one
+        (``deadlock_at_end``: time-outs that a deadlock ends) and of those that ended with an arm
+        held (``held_at_end``)."""
         out = {}
         r = self.records
         for n in self.arm_counts():
@@ -86,6 +96,10 @@ class EvaluationResult:
                       "truncated": float(r["truncated"][m].mean()),
                       "compute_time_mean": float(r["compute_time"][m].mean()),
                       "compute_time_median": float(np.median(r["compute_time"][m]))}
+            if "deadlock_steps" in r:
+                out[n].update(deadlocked=float((r["deadlock_steps"][m] > 0).mean()),
+                              deadlock_at_end=float(r["deadlock_at_end"][m].mean()),
+                              held_at_end=float(r["held_at_end"][m].mean()))
         return out
 
     def bins(self) -> tuple:
@@ -163,12 +177,14 @@ class EvaluationResult:
         out.mkdir(parents=True, exist_ok=True)
         r = self.records
         tmp = out / "results.csv.tmp"
+        extra = [f for f in DEADLOCK_FIELDS if f in r]
         with open(tmp, "w") as f:
-            f.write(",".join(FIELDS) + "\n")
+            f.write(",".join(FIELDS + tuple(extra)) + "\n")
             for i in range(len(self)):
                 f.write(f"{int(r['task_index'][i])},{int(r['num_arms'][i])},{r['difficulty'][i]:.17g},"
                         f"{r['speed'][i]:.17g},{int(r['success'][i])},{int(r['collided'][i])},"
-                        f"{int(r['truncated'][i])},{int(r['steps'][i])},{r['compute_time'][i]:.9g}\n")
+                        f"{int(r['truncated'][i])},{int(r['steps'][i])},{r['compute_time'][i]:.9g}"
+                        + "".join(f",{int(r[x][i])}" for x in extra) + "\n")
         os.replace(tmp, out / "results.csv")
         summary = {"label": self.label, "dynamic": self.dynamic, "tasks": len(self), "success": self.success_rate(),
                    "by_arms": {str(k): v for k, v in self.by_arms().items()}, **self.meta}
@@ -184,11 +200,18 @@ class EvaluationResult:
             raise FileNotFoundError(f"{path} holds no results.csv")
         data = np.loadtxt(path / "results.csv", delimiter=",", skiprows=1, ndmin=2)
         summary = json.loads((path / "summary.json").read_text())
-        cols = {f: data[:, k] for k, f in enumerate(FIELDS)}
-        for f in ("task_index", "num_arms", "steps"):
-            cols[f] = cols[f].astype(np.int64)
-        for f in ("success", "collided", "truncated"):
-            cols[f] = cols[f].astype(bool)
+        with open(path / "results.csv") as f:
+            names = f.readline().strip().split(",")
+        missing = [f for f in FIELDS if f not in names]
+        if missing:
+            raise ValueError(f"{path / 'results.csv'}: expected the columns {missing}")
+        cols = {f: data[:, k] for k, f in enumerate(names)}
+        for f in ("task_index", "num_arms", "steps", "deadlock_steps"):
+            if f in cols:
+                cols[f] = cols[f].astype(np.int64)
+        for f in ("success", "collided", "truncated", "deadlock_at_end", "held_at_end"):
+            if f in cols:
+                cols[f] = cols[f].astype(bool)
         meta = {k: v for k, v in summary.items() if k not in ("label", "dynamic", "tasks", "success", "by_arms")}
         return EvaluationResult(cols, summary["label"], summary["dynamic"], meta)
 
@@ -254,7 +277,9 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
         return {"success": success, "collided": raw["success"] & raw["collided"],
                 "truncated": raw["success"] & ~raw["reached"] & ~raw["collided"], "steps": raw["steps"],
                 "compute_time": raw["seconds"]}
+    from .escape import forget
     from .pretrained import innermost
+    forget(runner)  # a chunk starts with no memory of the last (Escape)
     sampler = innermost(runner)  # the planner inside the wrappers (Shielded, Homing)
     if hasattr(sampler, "reseed"):  # the shipped policies
         sampler.reseed(int(seed))
@@ -264,7 +289,7 @@ def _run_chunk(planner, runner, tasks: TaskSet, indices: np.ndarray, threads: in
         sampler.set_sampling(sampler.temperature, int(seed))
     from .episodes import run_episodes
     r = run_episodes(runner, sub, num_envs=num_envs, threads=threads)
-    return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time")}
+    return {k: r[k] for k in ("success", "collided", "truncated", "steps", "compute_time") + DEADLOCK_FIELDS}
 
 
 def remote_chunk(planner, arrays, tasks: TaskSet, base_seed: int, spec: dict | None, indices: np.ndarray,
@@ -333,7 +358,8 @@ def evaluate(planner="policy", tasks=None, policy=None, out=None, threads: int =
         chunks_dir.mkdir(exist_ok=True)
     parts = _run_chunks(planner, runner, ts, chunks_dir, chunk, threads, num_envs, seed, label, progress,
                         ray_address, policy, spec)
-    records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    # Chunks saved before the deadlock columns existed lack them: then no chunk's are kept.
+    records = {k: np.concatenate([p[k] for p in parts]) for k in parts[0] if all(k in p for p in parts)}
     records.update(task_index=np.arange(len(ts)), num_arms=ts.arm_counts.astype(np.int64), difficulty=ts.difficulty,
                    speed=ts.speed)
     result = EvaluationResult(records, label, ts.dynamic, meta)

@@ -1,12 +1,15 @@
 """The planner spec: how a network (or any planner acting on observations) is run as a planner.
 
-A :class:`PlannerSpec` holds the three settings that turn the shared network into the planner
-that ``evaluate`` and ``demo`` run, and nothing else:
+A :class:`PlannerSpec` holds the settings that turn the shared network into the planner that
+``evaluate`` and ``demo`` run, and nothing else:
 
 - ``temperature``: each arm draws its mixture component at this temperature
   (:meth:`armada.Policy.set_sampling`; 0: the likeliest component, deterministic);
 - ``homing``: an arm whose end effector is nearer its target than this takes the Jacobian
   baseline's damped least-squares step instead (:class:`armada.Homing`; 0: never);
+- ``escape``, ``escape_progress``, ``escape_steps``: an arm that has not come ``escape_progress``
+  (m) nearer its target in ``escape`` steps takes the Jacobian baseline's step for the next
+  ``escape_steps`` (:class:`armada.Escape`; ``escape`` 0: never);
 - ``safety``: the team safety filter's options (:class:`armada._core.SafetyFilterOptions`, whose
   fields and their meanings are listed once, in C++: ``SafetyFilterOptions.fields()``), or None
   for no filter (:class:`armada.SafetyFilter`, :class:`armada.Shielded`).
@@ -17,7 +20,7 @@ a shipped policy's record (:func:`armada.pretrained.pretrained_spec`) and is wha
 (flags generated from the fields: :meth:`PlannerSpec.add_arguments`) and the scripts take::
 
     spec = armada.PlannerSpec(temperature=2.0, homing=0.05, safety={"clearance": 0.01, "lead": 2.0})
-    planner = spec.build(armada.Policy.load("policy.armadapl"))      # Shielded(Homing(policy))
+    planner = spec.build(armada.Policy.load("policy.armadapl"))      # Shielded(Escape(Homing(policy)))
     armada.evaluate(planner, tasks)           # or armada.evaluate("policy", tasks, policy=path, spec=spec)
 """
 
@@ -32,6 +35,7 @@ from pathlib import Path
 
 from . import _core
 from .baselines import Homing
+from .escape import Escape
 from .safety import SafetyFilter, Shielded
 
 SafetyFilterOptions = _core.SafetyFilterOptions
@@ -62,12 +66,24 @@ class PlannerSpec:
     homing: float = field(default=0.0, metadata={
         "help": "an arm whose end effector is less than this (m) from its target takes the Jacobian "
                 "baseline's damped least-squares step instead (armada.Homing); 0: never"})
+    escape: float = field(default=0.0, metadata={
+        "help": "an arm that has not come escape_progress nearer its target in this many steps takes the Jacobian "
+                "baseline's step for the next escape_steps (armada.Escape); 0: never"})
+    escape_progress: float = field(default=0.02, metadata={
+        "help": "progress (m) an arm must make toward its target within the escape window"})
+    escape_steps: float = field(default=25.0, metadata={
+        "help": "steps of the Jacobian baseline's step once an arm has stalled"})
     safety: SafetyFilterOptions | None = field(default=None, metadata={
         "help": "the team safety filter's options (armada.SafetyFilter); None: no filter"})
 
     def __post_init__(self):
         self.temperature = _nonnegative("temperature", self.temperature)
         self.homing = _nonnegative("homing", self.homing)
+        self.escape = _whole("escape", self.escape, 0)
+        self.escape_steps = _whole("escape_steps", self.escape_steps, 1)
+        self.escape_progress = _nonnegative("escape_progress", self.escape_progress)
+        if self.escape_progress <= 0:
+            raise ValueError(f"expected the planner's escape_progress > 0 m, got {self.escape_progress!r}")
         if isinstance(self.safety, dict):
             self.safety = SafetyFilterOptions.from_dict(self.safety)
         elif self.safety is not None:
@@ -95,7 +111,8 @@ class PlannerSpec:
 
     def to_dict(self) -> dict:
         """The spec as plain data (JSON / YAML): every setting, the filter's every option."""
-        return {"temperature": self.temperature, "homing": self.homing,
+        return {"temperature": self.temperature, "homing": self.homing, "escape": self.escape,
+                "escape_progress": self.escape_progress, "escape_steps": self.escape_steps,
                 "safety": None if self.safety is None else self.safety.to_dict()}
 
     @classmethod
@@ -110,20 +127,22 @@ class PlannerSpec:
         return cls.from_dict(data)
 
     def replace(self, **changes) -> "PlannerSpec":
-        """A copy with some settings changed: ``temperature``, ``homing``, ``safety`` (options, a
+        """A copy with some settings changed: ``temperature``, ``homing``, the ``escape`` settings,
+        ``safety`` (options, a
         dict of them, or None: no filter), and ``safety_NAME`` for one filter option (a spec
         without a filter gets one, the other options at their defaults). ValueError for an
         unknown name."""
         data = self.to_dict()
         for key, value in changes.items():
-            if key in ("temperature", "homing"):
+            if key in ("temperature", "homing", "escape", "escape_progress", "escape_steps"):
                 data[key] = value
             elif key == "safety":
                 data["safety"] = value.to_dict() if isinstance(value, SafetyFilterOptions) else value
             elif key.startswith("safety_") and key[7:] in SafetyFilterOptions.defaults():
                 data["safety"] = {**(data["safety"] or {}), key[7:]: value}
             else:
-                raise ValueError(f"unknown planner setting {key!r}; expected temperature, homing, safety or "
+                raise ValueError(f"unknown planner setting {key!r}; expected temperature, homing, escape, "
+                                 f"escape_progress, escape_steps, safety or "
                                  f"safety_NAME for NAME in {list(SafetyFilterOptions.defaults())}")
         return PlannerSpec.from_dict(data)
 
@@ -150,6 +169,8 @@ class PlannerSpec:
             planner.set_sampling(self.temperature, int(seed))
         if self.homing > 0:
             planner = Homing(planner, self.homing)
+        if self.escape > 0:
+            planner = Escape(planner, self.escape, self.escape_progress, self.escape_steps)
         if self.safety is not None:
             if safety_filter is None:
                 safety_filter = SafetyFilter(self.safety)
@@ -165,6 +186,8 @@ class PlannerSpec:
         out = f", sampled at T {self.temperature:g}" if self.temperature > 0 else ""
         if self.homing > 0:
             out += Homing.describe(self.homing)
+        if self.escape > 0:
+            out += Escape.describe(self.escape, self.escape_progress, self.escape_steps)
         if self.safety is not None:
             out += SafetyFilter.describe(self.safety)
         return out
@@ -199,7 +222,8 @@ class PlannerSpec:
         the empty spec) with the flags given changed; None where no flag is given at all (the
         planner runs as it is)."""
         spec = None if args.spec is None else _named_spec(args.spec)
-        changes = {k: getattr(args, k) for k in ("temperature", "homing") if getattr(args, k) is not None}
+        changes = {k: getattr(args, k) for k in ("temperature", "homing", "escape", "escape_progress", "escape_steps")
+                   if getattr(args, k) is not None}
         changes.update({f"safety_{n}": getattr(args, f"safety_{n}") for n in SafetyFilterOptions.defaults()
                         if getattr(args, f"safety_{n}") is not None})
         if args.no_safety:
@@ -209,6 +233,14 @@ class PlannerSpec:
         if spec is None and not changes:
             return None
         return (spec or base or PlannerSpec()).replace(**changes)
+
+
+def _whole(name: str, value, least: int) -> int:
+    """A count of steps: a whole number >= least (ValueError naming the setting otherwise)."""
+    x = _nonnegative(name, value)
+    if x != int(x) or x < least:
+        raise ValueError(f"expected the planner's {name} to be a whole number of steps >= {least}, got {value!r}")
+    return int(x)
 
 
 def _list_of_floats(text: str) -> list:

@@ -164,10 +164,17 @@ class ShippedPolicies:
         """Restarts every sampling policy's stream at ``seed`` (``evaluate`` does so at each
         chunk, so that reruns, resumed chunks and Ray workers draw the same components)."""
         self.seed = int(seed)
+        self.reset()
         for planner in self._by_name.values():
             policy = sampling_policy(planner)
             if policy.temperature > 0:
                 policy.set_sampling(policy.temperature, self.seed)
+
+    def reset(self) -> None:
+        """Forgets what the planners remember of earlier episodes (:func:`armada.escape.forget`)."""
+        from .escape import forget
+        for planner in self._by_name.values():
+            forget(planner)
 
     def act(self, observation: dict):
         import numpy as np

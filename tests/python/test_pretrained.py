@@ -54,6 +54,9 @@ def test_each_shipped_policy_names_how_it_runs():
         if spec.safety is not None:
             assert isinstance(planner, armada.Shielded) and planner.safety.options == spec.safety
             planner = planner.planner
+        if spec.escape > 0:
+            assert isinstance(planner, armada.Escape) and planner.window == spec.escape
+            planner = planner.planner
         if spec.homing > 0:
             assert isinstance(planner, armada.Homing) and planner.radius == spec.homing
             planner = planner.planner

@@ -1,0 +1,136 @@
+"""Escaping: an arm that makes no progress toward its target takes the analytic step for a while.
+
+Behind the team safety filter, most of what is left of a large team's failures are time-outs
+in which arms keep moving without arriving: the network proposes a way round a neighbour, the
+filter scales it down, the arm turns back and tries again (docs/results/planners.md, "Escaping").
+:class:`Escape` watches each arm's own distance to its target over its last ``window`` steps; an
+arm that did not come ``progress`` nearer in that time (and is not within the env's 2 cm of its
+target) takes the Jacobian baseline's damped least-squares step (:class:`armada.JacobianBaseline`)
+for the next ``steps`` steps, then returns to the planner and is watched afresh. The straight
+step leaves the network's detour, and the filter that comes after keeps it off its neighbours
+(sliding along them where it blocks). Each arm decides from its own observations (its own
+target error at each step): the rule stays decentralized, with a memory of ``window`` numbers
+per arm.
+
+The memory follows the episodes of each env without being told: an arm whose base pose changes,
+or whose target jumps by more than 5 cm between two calls (a new task; a moving target travels
+well under 1 cm a step), starts afresh; :meth:`Escape.reset` forgets everything.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from .baselines import JacobianBaseline
+
+#: Offsets of the observation element's fields read (armada/env/observation.hpp).
+_EE, _TARGET, _BASE = 19, 33, 100
+#: A target that moves more than this (m) between two calls belongs to a new task.
+NEW_TASK_JUMP = 0.05
+#: Within this distance (m) of its target an arm is never escaping (the env's position tolerance).
+ARRIVED = 0.02
+
+
+class Escape:
+    """``planner`` with its stalled arms taking the analytic step (module docstring).
+
+    Args:
+        planner: an object with ``act(observation) -> actions``; None for an escape that only
+            :meth:`apply` serves.
+        window: steps (>= 1) over which an arm must come ``progress`` nearer its target.
+        progress: distance (m, > 0) an arm must gain on its target within ``window`` steps.
+        steps: steps (>= 1) of the analytic step once an arm has stalled.
+        baseline: the :class:`armada.JacobianBaseline` whose step is taken (default: its defaults).
+
+    ``escapes`` counts the spells started, ``escaped`` the arm actions replaced.
+    """
+
+    def __init__(self, planner, window: int = 50, progress: float = 0.02, steps: int = 25,
+                 baseline: JacobianBaseline | None = None):
+        if planner is not None and not hasattr(planner, "act"):
+            raise TypeError(f"expected a planner with act(observation), got {type(planner).__name__}")
+        if int(window) != window or window < 1 or int(steps) != steps or steps < 1:
+            raise ValueError(f"expected an escape window and steps >= 1 (whole steps), got {window} and {steps}")
+        if not (np.isfinite(progress) and progress > 0):
+            raise ValueError(f"expected an escape progress > 0 m, got {progress}")
+        self.planner = planner
+        self.window, self.progress, self.steps = int(window), float(progress), int(steps)
+        self.baseline = baseline or JacobianBaseline()
+        self.label = getattr(planner, "label", type(planner).__name__) + Escape.describe(window, progress, steps)
+        self.escapes = 0
+        self.escaped = 0
+        self.reset()
+
+    @staticmethod
+    def describe(window: int, progress: float, steps: int) -> str:
+        """", escaping for 25 steps after 50 without 2 cm of progress": the label part."""
+        return f", escaping for {int(steps)} steps after {int(window)} without {progress * 100:g} cm of progress"
+
+    def reset(self) -> None:
+        """Forgets every arm's history (a new batch of episodes)."""
+        self._errors = None   # (window + 1, E, A): target errors, newest first; inf: unknown
+        self._target = None   # (E, A, 7) targets of the previous call
+        self._base = None     # (E, A, 7) base poses of the previous call
+        self._left = None     # (E, A) steps of the current spell left
+
+    def act(self, observation: dict) -> np.ndarray:
+        """The planner's actions for ``observation``, the stalled arms' replaced."""
+        if self.planner is None:
+            raise TypeError("this Escape wraps no planner: give it the actions (apply)")
+        return self.apply(observation, self.planner.act(observation))
+
+    def apply(self, observation: dict, actions) -> np.ndarray:
+        """``actions`` (any planner's for ``observation``: (E, A, 6) for a VecEnv, (A, 6) for one
+        env) with the stalled arms taking the baseline's step."""
+        seq = np.asarray(observation["sequence"], np.float32)
+        length = np.asarray(observation["length"])
+        out = np.array(actions, np.float64)
+        if seq.ndim == 3:  # one env
+            return self.apply({"sequence": seq[None], "length": length[None]}, out[None])[0]
+        if seq.ndim != 4 or out.shape != length.shape + (6,):
+            raise ValueError(f"expected (E, A, S, 107) sequences and (E, A, 6) actions, got {seq.shape} and {out.shape}")
+        E, A = length.shape
+        own = seq[np.arange(E)[:, None], np.arange(A)[None, :], np.maximum(length - 1, 0)]
+        error = np.linalg.norm(own[..., _EE:_EE + 3] - own[..., _TARGET:_TARGET + 3], axis=-1).astype(np.float64)
+        target, base = own[..., _TARGET:_TARGET + 7], own[..., _BASE:_BASE + 7]
+        if self._errors is None or self._errors.shape[1:] != (E, A):
+            self._errors = np.full((self.window + 1, E, A), np.inf)
+            self._left = np.zeros((E, A), np.int64)
+            new = np.ones((E, A), bool)
+        else:
+            new = (np.abs(base - self._base).max(-1) > 1e-6) | \
+                  (np.linalg.norm(target[..., :3] - self._target[..., :3], axis=-1) > NEW_TASK_JUMP)
+        self._target, self._base = target.copy(), base.copy()
+        self._errors[:, new] = np.inf
+        self._left[new] = 0
+        self._errors = np.roll(self._errors, 1, axis=0)
+        self._errors[0] = error
+        # Stalled: known for the whole window, and the best of its last `window` errors is not
+        # `progress` below the error `window` steps ago.
+        oldest = self._errors[self.window]
+        stalled = np.isfinite(oldest) & (oldest - self._errors[:self.window].min(0) < self.progress)
+        start = stalled & (self._left == 0) & (error > ARRIVED) & (length > 0)
+        self.escapes += int(start.sum())
+        self._left[start] = self.steps
+        self._errors[:, start] = np.inf  # watched afresh once the spell ends
+        on = (self._left > 0) & (length > 0)
+        if on.any():
+            step = _core.jacobian_baseline_actions(seq, length.astype(np.int32), self.baseline.options)
+            out[on] = np.asarray(step)[on]
+            self.escaped += int(on.sum())
+        self._left = np.maximum(self._left - 1, 0)
+        return out
+
+
+def forget(planner) -> None:
+    """Calls ``reset()`` on ``planner`` and on every planner it wraps (the ``planner`` chain of
+    :class:`armada.Shielded`, :class:`armada.Homing`, :class:`Escape`) that has one, so that a
+    new batch of episodes starts with no memory of the last (``evaluate`` does so at each chunk)."""
+    while planner is not None:
+        if callable(getattr(planner, "reset", None)):
+            planner.reset()
+        planner = getattr(planner, "planner", None)
+
+
+__all__ = ["Escape", "forget", "NEW_TASK_JUMP", "ARRIVED"]

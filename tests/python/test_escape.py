@@ -1,0 +1,133 @@
+"""Escaping (armada.Escape): a stalled arm takes the Jacobian baseline's step for a while, from its
+own observations, and the planner spec builds it."""
+
+import numpy as np
+import pytest
+
+import armada
+from armada.escape import forget
+
+
+class Still:
+    """A planner whose arms never move."""
+
+    def act(self, obs):
+        return np.zeros(np.shape(obs["length"]) + (6,))
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return armada.generate_tasks(4, arms=(2, 2), seed=21)
+
+
+def test_a_stalled_arm_takes_the_baseline_step_for_its_spell_then_is_watched_afresh():
+    # One arm per env (the baseline's step ignores neighbours), a slow step (no arm arrives).
+    tasks = armada.generate_tasks(4, arms=(1, 1), seed=21)
+    env = armada.VecEnv(num_envs=len(tasks), tasks=tasks, threads=1, task_order="sequential")
+    obs, _ = env.reset(seed=0)
+    baseline = armada.JacobianBaseline(gain=0.5)
+    escape = armada.Escape(Still(), window=5, progress=0.02, steps=3, baseline=baseline)
+    replaced = []
+    for _ in range(16):
+        actions = escape.act(obs)
+        jacobian = baseline.act(obs)
+        on = np.abs(actions).max(-1) > 0
+        np.testing.assert_array_equal(actions[on], jacobian[on])
+        assert (actions[~on] == 0).all()
+        replaced.append(on)
+        obs, _, term, trunc, _ = env.step(actions)
+        assert not (term | trunc).any()
+    replaced = np.array(replaced)  # (calls, E, A)
+    # Held for 5 steps, the 6th call sees a whole window without progress: 3 calls of the
+    # baseline's step. Then the arm is watched afresh: at least 5 calls before another spell.
+    assert not replaced[:5].any() and replaced[5:8].all() and not replaced[8:10].any()
+    starts = replaced[1:] & ~replaced[:-1]
+    assert escape.escapes == int(starts.sum()) and escape.escaped == int(replaced.sum())
+    # The spell moved each arm toward its target, so the next stall is once it holds still
+    # again for a whole window: the window that starts after the spell's last step.
+    assert replaced[13].all() and escape.escapes == 2 * replaced[0].size
+
+
+def test_an_arm_that_makes_progress_is_left_to_its_planner(tasks):
+    env = armada.VecEnv(num_envs=len(tasks), tasks=tasks, threads=1, task_order="sequential")
+    obs, _ = env.reset(seed=0)
+    baseline = armada.JacobianBaseline()
+    escape = armada.Escape(baseline, window=5, progress=1e-3, steps=3)
+    for _ in range(12):
+        actions = escape.act(obs)
+        np.testing.assert_array_equal(actions, baseline.act(obs))
+        obs, _, term, trunc, _ = env.step(actions)
+    assert escape.escapes == 0
+
+
+def test_a_new_task_or_forget_starts_every_arm_afresh(tasks):
+    env = armada.VecEnv(num_envs=2, tasks=tasks, threads=1, task_order="sequential")
+    other = armada.VecEnv(num_envs=2, tasks=tasks.select([2, 3]), threads=1, task_order="sequential")
+    obs, _ = env.reset(seed=0)
+    fresh, _ = other.reset(seed=0)
+    escape = armada.Escape(Still(), window=4, progress=0.02, steps=2)
+    for _ in range(4):
+        escape.act(obs)
+        obs = env.step(np.zeros((2, 2, 6)))[0]
+    assert escape.escapes == 0
+    # Other tasks (other targets and bases): their arms are new and are not escaping yet.
+    assert not np.abs(escape.act(fresh)).any() and escape.escapes == 0
+    for _ in range(4):
+        escape.act(obs)
+    forget(armada.Shielded(escape, 0.01))
+    assert not np.abs(escape.act(obs)).any()
+    assert escape.escapes == 0
+
+
+def test_an_arm_at_its_target_never_escapes():
+    ts = armada.generate_tasks(1, arms=(2, 2), seed=5)
+    start = ts.start.copy()
+    start[0] = ts.goal[0]  # arm 0 starts at its goal, arm 1 does not
+    task = armada.TaskSet(ts.arm_counts, ts.speed, ts.difficulty, ts.base_poses, start, ts.goal, ts.goal_end,
+                          ts.target_poses, ts.dynamic)
+    env = armada.VecEnv(num_envs=1, tasks=task, threads=1)
+    obs, info = env.reset(seed=0)
+    assert not info["collided"].any()
+    escape = armada.Escape(Still(), window=2, progress=0.02, steps=50)
+    for _ in range(6):
+        actions = escape.act(obs)
+        obs, _, term, trunc, info = env.step(np.zeros_like(actions))
+        assert info["reached"][0, 0] and not (term | trunc).any()
+        assert not np.abs(actions[0, 0]).any()
+    assert np.abs(actions[0, 1]).any() and escape.escapes == 1
+
+
+def test_the_spec_builds_escape_between_homing_and_the_filter(tmp_path):
+    policy = armada.Policy.random(hidden=16, mlp=[16], seed=1)
+    spec = armada.PlannerSpec(homing=0.05, escape=40, escape_progress=0.03, escape_steps=10, safety={})
+    planner = spec.build(policy)
+    assert isinstance(planner, armada.Shielded) and isinstance(planner.planner, armada.Escape)
+    assert isinstance(planner.planner.planner, armada.Homing)
+    assert (planner.planner.window, planner.planner.progress, planner.planner.steps) == (40, 0.03, 10)
+    assert ", escaping for 10 steps after 40 without 3 cm of progress" in spec.label()
+    assert armada.PlannerSpec.from_dict(spec.to_dict()) == spec
+    assert armada.PlannerSpec.from_dict({"homing": 0.05}).escape == 0  # records from before it
+    assert not isinstance(armada.PlannerSpec(homing=0.05).build(policy), armada.Escape)
+    import argparse
+    parser = argparse.ArgumentParser()
+    armada.PlannerSpec.add_arguments(parser)
+    got = armada.PlannerSpec.from_arguments(parser.parse_args(["--spec", "none", "--escape", "30"]))
+    assert got.escape == 30 and got.escape_steps == 25
+    for bad, match in (({"escape": 2.5}, "whole number"), ({"escape": -1}, "escape >= 0"),
+                       ({"escape_steps": 0}, "whole number of steps >= 1"), ({"escape_progress": 0}, "> 0 m")):
+        with pytest.raises(ValueError, match=match):
+            armada.PlannerSpec.from_dict(bad)
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="window and steps"):
+        armada.Escape(Still(), window=0)
+    with pytest.raises(ValueError, match="progress"):
+        armada.Escape(Still(), progress=float("nan"))
+    with pytest.raises(TypeError):
+        armada.Escape(object())
+    with pytest.raises(TypeError, match="wraps no planner"):
+        armada.Escape(None).act({"sequence": np.zeros((1, 1, 1, 107)), "length": np.ones((1, 1), int)})
+    with pytest.raises(ValueError, match="sequences"):
+        armada.Escape(None).apply({"sequence": np.zeros((2, 1, 1, 107)), "length": np.ones((2, 1), int)},
+                                  np.zeros((3, 1, 6)))
