@@ -30,6 +30,7 @@ import numpy as np
 
 from . import _core
 from .baselines import Homing
+from .escape import Escape
 from .envs import VecEnv
 
 #: Times in a row one worker may be replaced before the run gives up on it.
@@ -98,6 +99,8 @@ class RolloutWorker:
         self.policy = None
         # The planner's homing and filter are part of the env (TrainConfig.planner).
         self.homing = Homing(None, c.planner.homing) if c.planner.homing > 0 else None
+        self.escape = (Escape(None, c.planner.escape, c.planner.escape_progress, c.planner.escape_steps)
+                       if c.planner.escape > 0 else None)
         self.safety = c.planner.safety_filter()  # None without one
         self._timings: dict = {}
         self._obs, _ = self.env.reset(seed=int(env_seed))
@@ -190,9 +193,11 @@ class RolloutWorker:
         applied = actions  # the homing and the filter are part of the env: the buffer keeps the actions before them
         if self.homing is not None:
             applied = self.homing.apply(obs, applied)
+        if self.escape is not None:
+            applied = self.escape.apply(obs, applied)
         if self.safety is not None:
             applied, _ = self.safety.filter(obs, applied)
-        if self.homing is not None or self.safety is not None:
+        if self.homing is not None or self.escape is not None or self.safety is not None:
             self._time("safety", t)
             t = time.perf_counter()
         next_obs, _, term, trunc, info = env.step(applied)

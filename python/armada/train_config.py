@@ -178,8 +178,8 @@ class TrainConfig:
     """Steps before a failed episode's end among which the "visited" start is drawn."""
     planner: PlannerSpec = field(default_factory=PlannerSpec)
     """How the policy runs as a planner (:class:`armada.PlannerSpec`: sampling temperature, homing,
-    safety filter; in YAML a mapping of its ``to_dict``). Its homing and filter are part of the
-    env: the rollouts' actions pass through them before the env steps and the replay buffer keeps
+    escape, safety filter; in YAML a mapping of its ``to_dict``). Its homing, escape and filter are
+    part of the env: the rollouts' actions pass through them before the env steps and the replay buffer keeps
     the actions before them (so the critics learn what they do with them); the evaluations run the
     whole spec (sampled at its temperature: the rollouts explore with the actor's own noise). The
     warm start's DAgger rounds run without it. Default: the empty spec (the network alone); the

@@ -131,3 +131,14 @@ def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="sequences"):
         armada.Escape(None).apply({"sequence": np.zeros((2, 1, 1, 107)), "length": np.ones((2, 1), int)},
                                   np.zeros((3, 1, 6)))
+
+
+def test_the_escape_study_runs_in_its_smoke_mode(tmp_path, capsys):
+    from loader import load
+    study = load("research/escape.py")
+    out = tmp_path / "rows.jsonl"
+    assert study.main(["--smoke", "--out", str(out)]) == 0
+    import json
+    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["window"] for r in rows] == [0, 10] and all(0 <= r["success"] <= 1 for r in rows)
+    assert rows[0]["escapes"] == 0 and rows[0]["tasks"] == 4
