@@ -50,7 +50,8 @@ from .planner import PlannerSpec  # noqa: F401
 from .expert import (BiRRT, ExpertSet, PlanResult, available_planner_backends, decimate_path,  # noqa: F401
                      path_to_actions, plan_experts)
 from .pretrained import available_policies, pretrained_planner, pretrained_policy, pretrained_spec  # noqa: F401
-from .evaluate import EvaluationResult, evaluate, report  # noqa: F401
+from .evaluate import EvaluationResult, evaluate  # noqa: F401
+from .report import report  # noqa: F401
 from .distill import DistillOptions, distill  # noqa: F401
 
 __version__ = "0.1.0"

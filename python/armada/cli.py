@@ -345,7 +345,7 @@ def _evaluate(args) -> int:
 
 
 def _report(args) -> int:
-    from armada.evaluate import report
+    from armada.report import report
     try:
         path = report(args.results, args.out, title=args.title)
     except (ValueError, FileNotFoundError) as e:

@@ -23,5 +23,6 @@ def test_demo_runs_the_shipped_planner_by_default(capsys):
     # No --policy: the shipped ur5, run as its record says (sampled, homing, behind its filter).
     assert cli.main(["demo", "--arms", "2", "--seed", "3", "--out", "", "--episodes", "3"]) == 0
     text = capsys.readouterr().out
-    assert "decentralized policy (shipped ur5, sampled at T 2, homing within 5 cm + safety filter (1 cm" in text
+    assert ("decentralized policy (shipped ur5, sampled at T 2, homing within 5 cm, escaping for 25 steps after 50 "
+            "without 2 cm of progress + safety filter (1 cm") in text
     assert "2 arms, decentralized policy (shipped ur5)" in text

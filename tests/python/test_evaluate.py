@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import armada
-from armada.evaluate import FIELDS, EvaluationResult, evaluate, report
+from armada.evaluate import FIELDS, EvaluationResult, evaluate
+from armada.report import report, team_table, wilson_interval
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +92,26 @@ def test_tables_and_report(static_tasks, dynamic_tasks, tmp_path):
     path = report([base, birrt, dyn], tmp_path / "report")
     text = path.read_text()
     assert "Table 1: BiRRT" in text and "Table 2" in text and "Fig. 6" in text
+    # The team-size tables: one per result; the baseline's (through the env) counts deadlocks,
+    # BiRRT's (its own executions) has no such column.
+    assert text.count("## By team size:") == 3 and "ended in a deadlock" in team_table(base)
+    assert "ended in a deadlock" not in team_table(birrt)
     assert (tmp_path / "report" / "fig5_time.png").stat().st_size > 1000
     assert (tmp_path / "report" / "fig6_dynamic.png").stat().st_size > 1000
+
+
+def test_wilson_intervals_and_the_team_table():
+    lo, hi = wilson_interval(93, 100)
+    assert lo == pytest.approx(0.8625, abs=1e-3) and hi == pytest.approx(0.9657, abs=1e-3)  # the textbook values
+    assert wilson_interval(0, 10)[0] == 0 and wilson_interval(10, 10)[1] == 1
+    assert all(np.isnan(wilson_interval(0, 0)))
+    r = {f: np.zeros(4) for f in FIELDS}
+    r.update(num_arms=np.array([2, 2, 2, 2]), success=np.array([True, True, True, False]),
+             truncated=np.array([False, False, False, True]), compute_time=np.full(4, 2e-3),
+             deadlock_steps=np.array([0, 0, 0, 30]), deadlock_at_end=np.array([False, False, False, True]),
+             held_at_end=np.array([False, False, False, True]))
+    row = team_table(EvaluationResult(r, "hand", dynamic=False)).splitlines()[2]
+    assert row == "| 2 | 4 | 75.0% (30.1-95.4) | 0.0% | 25.0% | 25.0% | 2.00 ms |"
 
 
 def test_bad_input_raises(static_tasks):
