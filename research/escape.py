@@ -2,7 +2,7 @@
 
 For each team size n, the tasks are generate_tasks(N, arms=(n, n), seed=5000 + n) (6000 + n with
 --dynamic), never the test set, so the escape's settings are chosen off it. Each row runs the
-shipped spec with the escape settings given (--window 0: no escape), through run_episodes (16 envs,
+shipped spec with the escape settings given (0: no escape), through run_episodes (16 envs,
 one thread), and prints success, collisions and time-outs; --out appends the rows as JSON lines.
 
     python research/escape.py --arms 4 6 8 10 --tasks 200 --settings 0 50,0.02,25 --out rows.jsonl
@@ -18,13 +18,14 @@ import time
 import numpy as np
 
 
-def run(arms: int, tasks: int, window: int, progress: float, steps: int, dynamic: bool = False,
+def run(arms: int, tasks: int, window: int, progress: float, steps: int, step: float = 1.0, dynamic: bool = False,
         max_steps: int | None = None) -> dict:
-    """One row: the shipped spec with escape (window, progress, steps) on the size's tasks."""
+    """One row: the shipped spec with escape (window, progress, steps, step) on the size's tasks."""
     import armada
     ts = armada.generate_tasks(tasks, arms=(arms, arms), seed=(6000 if dynamic else 5000) + arms,
                                mode="dynamic" if dynamic else "static")
-    spec = armada.pretrained_spec().replace(escape=window, escape_progress=progress, escape_steps=steps)
+    spec = armada.pretrained_spec().replace(escape=window, escape_progress=progress, escape_steps=steps,
+                                            escape_step=step)
     planner = spec.build(armada.pretrained_policy(), seed=0)
     config = None
     if max_steps is not None:
@@ -34,17 +35,20 @@ def run(arms: int, tasks: int, window: int, progress: float, steps: int, dynamic
     r = armada.run_episodes(planner, ts, config=config, num_envs=16)
     escape = planner.planner if isinstance(planner.planner, armada.Escape) else None
     return {"arms": arms, "tasks": tasks, "dynamic": dynamic, "window": window, "progress": progress, "steps": steps,
+            "step": step,
             "success": float(r["success"].mean()), "collided": float(r["collided"].mean()),
             "truncated": float(r["truncated"].mean()), "deadlock_at_end": float(r["deadlock_at_end"].mean()),
             "escapes": escape.escapes if escape else 0, "seconds": round(time.perf_counter() - t, 1)}
 
 
 def _setting(text: str) -> tuple:
-    """"0" (no escape) or "WINDOW,PROGRESS,STEPS"."""
+    """"0" (no escape) or "WINDOW,PROGRESS,STEPS[,STEP]"."""
     if text == "0":
-        return 0, 0.02, 25
-    window, progress, steps = text.split(",")
-    return int(window), float(progress), int(steps)
+        return 0, 0.02, 25, 1.0
+    parts = text.split(",")
+    if len(parts) not in (3, 4):
+        raise SystemExit(f"expected an escape setting 0 or WINDOW,PROGRESS,STEPS[,STEP], got {text!r}")
+    return int(parts[0]), float(parts[1]), int(parts[2]), float(parts[3]) if len(parts) == 4 else 1.0
 
 
 def main(argv=None) -> int:
@@ -52,12 +56,12 @@ def main(argv=None) -> int:
     p.add_argument("--arms", type=int, nargs="+", default=[4, 6, 8, 10])
     p.add_argument("--tasks", type=int, default=200)
     p.add_argument("--settings", nargs="+", default=["0", "50,0.02,25"],
-                   help="escape settings: 0 (none) or WINDOW,PROGRESS,STEPS")
+                   help="escape settings: 0 (none) or WINDOW,PROGRESS,STEPS[,STEP] (STEP: largest joint step, rad)")
     p.add_argument("--dynamic", action="store_true", help="moving targets (seeds 6000 + n)")
     p.add_argument("--out", default=None, help="JSON lines file to append the rows to")
     p.add_argument("--smoke", action="store_true", help="4 two-arm tasks of 60 steps, with and without escape")
     a = p.parse_args(argv)
-    jobs = ([(2, 4, (w, 0.02, 5), 60) for w in (0, 10)] if a.smoke else
+    jobs = ([(2, 4, (w, 0.02, 5, 1.0), 60) for w in (0, 10)] if a.smoke else
             [(n, a.tasks, _setting(s), None) for n in a.arms for s in a.settings])
     rows = []
     for arms, tasks, setting, max_steps in jobs:

@@ -2,15 +2,15 @@
 
 Behind the team safety filter, most of what is left of a large team's failures are time-outs
 in which arms keep moving without arriving: the network proposes a way round a neighbour, the
-filter scales it down, the arm turns back and tries again (docs/results/planners.md, "Escaping").
+filter scales it down, the arm turns back and tries again (docs/results/deadlocks.md).
 :class:`Escape` watches each arm's own distance to its target over its last ``window`` steps; an
 arm that did not come ``progress`` nearer in that time (and is not within the env's 2 cm of its
-target) takes the Jacobian baseline's damped least-squares step (:class:`armada.JacobianBaseline`)
-for the next ``steps`` steps, then returns to the planner and is watched afresh. The straight
-step leaves the network's detour, and the filter that comes after keeps it off its neighbours
-(sliding along them where it blocks). Each arm decides from its own observations (its own
-target error at each step): the rule stays decentralized, with a memory of ``window`` numbers
-per arm.
+target) takes the Jacobian baseline's damped least-squares step (:class:`armada.JacobianBaseline`,
+its joint step at most ``step`` rad) for the next ``steps`` steps, then returns to the planner
+and is watched afresh. The straight step leaves the network's detour, and the filter that comes
+after keeps it off its neighbours (sliding along them where it blocks). Each arm decides from its
+own observations (its own target error at each step): the rule stays decentralized, with a
+memory of ``window`` numbers per arm.
 
 The memory follows the episodes of each env without being told: an arm whose base pose changes,
 or whose target jumps by more than 5 cm between two calls (a new task; a moving target travels
@@ -41,12 +41,14 @@ class Escape:
         window: steps (>= 1) over which an arm must come ``progress`` nearer its target.
         progress: distance (m, > 0) an arm must gain on its target within ``window`` steps.
         steps: steps (>= 1) of the analytic step once an arm has stalled.
-        baseline: the :class:`armada.JacobianBaseline` whose step is taken (default: its defaults).
+        step: the largest joint step (rad, > 0) of the analytic step's action (the
+            :class:`armada.JacobianBaseline`'s ``max_step``; its other settings are its defaults).
+        baseline: the :class:`armada.JacobianBaseline` whose step is taken, instead of ``step``'s.
 
     ``escapes`` counts the spells started, ``escaped`` the arm actions replaced.
     """
 
-    def __init__(self, planner, window: int = 50, progress: float = 0.02, steps: int = 25,
+    def __init__(self, planner, window: int = 50, progress: float = 0.02, steps: int = 25, step: float = 1.0,
                  baseline: JacobianBaseline | None = None):
         if planner is not None and not hasattr(planner, "act"):
             raise TypeError(f"expected a planner with act(observation), got {type(planner).__name__}")
@@ -54,18 +56,24 @@ class Escape:
             raise ValueError(f"expected an escape window and steps >= 1 (whole steps), got {window} and {steps}")
         if not (np.isfinite(progress) and progress > 0):
             raise ValueError(f"expected an escape progress > 0 m, got {progress}")
+        if not (np.isfinite(step) and step > 0):
+            raise ValueError(f"expected an escape step > 0 rad, got {step}")
         self.planner = planner
         self.window, self.progress, self.steps = int(window), float(progress), int(steps)
-        self.baseline = baseline or JacobianBaseline()
-        self.label = getattr(planner, "label", type(planner).__name__) + Escape.describe(window, progress, steps)
+        self.baseline = baseline or JacobianBaseline(max_step=step)
+        self.step = float(self.baseline.options.max_step)
+        self.label = getattr(planner, "label", type(planner).__name__) + Escape.describe(window, progress, steps,
+                                                                                         self.step)
         self.escapes = 0
         self.escaped = 0
         self.reset()
 
     @staticmethod
-    def describe(window: int, progress: float, steps: int) -> str:
-        """", escaping for 25 steps after 50 without 2 cm of progress": the label part."""
-        return f", escaping for {int(steps)} steps after {int(window)} without {progress * 100:g} cm of progress"
+    def describe(window: int, progress: float, steps: int, step: float = 1.0) -> str:
+        """", escaping for 25 steps after 50 without 2 cm of progress" (and ", at 0.5 rad" for a
+        step other than 1 rad): the label part."""
+        at = f" at {step:g} rad" if step != 1.0 else ""
+        return f", escaping for {int(steps)} steps{at} after {int(window)} without {progress * 100:g} cm of progress"
 
     def reset(self) -> None:
         """Forgets every arm's history (a new batch of episodes)."""

@@ -7,9 +7,10 @@ A :class:`PlannerSpec` holds the settings that turn the shared network into the 
   (:meth:`armada.Policy.set_sampling`; 0: the likeliest component, deterministic);
 - ``homing``: an arm whose end effector is nearer its target than this takes the Jacobian
   baseline's damped least-squares step instead (:class:`armada.Homing`; 0: never);
-- ``escape``, ``escape_progress``, ``escape_steps``: an arm that has not come ``escape_progress``
-  (m) nearer its target in ``escape`` steps takes the Jacobian baseline's step for the next
-  ``escape_steps`` (:class:`armada.Escape`; ``escape`` 0: never);
+- ``escape``, ``escape_progress``, ``escape_steps``, ``escape_step``: an arm that has not come
+  ``escape_progress`` (m) nearer its target in ``escape`` steps takes the Jacobian baseline's
+  step (at most ``escape_step`` rad per joint) for the next ``escape_steps``
+  (:class:`armada.Escape`; ``escape`` 0: never);
 - ``safety``: the team safety filter's options (:class:`armada._core.SafetyFilterOptions`, whose
   fields and their meanings are listed once, in C++: ``SafetyFilterOptions.fields()``), or None
   for no filter (:class:`armada.SafetyFilter`, :class:`armada.Shielded`).
@@ -73,6 +74,8 @@ class PlannerSpec:
         "help": "progress (m) an arm must make toward its target within the escape window"})
     escape_steps: float = field(default=25.0, metadata={
         "help": "steps of the Jacobian baseline's step once an arm has stalled"})
+    escape_step: float = field(default=1.0, metadata={
+        "help": "largest joint step (rad) of the escape's action"})
     safety: SafetyFilterOptions | None = field(default=None, metadata={
         "help": "the team safety filter's options (armada.SafetyFilter); None: no filter"})
 
@@ -84,6 +87,9 @@ class PlannerSpec:
         self.escape_progress = _nonnegative("escape_progress", self.escape_progress)
         if self.escape_progress <= 0:
             raise ValueError(f"expected the planner's escape_progress > 0 m, got {self.escape_progress!r}")
+        self.escape_step = _nonnegative("escape_step", self.escape_step)
+        if self.escape_step <= 0:
+            raise ValueError(f"expected the planner's escape_step > 0 rad, got {self.escape_step!r}")
         if isinstance(self.safety, dict):
             self.safety = SafetyFilterOptions.from_dict(self.safety)
         elif self.safety is not None:
@@ -113,6 +119,7 @@ class PlannerSpec:
         """The spec as plain data (JSON / YAML): every setting, the filter's every option."""
         return {"temperature": self.temperature, "homing": self.homing, "escape": self.escape,
                 "escape_progress": self.escape_progress, "escape_steps": self.escape_steps,
+                "escape_step": self.escape_step,
                 "safety": None if self.safety is None else self.safety.to_dict()}
 
     @classmethod
@@ -134,7 +141,7 @@ class PlannerSpec:
         unknown name."""
         data = self.to_dict()
         for key, value in changes.items():
-            if key in ("temperature", "homing", "escape", "escape_progress", "escape_steps"):
+            if key in ("temperature", "homing", "escape", "escape_progress", "escape_steps", "escape_step"):
                 data[key] = value
             elif key == "safety":
                 data["safety"] = value.to_dict() if isinstance(value, SafetyFilterOptions) else value
@@ -142,7 +149,7 @@ class PlannerSpec:
                 data["safety"] = {**(data["safety"] or {}), key[7:]: value}
             else:
                 raise ValueError(f"unknown planner setting {key!r}; expected temperature, homing, escape, "
-                                 f"escape_progress, escape_steps, safety or "
+                                 f"escape_progress, escape_steps, escape_step, safety or "
                                  f"safety_NAME for NAME in {list(SafetyFilterOptions.defaults())}")
         return PlannerSpec.from_dict(data)
 
@@ -170,7 +177,7 @@ class PlannerSpec:
         if self.homing > 0:
             planner = Homing(planner, self.homing)
         if self.escape > 0:
-            planner = Escape(planner, self.escape, self.escape_progress, self.escape_steps)
+            planner = Escape(planner, self.escape, self.escape_progress, self.escape_steps, self.escape_step)
         if self.safety is not None:
             if safety_filter is None:
                 safety_filter = SafetyFilter(self.safety)
@@ -187,7 +194,7 @@ class PlannerSpec:
         if self.homing > 0:
             out += Homing.describe(self.homing)
         if self.escape > 0:
-            out += Escape.describe(self.escape, self.escape_progress, self.escape_steps)
+            out += Escape.describe(self.escape, self.escape_progress, self.escape_steps, self.escape_step)
         if self.safety is not None:
             out += SafetyFilter.describe(self.safety)
         return out
@@ -222,8 +229,8 @@ class PlannerSpec:
         the empty spec) with the flags given changed; None where no flag is given at all (the
         planner runs as it is)."""
         spec = None if args.spec is None else _named_spec(args.spec)
-        changes = {k: getattr(args, k) for k in ("temperature", "homing", "escape", "escape_progress", "escape_steps")
-                   if getattr(args, k) is not None}
+        changes = {k: getattr(args, k) for k in ("temperature", "homing", "escape", "escape_progress", "escape_steps",
+                                                 "escape_step") if getattr(args, k) is not None}
         changes.update({f"safety_{n}": getattr(args, f"safety_{n}") for n in SafetyFilterOptions.defaults()
                         if getattr(args, f"safety_{n}") is not None})
         if args.no_safety:

@@ -99,12 +99,16 @@ def test_an_arm_at_its_target_never_escapes():
 
 def test_the_spec_builds_escape_between_homing_and_the_filter(tmp_path):
     policy = armada.Policy.random(hidden=16, mlp=[16], seed=1)
-    spec = armada.PlannerSpec(homing=0.05, escape=40, escape_progress=0.03, escape_steps=10, safety={})
+    spec = armada.PlannerSpec(homing=0.05, escape=40, escape_progress=0.03, escape_steps=10, escape_step=0.5,
+                              safety={})
     planner = spec.build(policy)
     assert isinstance(planner, armada.Shielded) and isinstance(planner.planner, armada.Escape)
     assert isinstance(planner.planner.planner, armada.Homing)
-    assert (planner.planner.window, planner.planner.progress, planner.planner.steps) == (40, 0.03, 10)
-    assert ", escaping for 10 steps after 40 without 3 cm of progress" in spec.label()
+    escape = planner.planner
+    assert (escape.window, escape.progress, escape.steps, escape.step) == (40, 0.03, 10, 0.5)
+    assert escape.baseline.options.max_step == 0.5
+    assert ", escaping for 10 steps at 0.5 rad after 40 without 3 cm of progress" in spec.label()
+    assert "rad" not in armada.Escape.describe(50, 0.02, 25)  # the default step goes unnamed
     assert armada.PlannerSpec.from_dict(spec.to_dict()) == spec
     assert armada.PlannerSpec.from_dict({"homing": 0.05}).escape == 0  # records from before it
     assert not isinstance(armada.PlannerSpec(homing=0.05).build(policy), armada.Escape)
@@ -114,7 +118,8 @@ def test_the_spec_builds_escape_between_homing_and_the_filter(tmp_path):
     got = armada.PlannerSpec.from_arguments(parser.parse_args(["--spec", "none", "--escape", "30"]))
     assert got.escape == 30 and got.escape_steps == 25
     for bad, match in (({"escape": 2.5}, "whole number"), ({"escape": -1}, "escape >= 0"),
-                       ({"escape_steps": 0}, "whole number of steps >= 1"), ({"escape_progress": 0}, "> 0 m")):
+                       ({"escape_steps": 0}, "whole number of steps >= 1"), ({"escape_progress": 0}, "> 0 m"),
+                       ({"escape_step": 0}, "escape_step > 0 rad")):
         with pytest.raises(ValueError, match=match):
             armada.PlannerSpec.from_dict(bad)
 
@@ -124,6 +129,8 @@ def test_bad_arguments_are_refused():
         armada.Escape(Still(), window=0)
     with pytest.raises(ValueError, match="progress"):
         armada.Escape(Still(), progress=float("nan"))
+    with pytest.raises(ValueError, match="step > 0"):
+        armada.Escape(Still(), step=0.0)
     with pytest.raises(TypeError):
         armada.Escape(object())
     with pytest.raises(TypeError, match="wraps no planner"):
