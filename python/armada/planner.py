@@ -213,7 +213,8 @@ class PlannerSpec:
                                 "spec) or 'none' (no sampling, homing or filter); the flags below change it")
         for f in dataclasses.fields(PlannerSpec):
             if f.name != "safety":
-                group.add_argument(f"--{f.name}", type=float, default=None, help=f.metadata["help"])
+                group.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=float, default=None,
+                                   help=f.metadata["help"])
         defaults = SafetyFilterOptions.defaults()
         for name, description in SafetyFilterOptions.fields():
             default = defaults[name]

@@ -117,6 +117,9 @@ def test_the_spec_builds_escape_between_homing_and_the_filter(tmp_path):
     armada.PlannerSpec.add_arguments(parser)
     got = armada.PlannerSpec.from_arguments(parser.parse_args(["--spec", "none", "--escape", "30"]))
     assert got.escape == 30 and got.escape_steps == 25
+    got = armada.PlannerSpec.from_arguments(parser.parse_args(["--escape-step", "0.5", "--escape-progress", "0.01",
+                                                               "--escape-steps", "10"]))
+    assert (got.escape_step, got.escape_progress, got.escape_steps) == (0.5, 0.01, 10)
     for bad, match in (({"escape": 2.5}, "whole number"), ({"escape": -1}, "escape >= 0"),
                        ({"escape_steps": 0}, "whole number of steps >= 1"), ({"escape_progress": 0}, "> 0 m"),
                        ({"escape_step": 0}, "escape_step > 0 rad")):
