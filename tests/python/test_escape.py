@@ -152,3 +152,19 @@ def test_the_escape_study_runs_in_its_smoke_mode(tmp_path, capsys):
     rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert [r["window"] for r in rows] == [0, 10] and all(0 <= r["success"] <= 1 for r in rows)
     assert rows[0]["escapes"] == 0 and rows[0]["tasks"] == 4
+
+
+def test_the_retreat_prototype_keeps_escape_and_steps_held_arms_home():
+    from loader import load
+    study = load("research/escape_retreat.py")
+    tasks = armada.generate_tasks(2, arms=(1, 1), seed=21)
+    env = armada.VecEnv(num_envs=2, tasks=tasks, threads=1, task_order="sequential")
+    obs, _ = env.reset(seed=0)
+    escape = study.RetreatEscape(Still(), 0.5, window=3, progress=0.02, steps=2)
+    for _ in range(5):
+        actions = escape.act(obs)
+        obs = env.step(np.zeros_like(actions))[0]  # every action held: each escaping arm retreats
+    assert escape.escapes > 0 and escape.retreats == escape.escaped
+    assert np.abs(actions).max() <= 0.5 + 1e-9
+    row = study.run(2, 2, 0.5)
+    assert row["tasks"] == 2 and 0 <= row["success"] <= 1
