@@ -22,6 +22,8 @@ import numpy as np
 
 import armada
 
+JOINTS, JOINTS_PREV = armada.envs.OBSERVATION_LAYOUT["joints"], armada.envs.OBSERVATION_LAYOUT["joints_prev"]
+
 
 class RetreatEscape(armada.Escape):
     """:class:`armada.Escape` whose held escaping arms step toward home (module docstring)."""
@@ -38,9 +40,9 @@ class RetreatEscape(armada.Escape):
         out = super().apply(observation, actions)
         if seq.ndim != 4:
             return out
-        E, A = length.shape
-        own = seq[np.arange(E)[:, None], np.arange(A)[None, :], np.maximum(length - 1, 0)].astype(float)
-        q, before = own[..., 6:12], own[..., 0:6]
+        own = armada.envs.own_elements(seq, length).astype(float)
+        q = own[..., JOINTS:JOINTS + 6]
+        before = own[..., JOINTS_PREV:JOINTS_PREV + 6]
         held = np.abs(q - before).max(-1) < 1e-3
         escaping = np.abs(out - np.asarray(actions, float)).max(-1) > 1e-9
         back = escaping & held & (length > 0)

@@ -25,10 +25,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .envs import OBSERVATION_SIZE
+from .envs import OBSERVATION_LAYOUT, OBSERVATION_SIZE, own_elements
 
-#: Offsets of the observation element's fields that the watch reads (armada/env/observation.hpp).
-JOINTS_PREV, JOINTS, LINKS, LINK_COUNT = 0, 6, 70, 10
+JOINTS_PREV, JOINTS, LINKS = (OBSERVATION_LAYOUT[k] for k in ("joints_prev", "joints", "links"))
+#: Link reference points per observation element.
+LINK_COUNT = 10
 
 
 def _chain_distance(a: np.ndarray, b: np.ndarray) -> float:
@@ -87,7 +88,7 @@ class DeadlockWatch:
         E, A = length.shape
         if self._held is None or self._held.shape != (E, A):
             self._held = np.zeros((E, A), np.int64)
-        own = seq[np.arange(E)[:, None], np.arange(A)[None, :], np.maximum(length - 1, 0)]  # (E, A, 107)
+        own = own_elements(seq, length)  # (E, A, 107)
         moved = np.abs(own[..., JOINTS:JOINTS + 6] - own[..., JOINTS_PREV:JOINTS_PREV + 6]).max(-1)
         held = (length > 0) & (moved < self.stopped) & ~np.asarray(info["reached"], bool)[:, :A]
         if skip is not None:

@@ -23,9 +23,9 @@ import numpy as np
 
 from . import _core
 from .baselines import JacobianBaseline
+from .envs import OBSERVATION_LAYOUT, own_elements
 
-#: Offsets of the observation element's fields read (armada/env/observation.hpp).
-_EE, _TARGET, _BASE = 19, 33, 100
+_EE, _TARGET, _BASE = (OBSERVATION_LAYOUT[k] for k in ("ee", "target", "base"))
 #: A target that moves more than this (m) between two calls belongs to a new task.
 NEW_TASK_JUMP = 0.05
 #: Within this distance (m) of its target an arm is never escaping (the env's position tolerance).
@@ -99,7 +99,7 @@ class Escape:
         if seq.ndim != 4 or out.shape != length.shape + (6,):
             raise ValueError(f"expected (E, A, S, 107) sequences and (E, A, 6) actions, got {seq.shape} and {out.shape}")
         E, A = length.shape
-        own = seq[np.arange(E)[:, None], np.arange(A)[None, :], np.maximum(length - 1, 0)]
+        own = own_elements(seq, length)
         error = np.linalg.norm(own[..., _EE:_EE + 3] - own[..., _TARGET:_TARGET + 3], axis=-1).astype(np.float64)
         target, base = own[..., _TARGET:_TARGET + 7], own[..., _BASE:_BASE + 7]
         if self._errors is None or self._errors.shape[1:] != (E, A):

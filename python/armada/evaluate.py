@@ -132,7 +132,7 @@ class EvaluationResult:
                 cells.append(f"{100 * self.success_rate(m):.1f}% ({int(m.sum())})" if m.any() else "- (0)")
             t = float(np.median(self.records["compute_time"][arm]))
             cells.append(f"{100 * self.success_rate(arm):.1f}% ({int(arm.sum())})")
-            cells.append(_seconds(t))
+            cells.append(format_seconds(t))
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
         return "\n".join(lines)
 
@@ -216,7 +216,8 @@ class EvaluationResult:
         return EvaluationResult(cols, summary["label"], summary["dynamic"], meta)
 
 
-def _seconds(t: float) -> str:
+def format_seconds(t: float) -> str:
+    """A duration for the tables: "4.21 ms" below a second, else "1.50 s"."""
     return f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
 
 

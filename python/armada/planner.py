@@ -84,12 +84,8 @@ class PlannerSpec:
         self.homing = _nonnegative("homing", self.homing)
         self.escape = _whole("escape", self.escape, 0)
         self.escape_steps = _whole("escape_steps", self.escape_steps, 1)
-        self.escape_progress = _nonnegative("escape_progress", self.escape_progress)
-        if self.escape_progress <= 0:
-            raise ValueError(f"expected the planner's escape_progress > 0 m, got {self.escape_progress!r}")
-        self.escape_step = _nonnegative("escape_step", self.escape_step)
-        if self.escape_step <= 0:
-            raise ValueError(f"expected the planner's escape_step > 0 rad, got {self.escape_step!r}")
+        self.escape_progress = _positive("escape_progress", self.escape_progress, "m")
+        self.escape_step = _positive("escape_step", self.escape_step, "rad")
         if isinstance(self.safety, dict):
             self.safety = SafetyFilterOptions.from_dict(self.safety)
         elif self.safety is not None:
@@ -141,15 +137,14 @@ class PlannerSpec:
         unknown name."""
         data = self.to_dict()
         for key, value in changes.items():
-            if key in ("temperature", "homing", "escape", "escape_progress", "escape_steps", "escape_step"):
+            if key in _SCALARS:
                 data[key] = value
             elif key == "safety":
                 data["safety"] = value.to_dict() if isinstance(value, SafetyFilterOptions) else value
             elif key.startswith("safety_") and key[7:] in SafetyFilterOptions.defaults():
                 data["safety"] = {**(data["safety"] or {}), key[7:]: value}
             else:
-                raise ValueError(f"unknown planner setting {key!r}; expected temperature, homing, escape, "
-                                 f"escape_progress, escape_steps, escape_step, safety or "
+                raise ValueError(f"unknown planner setting {key!r}; expected {', '.join(_SCALARS)}, safety or "
                                  f"safety_NAME for NAME in {list(SafetyFilterOptions.defaults())}")
         return PlannerSpec.from_dict(data)
 
@@ -212,7 +207,7 @@ class PlannerSpec:
                            help="the spec to start from: a JSON/YAML file, a shipped policy's name (its recorded "
                                 "spec) or 'none' (no sampling, homing or filter); the flags below change it")
         for f in dataclasses.fields(PlannerSpec):
-            if f.name != "safety":
+            if f.name in _SCALARS:
                 group.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=float, default=None,
                                    help=f.metadata["help"])
         defaults = SafetyFilterOptions.defaults()
@@ -230,8 +225,7 @@ class PlannerSpec:
         the empty spec) with the flags given changed; None where no flag is given at all (the
         planner runs as it is)."""
         spec = None if args.spec is None else _named_spec(args.spec)
-        changes = {k: getattr(args, k) for k in ("temperature", "homing", "escape", "escape_progress", "escape_steps",
-                                                 "escape_step") if getattr(args, k) is not None}
+        changes = {k: getattr(args, k) for k in _SCALARS if getattr(args, k) is not None}
         changes.update({f"safety_{n}": getattr(args, f"safety_{n}") for n in SafetyFilterOptions.defaults()
                         if getattr(args, f"safety_{n}") is not None})
         if args.no_safety:
@@ -241,6 +235,18 @@ class PlannerSpec:
         if spec is None and not changes:
             return None
         return (spec or base or PlannerSpec()).replace(**changes)
+
+
+#: The spec's settings other than the filter's options, in field order (every one a number).
+_SCALARS = tuple(f.name for f in dataclasses.fields(PlannerSpec) if f.name != "safety")
+
+
+def _positive(name: str, value, unit: str) -> float:
+    """A number > 0 (ValueError naming the setting otherwise)."""
+    x = _nonnegative(name, value)
+    if x <= 0:
+        raise ValueError(f"expected the planner's {name} > 0 {unit}, got {value!r}")
+    return x
 
 
 def _whole(name: str, value, least: int) -> int:

@@ -164,7 +164,6 @@ class ShippedPolicies:
         """Restarts every sampling policy's stream at ``seed`` (``evaluate`` does so at each
         chunk, so that reruns, resumed chunks and Ray workers draw the same components)."""
         self.seed = int(seed)
-        self.reset()
         for planner in self._by_name.values():
             policy = sampling_policy(planner)
             if policy.temperature > 0:

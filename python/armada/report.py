@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .evaluate import EvaluationResult
+from .evaluate import EvaluationResult, format_seconds
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -39,8 +39,7 @@ def team_table(result: EvaluationResult) -> str:
                  f"{100 * r['collided'][m].mean():.1f}%", f"{100 * r['truncated'][m].mean():.1f}%"]
         if deadlocks:
             cells.append(f"{100 * r['deadlock_at_end'][m].mean():.1f}%")
-        t = float(np.median(r["compute_time"][m]))
-        cells.append(f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s")
+        cells.append(format_seconds(float(np.median(r["compute_time"][m]))))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

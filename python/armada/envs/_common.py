@@ -13,6 +13,18 @@ from ..tasks import TaskSet, arm_range
 
 #: Floats per element of an arm's observation sequence (see ``armada.envs`` for the layout).
 OBSERVATION_SIZE = 107
+#: Offset of each field of an observation element (armada/env/observation.hpp): joints at t-1
+#: and t (6 each), end-effector and target poses at t-1 and t (7 each), the 10 link positions at
+#: t-1 and t (30 each), the base pose (7).
+OBSERVATION_LAYOUT = {"joints_prev": 0, "joints": 6, "ee_prev": 12, "ee": 19, "target_prev": 26, "target": 33,
+                      "links_prev": 40, "links": 70, "base": 100}
+
+
+def own_elements(sequence: np.ndarray, length: np.ndarray) -> np.ndarray:
+    """Each arm's own element of VecEnv observations (the last of its sequence): (E, A, 107) from
+    sequences (E, A, S, 107) and lengths (E, A); an arm of length 0 gets its first (padding) element."""
+    E, A = np.shape(length)
+    return sequence[np.arange(E)[:, None], np.arange(A)[None, :], np.maximum(np.asarray(length) - 1, 0)]
 
 
 def config_dir() -> Path:
