@@ -12,6 +12,13 @@ after keeps it off its neighbours (sliding along them where it blocks). Each arm
 own observations (its own target error at each step): the rule stays decentralized, with a
 memory of ``window`` numbers per arm.
 
+With ``retreat`` > 0, an escaping arm whose last action was held (its joints moved less than
+1 mrad since t-1, as the observation's previous joints show) and which is not within 5 cm of its
+target steps toward its home configuration instead, by at most ``retreat`` rad per joint: where
+the filter stops the straight step as it stopped the network's, the arm makes room
+(docs/results/deadlocks.md). An arm nearly there keeps its ground: retreating from within 5 cm
+cost 6 points at 10 arms.
+
 The memory follows the episodes of each env without being told: an arm whose base pose changes,
 or whose target jumps by more than 5 cm between two calls (a new task; a moving target travels
 well under 1 cm a step), starts afresh; :meth:`Escape.reset` forgets everything.
@@ -30,6 +37,11 @@ _EE, _TARGET, _BASE = (OBSERVATION_LAYOUT[k] for k in ("ee", "target", "base"))
 NEW_TASK_JUMP = 0.05
 #: Within this distance (m) of its target an arm is never escaping (the env's position tolerance).
 ARRIVED = 0.02
+#: An arm whose joints moved less than this (rad, largest joint) since t-1 is held (retreat).
+HELD = 1e-3
+#: Within this distance (m) of its target an escaping arm does not retreat (the shipped homing radius).
+KEEP = 0.05
+_JOINTS, _JOINTS_PREV = OBSERVATION_LAYOUT["joints"], OBSERVATION_LAYOUT["joints_prev"]
 
 
 class Escape:
@@ -44,12 +56,17 @@ class Escape:
         step: the largest joint step (rad, > 0) of the analytic step's action (the
             :class:`armada.JacobianBaseline`'s ``max_step``; its other settings are its defaults).
         baseline: the :class:`armada.JacobianBaseline` whose step is taken, instead of ``step``'s.
+        retreat: the largest joint step (rad, >= 0) of a held escaping arm's step toward ``home``
+            (arms within ``KEEP`` of their targets excepted); 0: no retreat.
+        home: the joint configuration (6 rad) a retreating arm steps toward; None: the UR5's home
+            (``ArmModel.ur5().home``).
 
-    ``escapes`` counts the spells started, ``escaped`` the arm actions replaced.
+    ``escapes`` counts the spells started, ``escaped`` the arm actions replaced, ``retreats`` the
+    arm actions that stepped toward home.
     """
 
     def __init__(self, planner, window: int = 50, progress: float = 0.02, steps: int = 25, step: float = 1.0,
-                 baseline: JacobianBaseline | None = None):
+                 baseline: JacobianBaseline | None = None, retreat: float = 0.0, home=None):
         if planner is not None and not hasattr(planner, "act"):
             raise TypeError(f"expected a planner with act(observation), got {type(planner).__name__}")
         if int(window) != window or window < 1 or int(steps) != steps or steps < 1:
@@ -58,22 +75,31 @@ class Escape:
             raise ValueError(f"expected an escape progress > 0 m, got {progress}")
         if not (np.isfinite(step) and step > 0):
             raise ValueError(f"expected an escape step > 0 rad, got {step}")
+        if not (np.isfinite(retreat) and retreat >= 0):
+            raise ValueError(f"expected an escape retreat >= 0 rad, got {retreat}")
+        home = np.asarray(_core.ArmModel.ur5().home if home is None else home, np.float64)
+        if home.shape != (6,) or not np.isfinite(home).all():
+            raise ValueError(f"expected a home configuration of 6 finite joint angles, got shape {home.shape}")
         self.planner = planner
+        self.retreat, self.home = float(retreat), home
         self.window, self.progress, self.steps = int(window), float(progress), int(steps)
         self.baseline = baseline or JacobianBaseline(max_step=step)
         self.step = float(self.baseline.options.max_step)
         self.label = getattr(planner, "label", type(planner).__name__) + Escape.describe(window, progress, steps,
-                                                                                         self.step)
+                                                                                         self.step, self.retreat)
         self.escapes = 0
         self.escaped = 0
+        self.retreats = 0
         self.reset()
 
     @staticmethod
-    def describe(window: int, progress: float, steps: int, step: float = 1.0) -> str:
-        """", escaping for 25 steps after 50 without 2 cm of progress" (and ", at 0.5 rad" for a
-        step other than 1 rad): the label part."""
+    def describe(window: int, progress: float, steps: int, step: float = 1.0, retreat: float = 0.0) -> str:
+        """", escaping for 25 steps after 50 without 2 cm of progress" (" at 0.5 rad" for a step
+        other than 1 rad, ", held arms retreating 0.5 rad" with a retreat): the label part."""
         at = f" at {step:g} rad" if step != 1.0 else ""
-        return f", escaping for {int(steps)} steps{at} after {int(window)} without {progress * 100:g} cm of progress"
+        back = f", held arms retreating {retreat:g} rad" if retreat > 0 else ""
+        return (f", escaping for {int(steps)} steps{at} after {int(window)} without {progress * 100:g} cm of "
+                f"progress{back}")
 
     def reset(self) -> None:
         """Forgets every arm's history (a new batch of episodes)."""
@@ -127,8 +153,19 @@ class Escape:
             step = _core.jacobian_baseline_actions(seq, length.astype(np.int32), self.baseline.options)
             out[on] = np.asarray(step)[on]
             self.escaped += int(on.sum())
+            if self.retreat > 0:
+                self._retreat(own, on & (error > KEEP), out)
         self._left = np.maximum(self._left - 1, 0)
         return out
+
+    def _retreat(self, own: np.ndarray, on: np.ndarray, out: np.ndarray) -> None:
+        """The escaping arms (``on``) whose last action was held step toward home in ``out``."""
+        q = own[..., _JOINTS:_JOINTS + 6].astype(np.float64)
+        held = on & (np.abs(q - own[..., _JOINTS_PREV:_JOINTS_PREV + 6]).max(-1) < HELD)
+        if held.any():
+            d = (self.home - q[held] + np.pi) % (2 * np.pi) - np.pi   # the shorter way round
+            out[held] = d / np.maximum(np.abs(d).max(-1, keepdims=True) / self.retreat, 1.0)
+            self.retreats += int(held.sum())
 
 
 def forget(planner) -> None:
@@ -141,4 +178,4 @@ def forget(planner) -> None:
         planner = getattr(planner, "planner", None)
 
 
-__all__ = ["Escape", "forget", "NEW_TASK_JUMP", "ARRIVED"]
+__all__ = ["Escape", "forget", "NEW_TASK_JUMP", "ARRIVED", "HELD", "KEEP"]

@@ -10,7 +10,8 @@ A :class:`PlannerSpec` holds the settings that turn the shared network into the 
 - ``escape``, ``escape_progress``, ``escape_steps``, ``escape_step``: an arm that has not come
   ``escape_progress`` (m) nearer its target in ``escape`` steps takes the Jacobian baseline's
   step (at most ``escape_step`` rad per joint) for the next ``escape_steps``
-  (:class:`armada.Escape`; ``escape`` 0: never);
+  (:class:`armada.Escape`; ``escape`` 0: never); with ``escape_retreat`` > 0 an escaping arm that
+  is held (and not within 5 cm of its target) steps toward home instead, at most that many rad per joint;
 - ``safety``: the team safety filter's options (:class:`armada._core.SafetyFilterOptions`, whose
   fields and their meanings are listed once, in C++: ``SafetyFilterOptions.fields()``), or None
   for no filter (:class:`armada.SafetyFilter`, :class:`armada.Shielded`).
@@ -76,6 +77,9 @@ class PlannerSpec:
         "help": "steps of the Jacobian baseline's step once an arm has stalled"})
     escape_step: float = field(default=1.0, metadata={
         "help": "largest joint step (rad) of the escape's action"})
+    escape_retreat: float = field(default=0.0, metadata={
+        "help": "an escaping arm whose last action was held steps toward home, at most this many rad per joint "
+                "(armada.Escape); 0: never"})
     safety: SafetyFilterOptions | None = field(default=None, metadata={
         "help": "the team safety filter's options (armada.SafetyFilter); None: no filter"})
 
@@ -86,6 +90,7 @@ class PlannerSpec:
         self.escape_steps = _whole("escape_steps", self.escape_steps, 1)
         self.escape_progress = _positive("escape_progress", self.escape_progress, "m")
         self.escape_step = _positive("escape_step", self.escape_step, "rad")
+        self.escape_retreat = _nonnegative("escape_retreat", self.escape_retreat)
         if isinstance(self.safety, dict):
             self.safety = SafetyFilterOptions.from_dict(self.safety)
         elif self.safety is not None:
@@ -115,7 +120,7 @@ class PlannerSpec:
         """The spec as plain data (JSON / YAML): every setting, the filter's every option."""
         return {"temperature": self.temperature, "homing": self.homing, "escape": self.escape,
                 "escape_progress": self.escape_progress, "escape_steps": self.escape_steps,
-                "escape_step": self.escape_step,
+                "escape_step": self.escape_step, "escape_retreat": self.escape_retreat,
                 "safety": None if self.safety is None else self.safety.to_dict()}
 
     @classmethod
@@ -172,7 +177,8 @@ class PlannerSpec:
         if self.homing > 0:
             planner = Homing(planner, self.homing)
         if self.escape > 0:
-            planner = Escape(planner, self.escape, self.escape_progress, self.escape_steps, self.escape_step)
+            planner = Escape(planner, self.escape, self.escape_progress, self.escape_steps, self.escape_step,
+                             retreat=self.escape_retreat)
         if self.safety is not None:
             if safety_filter is None:
                 safety_filter = SafetyFilter(self.safety)
@@ -189,7 +195,8 @@ class PlannerSpec:
         if self.homing > 0:
             out += Homing.describe(self.homing)
         if self.escape > 0:
-            out += Escape.describe(self.escape, self.escape_progress, self.escape_steps, self.escape_step)
+            out += Escape.describe(self.escape, self.escape_progress, self.escape_steps, self.escape_step,
+                                   self.escape_retreat)
         if self.safety is not None:
             out += SafetyFilter.describe(self.safety)
         return out

@@ -100,7 +100,8 @@ class RolloutWorker:
         # The planner's homing and filter are part of the env (TrainConfig.planner).
         self.homing = Homing(None, c.planner.homing) if c.planner.homing > 0 else None
         self.escape = (Escape(None, c.planner.escape, c.planner.escape_progress, c.planner.escape_steps,
-                              c.planner.escape_step) if c.planner.escape > 0 else None)
+                              c.planner.escape_step, retreat=c.planner.escape_retreat)
+                       if c.planner.escape > 0 else None)
         self.safety = c.planner.safety_filter()  # None without one
         self._timings: dict = {}
         self._obs, _ = self.env.reset(seed=int(env_seed))

@@ -151,20 +151,60 @@ def test_the_escape_study_runs_in_its_smoke_mode(tmp_path, capsys):
     import json
     rows = [json.loads(line) for line in out.read_text().splitlines()]
     assert [r["window"] for r in rows] == [0, 10] and all(0 <= r["success"] <= 1 for r in rows)
+    assert [r["retreat"] for r in rows] == [0.0, 0.5]
     assert rows[0]["escapes"] == 0 and rows[0]["tasks"] == 4
 
 
-def test_the_retreat_prototype_keeps_escape_and_steps_held_arms_home():
-    from loader import load
-    study = load("research/escape_retreat.py")
+def test_a_held_escaping_arm_retreats_toward_home_and_a_moving_one_does_not():
     tasks = armada.generate_tasks(2, arms=(1, 1), seed=21)
     env = armada.VecEnv(num_envs=2, tasks=tasks, threads=1, task_order="sequential")
     obs, _ = env.reset(seed=0)
-    escape = study.RetreatEscape(Still(), 0.5, window=3, progress=0.02, steps=2)
-    for _ in range(5):
-        actions = escape.act(obs)
-        obs = env.step(np.zeros_like(actions))[0]  # every action held: each escaping arm retreats
-    assert escape.escapes > 0 and escape.retreats == escape.escaped
-    assert np.abs(actions).max() <= 0.5 + 1e-9
-    row = study.run(2, 2, 0.5)
-    assert row["tasks"] == 2 and 0 <= row["success"] <= 1
+    home = np.asarray(armada.ArmModel.ur5().home)
+    escape = armada.Escape(Still(), window=3, progress=0.02, steps=2, retreat=0.5)
+    plain = armada.Escape(Still(), window=3, progress=0.02, steps=2)
+    joints = armada.envs.OBSERVATION_LAYOUT["joints"]
+    for call in range(5):
+        actions, straight = escape.act(obs), plain.act(obs)
+        on = np.abs(straight).max(-1) > 0
+        q = armada.envs.own_elements(obs["sequence"], obs["length"])[..., joints:joints + 6].astype(float)
+        d = (home - q + np.pi) % (2 * np.pi) - np.pi
+        # Every action so far was held (zeros): each escaping arm steps toward home, its largest
+        # joint step 0.5 rad (or the whole way when nearer), the same direction as home - q.
+        for e, a in zip(*np.nonzero(on)):
+            want = d[e, a] * min(1.0, 0.5 / np.abs(d[e, a]).max())
+            np.testing.assert_allclose(actions[e, a], want, atol=1e-6)
+        assert (actions[~on] == 0).all()
+        obs = env.step(np.zeros_like(actions))[0]
+    assert escape.escapes == plain.escapes > 0 and escape.retreats == escape.escaped == plain.escaped
+    # An arm that moved at its last step is not held: it takes the straight step.
+    moved = armada.Escape(Still(), window=1, progress=0.02, steps=5, retreat=0.5)
+    obs, _ = env.reset(seed=0)
+    moved.act(obs)
+    obs = env.step(np.full((2, 1, 6), 0.05))[0]
+    actions = moved.act(obs)
+    jacobian = armada.JacobianBaseline().act(obs)
+    assert moved.escapes == 2 and moved.retreats == 0
+    np.testing.assert_allclose(actions, jacobian, atol=1e-12)
+
+
+def test_the_spec_carries_the_retreat():
+    policy = armada.Policy.random(hidden=16, mlp=[16], seed=1)
+    spec = armada.PlannerSpec(escape=50, escape_retreat=0.5)
+    escape = spec.build(policy)
+    assert isinstance(escape, armada.Escape) and escape.retreat == 0.5
+    assert spec.label().endswith(", held arms retreating 0.5 rad")
+    assert armada.PlannerSpec.from_dict(spec.to_dict()) == spec
+    assert armada.PlannerSpec.from_dict({"escape": 50}).escape_retreat == 0  # records from before it
+    assert spec.replace(escape_retreat=0.25).escape_retreat == 0.25
+    import argparse
+    parser = argparse.ArgumentParser()
+    armada.PlannerSpec.add_arguments(parser)
+    got = armada.PlannerSpec.from_arguments(parser.parse_args(["--spec", "none", "--escape", "30",
+                                                               "--escape-retreat", "0.3"]))
+    assert (got.escape, got.escape_retreat) == (30, 0.3)
+    with pytest.raises(ValueError, match="escape_retreat >= 0"):
+        armada.PlannerSpec(escape_retreat=-0.1)
+    with pytest.raises(ValueError, match="retreat >= 0"):
+        armada.Escape(Still(), retreat=float("nan"))
+    with pytest.raises(ValueError, match="home configuration"):
+        armada.Escape(Still(), retreat=0.5, home=[0.0] * 5)
