@@ -1,0 +1,73 @@
+env: curriculum
+env_set:
+  observation_radius: 0.0
+arms:
+- 1
+- 4
+mode: static
+num_envs: 16
+env_threads: 1
+torch_threads: 1
+seed: 0
+hidden: 256
+actor_widths:
+- 128
+- 64
+- 12
+components: 1
+critic_widths:
+- 128
+- 64
+critic_layer_norm: false
+actor_lr: 0.0005
+critic_lr: 0.001
+gamma: 0.99
+tau: 0.001
+alpha: 0.001
+min_variance: 1.0e-08
+max_variance: 0.1
+bc_weight: 0.0
+bc_normalize_q: false
+features: []
+batch: 4096
+replay: 50000
+warmup: 20000
+env_steps_per_round: 1
+updates_per_round: 1
+expert_on_failure: true
+expert_batch: 16
+expert_from: start
+expert_shortcut: false
+expert_clearance: 0.0
+expert_attempts: 1
+expert_rewind: 40
+planner:
+  temperature: 0.0
+  homing: 0.0
+  escape: 0
+  escape_progress: 0.02
+  escape_steps: 25
+  escape_step: 1.0
+  escape_retreat: 0.0
+  safety: null
+expert_into: auto
+demo_buffer: 0
+demo_fraction: 0.5
+prefill_demonstrations: 0
+bc_updates: 0
+bc_lr: 0.0
+bc_dagger_rounds: 0
+bc_dagger_tasks: 1000
+bc_dagger_states: 4
+bc_dagger_updates: 2000
+critic_warmup_updates: 0
+total_updates: 190000
+total_env_steps: 500000
+time_limit: 7200.0
+log_every: 10
+checkpoint_every: 200
+eval_every: 500
+eval_tasks: 100
+eval_config: default
+keep_checkpoints: 2
+checkpoint_demonstrations: true
