@@ -25,6 +25,7 @@ nav:
       - Evaluation report: results/report.md
       - Planner studies: results/planners.md
       - Deadlocks and escaping: results/deadlocks.md
+      - Tasks of other samplers: results/samplers.md
       - Workcells (16-64 arms): results/workcells.md
       - Pick-and-place: results/pick_and_place.md
       - Imitation study: results/training/imitation.md

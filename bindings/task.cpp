@@ -60,6 +60,9 @@ void init_task(py::module_& m) {
       .def_readwrite("difficulty_grid", &TaskSamplerOptions::difficulty_grid,
                      "Grid points per axis of the difficulty integration.")
       .def_readwrite("ik_iterations", &TaskSamplerOptions::ik_iterations, "IK iterations per target point.")
+      .def_readwrite("ik_seed_spread", &TaskSamplerOptions::ik_seed_spread,
+                     "Each IK starts from home + U(-s, s) rad per joint (0: at home, the original's; larger: "
+                     "other IK branches of the same target points).")
       .def_readwrite("layout", &TaskSamplerOptions::layout,
                      "How bases are placed: 'random' (the paper's random walk) or a workcell: 'line', 'rows' "
                      "(facing rows), 'grid' or 'ring'.")

@@ -161,6 +161,18 @@ class TaskSet:
                        *(np.concatenate([getattr(s, name) for s in sets]) for name, _ in _ARM_FIELDS),
                        dynamic=sets[0].dynamic)
 
+    def swapped(self) -> "TaskSet":
+        """The same static tasks run backwards: each arm starts at its goal configuration and
+        reaches for the pose of its start (target poses recomputed by forward kinematics). A
+        second task distribution from the same layouts (issue 30's "start and goal swapped").
+        ValueError for moving targets, whose goal is a path, not a configuration."""
+        if self.dynamic:
+            raise ValueError("swapped() takes static tasks; a moving target's goal is a path, not a configuration")
+        model = _core.ArmModel.ur5()
+        targets = np.array([model.ee_pose(q, b) for q, b in zip(self.start, self.base_poses)]).reshape(-1, 7)
+        return TaskSet(self.arm_counts, self.speed, self.difficulty, self.base_poses, self.goal, self.start,
+                       self.start, targets, dynamic=False)
+
     def __repr__(self) -> str:
         counts = sorted(set(self.arm_counts.tolist()))
         return f"TaskSet({len(self)} {'dynamic' if self.dynamic else 'static'} tasks, arms {counts})"
@@ -368,8 +380,8 @@ def arm_range(arms) -> tuple[int, int]:
 
 
 _SAMPLER_FIELDS = ("base_step", "min_base_distance", "workspace_radius", "min_speed", "max_speed",
-                   "attempts_per_layout", "max_layouts", "difficulty_grid", "ik_iterations", "layout", "spacing",
-                   "rows", "columns", "shared_targets")
+                   "attempts_per_layout", "max_layouts", "difficulty_grid", "ik_iterations", "ik_seed_spread", "layout",
+                   "spacing", "rows", "columns", "shared_targets")
 
 
 def sampler_options(options: "_core.TaskSamplerOptions | None" = None, layout: str | None = None,

@@ -81,6 +81,40 @@ TEST(TaskSampler, BadInputIsRejected) {
   EXPECT_FALSE(sample_task(ArmModel::ur5(), 3, false, 1, impossible).valid);
 }
 
+TEST(TaskSampler, SpreadIkSeedsGiveOtherBranchesOfValidTasksAndLeaveTheDefaultAlone) {
+  const ArmModel& m = ArmModel::ur5();
+  TaskSamplerOptions spread;
+  spread.ik_seed_spread = 2.0;
+  TaskSamplerOptions zero;  // the default, spelled out
+  zero.ik_seed_spread = 0.0;
+  double far_from_home = 0, at_home = 0;
+  for (std::uint64_t s = 0; s < 8; ++s) {
+    const Task base = sample_task(m, 2, false, task_seed(11, s));
+    const Task same = sample_task(m, 2, false, task_seed(11, s), zero);
+    EXPECT_EQ(base.goal, same.goal);
+    const Task t = sample_task(m, 2, false, task_seed(11, s), spread);
+    ASSERT_TRUE(t.valid);
+    auto checker = make_collision_checker(Team(m, t.base_poses));
+    EXPECT_FALSE(checker->in_collision(t.start));
+    EXPECT_FALSE(checker->in_collision(t.goal));
+    for (int i = 0; i < 2; ++i) {
+      EXPECT_TRUE(m.within_limits(t.goal.row(i).transpose()));
+      const Pose fk = end_effector_pose(m, pose_to_transform(t.base_poses[i]), t.goal.row(i).transpose());
+      EXPECT_LT((fk - t.target_poses[i]).norm(), 1e-12);
+      far_from_home += (t.goal.row(i).transpose() - m.home()).cwiseAbs().maxCoeff();
+      at_home += (base.goal.row(i).transpose() - m.home()).cwiseAbs().maxCoeff();
+    }
+  }
+  // Seeded away from home, the solutions lie farther from it on average.
+  EXPECT_GT(far_from_home, at_home);
+  for (double bad : {-0.1, std::nan("")}) {
+    TaskSamplerOptions o;
+    o.ik_seed_spread = bad;
+    EXPECT_THROW(check_layout(2, o), std::invalid_argument);
+    EXPECT_THROW(sample_task(m, 2, false, 1, o), std::invalid_argument);
+  }
+}
+
 namespace {
 TaskSamplerOptions workcell(const std::string& layout, double spacing = 0.8, int rows = 0, int columns = 0) {
   TaskSamplerOptions o;

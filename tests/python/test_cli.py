@@ -24,5 +24,5 @@ def test_demo_runs_the_shipped_planner_by_default(capsys):
     assert cli.main(["demo", "--arms", "2", "--seed", "3", "--out", "", "--episodes", "3"]) == 0
     text = capsys.readouterr().out
     assert ("decentralized policy (shipped ur5, sampled at T 2, homing within 5 cm, escaping for 25 steps after 50 "
-            "without 2 cm of progress + safety filter (1 cm") in text
+            "without 2 cm of progress, held arms retreating 0.25 rad + safety filter (1 cm") in text
     assert "2 arms, decentralized policy (shipped ur5)" in text

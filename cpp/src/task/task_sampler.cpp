@@ -115,6 +115,10 @@ std::pair<int, int> cell_shape(int n, const TaskSamplerOptions& o) {
 
 void check_layout(int n, const TaskSamplerOptions& o) {
   if (n < 1) throw std::invalid_argument("expected at least 1 arm, got " + std::to_string(n));
+  if (!(o.ik_seed_spread >= 0) || !std::isfinite(o.ik_seed_spread)) {
+    throw std::invalid_argument("expected an IK seed spread >= 0 rad (ik_seed_spread), got " +
+                                std::to_string(o.ik_seed_spread));
+  }
   if (!is_workcell(o)) {
     if (o.rows != 0 || o.columns != 0) {
       throw std::invalid_argument("the random layout takes no rows or columns (they place a workcell's bases)");
@@ -211,7 +215,7 @@ std::vector<CellArm> cell_arms(const ArmModel& model, const std::vector<Pose>& b
 }
 
 // One configuration of the team from IK toward random points of each arm's hemisphere, seeded
-// at home. An arm whose IK fails, or whose solution touches itself or the ground, draws a new
+// at home (or near it: ik_seed_spread). An arm whose IK fails, or whose solution touches itself or the ground, draws a new
 // point: those events concern one arm only, so rejecting them arm by arm and then rejecting the
 // whole set for arm-arm contact samples exactly the distribution of whole-set rejection, far
 // faster. Returns false when an arm finds no such point in `tries` draws.
@@ -243,7 +247,11 @@ bool random_configuration(const Team& team, const std::vector<std::unique_ptr<Co
       target.head<3>() = team.base(i).apply(local);
       target[6] = 1.0;
       if (cell && (*cell)[i].shared && !in_shared_space(bases, i, target.head<3>(), o.workspace_radius)) continue;
-      const IkResult res = inverse_kinematics(m, team.base(i), target, m.home(), ik);
+      JointVector seed = m.home();
+      for (int j = 0; o.ik_seed_spread > 0 && j < kDof; ++j) {
+        seed[j] = std::clamp(seed[j] + o.ik_seed_spread * (2.0 * u(rng) - 1.0), m.lower()[j], m.upper()[j]);
+      }
+      const IkResult res = inverse_kinematics(m, team.base(i), target, seed, ik);
       if (!res.success) continue;
       one.row(0) = res.q.transpose();
       if (single[i]->in_collision(one)) continue;

@@ -30,6 +30,10 @@ struct TaskSamplerOptions {
   int difficulty_grid = 40;
   /// IK iterations toward each random point.
   int ik_iterations = 100;
+  /// Each IK starts from home + U(-ik_seed_spread, ik_seed_spread) rad per joint (clamped to the
+  /// joint limits); 0, the original's, starts every IK at home, so that start and goal share
+  /// home's IK branch. Larger spreads give other branches of the same target points.
+  double ik_seed_spread = 0.0;
   /// How the bases are placed: "random" (the paper's random walk, base_step and
   /// min_base_distance), or a workcell's regular layout (see workcell_layout): "line", "rows"
   /// (facing rows), "grid" or "ring".
@@ -53,7 +57,8 @@ struct TaskSamplerOptions {
 bool is_workcell(const TaskSamplerOptions& options);
 
 /// Checks that a layout can hold `num_arms` arms before any sampling: the layout's name, the
-/// spacing against min_base_distance, rows and columns against the layout and the arm count.
+/// spacing against min_base_distance, rows and columns against the layout and the arm count
+/// (and that ik_seed_spread is a finite number >= 0).
 /// Throws std::invalid_argument saying why not.
 void check_layout(int num_arms, const TaskSamplerOptions& options);
 
