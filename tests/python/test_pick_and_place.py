@@ -206,6 +206,54 @@ def test_shield_stops_moves_into_the_tote_and_lets_an_arm_back_away():
         run.close()
 
 
+def test_the_lookahead_finds_contacts_on_the_physics_and_puts_every_body_back():
+    from armada.pick_and_place.run import Run
+    from armada.pick_and_place.script import ArmScript, solve_ik
+    from armada.pick_and_place.shield import SceneShield
+    run = Run(4, PickAndPlaceOptions(planner="joint", arms=(0,)))
+    q = run.draw_start()
+    run.place_objects()
+    shield = SceneShield(run)
+    try:
+        scripts = [ArmScript(run, i, run.grasps[i]) for i in range(4)]
+        down = S.transform([0.25, 0.25, 0.02], R=np.diag([1.0, -1.0, -1.0]) @ S.rpy_matrix([0, -np.pi / 2, 0]))
+        inside = solve_ik(run.model, S.transform_pose(S.grasp_to_ee(down)), q[0], run.bases[0])
+        assert inside is not None
+        # Put arm 0 at the last configuration on its way into the tote that the kinematic
+        # checks clear, the others where they are.
+        shield.sync(run, scripts, run.q())
+        way = [q[0] + f * (inside - q[0]) for f in np.linspace(0.0, 1.0, 51)]
+        near = way[max(k for k, c in enumerate(way) if shield.clear(0, c, picking=0))]
+        assert not np.array_equal(near, inside)
+        run.set_q(0, near)
+        start_q = run.q()
+        objects = {k: run.object_pose(k) for k in range(4) if run.objects[k] is not None}
+        assert objects  # arm 0's object lies on the floor
+        into = start_q.copy()
+        into[0] = near + 5.0 * (inside - near)  # the joint target drives it on into the tote
+        assert 0 in run.contacts_ahead(into)
+        # Every body is put back: the joints and the objects as they were, and no event logged.
+        np.testing.assert_allclose(run.q(), start_q, atol=1e-9)
+        for k, pose in objects.items():
+            np.testing.assert_allclose(run.object_pose(k), pose, atol=1e-9)
+        assert run.events == [] and run.steps == 0
+        # Holding still touches nothing.
+        assert 0 not in run.contacts_ahead(start_q)
+        # look_ahead scales the arm's action down until its rehearsed step touches nothing.
+        actions = np.zeros((4, 6))
+        actions[0] = into[0] - near
+        targets = start_q.copy()
+        targets[0] = into[0]
+        shield.look_ahead(run, start_q, actions, targets, [0])
+        assert np.abs(actions[0]).max() < np.abs(into[0] - near).max()
+        np.testing.assert_allclose(targets[0], start_q[0] + actions[0])
+        assert 0 not in run.contacts_ahead(targets) or not actions[0].any()
+        assert shield.rehearsed >= 1
+    finally:
+        shield.close()
+        run.close()
+
+
 def test_planner_legs_are_valid_tasks_of_the_protocols_targets():
     from armada.pick_and_place.legs import planner_legs
     tasks = planner_legs(2, seed=300)

@@ -112,6 +112,8 @@ def add_arguments(sub) -> None:
     p.add_argument("--homing", type=float, default=None, metavar="M",
                    help="the shipped planner's homing radius (m; default: the shipped spec's)")
     p.add_argument("--no-shield", action="store_true", help="run the planner without the scene shield")
+    p.add_argument("--no-lookahead", action="store_true",
+                   help="the scene shield without its physics rehearsal of each step (its kinematic checks alone)")
     p.add_argument("--video", default=None, metavar="PATH", help="write a .gif or .mp4 of the first run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
@@ -122,7 +124,7 @@ def command(args: argparse.Namespace) -> int:
     """Runs ``armada pick-and-place``."""
     try:
         options = PickAndPlaceOptions(objects=tuple(args.objects), planner=args.planner, homing=args.homing,
-                                      shield=not args.no_shield)
+                                      shield=not args.no_shield, lookahead=not args.no_lookahead)
         result = pick_and_place(args.runs, args.seed, args.out, options,
                                 ray_address=LOCAL if args.ray is None else args.ray, progress=not args.quiet,
                                 video=args.video)

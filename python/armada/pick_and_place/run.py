@@ -53,6 +53,7 @@ class PickAndPlaceOptions:
     arms: tuple = (0, 1, 2, 3)           # the arms that pick (the others hold their start, objectless)
     homing: float | None = None          # the shipped planner's homing radius (m); None: the shipped spec's
     shield: bool = True                  # the scene shield (shield.py) behind the planner
+    lookahead: bool = True               # the shield's physics rehearsal of each step (Run.contacts_ahead)
     planner_tolerance: tuple = (0.05, 0.2)
     planner_steps: int = 400             # steps (0.05 s each) a planner phase may take
     max_seconds: float = 120.0           # simulated time a run may take
@@ -279,9 +280,8 @@ class Run:
         raise RuntimeError("no collision-free start configuration found")
 
     # --- stepping -------------------------------------------------------------------------
-    def step(self, joint_targets: np.ndarray, on_substep=None) -> None:
-        """One action of 12 substeps: each arm's joints follow the env's position control
-        toward joint_targets; contacts are checked at every substep."""
+    def _substeps(self, joint_targets: np.ndarray):
+        """The env's position control toward joint_targets, one physics substep per item."""
         q_ref = self.q()
         lim = np.asarray(self.model.velocity_limits) * DT
         for _ in range(SUBSTEPS):
@@ -291,11 +291,38 @@ class Run:
                                                   targetPositions=q_ref[i].tolist(), forces=list(ARM_FORCES),
                                                   positionGains=[0.3] * 6)
             self.pb.stepSimulation()
+            yield
+
+    def step(self, joint_targets: np.ndarray, on_substep=None) -> None:
+        """One action of 12 substeps: each arm's joints follow the env's position control
+        toward joint_targets; contacts are checked at every substep."""
+        for _ in self._substeps(joint_targets):
             for cause, arm in self.arm_contacts():
                 self.events.append({"cause": cause, "arm": arm, "time": round(self.time(), 3)})
             if on_substep is not None:
                 on_substep()
         self.steps += 1
+
+    def contacts_ahead(self, joint_targets: np.ndarray) -> set:
+        """The arms that one step toward joint_targets would bring into contact with another
+        arm, the floor or the tote, found by simulating the step on the physics itself and
+        putting every body back as it was (``saveState`` / ``restoreState``): the dynamics (each
+        joint lagging its target by its own inertia) included, which a kinematic check of the
+        straight joint path misses."""
+        state = self.pb.saveState()
+        hit: set = set()
+        try:
+            for _ in self._substeps(joint_targets):
+                for i, a in enumerate(self.arms):
+                    for j in range(i + 1, len(self.arms)):
+                        if self.touching(a.body, self.arms[j].body):
+                            hit.update((i, j))
+                    if self.touching(a.body, self.plane) or self.touching(a.body, self.tote):
+                        hit.add(i)
+        finally:
+            self.pb.restoreState(state)
+            self.pb.removeState(state)
+        return hit
         if self.options.video_every and self.steps % self.options.video_every == 0:
             self.frames.append(self.render())
 
@@ -375,6 +402,8 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
                     actions = shield.filter(run, scripts, q, actions, planned)
                 for i in planned:
                     joint_targets[i] = q[i] + actions[i]
+                if shield is not None and options.lookahead:
+                    shield.look_ahead(run, q, actions, joint_targets, planned)
             run.step(joint_targets, lambda: knocked.update(_knocked(run, scripts)))
             if run.events:
                 cause = run.events[0]["cause"]
@@ -399,6 +428,7 @@ def run_one(seed: int, options: PickAndPlaceOptions | dict | None = None, planne
                "hit_tote": any(e["cause"] == "arm-tote" for e in run.events),
                "phases": [s.phase for s in scripts], "steps": run.steps,
                "shield": None if shield is None else {"scaled": shield.scaled, "stopped": shield.stops,
+                                                      "rehearsed": shield.rehearsed,
                                                       "blocked_by": shield.blocked_by},
                "sim_seconds": round(run.time(), 3),
                "wall_seconds": round(time.perf_counter() - wall, 3)}

@@ -11,6 +11,14 @@ will); it stops the arm where none does. An arm already too near something may s
 where that gap does not shrink (so that it can back away). The copy is a second PyBullet
 client without dynamics, synchronised from the physics each step, so checking never disturbs
 the simulation.
+
+Those checks look at one configuration along the straight joint path, but the arms do not move
+along it: each joint lags its target by its own inertia, so a step whose end is clear can pass
+through the tote on the way (run 203 of the escape row: an arm 2.7 cm from the tote, cleared
+for a 1 rad step, hit it 5 substeps in). :meth:`SceneShield.look_ahead` therefore rehearses each
+step on the physics itself (``Run.contacts_ahead``: the substeps simulated, every body put back)
+and scales down the planned arms that would touch an arm, the floor or the tote, down to
+stopping them (``PickAndPlaceOptions.lookahead``, ``--no-lookahead`` to leave it out).
 """
 
 from __future__ import annotations
@@ -39,7 +47,7 @@ class SceneShield:
         # Objects as static copies (mass 0): the shield only asks for distances.
         self.objects = [None if o is None else add_object(self.pb, name, run.object_pose(k), mass=0.0)
                         for k, (o, name) in enumerate(zip(run.objects, run.object_names))]
-        self.stops = self.scaled = 0
+        self.stops = self.scaled = self.rehearsed = 0
         self.blocked_by: dict = {}
 
     def close(self) -> None:
@@ -113,6 +121,27 @@ class SceneShield:
     def clear(self, i: int, q, picking: int | None) -> bool:
         """Whether arm i at q keeps clear of the scene (the others where they are)."""
         return self.blocker(i, q, picking) is None
+
+    def look_ahead(self, run, q: np.ndarray, actions: np.ndarray, joint_targets: np.ndarray, planned: list) -> None:
+        """The physics rehearsal after :meth:`filter`: while the step toward ``joint_targets``
+        would bring a planned arm into contact (:meth:`Run.contacts_ahead`), that arm's action is
+        scaled to the next of ``scales`` below the one it has, and to 0 after the last, in
+        place in ``actions`` and ``joint_targets``. Counted in ``rehearsed`` (arm actions
+        changed) and ``blocked_by["contact ahead"]`` (arms stopped)."""
+        factor = dict.fromkeys(planned, 1.0)
+        steps = [s for s in self.scales if s < 1.0] + [0.0]
+        for _ in steps:
+            hit = [i for i in run.contacts_ahead(joint_targets) if i in factor and factor[i] > 0]
+            if not hit:
+                break
+            for i in hit:
+                factor[i] = next((s for s in steps if s < factor[i]), 0.0)
+                joint_targets[i] = q[i] + factor[i] * actions[i]
+                self.rehearsed += 1
+                if factor[i] == 0.0:
+                    self.blocked_by["contact ahead"] = self.blocked_by.get("contact ahead", 0) + 1
+        for i, f in factor.items():
+            actions[i] *= f
 
     def filter(self, run, scripts, q: np.ndarray, actions: np.ndarray, planned: list) -> np.ndarray:
         """The planned arms' actions, each scaled (or stopped) as the scene allows; the other
