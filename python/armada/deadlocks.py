@@ -25,9 +25,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .envs import OBSERVATION_LAYOUT, OBSERVATION_SIZE, own_elements
+from .envs import OBSERVATION_LAYOUT, OBSERVATION_SIZE, joint_motion, own_elements
 
-JOINTS_PREV, JOINTS, LINKS = (OBSERVATION_LAYOUT[k] for k in ("joints_prev", "joints", "links"))
+JOINTS, LINKS = OBSERVATION_LAYOUT["joints"], OBSERVATION_LAYOUT["links"]
 #: Link reference points per observation element.
 LINK_COUNT = 10
 
@@ -89,8 +89,7 @@ class DeadlockWatch:
         if self._held is None or self._held.shape != (E, A):
             self._held = np.zeros((E, A), np.int64)
         own = own_elements(seq, length)  # (E, A, 107)
-        moved = np.abs(own[..., JOINTS:JOINTS + 6] - own[..., JOINTS_PREV:JOINTS_PREV + 6]).max(-1)
-        held = (length > 0) & (moved < self.stopped) & ~np.asarray(info["reached"], bool)[:, :A]
+        held = (length > 0) & (joint_motion(own) < self.stopped) & ~np.asarray(info["reached"], bool)[:, :A]
         if skip is not None:
             held &= ~np.asarray(skip, bool)[:, None]
         self._held = np.where(held, self._held + 1, 0)

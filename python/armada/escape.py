@@ -30,7 +30,7 @@ import numpy as np
 
 from . import _core
 from .baselines import JacobianBaseline
-from .envs import OBSERVATION_LAYOUT, own_elements
+from .envs import OBSERVATION_LAYOUT, joint_motion, own_elements
 
 _EE, _TARGET, _BASE = (OBSERVATION_LAYOUT[k] for k in ("ee", "target", "base"))
 #: A target that moves more than this (m) between two calls belongs to a new task.
@@ -41,7 +41,7 @@ ARRIVED = 0.02
 HELD = 1e-3
 #: Within this distance (m) of its target an escaping arm does not retreat (the shipped homing radius).
 KEEP = 0.05
-_JOINTS, _JOINTS_PREV = OBSERVATION_LAYOUT["joints"], OBSERVATION_LAYOUT["joints_prev"]
+_JOINTS = OBSERVATION_LAYOUT["joints"]
 
 
 class Escape:
@@ -161,7 +161,7 @@ class Escape:
     def _retreat(self, own: np.ndarray, on: np.ndarray, out: np.ndarray) -> None:
         """The escaping arms (``on``) whose last action was held step toward home in ``out``."""
         q = own[..., _JOINTS:_JOINTS + 6].astype(np.float64)
-        held = on & (np.abs(q - own[..., _JOINTS_PREV:_JOINTS_PREV + 6]).max(-1) < HELD)
+        held = on & (joint_motion(own) < HELD)
         if held.any():
             d = (self.home - q[held] + np.pi) % (2 * np.pi) - np.pi   # the shorter way round
             out[held] = d / np.maximum(np.abs(d).max(-1, keepdims=True) / self.retreat, 1.0)

@@ -175,38 +175,10 @@ def test_command_refuses_bad_input(capsys):
         PickAndPlaceOptions(arms=(5,))
 
 
-def test_shield_stops_moves_into_the_tote_and_lets_an_arm_back_away():
-    from armada.pick_and_place.run import Run
-    from armada.pick_and_place.script import ArmScript, solve_ik
-    from armada.pick_and_place.shield import SceneShield
-    run = Run(4, PickAndPlaceOptions(planner="joint", arms=(0,)))
-    q = run.draw_start()
-    run.place_objects()
-    shield = SceneShield(run)
-    try:
-        scripts = [ArmScript(run, i, run.grasps[i]) for i in range(4)]
-        shield.sync(run, scripts, run.q())
-        assert shield.clear(0, q[0], picking=0)
-        # The gripper straight down into the tote's floor near its corner.
-        down = S.transform([0.25, 0.25, 0.02], R=np.diag([1.0, -1.0, -1.0]) @ S.rpy_matrix([0, -np.pi / 2, 0]))
-        inside = solve_ik(run.model, S.transform_pose(S.grasp_to_ee(down)), q[0], run.bases[0])
-        assert inside is not None
-        assert shield.blocker(0, inside, picking=0) in ("tote", "floor")
-        # From there, a step back toward the start is allowed (it does not bring the arm nearer).
-        now = shield.gaps(0, inside, picking=0)
-        assert shield.blocker(0, inside + 0.3 * (q[0] - inside), picking=0, now=now) is None
-        # The filter stops (or scales) an action that drives the arm into the tote.
-        action = np.zeros((4, 6))
-        action[0] = (inside - q[0]) / 0.3
-        out = shield.filter(run, scripts, q, action, [0])
-        assert np.abs(out[0]).max() < np.abs(action[0]).max()
-        assert np.array_equal(out[1:], action[1:])
-    finally:
-        shield.close()
-        run.close()
-
-
-def test_the_lookahead_finds_contacts_on_the_physics_and_puts_every_body_back():
+@pytest.fixture
+def tote_scene():
+    """Run 4's scene with only arm 0 picking, its shield, the arms' scripts, arm 0's start q and
+    ``inside``: arm 0's gripper straight down into the tote's floor near its corner."""
     from armada.pick_and_place.run import Run
     from armada.pick_and_place.script import ArmScript, solve_ik
     from armada.pick_and_place.shield import SceneShield
@@ -219,39 +191,60 @@ def test_the_lookahead_finds_contacts_on_the_physics_and_puts_every_body_back():
         down = S.transform([0.25, 0.25, 0.02], R=np.diag([1.0, -1.0, -1.0]) @ S.rpy_matrix([0, -np.pi / 2, 0]))
         inside = solve_ik(run.model, S.transform_pose(S.grasp_to_ee(down)), q[0], run.bases[0])
         assert inside is not None
-        # Put arm 0 at the last configuration on its way into the tote that the kinematic
-        # checks clear, the others where they are.
-        shield.sync(run, scripts, run.q())
-        way = [q[0] + f * (inside - q[0]) for f in np.linspace(0.0, 1.0, 51)]
-        near = way[max(k for k, c in enumerate(way) if shield.clear(0, c, picking=0))]
-        assert not np.array_equal(near, inside)
-        run.set_q(0, near)
-        start_q = run.q()
-        objects = {k: run.object_pose(k) for k in range(4) if run.objects[k] is not None}
-        assert objects  # arm 0's object lies on the floor
-        into = start_q.copy()
-        into[0] = near + 5.0 * (inside - near)  # the joint target drives it on into the tote
-        assert 0 in run.contacts_ahead(into)
-        # Every body is put back: the joints and the objects as they were, and no event logged.
-        np.testing.assert_allclose(run.q(), start_q, atol=1e-9)
-        for k, pose in objects.items():
-            np.testing.assert_allclose(run.object_pose(k), pose, atol=1e-9)
-        assert run.events == [] and run.steps == 0
-        # Holding still touches nothing.
-        assert 0 not in run.contacts_ahead(start_q)
-        # look_ahead scales the arm's action down until its rehearsed step touches nothing.
-        actions = np.zeros((4, 6))
-        actions[0] = into[0] - near
-        targets = start_q.copy()
-        targets[0] = into[0]
-        shield.look_ahead(run, start_q, actions, targets, [0])
-        assert np.abs(actions[0]).max() < np.abs(into[0] - near).max()
-        np.testing.assert_allclose(targets[0], start_q[0] + actions[0])
-        assert 0 not in run.contacts_ahead(targets) or not actions[0].any()
-        assert shield.rehearsed >= 1
+        yield run, shield, scripts, q, inside
     finally:
         shield.close()
         run.close()
+
+
+def test_shield_stops_moves_into_the_tote_and_lets_an_arm_back_away(tote_scene):
+    run, shield, scripts, q, inside = tote_scene
+    shield.sync(run, scripts, run.q())
+    assert shield.clear(0, q[0], picking=0)
+    assert shield.blocker(0, inside, picking=0) in ("tote", "floor")
+    # From there, a step back toward the start is allowed (it does not bring the arm nearer).
+    now = shield.gaps(0, inside, picking=0)
+    assert shield.blocker(0, inside + 0.3 * (q[0] - inside), picking=0, now=now) is None
+    # The filter stops (or scales) an action that drives the arm into the tote.
+    action = np.zeros((4, 6))
+    action[0] = (inside - q[0]) / 0.3
+    out = shield.filter(run, scripts, q, action, [0])
+    assert np.abs(out[0]).max() < np.abs(action[0]).max()
+    assert np.array_equal(out[1:], action[1:])
+
+
+def test_the_lookahead_finds_contacts_on_the_physics_and_puts_every_body_back(tote_scene):
+    run, shield, scripts, q, inside = tote_scene
+    # Put arm 0 at the last configuration on its way into the tote that the kinematic
+    # checks clear, the others where they are.
+    shield.sync(run, scripts, run.q())
+    way = [q[0] + f * (inside - q[0]) for f in np.linspace(0.0, 1.0, 51)]
+    near = way[max(k for k, c in enumerate(way) if shield.clear(0, c, picking=0))]
+    assert not np.array_equal(near, inside)
+    run.set_q(0, near)
+    start_q = run.q()
+    objects = {k: run.object_pose(k) for k in range(4) if run.objects[k] is not None}
+    assert objects  # arm 0's object lies on the floor
+    into = start_q.copy()
+    into[0] = near + 5.0 * (inside - near)  # the joint target drives it on into the tote
+    assert 0 in run.contacts_ahead(into)
+    # Every body is put back: the joints and the objects as they were, and no event logged.
+    np.testing.assert_allclose(run.q(), start_q, atol=1e-9)
+    for k, pose in objects.items():
+        np.testing.assert_allclose(run.object_pose(k), pose, atol=1e-9)
+    assert run.events == [] and run.steps == 0
+    # Holding still touches nothing.
+    assert 0 not in run.contacts_ahead(start_q)
+    # look_ahead scales the arm's action down until its rehearsed step touches nothing.
+    actions = np.zeros((4, 6))
+    actions[0] = into[0] - near
+    targets = start_q.copy()
+    targets[0] = into[0]
+    shield.look_ahead(run, start_q, actions, targets, [0])
+    assert np.abs(actions[0]).max() < np.abs(into[0] - near).max()
+    np.testing.assert_allclose(targets[0], start_q[0] + actions[0])
+    assert 0 not in run.contacts_ahead(targets) or not actions[0].any()
+    assert shield.rehearsed >= 1
 
 
 def test_planner_legs_are_valid_tasks_of_the_protocols_targets():

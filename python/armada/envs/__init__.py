@@ -28,7 +28,8 @@ t-1 repeats t.
 
 import gymnasium as gym
 
-from ._common import OBSERVATION_LAYOUT, OBSERVATION_SIZE, config_dir, load_env_config, own_elements  # noqa: F401
+from ._common import (OBSERVATION_LAYOUT, OBSERVATION_SIZE, config_dir, joint_motion, load_env_config,  # noqa: F401
+                      own_elements)
 from .parallel import MultiArmParallelEnv, parallel_env  # noqa: F401
 from .team import MultiArmEnv  # noqa: F401
 from .vector import VecEnv  # noqa: F401
@@ -49,4 +50,5 @@ def make_env(num_envs: int | None = None, **kwargs):
 
 
 __all__ = ["VecEnv", "MultiArmEnv", "MultiArmParallelEnv", "parallel_env", "make_env", "load_env_config",
-           "config_dir", "OBSERVATION_SIZE", "OBSERVATION_LAYOUT", "own_elements", "ENV_ID"]
+           "config_dir", "OBSERVATION_SIZE", "OBSERVATION_LAYOUT", "own_elements", "joint_motion",
+           "ENV_ID"]

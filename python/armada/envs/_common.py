@@ -27,6 +27,13 @@ def own_elements(sequence: np.ndarray, length: np.ndarray) -> np.ndarray:
     return sequence[np.arange(E)[:, None], np.arange(A)[None, :], np.maximum(np.asarray(length) - 1, 0)]
 
 
+def joint_motion(own: np.ndarray) -> np.ndarray:
+    """Each element's largest joint motion (rad) since t-1, from its joints at t and t-1: (...)
+    from elements (..., 107), as :func:`own_elements` gives them."""
+    joints, before = OBSERVATION_LAYOUT["joints"], OBSERVATION_LAYOUT["joints_prev"]
+    return np.abs(own[..., joints:joints + 6].astype(np.float64) - own[..., before:before + 6]).max(-1)
+
+
 def config_dir() -> Path:
     """The directory of the shipped YAML configs (in the wheel, or the source tree's configs/)."""
     here = Path(__file__).resolve().parent.parent

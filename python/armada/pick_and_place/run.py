@@ -133,16 +133,17 @@ class Run:
         return any(c[8] <= 0.0 for c in self.pb.getContactPoints(a, b))
 
     def arm_contacts(self) -> list:
-        """Contacts of arms with another arm, the floor or the tote, as (cause, arm) pairs."""
+        """Contacts of arms with another arm, the floor or the tote, as (cause, arm, other) triples
+        (other: the second arm of an arm-arm contact, else None)."""
         out = []
         for i, a in enumerate(self.arms):
             for j in range(i + 1, len(self.arms)):
                 if self.touching(a.body, self.arms[j].body):
-                    out.append(("arm-arm", i))
+                    out.append(("arm-arm", i, j))
             if self.touching(a.body, self.plane):
-                out.append(("arm-floor", i))
+                out.append(("arm-floor", i, None))
             if self.touching(a.body, self.tote):
-                out.append(("arm-tote", i))
+                out.append(("arm-tote", i, None))
         return out
 
     def free(self) -> bool:
@@ -297,7 +298,7 @@ class Run:
         """One action of 12 substeps: each arm's joints follow the env's position control
         toward joint_targets; contacts are checked at every substep."""
         for _ in self._substeps(joint_targets):
-            for cause, arm in self.arm_contacts():
+            for cause, arm, _ in self.arm_contacts():
                 self.events.append({"cause": cause, "arm": arm, "time": round(self.time(), 3)})
             if on_substep is not None:
                 on_substep()
@@ -313,12 +314,8 @@ class Run:
         hit: set = set()
         try:
             for _ in self._substeps(joint_targets):
-                for i, a in enumerate(self.arms):
-                    for j in range(i + 1, len(self.arms)):
-                        if self.touching(a.body, self.arms[j].body):
-                            hit.update((i, j))
-                    if self.touching(a.body, self.plane) or self.touching(a.body, self.tote):
-                        hit.add(i)
+                for _, arm, other in self.arm_contacts():
+                    hit.update((arm,) if other is None else (arm, other))
         finally:
             self.pb.restoreState(state)
             self.pb.removeState(state)
