@@ -18,6 +18,7 @@ nav:
       - Collision model: guides/collision.md
       - Pick-and-place (Bullet): guides/pick_and_place.md
       - C++ API: guides/cpp.md
+      - ONNX export: guides/onnx.md
       - Hardening: guides/hardening.md
   - API reference: api.md
   - Results:

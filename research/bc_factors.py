@@ -15,6 +15,8 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
+
 
 REL = ("relative_target",)
 # name -> (description, BCOptions changes, extra: train tasks multiplier / action conversion)
@@ -96,7 +98,7 @@ def arm_range(text: str) -> tuple[int, int]:
 
 def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, hidden: int, seed: int,
         threads: int, out: Path | None, buffer: int = 500_000, save: Path | None = None,
-        per_size: int = 0, safety: float = 0.0) -> dict:
+        per_size: int = 0, safety: float = 0.0, spread_tasks: int = 0, ik_seed_spread: float = 1.0) -> dict:
     import armada
     from armada import _learn
     from armada.bc import BCOptions, train_bc
@@ -115,6 +117,8 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
     _learn.set_num_threads(threads)
     lo, hi = arm_range(arms)
     train = armada.generate_tasks(n_train, arms=(lo, hi), seed=1000 + seed)
+    if spread_tasks > 0:
+        train = interleave(train, spread_sampler_tasks(spread_tasks, (lo, hi), 1500 + seed, ik_seed_spread))
     test = armada.generate_tasks(test_tasks, arms=(lo, hi), seed=2000 + seed)
     t0 = time.perf_counter()
     policy, report = train_bc(train, opts, progress=True)
@@ -128,7 +132,8 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
            opts.dagger_updates, "hidden": opts.hidden, "features": list(opts.features),
            "dagger_rounds": opts.dagger_rounds, "buffer": opts.buffer, "attempts": opts.attempts,
            "arm_priority": opts.arm_priority, "clearance": opts.clearance, "dagger_safety": opts.dagger_safety,
-           "components": opts.components,
+           "components": opts.components, "spread_tasks": spread_tasks,
+           "ik_seed_spread": ik_seed_spread if spread_tasks else 0.0,
            "transitions": report["demonstrations"]["transitions"],
            "dagger_demos": sum(d["stored"] for d in report["dagger"]),
            "final_loss": report["loss"][-1][1], "train_seconds": round(train_s, 1), "threads": threads,
@@ -157,6 +162,24 @@ def run(name: str, arms: str, train_tasks: int, test_tasks: int, updates: int, h
         with out.open("a") as f:
             f.write(json.dumps(row) + "\n")
     return row
+
+
+def spread_sampler_tasks(num: int, arms: tuple[int, int], seed: int, spread: float):
+    """``num`` static tasks of ``arms`` arms whose IKs start at home + U(-spread, spread) rad per
+    joint (``TaskSamplerOptions.ik_seed_spread``): goals on other IK branches than home's."""
+    import armada
+    options = armada.TaskSamplerOptions()
+    options.ik_seed_spread = float(spread)
+    return armada.generate_tasks(num, arms=arms, seed=seed, options=options)
+
+
+def interleave(a, b):
+    """The tasks of ``a`` and ``b`` alternated in proportion (b's spread evenly among a's), so that
+    every window of DAgger's training tasks holds both kinds."""
+    import armada
+    both = armada.TaskSet.concatenate([a, b])
+    key = np.concatenate([(np.arange(len(a)) + 0.5) / len(a), (np.arange(len(b)) + 0.25) / len(b)])
+    return both.select(np.argsort(key, kind="stable"))
 
 
 def table(path: Path) -> str:
@@ -188,6 +211,10 @@ def main(argv=None) -> None:
                    help="also evaluate on this many tasks of each team size (seed 2000 + seed)")
     p.add_argument("--safety", type=float, default=0.0,
                    help="with --per-size, also evaluate each size behind the safety filter of this clearance (m)")
+    p.add_argument("--spread-tasks", type=int, default=0,
+                   help="also clone on this many tasks whose IKs start away from home (seed 1500 + seed)")
+    p.add_argument("--ik-seed-spread", type=float, default=1.0,
+                   help="with --spread-tasks: their TaskSamplerOptions.ik_seed_spread (rad)")
     p.add_argument("--save", type=Path, default=None, help="directory to save each run's policy in")
     p.add_argument("--out", type=Path, default=None, help="JSON-lines file to append each run's row to")
     p.add_argument("--table", type=Path, default=None, help="print the rows of this file as markdown and exit")
@@ -199,13 +226,14 @@ def main(argv=None) -> None:
     if a.smoke:
         for name in ("relative", "relative-dagger"):
             run(name, "1-2", 40, 10, 40, 16, a.seed, a.threads, a.out)
-        run("relative-dagger-safedagger", "1-2", 40, 10, 40, 16, a.seed, a.threads, a.out, per_size=4, safety=0.01)
+        run("relative-dagger-safedagger", "1-2", 40, 10, 40, 16, a.seed, a.threads, a.out, per_size=4, safety=0.01,
+            spread_tasks=20)
         return
     if not a.runs:
         p.error("name --runs (or --smoke / --table)")
     for name in a.runs:
         run(name, a.arms, a.train_tasks, a.test_tasks, a.updates, a.hidden, a.seed, a.threads, a.out, a.buffer, a.save,
-            a.per_size, a.safety)
+            a.per_size, a.safety, a.spread_tasks, a.ik_seed_spread)
 
 
 if __name__ == "__main__":

@@ -43,15 +43,17 @@ def tasks_of(sampler: str, num: int, arms: int, seed: int):
     return tasks.swapped() if spread is None else tasks
 
 
-def planners(which):
-    """name -> planner, for the names in ``which`` ("shipped", "network", "birrt")."""
+def planners(which, policy: str | None = None):
+    """name -> planner, for the names in ``which`` ("shipped", "network", "birrt"); ``policy``: a
+    policy file to put in the shipped network's place (behind the shipped spec for "shipped")."""
     import armada
+    network = armada.pretrained_policy() if policy is None else armada.Policy.load(policy)
     out = {}
     for name in which:
         if name == "shipped":
-            out[name] = armada.pretrained_spec().build(armada.pretrained_policy(), seed=0)
+            out[name] = armada.pretrained_spec().build(network, seed=0)
         elif name == "network":
-            out[name] = armada.PlannerSpec().build(armada.pretrained_policy())
+            out[name] = armada.PlannerSpec().build(network)
         elif name == "birrt":
             out[name] = "birrt"
         else:
@@ -59,7 +61,8 @@ def planners(which):
     return out
 
 
-def run(sampler: str, arms: int, num: int, seed: int, name: str, planner, max_steps: int | None = None) -> dict:
+def run(sampler: str, arms: int, num: int, seed: int, name: str, planner, max_steps: int | None = None,
+        policy: str | None = None) -> dict:
     """One row: ``planner`` on ``num`` tasks of ``sampler``."""
     import armada
     tasks = tasks_of(sampler, num, arms, seed)
@@ -77,8 +80,10 @@ def run(sampler: str, arms: int, num: int, seed: int, name: str, planner, max_st
         r = armada.run_episodes(planner, tasks, config=config, num_envs=16)
         success, collided, truncated = r["success"], r["collided"], r["truncated"]
     home = np.asarray(armada.ArmModel.ur5().home)
-    return {"sampler": sampler, "arms": arms, "tasks": num, "seed": seed + arms, "planner": name,
-            "success": float(np.mean(success)), "collided": float(np.mean(collided)),
+    row = {"sampler": sampler, "arms": arms, "tasks": num, "seed": seed + arms, "planner": name}
+    if policy is not None and planner != "birrt":
+        row["policy"] = policy
+    return {**row, "success": float(np.mean(success)), "collided": float(np.mean(collided)),
             "truncated": float(np.mean(truncated)),
             "goal_from_home": float(np.abs(tasks.goal - home).max(1).mean()),
             "seconds": round(time.perf_counter() - t, 1)}
@@ -92,16 +97,18 @@ def main(argv=None) -> int:
     p.add_argument("--samplers", nargs="+", default=list(SAMPLERS), choices=list(SAMPLERS))
     p.add_argument("--planners", nargs="+", default=["shipped", "network", "birrt"],
                    choices=["shipped", "network", "birrt"])
+    p.add_argument("--policy", default=None,
+                   help="a policy file in the shipped network's place (default: the shipped ur5)")
     p.add_argument("--out", default=None, help="JSON lines file to append the rows to")
     p.add_argument("--smoke", action="store_true", help="2 two-arm tasks of 40 steps per sampler")
     a = p.parse_args(argv)
     arms, num, max_steps = ([2], 2, 40) if a.smoke else (a.arms, a.tasks, None)
-    made = planners(a.planners)
+    made = planners(a.planners, a.policy)
     rows = []
     for n in arms:
         for sampler in a.samplers:
             for name, planner in made.items():
-                row = run(sampler, n, num, a.seed, name, planner, max_steps)
+                row = run(sampler, n, num, a.seed, name, planner, max_steps, a.policy)
                 rows.append(row)
                 print(json.dumps(row), flush=True)
                 if a.out:

@@ -69,7 +69,7 @@ JOBS_LIST=(  # one command each, the longest first
   "smoke bench_agreement --binary $BUILD/tests/cpp/armada_tests"
   "smoke bench_tasks" "smoke bench_task_memory" "smoke bench_planning" "smoke bench_policy" "smoke bench_inference"
   "smoke bench_safety" "smoke bench_workcell" "smoke bench_sac" "smoke bench_env --binary $BUILD/bench/bench_env"
-  "smoke bench_confirmations" "smoke bench_soak"
+  "smoke bench_confirmations" "smoke bench_soak" "smoke bench_onnx"
   # The A/B script against itself (a real comparison needs a build of the earlier commit: see its docstring).
   "smoke bench_hot_path --before $BUILD/bench/bench_env --after $BUILD/bench/bench_env --collision $BUILD/bench/bench_collision"
 )

@@ -32,6 +32,8 @@ public classes:
   ``armada._learn``).
 - :func:`evaluate` / :class:`EvaluationResult` / :func:`report` -- the paper's evaluation
   (:mod:`armada.evaluate`).
+- :func:`export_onnx` / :class:`OnnxPolicy` -- a policy network as an ONNX model, and that
+  model run by ONNX Runtime (:mod:`armada.onnx_export`; the ``onnx`` extra).
 """
 
 from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
@@ -53,6 +55,7 @@ from .pretrained import available_policies, pretrained_planner, pretrained_polic
 from .evaluate import EvaluationResult, evaluate  # noqa: F401
 from .report import report  # noqa: F401
 from .distill import DistillOptions, distill  # noqa: F401
+from .onnx_export import OnnxPolicy, export_onnx  # noqa: F401  (onnx and onnxruntime load when used)
 
 __version__ = "0.1.0"
 __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collision_backends",
@@ -64,4 +67,4 @@ __all__ = ["ArmModel", "CollisionChecker", "IkResult", "Team", "available_collis
            "BiRRT", "ExpertSet", "PlanResult", "available_planner_backends",
            "decimate_path", "path_to_actions", "plan_experts", "available_policies", "pretrained_policy",
            "pretrained_planner", "pretrained_spec",
-           "EvaluationResult", "evaluate", "report", "DistillOptions", "distill"]
+           "EvaluationResult", "evaluate", "report", "DistillOptions", "distill", "export_onnx", "OnnxPolicy"]

@@ -267,6 +267,8 @@ def test_factor_study_script_smoke(tmp_path):
     assert all(0.0 <= r["success"] <= 1.0 and r["test_tasks"] == 10 for r in rows)
     # DAgger behind the safety filter, and each size evaluated with and without it.
     assert rows[2]["dagger_safety"] == 0.01 and rows[1]["dagger_safety"] == 0.0
+    # The last also clones on tasks whose IKs start away from home (40 own + 20 spread).
+    assert rows[2]["spread_tasks"] == 20 and rows[2]["ik_seed_spread"] == 1.0 and rows[1]["spread_tasks"] == 0
     assert sorted(rows[2]["per_size"]) == ["1", "2"]
     assert all(0.0 <= v["success_safety"] <= 1.0 and v["safety"] == 0.01 for v in rows[2]["per_size"].values())
     table = subprocess.run([sys.executable, str(script), "--table", str(out)], check=True, capture_output=True,

@@ -63,3 +63,27 @@ def test_the_sampler_study_runs_in_its_smoke_mode(tmp_path):
     assert by["spread-pi"] > by["own"]
     with pytest.raises(ValueError, match="unknown sampler"):
         study.tasks_of("nope", 1, 1, 0)
+
+
+def test_the_sampler_study_takes_another_policy_and_bc_factors_mixes_spread_tasks(tmp_path):
+    from loader import load
+    study = load("research/samplers.py")
+    policy = tmp_path / "small.armadapl"
+    armada.Policy.random(hidden=8, mlp=[8], seed=0, features=["relative_target"]).save(str(policy))
+    out = tmp_path / "rows.jsonl"
+    assert study.main(["--smoke", "--samplers", "own", "--planners", "network", "--policy", str(policy),
+                       "--out", str(out)]) == 0
+    import json
+    (row,) = [json.loads(line) for line in out.read_text().splitlines()]
+    assert row["policy"] == str(policy) and row["planner"] == "network"
+    # The cloning study's spread tasks: spread evenly among the own ones, every kind kept.
+    bc = load("research/bc_factors.py")
+    own = armada.generate_tasks(6, arms=(1, 2), seed=1)
+    spread = bc.spread_sampler_tasks(3, (1, 2), 2, 1.0)
+    both = bc.interleave(own, spread)
+    assert len(both) == 9
+    home = np.asarray(armada.ArmModel.ur5().home)
+    far = [float(np.abs(both[i].goal - home).max()) for i in range(9)]
+    mine = {float(np.abs(own[i].goal - home).max()) for i in range(6)}
+    kinds = ["own" if f in mine else "spread" for f in far]
+    assert kinds.count("spread") == 3 and kinds[:3] == ["own", "spread", "own"]
