@@ -1,9 +1,11 @@
-"""Drawing multi-arm teams: a small perspective renderer of the capsule model (Pillow), and
-helpers that record an episode as an animated GIF or MP4.
+"""Drawing multi-arm teams: a small perspective renderer of the arms' collision geometry
+(Pillow), and helpers that record an episode as an animated GIF or MP4.
 
-The renderer draws what the collision checker sees: every capsule of every arm (red when that
-arm collides), the bases, a ground grid and each arm's target as a coordinate triad. It needs
-no OpenGL or display.
+The renderer draws what the collision checker sees: by default every link's convex hull (the
+exact geometry of the native backend, flat-shaded, back faces culled), or with
+``style="capsules"`` every capsule of the conservative model; an arm that collides is red. It
+also draws the bases, a ground grid and each arm's target as a coordinate triad. It needs no
+OpenGL or display.
 """
 
 from __future__ import annotations
@@ -37,19 +39,27 @@ class Renderer:
         model: the arm model (default: the UR5).
         zoom: magnification over the default framing, which fits a disk round every base into
             the image's shorter side (a long line of arms fills a wide image at about 2).
+        style: "hulls" (the links' convex hulls, the exact collision geometry; the default) or
+            "capsules" (the conservative capsule model).
     """
 
+    STYLES = ("hulls", "capsules")
+
     def __init__(self, width: int = 640, height: int = 480, azimuth: float = -60.0, elevation: float = 30.0,
-                 model: _core.ArmModel | None = None, zoom: float = 1.0):
+                 model: _core.ArmModel | None = None, zoom: float = 1.0, style: str = "hulls"):
         if width < 16 or height < 16:
             raise ValueError(f"expected an image of at least 16 x 16 pixels, got {width} x {height}")
         if not zoom > 0:
             raise ValueError(f"expected a zoom > 0, got {zoom}")
+        if style not in self.STYLES:
+            raise ValueError(f"expected a style in {self.STYLES}, got {style!r}")
+        self.style = style
         self.zoom = float(zoom)
         self.width, self.height = int(width), int(height)
         self.azimuth, self.elevation = math.radians(azimuth), math.radians(elevation)
         self.model = model or _core.ArmModel.ur5()
         self._frame_key = None
+        self._hulls = None
 
     # -- camera ---------------------------------------------------------------------------------
     def _fit_camera(self, bases: np.ndarray) -> None:
@@ -104,22 +114,10 @@ class Renderer:
             px, _ = self.project(ring)
             draw.polygon([tuple(p) for p in px], fill=(90, 90, 90))
 
-        # Capsules far to near (painter's algorithm), outlined for legibility.
-        items = []
-        for i in range(n):
-            caps = self.model.capsules(q[i], bases[i])
-            color = COLLISION_COLOR if colliding[i] else PALETTE[i % len(PALETTE)]
-            for c in caps:
-                px, depth = self.project(c[:6].reshape(2, 3))
-                items.append((float(depth.mean()), px, float(self.focal * c[6] / depth.mean()), color))
-        items.sort(key=lambda it: -it[0])
-        near, far = (min(it[0] for it in items), max(it[0] for it in items)) if items else (1.0, 1.0)
-        for depth, px, r, color in items:
-            shade = 1.0 - 0.35 * (depth - near) / max(far - near, 1e-9)
-            fill = tuple(int(255 - (255 - ch) * shade) for ch in color)
-            edge = tuple(int(ch * 0.55) for ch in fill)
-            self._capsule(draw, px, r + 1.2, edge)
-            self._capsule(draw, px, r, fill)
+        if self.style == "hulls":
+            self._draw_hulls(draw, bases, q, colliding)
+        else:
+            self._draw_capsules(draw, bases, q, colliding)
 
         # Targets: a coordinate triad and a ring in the arm's colour.
         if target_poses is not None:
@@ -137,6 +135,57 @@ class Renderer:
         if caption:
             draw.text((8, 8), caption, fill=(20, 20, 20))
         return np.asarray(img)
+
+    def _draw_capsules(self, draw, bases, q, colliding) -> None:
+        """Every capsule far to near (painter's algorithm), outlined for legibility."""
+        items = []
+        for i in range(len(bases)):
+            caps = self.model.capsules(q[i], bases[i])
+            color = COLLISION_COLOR if colliding[i] else PALETTE[i % len(PALETTE)]
+            for c in caps:
+                px, depth = self.project(c[:6].reshape(2, 3))
+                items.append((float(depth.mean()), px, float(self.focal * c[6] / depth.mean()), color))
+        items.sort(key=lambda it: -it[0])
+        near, far = (min(it[0] for it in items), max(it[0] for it in items)) if items else (1.0, 1.0)
+        for depth, px, r, color in items:
+            shade = 1.0 - 0.35 * (depth - near) / max(far - near, 1e-9)
+            fill = tuple(int(255 - (255 - ch) * shade) for ch in color)
+            edge = tuple(int(ch * 0.55) for ch in fill)
+            self._capsule(draw, px, r + 1.2, edge)
+            self._capsule(draw, px, r, fill)
+
+    def _draw_hulls(self, draw, bases, q, colliding) -> None:
+        """Every link's convex hull: its front faces, far to near, flat-shaded by a light from
+        over the camera's left shoulder (faces turned to it take the arm's colour itself)."""
+        if self._hulls is None:
+            self._hulls = [(h["link"], np.asarray(h["vertices"], float), np.asarray(h["triangles"], np.int64))
+                           for h in self.model.convex_polytopes()]
+        light = -self.forward + 0.6 * self.up - 0.4 * self.right
+        light /= np.linalg.norm(light)
+        depths, polygons, colors = [], [], []
+        for i in range(len(bases)):
+            color = np.array(COLLISION_COLOR if colliding[i] else PALETTE[i % len(PALETTE)], float)
+            for link, vertices, triangles in self._hulls:
+                pose = self.model.frame_pose(link, q[i], bases[i])
+                world = vertices @ _quat_to_matrix(pose[3:]).T + pose[:3]
+                tri = world[triangles]                                   # (m, 3, 3)
+                normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+                normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
+                centre = tri.mean(axis=1)
+                front = np.einsum("ij,ij->i", normal, centre - self.eye) < 0
+                if not front.any():
+                    continue
+                tri, normal, centre = tri[front], normal[front], centre[front]
+                px, _ = self.project(tri.reshape(-1, 3))
+                shade = np.clip(0.45 + 0.75 * (normal @ light), 0.35, 1.0)
+                depths.append((centre - self.eye) @ self.forward)
+                polygons.append(px.reshape(-1, 3, 2))
+                colors.append(np.rint(color[None] * shade[:, None]).astype(int))
+        if not depths:
+            return
+        depth, poly, rgb = np.concatenate(depths), np.concatenate(polygons), np.concatenate(colors)
+        for k in np.argsort(-depth, kind="stable"):
+            draw.polygon([tuple(p) for p in poly[k]], fill=tuple(int(c) for c in rgb[k]))
 
     def _draw_ground(self, draw) -> None:
         c, r = self.ground_centre, self.ground_radius

@@ -1,4 +1,4 @@
-"""Rendering: the capsule renderer and episode recording."""
+"""Rendering: the hull and capsule renderer and episode recording."""
 
 import numpy as np
 import pytest
@@ -47,3 +47,22 @@ def test_save_animation_writes_an_mp4(tmp_path):
     path = save_animation(frames, str(tmp_path / "clip.mp4"), fps=10)
     data = open(path, "rb").read()
     assert len(data) > 100 and b"ftyp" in data[:64]
+
+
+def test_links_are_drawn_as_their_hulls_by_default_capsules_on_request():
+    bases = np.array([[0, 0, 0, 0, 0, 0, 1.0]])
+    q = armada.ArmModel.ur5().home[None]
+    background = np.array([246, 246, 243])
+    hulls = Renderer(320, 240).draw_team(bases, q)
+    capsules = Renderer(320, 240, style="capsules").draw_team(bases, q)
+    arm = np.array(armada.render.PALETTE[0])
+    # Both draw the arm in its colour (the hulls flat-shaded: faces turned to the light take it whole).
+    for img in (hulls, capsules):
+        assert np.any(np.all(np.abs(img.astype(int) - arm) <= 40, axis=-1))
+    # The capsules contain the hulls: the conservative model covers more of the image.
+    drawn_h = np.any(hulls != background, axis=-1).sum()
+    drawn_c = np.any(capsules != background, axis=-1).sum()
+    assert drawn_h < drawn_c
+    assert np.any(hulls != capsules)
+    with pytest.raises(ValueError, match="style"):
+        Renderer(style="meshes")
