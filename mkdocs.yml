@@ -19,6 +19,7 @@ nav:
       - Pick-and-place (Bullet): guides/pick_and_place.md
       - C++ API: guides/cpp.md
       - ONNX export: guides/onnx.md
+      - 3D viewer: guides/viewer.md
       - Hardening: guides/hardening.md
   - API reference: api.md
   - Results:

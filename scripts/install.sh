@@ -10,6 +10,8 @@ cd "$(dirname "$0")/.."
 PACKAGES=(build-essential cmake pkg-config libeigen3-dev libyaml-cpp-dev libfcl-dev libccd-dev
           libbullet-dev libompl-dev libboost-serialization-dev libboost-filesystem-dev libboost-system-dev
           libboost-program-options-dev libtorch-dev libopenblas-dev libgtest-dev libbenchmark-dev)
+# The tests also load the 3D viewer's page in headless Chromium.
+[ "${1:-}" = "--tests" ] && PACKAGES+=(chromium)
 missing=()
 for p in "${PACKAGES[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -473,14 +473,14 @@ def _demo_or_message(args) -> int:
 
 
 from armada.pick_and_place import batch as _pick_and_place  # noqa: E402 (imports no physics)
-from armada import onnx_export as _onnx  # noqa: E402 (imports onnx only when run)
+from armada import onnx_export as _onnx, viewer as _viewer  # noqa: E402 (onnx, viser load only when run)
 
 #: What each command runs, and the function that adds its arguments.
 COMMANDS = {"demo": (_demo_or_message, _demo_arguments), "generate-tasks": (_generate_tasks, _generate_arguments),
             "plan-experts": (_plan_experts, _experts_arguments), "train": (_train, _train_arguments),
             "evaluate": (_evaluate, _evaluate_arguments), "report": (_report, _report_arguments),
             "pick-and-place": (_pick_and_place.command, _pick_and_place.add_arguments),
-            "export-onnx": (_onnx.command, _onnx.add_arguments)}
+            "export-onnx": (_onnx.command, _onnx.add_arguments), "view": (_viewer.command, _viewer.add_arguments)}
 
 
 def main(argv=None) -> int:
