@@ -43,10 +43,13 @@ ROWS = {
     "selfish": ("paper-selfish", (0.139, 0.001, 0.000, 0.000)),
     "individualistic": ("paper-individualistic", (0.224, 0.023, 0.000, 0.000)),
     "armada-fast": ("fast", None),
+    # Fig. 8: the fast recipe's clone trained on by SAC with no demonstrations (its partner: armada-fast).
+    "fig8-no-expert": ("fast-no-expert", None),
 }
 #: The paper's names of the rows.
 LABELS = {"ours": "Ours (paper preset)", "no-expert": "No expert", "bc": "No RL (BC)", "selfish": "Selfish",
-          "individualistic": "Individualistic", "armada-fast": "armada's fast recipe"}
+          "individualistic": "Individualistic", "armada-fast": "armada's fast recipe",
+          "fig8-no-expert": "Fig. 8: the fast recipe, SAC without demonstrations"}
 
 
 def budget(hours: float, env_steps: int) -> dict:

@@ -40,6 +40,20 @@ def test_each_ablation_is_the_paper_preset_with_its_one_change(name):
     assert changed == CHANGES[name]
 
 
+def test_fig8_is_the_fast_preset_with_its_sac_cut_off_from_the_expert(tmp_path):
+    fast, preset = TrainConfig.from_yaml("fast").to_dict(), TrainConfig.from_yaml("fast-no-expert").to_dict()
+    changed = {k: v for k, v in preset.items() if v != fast[k]}
+    # The same warm start (prefilled demonstrations, cloning, DAgger); SAC without the expert.
+    assert changed == {"expert_on_failure": False, "demo_fraction": 0.0, "bc_weight": 0.0}
+    assert preset["prefill_demonstrations"] > 0 and preset["bc_updates"] > 0
+    # A tiny run: the warm start's demonstrations are the only ones the expert plans.
+    tiny = {**TINY, "eval_tasks": 0, "demo_buffer": 5000, "prefill_demonstrations": 20, "bc_updates": 20,
+            "bc_dagger_rounds": 0, "critic_warmup_updates": 5, "arms": [1, 2]}
+    r = train(TrainConfig.from_yaml("fast-no-expert").replace(**tiny), out=tmp_path / "run", progress=False)
+    assert r["updates"] == 30 and r["bc_steps"] == 20 and r["episodes"] > 0
+    assert r["expert_planned"] == 20
+
+
 def _one_task(arms: int, at_goal: list) -> TaskSet:
     """A task of ``arms`` arms whose arms in ``at_goal`` start at their goals, the others at their
     starts, and that starts free of collision."""
