@@ -1,0 +1,73 @@
+env: curriculum
+env_set: {}
+arms:
+- 1
+- 4
+mode: static
+num_envs: 16
+env_threads: 1
+torch_threads: 1
+seed: 0
+hidden: 256
+actor_widths:
+- 128
+- 64
+- 12
+components: 1
+critic_widths:
+- 128
+- 64
+critic_layer_norm: true
+actor_lr: 0.0001
+critic_lr: 0.001
+gamma: 0.99
+tau: 0.005
+alpha: 0.001
+min_variance: 1.0e-08
+max_variance: 0.1
+bc_weight: 0.0
+bc_normalize_q: true
+features:
+- relative_target
+batch: 256
+replay: 200000
+warmup: 2000
+env_steps_per_round: 4
+updates_per_round: 1
+expert_on_failure: false
+expert_batch: 16
+expert_from: both
+expert_shortcut: true
+expert_clearance: 0.0
+expert_attempts: 4
+expert_rewind: 40
+planner:
+  temperature: 0.0
+  homing: 0.0
+  escape: 0
+  escape_progress: 0.02
+  escape_steps: 25
+  escape_step: 1.0
+  escape_retreat: 0.0
+  safety: null
+expert_into: auto
+demo_buffer: 2000000
+demo_fraction: 0.0
+prefill_demonstrations: 12000
+bc_updates: 12000
+bc_lr: 0.001
+bc_dagger_rounds: 4
+bc_dagger_tasks: 2000
+bc_dagger_states: 4
+bc_dagger_updates: 3000
+critic_warmup_updates: 2000
+total_updates: 20000
+total_env_steps: 500000
+time_limit: 7200.0
+log_every: 20
+checkpoint_every: 2000
+eval_every: 1000
+eval_tasks: 200
+eval_config: default
+keep_checkpoints: 2
+checkpoint_demonstrations: false
