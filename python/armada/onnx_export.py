@@ -296,14 +296,15 @@ def command(args) -> int:
     """``armada export-onnx POLICY OUT``."""
     import sys
     try:
-        path = export_onnx(args.policy, args.out, opset=args.opset)
+        policy = _policy(args.policy)  # loaded once, for the export and the check
+        path = export_onnx(policy, args.out, opset=args.opset)
     except (ImportError, ValueError, FileNotFoundError, RuntimeError, TypeError) as e:
         print(f"armada export-onnx: {e}", file=sys.stderr)
         return 2
     print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB, opset {args.opset})")
     if args.check:
         try:
-            worst = agreement(args.policy, path)
+            worst = agreement(policy, path)
         except ImportError as e:
             print(f"armada export-onnx: {e}", file=sys.stderr)
             return 2

@@ -30,6 +30,21 @@ def _quat_to_matrix(q) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
+def team_frame(bases: np.ndarray) -> tuple[np.ndarray, float]:
+    """(centre (3,), radius) of the view that frames a team with bases (n, 7): the bases' mean
+    at 0.35 m up, and a disk round every base with room for the arms' reach."""
+    bases = np.asarray(bases, float).reshape(-1, 7)
+    centre = np.array([bases[:, 0].mean(), bases[:, 1].mean(), 0.35])
+    return centre, float(np.max(np.linalg.norm(bases[:, :2] - centre[:2], axis=1))) + 0.9
+
+
+def link_hulls(model: _core.ArmModel) -> list:
+    """Each link's convex hull as (link name, vertices (k, 3) float64 in the link frame,
+    triangles (m, 3) int64, counter-clockwise seen from outside): the model's exact geometry."""
+    return [(h["link"], np.asarray(h["vertices"], float), np.asarray(h["triangles"], np.int64))
+            for h in model.convex_polytopes()]
+
+
 class Renderer:
     """Perspective drawings of teams of arms.
 
@@ -63,8 +78,7 @@ class Renderer:
 
     # -- camera ---------------------------------------------------------------------------------
     def _fit_camera(self, bases: np.ndarray) -> None:
-        centre = np.array([bases[:, 0].mean(), bases[:, 1].mean(), 0.35])
-        radius = float(np.max(np.linalg.norm(bases[:, :2] - centre[:2], axis=1))) + 0.9
+        centre, radius = team_frame(bases)
         key = (tuple(np.round(centre, 6)), round(radius, 6))
         if key == self._frame_key:
             return
@@ -158,8 +172,7 @@ class Renderer:
         """Every link's convex hull: its front faces, far to near, flat-shaded by a light from
         over the camera's left shoulder (faces turned to it take the arm's colour itself)."""
         if self._hulls is None:
-            self._hulls = [(h["link"], np.asarray(h["vertices"], float), np.asarray(h["triangles"], np.int64))
-                           for h in self.model.convex_polytopes()]
+            self._hulls = link_hulls(self.model)
         light = -self.forward + 0.6 * self.up - 0.4 * self.right
         light /= np.linalg.norm(light)
         depths, polygons, colors = [], [], []

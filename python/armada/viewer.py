@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _core
-from .render import COLLISION_COLOR, PALETTE
+from .render import COLLISION_COLOR, PALETTE, link_hulls, team_frame
 
 
 @dataclass
@@ -59,18 +59,24 @@ def _one_task_env(tasks, index: int, config):
     return MultiArmEnv(num_arms=int(one.arm_counts[0]), tasks=one, config=config)
 
 
-def record(planner, tasks, index: int = 0, config=None, seed: int = 0, max_steps: int | None = None) -> Episode:
-    """Runs ``planner`` (an object with ``act(observation)`` for a VecEnv's observations, as
-    :func:`armada.run_episodes` takes) on task ``index`` of the TaskSet ``tasks`` and returns its
-    :class:`Episode`."""
+def _run(planner, tasks, index: int, config, seed: int, max_steps: int | None = None, each=None) -> Episode:
+    """Runs ``planner`` on task ``index`` of ``tasks`` and returns its :class:`Episode`; ``each``
+    (optional) is called with the bases, joints, targets and collision flags of the team after
+    the reset and after every step, as they are taken."""
     from .escape import forget
     env = _one_task_env(tasks, index, config)
     forget(planner)
     obs, info = env.reset(seed=seed)
     c = env.core
     n = int(c.num_arms[0])
-    joints, targets, collided = [c.joint_positions[0, :n].copy()], [c.target_poses[0, :n].copy()], \
-        [c.collided[0, :n].copy()]
+    bases, frames = c.base_poses[0, :n].copy(), []
+
+    def keep() -> None:
+        frames.append((c.joint_positions[0, :n].copy(), c.target_poses[0, :n].copy(), c.collided[0, :n].copy()))
+        if each is not None:
+            each(bases, *frames[-1])
+
+    keep()
     limit = max_steps if max_steps is not None else env.config.max_steps
     done, steps = False, 0
     while not done and steps < limit:
@@ -78,11 +84,17 @@ def record(planner, tasks, index: int = 0, config=None, seed: int = 0, max_steps
         obs, _, terminated, truncated, info = env.step(np.asarray(planner.act(batch)).reshape(-1))
         steps += 1
         done = terminated or truncated
-        joints.append(c.joint_positions[0, :n].copy())
-        targets.append(c.target_poses[0, :n].copy())
-        collided.append(c.collided[0, :n].copy())
-    return Episode(c.base_poses[0, :n].copy(), np.array(joints), np.array(targets), np.array(collided),
-                   success=bool(info["success"]), label=getattr(planner, "label", type(planner).__name__))
+        keep()
+    joints, targets, collided = (np.array(x) for x in zip(*frames))
+    return Episode(bases, joints, targets, collided, success=bool(info["success"]),
+                   label=getattr(planner, "label", type(planner).__name__))
+
+
+def record(planner, tasks, index: int = 0, config=None, seed: int = 0, max_steps: int | None = None) -> Episode:
+    """Runs ``planner`` (an object with ``act(observation)`` for a VecEnv's observations, as
+    :func:`armada.run_episodes` takes) on task ``index`` of the TaskSet ``tasks`` and returns its
+    :class:`Episode`."""
+    return _run(planner, tasks, index, config, seed, max_steps)
 
 
 def _wxyz(q_xyzw) -> tuple:
@@ -122,14 +134,12 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=int(port), verbose=False)
         self.host, self.port = host, int(port)
         self.url = f"http://{host}:{self.port}"
-        self._hulls = [(h["link"], np.asarray(h["vertices"], np.float32), np.asarray(h["triangles"], np.uint32))
-                       for h in self.model.convex_polytopes()]
+        self._hulls = [(link, v.astype(np.float32), f.astype(np.uint32)) for link, v, f in link_hulls(self.model)]
         scene = self.server.scene
         scene.set_up_direction("+z")
         # The first view: the team's centre from the GIF renderer's direction, far enough for
         # every arm's reach.
-        centre = np.array([bases[:, 0].mean(), bases[:, 1].mean(), 0.35])
-        radius = float(np.max(np.linalg.norm(bases[:, :2] - centre[:2], axis=1))) + 0.9
+        centre, radius = team_frame(bases)
         camera = self.server.initial_camera
         camera.look_at = tuple(centre)
         camera.position = tuple(centre + 1.7 * radius * np.array([0.43, -0.75, 0.5]))
@@ -235,31 +245,18 @@ def live(planner, tasks, index: int = 0, viewer_kwargs=None, seed: int = 0, real
     """Runs ``planner`` on task ``index`` of ``tasks`` while a :class:`Viewer` shows every step
     as it is taken (at the env's 0.05 s per step with ``realtime``); returns the episode, the
     viewer still serving (``episode.viewer``) so the caller can keep it open."""
-    from .escape import forget
-    env = _one_task_env(tasks, index, config)
-    forget(planner)
-    obs, info = env.reset(seed=seed)
-    c = env.core
-    n = int(c.num_arms[0])
-    viewer = Viewer(base_poses=c.base_poses[0, :n].copy(), **(viewer_kwargs or {}))
-    joints, targets, collided = [], [], []
-    done = False
-    while True:
-        joints.append(c.joint_positions[0, :n].copy())
-        targets.append(c.target_poses[0, :n].copy())
-        collided.append(c.collided[0, :n].copy())
-        viewer.show(joints[-1], targets[-1], collided[-1])
-        if done:
-            break
-        t0 = time.perf_counter()
-        batch = {k: np.asarray(v)[None] for k, v in obs.items()}
-        obs, _, terminated, truncated, info = env.step(np.asarray(planner.act(batch)).reshape(-1))
-        done = terminated or truncated
-        if realtime:
-            time.sleep(max(0.0, 0.05 - (time.perf_counter() - t0)))
-    episode = Episode(c.base_poses[0, :n].copy(), np.array(joints), np.array(targets), np.array(collided),
-                      success=bool(info["success"]), label=getattr(planner, "label", type(planner).__name__))
-    episode.viewer = viewer
+    state = {"viewer": None, "shown": 0.0}
+
+    def show(bases, joints, targets, collided) -> None:
+        if state["viewer"] is None:
+            state["viewer"] = Viewer(base_poses=bases, **(viewer_kwargs or {}))
+        elif realtime:
+            time.sleep(max(0.0, 0.05 - (time.perf_counter() - state["shown"])))
+        state["viewer"].show(joints, targets, collided)
+        state["shown"] = time.perf_counter()
+
+    episode = _run(planner, tasks, index, config, seed, each=show)
+    episode.viewer = state["viewer"]
     return episode
 
 
@@ -303,6 +300,7 @@ def command(args) -> int:
     """``armada view``."""
     import sys
     import armada
+    from .pretrained import load_planner
     try:
         if args.tasks:
             tasks = armada.TaskSet.load(args.tasks)
@@ -310,10 +308,7 @@ def command(args) -> int:
             if args.arms < 1:
                 raise ValueError("--arms must be at least 1")
             tasks = armada.generate_tasks(1, arms=(args.arms, args.arms), seed=args.seed)
-        if args.policy:
-            planner = armada.pretrained_spec().build(armada.Policy.load(args.policy), seed=args.seed)
-        else:
-            planner = armada.pretrained_planner(seed=args.seed)
+        planner = load_planner(args.policy, armada.pretrained_spec(), seed=args.seed)  # None: the shipped one
         if args.live:
             episode = live(planner, tasks, args.index, {"host": args.host, "port": args.port}, seed=args.seed)
             viewer = episode.viewer
