@@ -260,21 +260,123 @@ def live(planner, tasks, index: int = 0, viewer_kwargs=None, seed: int = 0, real
     return episode
 
 
-def screenshot(url: str, path: str, size=(960, 720), wait_ms: int = 8000, browser: str | None = None) -> str:
-    """Loads ``url`` in headless Chromium and writes its screenshot (PNG) to ``path``; returns
-    the path. RuntimeError where no Chromium is installed (``apt-get install chromium``)."""
+def _chromium(browser: str | None) -> str:
     import shutil
-    import subprocess
     exe = browser or next((shutil.which(b) for b in ("chromium", "chromium-browser", "google-chrome")
                            if shutil.which(b)), None)
     if exe is None:
         raise RuntimeError("no Chromium found (apt-get install chromium)")
-    cmd = [exe, "--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader",
-           "--enable-unsafe-swiftshader", "--hide-scrollbars", f"--window-size={size[0]},{size[1]}",
-           f"--virtual-time-budget={int(wait_ms)}", f"--screenshot={path}", url]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    if r.returncode != 0:
-        raise RuntimeError(f"chromium failed ({r.returncode}): {r.stderr[-500:]}")
+    return exe
+
+
+class _DevTools:
+    """A page of a headless Chromium, driven over the DevTools protocol (a websocket; viser
+    brings the ``websockets`` package)."""
+
+    def __init__(self, exe: str, size, timeout: float):
+        import os
+        import subprocess
+        import tempfile
+        import time
+        self._profile = tempfile.TemporaryDirectory(prefix="armada-chromium-")
+        self._proc = subprocess.Popen(
+            [exe, "--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--use-angle=swiftshader",
+             "--enable-unsafe-swiftshader", "--hide-scrollbars", "--no-first-run", "--remote-debugging-port=0",
+             f"--user-data-dir={self._profile.name}", f"--window-size={size[0]},{size[1]}", "about:blank"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        port_file = os.path.join(self._profile.name, "DevToolsActivePort")
+        deadline = time.monotonic() + timeout
+        while not (os.path.exists(port_file) and open(port_file).read().count("\n") >= 1):
+            if self._proc.poll() is not None:
+                raise RuntimeError(f"chromium failed ({self._proc.returncode}): {self._proc.stderr.read()[-500:]}")
+            if time.monotonic() > deadline:
+                self.close()
+                raise RuntimeError(f"chromium did not start within {timeout:.0f} s")
+            time.sleep(0.05)
+        port = int(open(port_file).read().split()[0])
+        import json
+        import urllib.request
+        from websockets.sync.client import connect
+        while True:  # the page target appears shortly after the port
+            pages = [t for t in json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10))
+                     if t.get("type") == "page"]
+            if pages or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        if not pages:
+            self.close()
+            raise RuntimeError("chromium opened no page")
+        self._ws = connect(pages[0]["webSocketDebuggerUrl"], max_size=None, open_timeout=timeout)
+        self._id = 0
+        self.call("Emulation.setDeviceMetricsOverride",
+                  width=int(size[0]), height=int(size[1]), deviceScaleFactor=1, mobile=False)
+
+    def call(self, method: str, timeout: float = 60.0, **params):
+        import json
+        self._id += 1
+        self._ws.send(json.dumps({"id": self._id, "method": method, "params": params}))
+        while True:  # events of the page come in between; the answer carries the id
+            msg = json.loads(self._ws.recv(timeout=timeout))
+            if msg.get("id") == self._id:
+                if "error" in msg:
+                    raise RuntimeError(f"chromium: {method}: {msg['error'].get('message')}")
+                return msg.get("result", {})
+
+    def png(self) -> bytes:
+        import base64
+        return base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+
+    def close(self) -> None:
+        ws = getattr(self, "_ws", None)
+        if ws is not None:
+            ws.close()
+        if self._proc.poll() is None:
+            self._proc.terminate()
+            try:
+                self._proc.wait(10)
+            except Exception:
+                self._proc.kill()
+        self._profile.cleanup()
+
+
+def screenshot(url: str, path: str, size=(960, 720), wait_ms: int = 8000, browser: str | None = None,
+               viewer: "Viewer | None" = None, timeout: float = 120.0) -> str:
+    """Loads ``url`` in headless Chromium and writes its screenshot (PNG) to ``path``; returns
+    the path. RuntimeError where no Chromium is installed (``apt-get install chromium``) or the
+    page does not come up within ``timeout`` seconds.
+
+    The picture is taken once the page has drawn the scene: with ``viewer`` (the
+    :class:`Viewer` that serves ``url``), once the page has connected to it and has rendered a
+    frame of everything sent before; without it, after ``wait_ms`` milliseconds. Either way the
+    page is then given until two pictures half a second apart agree (at most ``wait_ms``)."""
+    import time
+    dev = _DevTools(_chromium(browser), size, timeout)
+    try:
+        dev.call("Page.enable")
+        dev.call("Page.navigate", url=url)
+        deadline = time.monotonic() + timeout
+        if viewer is not None:
+            while not viewer.server.get_clients():
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the page at {url} did not connect within {timeout:.0f} s")
+                time.sleep(0.1)
+            client = next(iter(viewer.server.get_clients().values()))
+            # Messages reach the page in order: the frame it renders on request comes after the
+            # scene that was sent before it.
+            client.get_render(64, 64, timeout=max(1.0, deadline - time.monotonic()))
+        else:
+            time.sleep(wait_ms / 1000)
+        shot, settle = dev.png(), time.monotonic() + wait_ms / 1000
+        while time.monotonic() < settle:
+            time.sleep(0.5)
+            again = dev.png()
+            if again == shot:
+                break
+            shot = again
+        with open(path, "wb") as f:
+            f.write(shot)
+    finally:
+        dev.close()
     return path
 
 
@@ -322,7 +424,7 @@ def command(args) -> int:
           f"serving {viewer.url}", flush=True)
     if args.screenshot:
         try:
-            screenshot(viewer.url, args.screenshot)
+            screenshot(viewer.url, args.screenshot, viewer=viewer)
         except RuntimeError as e:
             print(f"armada view: {e}", file=sys.stderr)
             return 2

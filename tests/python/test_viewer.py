@@ -54,7 +54,7 @@ def test_the_viewer_places_each_link_at_its_frame_and_scrubs_in_time(episode):
 def test_the_page_shows_the_arms_in_headless_chromium(episode, tmp_path):
     v = viewer.Viewer(episode, port=0)
     try:
-        path = viewer.screenshot(v.url, str(tmp_path / "page.png"), size=(800, 600))
+        path = viewer.screenshot(v.url, str(tmp_path / "page.png"), size=(800, 600), viewer=v)
     finally:
         v.close()
     img = np.asarray(Image.open(path).convert("RGB")).astype(int)
@@ -66,7 +66,11 @@ def test_the_page_shows_the_arms_in_headless_chromium(episode, tmp_path):
         norm = np.linalg.norm(img, axis=-1) * np.linalg.norm(c) + 1e-9
         similar = (img @ c) / norm > 0.985
         saturated = img.max(-1) - img.min(-1) > 60
-        assert (similar & saturated).sum() > 200, i
+        # On failure, say what the page showed instead (CI keeps only the text).
+        white = float((img.min(-1) > 245).mean())
+        assert (similar & saturated).sum() > 200, (
+            f"arm {i}: {(similar & saturated).sum()} pixels of its colour; the page is {white:.0%} white, "
+            f"{len(np.unique(img.reshape(-1, 3), axis=0))} distinct colours")
 
 
 def test_live_runs_the_planner_through_the_viewer():
