@@ -141,6 +141,17 @@ void define_checker_distances_and_motions(py::class_<PyChecker>& c) {
       .def("arm_distance", distance_query(&CollisionChecker::arm_distance), py::arg("Q"),
          "Smallest signed separation (m) between bodies of two different arms (min_distance "
          "without the self pairs and the ground); <= 0 when two arms touch, inf for one arm.")
+      .def("arm_distance_within", [](PyChecker& c, const py::object& Q, double cap) {
+        if (std::isnan(cap)) throw py::value_error("expected a cap (m), got nan");
+        py::ssize_t B;
+        DoubleArray q = c.configurations(Q, false, B);
+        const TeamConfiguration cfg = c.as_config(q.data());
+        py::gil_scoped_release release;
+        return c.checker().arm_distance_within(cfg, cap);
+      }, py::arg("Q"), py::arg("cap"),
+         "arm_distance(Q) where it is <= cap (m), else some value > cap (possibly inf): the cheaper query "
+         "of a caller that only wants arms nearer than cap (the native backend gives far arm and link "
+         "pairs no exact test).")
       .def("motion_in_collision", [](PyChecker& c, const py::object& Qa, const py::object& Qb, double resolution) {
         if (!(resolution > 0) || !std::isfinite(resolution)) {
           throw py::value_error("expected a positive finite resolution, got " + std::to_string(resolution));

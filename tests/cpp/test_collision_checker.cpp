@@ -178,6 +178,15 @@ TEST_P(EveryBackend, ArmDistanceIsTheArmsSeparationAlone) {
     for (int i = 0; i < 3; ++i) own = std::min(own, alone[i]->min_distance(Q.row(i)));
     EXPECT_NEAR(d, by_pairs, 1e-9) << t;
     EXPECT_GE(d, all - 1e-9) << t;
+    // Capped: the same distance to the bit at or below the cap, something above it elsewhere.
+    for (double cap : {-0.05, 0.0, 0.02, 0.1, 0.4}) {
+      const double capped = team->arm_distance_within(Q, cap);
+      if (d <= cap) {
+        EXPECT_EQ(capped, d) << t << " cap " << cap;
+      } else {
+        EXPECT_GT(capped, cap) << t << " cap " << cap;
+      }
+    }
     if (d < own - 1e-6) {
       EXPECT_NEAR(d, all, 1e-9) << t;
       ++arms_nearest;
@@ -203,6 +212,8 @@ TEST(CollisionChecker, ClearanceArmDistanceIsTheSeparationLessTheClearance) {
   const double d = plain->arm_distance(Q);
   ASSERT_GT(d, 0.03);
   EXPECT_NEAR(clear->arm_distance(Q), d - 0.02, 2e-4);
+  EXPECT_EQ(clear->arm_distance_within(Q, 1.0), clear->arm_distance(Q));
+  EXPECT_GT(clear->arm_distance_within(Q, 0.0), 0.0);
 }
 
 INSTANTIATE_TEST_SUITE_P(Backends, EveryBackend, ::testing::ValuesIn(available_collision_backends()),

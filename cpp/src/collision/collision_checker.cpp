@@ -206,6 +206,12 @@ class ClearanceChecker final : public CollisionChecker {
     sync();
     return d;
   }
+  double arm_distance_within(const TeamConfiguration& Q, double cap) override {
+    // The min of two answers, each exact at or below cap and above cap elsewhere.
+    const double d = std::min(base_->arm_distance_within(Q, cap), grown_->arm_distance_within(Q, cap));
+    sync();
+    return d;
+  }
   bool motion_in_collision(const TeamConfiguration& Qa, const TeamConfiguration& Qb, double resolution,
                            bool check_start) override {
     const bool hit = base_->motion_in_collision(Qa, Qb, resolution, check_start) ||

@@ -323,13 +323,17 @@ class NativeChecker final : public CollisionChecker {
 
   double min_distance(const TeamConfiguration& Q) override { return distance(Q, false); }
   double arm_distance(const TeamConfiguration& Q) override { return distance(Q, true); }
+  double arm_distance_within(const TeamConfiguration& Q, double cap) override {
+    return distance(Q, true, std::isnan(cap) ? std::numeric_limits<double>::infinity() : cap);
+  }
 
  private:
-  // min_distance, or with arms_only arm_distance (no self pairs, no ground).
-  double distance(const TeamConfiguration& Q, bool arms_only) {
+  // min_distance, or with arms_only arm_distance (no self pairs, no ground); with a finite
+  // `cap`, exact where the distance is <= cap and some value above cap elsewhere.
+  double distance(const TeamConfiguration& Q, bool arms_only, double cap = std::numeric_limits<double>::infinity()) {
     ++checks_;
     prepare(Q);
-    if (confirm_) return exact_min_distance(arms_only);
+    if (confirm_) return exact_min_distance(arms_only, cap);
     double best = std::numeric_limits<double>::infinity();
     const int C = caps_.per_arm;
     make_pair_lists();
@@ -347,7 +351,7 @@ class NativeChecker final : public CollisionChecker {
       const auto [p, q] = caps_.arm_pairs[a];
       const Vec3 gap = (arm_lo_[p] - arm_hi_[q]).cwiseMax(arm_lo_[q] - arm_hi_[p]).cwiseMax(0.0);
       const double lower_bound = gap.norm();
-      if (lower_bound > 0 && lower_bound >= best) continue;
+      if (lower_bound > 0 && (lower_bound >= best || lower_bound > cap)) continue;
       best = std::min(best, pairs_min_distance(cross_pairs_, a * block, block));
     }
     return best;
@@ -540,7 +544,7 @@ class NativeChecker final : public CollisionChecker {
   // polytopes' (the capsules contain them); pairs are then computed exactly in the order of
   // their bounds until the next bound is no smaller than the best distance. With arms_only,
   // only pairs of two different arms (arm_distance).
-  double exact_min_distance(bool arms_only) {
+  double exact_min_distance(bool arms_only, double cap = std::numeric_limits<double>::infinity()) {
     std::vector<Candidate>& cand = candidates_;
     cand.clear();
     const int C = caps_.per_arm, F = frame_count_;
@@ -548,7 +552,21 @@ class NativeChecker final : public CollisionChecker {
     std::vector<double>& lb = frame_bounds_;
     auto gather = [&](int p, int q, bool self) {
       lb.assign(static_cast<size_t>(F) * F, inf);
+      // With a cap, capsule pairs whose boxes (which hold the capsules) are farther apart than
+      // it bound nothing below the cap: a box test instead of the segment distance.
+      const double* box_p = block_box(p / W) + p % W;
+      const double* box_q = block_box(q / W) + q % W;
+      const double cap2 = std::max(cap, 0.0) * std::max(cap, 0.0);
       auto add = [&](int a, int b) {
+        if (cap < inf) {
+          double gap2 = 0;
+          for (int i = 0; i < 3; ++i) {
+            const double g = std::max(box_p[(a * kBoxRows + i) * W] - box_q[(b * kBoxRows + 3 + i) * W],
+                                      box_q[(b * kBoxRows + i) * W] - box_p[(a * kBoxRows + 3 + i) * W]);
+            if (g > 0) gap2 += g * g;
+          }
+          if (gap2 > cap2) return;
+        }
         const double rr = radius_[a] + radius_[b];
         const double d = std::sqrt(pair_distance_squared(capsules_, offset(p, a), offset(q, b), TeamKinematics::kLanes, a, b)) - rr;
         double& slot = lb[static_cast<size_t>(cap_frame_[a]) * F + cap_frame_[b]];
@@ -577,11 +595,21 @@ class NativeChecker final : public CollisionChecker {
       }
       gather(arm, arm, true);
     }
-    for (auto [p, q] : caps_.arm_pairs) gather(p, q, false);
+    for (auto [p, q] : caps_.arm_pairs) {
+      // Disjoint arm boxes farther apart than the cap: every link pair of theirs is too.
+      // (Boxes that meet bound nothing, whatever the cap: the arms may interpenetrate.)
+      if (cap < inf) {
+        const Vec3 gap = (arm_lo_[p] - arm_hi_[q]).cwiseMax(arm_lo_[q] - arm_hi_[p]).cwiseMax(0.0);
+        if (gap.norm() > std::max(cap, 0.0)) continue;
+      }
+      gather(p, q, false);
+    }
     std::sort(cand.begin(), cand.end(), [](const Candidate& x, const Candidate& y) { return x.bound < y.bound; });
     double best = inf;
     for (const Candidate& c : cand) {
-      if (c.bound >= best) break;
+      // The bounds are sorted: past the best so far, or past the cap, none can lower the answer
+      // below the cap.
+      if (c.bound >= best || c.bound > cap) break;
       note_exact();
       note_gjk();
       const ArmData& dp = arm_frames(c.p);

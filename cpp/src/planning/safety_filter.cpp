@@ -159,8 +159,9 @@ CollisionChecker* SafetyFilter::nearest_neighbour(const float* sequence, int len
     CollisionChecker& checker = pair_checker(sequence, j, self);
     candidate.row(0) = Q.row(self);
     candidate.row(1) = Q.row(j);
-    // The two arms' separation alone: neither arm's self pairs nor the ground.
-    const double d = checker.arm_distance(candidate);
+    // The two arms' separation alone: neither arm's self pairs nor the ground; only one below
+    // the nearest so far matters, so a farther pair costs no exact test.
+    const double d = checker.arm_distance_within(candidate, distance);
     if (d > distance) continue;
     distance = d;
     pair = candidate;
@@ -177,10 +178,14 @@ namespace {
 bool separation_gradient(CollisionChecker& checker, const TeamConfiguration& config, double d, bool arms,
                          JointVector& gradient) {
   constexpr double kDelta = 0.02;
+  // Turning one joint by kDelta moves no point of the arm farther than 2 reach kDelta (every
+  // point and every joint axis lie within reach of the base), so the separation there is at
+  // most that much above d: capped there (with room for rounding), the query is exact.
+  const double cap = d + 2.0 * checker.team().model().reach() * kDelta * (1 + 1e-6) + 1e-9;
   for (int k = 0; k < kDof; ++k) {
     TeamConfiguration moved = config;
     moved(0, k) += kDelta;
-    gradient[k] = ((arms ? checker.arm_distance(moved) : checker.min_distance(moved)) - d) / kDelta;
+    gradient[k] = ((arms ? checker.arm_distance_within(moved, cap) : checker.min_distance(moved)) - d) / kDelta;
   }
   const double widest = gradient.cwiseAbs().maxCoeff();
   return widest > 1e-9 && std::isfinite(widest);

@@ -87,6 +87,11 @@ class CollisionChecker {
   /// without the self pairs and the ground; <= 0 exactly when two arms touch. Returns +inf for
   /// a team of one arm.
   virtual double arm_distance(const TeamConfiguration& Q) = 0;
+  /// arm_distance(Q) where that is <= `cap`, else some value > cap (possibly +inf): the query of
+  /// a caller that only wants near pairs. The native backend skips the arm pairs whose boxes are
+  /// farther apart than cap and the link pairs whose capsule bound is above it, so a far pair
+  /// costs no exact test. The default returns arm_distance(Q).
+  virtual double arm_distance_within(const TeamConfiguration& Q, double cap) { (void)cap; return arm_distance(Q); }
   /// True when the straight joint-space edge Qa -> Qb collides anywhere when sampled so that
   /// consecutive samples differ by at most `resolution` rad in every joint (both ends included).
   /// With check_start false, Qa is taken as known to be collision-free (a planner's tree node).
