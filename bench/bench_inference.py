@@ -11,7 +11,8 @@ Beside it, the full planner as shipped (``pretrained_planner()``: the network, h
 team safety filter), per arm, and its ratio to the network (goal: <= 2x).
 
 The observations are those of a real step (each arm's sequence holds its neighbours within
-1.7 m), so the sequence lengths are the env's.
+1.7 m), so the sequence lengths are the env's. The ``closed_loop`` rows time both on the
+observations of a closed-loop run of the planner instead (see :func:`closed_loop`).
 
 Usage: python bench/bench_inference.py --out bench/results/inference.json [--smoke]
 """
@@ -78,6 +79,9 @@ def main(argv=None) -> int:
         for arms, obs in cases:
             t = best_of(lambda: policy.act(obs), repeats, number)
             times[arms] = min(times.get(arms, t), t)
+            # The same observation again and again reads to the planner's escaping as arms that
+            # never progress: it forgets them first, so that no spell starts within a round.
+            armada.escape.forget(planner)
             t = best_of(lambda: planner.act(obs), repeats, max(1, number // 4))
             times[-arms] = min(times.get(-arms, t), t)
     print(f"numpy SGEMM (one thread): {peak:.1f} GFLOP/s", flush=True)
@@ -94,12 +98,52 @@ def main(argv=None) -> int:
               f"= {100 * row['share_of_sgemm']:.0f}% of SGEMM (mean sequence {row['mean_sequence_length']:.1f}); "
               f"the full planner {row['planner_us_per_arm']:.1f} us/arm = {row['planner_over_network']:.1f}x the network",
               flush=True)
+    loops = closed_loop(planner, policy, [2] if a.smoke else [4, 10], a.envs, 8 if a.smoke else 120,
+                        1 if a.smoke else 3)
     result = {"machine": machine(), "threads": 1, "sgemm_gflops": peak, "policy": "shipped ur5 (LSTM 256, mixture head)",
               "goal": ">= 60% of the same-run SGEMM rate at 4 and 10 arms; the planner <= 2x the network (issue 31)",
-              "rows": rows, "smoke": a.smoke}
+              "rows": rows, "closed_loop": loops, "smoke": a.smoke}
     write_json(a.out, result)
     print(f"wrote {a.out}")
     return 0
+
+
+def closed_loop(planner, policy, arm_counts, envs: int, steps: int, replays: int) -> list[dict]:
+    """The planner and the network on the observations of a closed loop: the shipped planner runs
+    ``steps`` steps of ``envs`` generated tasks through the env; its observations are kept and
+    replayed in order, ``replays`` times, to the planner (its memory forgotten before each replay)
+    and to the network, each the best of its replays. Unlike the repeated observation above, the
+    arms here move as the planner moves them: fewer of them yield or slide than after one random
+    step, and the escaping watches real progress."""
+    import time
+    rows = []
+    for arms in arm_counts:
+        tasks = armada.generate_tasks(envs, arms=(arms, arms), seed=31_000 + arms)
+        env = armada.VecEnv(num_envs=envs, tasks=tasks, arms=arms, threads=1, task_order="sequential")
+        obs, _ = env.reset(seed=1)
+        armada.escape.forget(planner)
+        record = []
+        for _ in range(steps):
+            record.append({k: v.copy() for k, v in obs.items()})
+            obs, *_ = env.step(planner.act(obs))
+        active = float(sum((o["length"] > 0).sum() for o in record))
+        best = {}
+        for _ in range(replays):
+            for name, fn in (("planner", planner.act), ("network", policy.act)):
+                armada.escape.forget(planner)
+                t0 = time.perf_counter()
+                for o in record:
+                    fn(o)
+                best[name] = min(best.get(name, np.inf), time.perf_counter() - t0)
+        row = {"arms": arms, "envs": envs, "steps": steps, "network_us_per_arm_step": 1e6 * best["network"] / active,
+               "planner_us_per_arm_step": 1e6 * best["planner"] / active,
+               "planner_over_network": best["planner"] / best["network"]}
+        rows.append(row)
+        print(f"  closed loop, {arms:2d} arms x {envs} envs, {steps} steps: "
+              f"the network {row['network_us_per_arm_step']:.1f} us/arm-step, "
+              f"the planner {row['planner_us_per_arm_step']:.1f} = {row['planner_over_network']:.1f}x",
+              flush=True)
+    return rows
 
 
 if __name__ == "__main__":

@@ -103,7 +103,8 @@ class Escape:
 
     def reset(self) -> None:
         """Forgets every arm's history (a new batch of episodes)."""
-        self._errors = None   # (window + 1, E, A): target errors, newest first; inf: unknown
+        self._errors = None   # (window + 1, E, A): a ring of target errors, the newest at _head; inf: unknown
+        self._head = 0
         self._target = None   # (E, A, 7) targets of the previous call
         self._base = None     # (E, A, 7) base poses of the previous call
         self._left = None     # (E, A) steps of the current spell left
@@ -126,28 +127,37 @@ class Escape:
             raise ValueError(f"expected (E, A, S, 107) sequences and (E, A, 6) actions, got {seq.shape} and {out.shape}")
         E, A = length.shape
         own = own_elements(seq, length)
-        error = np.linalg.norm(own[..., _EE:_EE + 3] - own[..., _TARGET:_TARGET + 3], axis=-1).astype(np.float64)
+        error = _norm(own[..., _EE:_EE + 3] - own[..., _TARGET:_TARGET + 3]).astype(np.float64)
         target, base = own[..., _TARGET:_TARGET + 7], own[..., _BASE:_BASE + 7]
         if self._errors is None or self._errors.shape[1:] != (E, A):
             self._errors = np.full((self.window + 1, E, A), np.inf)
+            self._head = 0
             self._left = np.zeros((E, A), np.int64)
             new = np.ones((E, A), bool)
         else:
             new = (np.abs(base - self._base).max(-1) > 1e-6) | \
-                  (np.linalg.norm(target[..., :3] - self._target[..., :3], axis=-1) > NEW_TASK_JUMP)
+                  (_norm(target[..., :3] - self._target[..., :3]) > NEW_TASK_JUMP)
         self._target, self._base = target.copy(), base.copy()
-        self._errors[:, new] = np.inf
-        self._left[new] = 0
-        self._errors = np.roll(self._errors, 1, axis=0)
-        self._errors[0] = error
+        if new.any():
+            self._errors[:, new] = np.inf
+            self._left[new] = 0
+        # The ring moves on by one: the newest error in the oldest's place.
+        rows = self.window + 1
+        self._head = (self._head - 1) % rows
+        self._errors[self._head] = error
         # Stalled: known for the whole window, and the best of its last `window` errors is not
         # `progress` below the error `window` steps ago.
-        oldest = self._errors[self.window]
-        stalled = np.isfinite(oldest) & (oldest - self._errors[:self.window].min(0) < self.progress)
+        at = (self._head + self.window) % rows
+        oldest = self._errors[at]
+        recent = self._errors[at + 1:].min(0) if at == 0 else (
+            self._errors[:at].min(0) if at == rows - 1 else np.minimum(self._errors[:at].min(0),
+                                                                        self._errors[at + 1:].min(0)))
+        stalled = np.isfinite(oldest) & (oldest - recent < self.progress)
         start = stalled & (self._left == 0) & (error > ARRIVED) & (length > 0)
         self.escapes += int(start.sum())
         self._left[start] = self.steps
-        self._errors[:, start] = np.inf  # watched afresh once the spell ends
+        if start.any():
+            self._errors[:, start] = np.inf  # watched afresh once the spell ends
         on = (self._left > 0) & (length > 0)
         if on.any():
             step = _core.jacobian_baseline_actions(seq, length.astype(np.int32), self.baseline.options)
@@ -166,6 +176,12 @@ class Escape:
             d = (self.home - q[held] + np.pi) % (2 * np.pi) - np.pi   # the shorter way round
             out[held] = d / np.maximum(np.abs(d).max(-1, keepdims=True) / self.retreat, 1.0)
             self.retreats += int(held.sum())
+
+
+def _norm(d: np.ndarray) -> np.ndarray:
+    """The Euclidean norm over the last axis, in d's precision (np.linalg.norm's sum, without its
+    overhead on small arrays)."""
+    return np.sqrt(np.add.reduce(d * d, axis=-1))
 
 
 def forget(planner) -> None:

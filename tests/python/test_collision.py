@@ -37,6 +37,12 @@ def test_arm_distance_leaves_out_self_pairs_and_the_ground():
     assert one.arm_distance(model.home[None]) == np.inf
     with pytest.raises(ValueError):
         c.arm_distance(model.home[None])
+    # Capped: the same distance where it is within the cap, something above the cap where not.
+    d = c.arm_distance(Q)
+    assert c.arm_distance_within(Q, d + 0.01) == d
+    assert c.arm_distance_within(Q, d - 0.05) > d - 0.05
+    with pytest.raises(ValueError, match="nan"):
+        c.arm_distance_within(Q, float("nan"))
 
 
 def test_backends_agree_on_random_configurations():

@@ -221,12 +221,21 @@ bool SafetyFilter::sliding_action(const float* sequence, int length, const TeamC
   const double length_checked = scale * options_.reach;
   const int steps = way_steps(length_checked, action, options_.resolution);
   TeamConfiguration one(1, kDof);
+  one.row(0) = Q.row(self);
+  // The way's samples in one batched query (the same verdicts as one in_collision each).
+  std::vector<double> way(static_cast<size_t>(steps) * kDof);
+  for (int i = 1; i <= steps; ++i) {
+    const double f = length_checked * i / steps;
+    for (int k = 0; k < kDof; ++k) way[static_cast<size_t>(i - 1) * kDof + k] = Q(self, k) + f * action[k];
+  }
+  std::unique_ptr<bool[]> hits(new bool[static_cast<size_t>(steps)]);
+  alone.moving_arm_collisions(one, way.data(), static_cast<size_t>(steps), hits.get());
   JointVector g;
   bool found = false;
   for (int i = 1; i <= steps && !found; ++i) {
-    one.row(0) = Q.row(self) + (length_checked * i / steps) * a.transpose();
-    if (!alone.in_collision(one)) continue;
+    if (!hits[i - 1]) continue;
     found = true;
+    for (int k = 0; k < kDof; ++k) one(0, k) = way[static_cast<size_t>(i - 1) * kDof + k];
     if (!separation_gradient(alone, one, alone.min_distance(one), false, g)) return false;
   }
   if (!found) {
