@@ -297,8 +297,10 @@ class _DevTools:
         import json
         import urllib.request
         from websockets.sync.client import connect
+        # Loopback only: no proxy from the environment in the way.
+        opener = urllib.request.build_opener(urllib.request.ProxyHandler({}))
         while True:  # the page target appears shortly after the port
-            pages = [t for t in json.load(urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=10))
+            pages = [t for t in json.load(opener.open(f"http://127.0.0.1:{port}/json/list", timeout=10))
                      if t.get("type") == "page"]
             if pages or time.monotonic() > deadline:
                 break
@@ -306,7 +308,10 @@ class _DevTools:
         if not pages:
             self.close()
             raise RuntimeError("chromium opened no page")
-        self._ws = connect(pages[0]["webSocketDebuggerUrl"], max_size=None, open_timeout=timeout)
+        try:  # websockets >= 15 reads proxies from the environment unless told not to
+            self._ws = connect(pages[0]["webSocketDebuggerUrl"], max_size=None, open_timeout=timeout, proxy=None)
+        except TypeError:
+            self._ws = connect(pages[0]["webSocketDebuggerUrl"], max_size=None, open_timeout=timeout)
         self._id = 0
         self.call("Emulation.setDeviceMetricsOverride",
                   width=int(size[0]), height=int(size[1]), deviceScaleFactor=1, mobile=False)
