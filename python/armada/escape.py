@@ -149,9 +149,7 @@ class Escape:
         # `progress` below the error `window` steps ago.
         at = (self._head + self.window) % rows
         oldest = self._errors[at]
-        recent = self._errors[at + 1:].min(0) if at == 0 else (
-            self._errors[:at].min(0) if at == rows - 1 else np.minimum(self._errors[:at].min(0),
-                                                                        self._errors[at + 1:].min(0)))
+        recent = np.minimum(self._errors[:at].min(0, initial=np.inf), self._errors[at + 1:].min(0, initial=np.inf))
         stalled = np.isfinite(oldest) & (oldest - recent < self.progress)
         start = stalled & (self._left == 0) & (error > ARRIVED) & (length > 0)
         self.escapes += int(start.sum())

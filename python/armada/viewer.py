@@ -285,15 +285,22 @@ class _DevTools:
              f"--user-data-dir={self._profile.name}", f"--window-size={size[0]},{size[1]}", "about:blank"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         port_file = os.path.join(self._profile.name, "DevToolsActivePort")
+
+        def port_line() -> str:  # the port's line, once Chromium has written it whole
+            if not os.path.exists(port_file):
+                return ""
+            with open(port_file) as f:
+                text = f.read()
+            return text.split("\n", 1)[0] if "\n" in text else ""
         deadline = time.monotonic() + timeout
-        while not (os.path.exists(port_file) and open(port_file).read().count("\n") >= 1):
+        while not port_line():
             if self._proc.poll() is not None:
                 raise RuntimeError(f"chromium failed ({self._proc.returncode}): {self._proc.stderr.read()[-500:]}")
             if time.monotonic() > deadline:
                 self.close()
                 raise RuntimeError(f"chromium did not start within {timeout:.0f} s")
             time.sleep(0.05)
-        port = int(open(port_file).read().split()[0])
+        port = int(port_line())
         import json
         import urllib.request
         from websockets.sync.client import connect

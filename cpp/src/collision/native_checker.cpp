@@ -349,8 +349,7 @@ class NativeChecker final : public CollisionChecker {
     const int block = C * C;
     for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
       const auto [p, q] = caps_.arm_pairs[a];
-      const Vec3 gap = (arm_lo_[p] - arm_hi_[q]).cwiseMax(arm_lo_[q] - arm_hi_[p]).cwiseMax(0.0);
-      const double lower_bound = gap.norm();
+      const double lower_bound = arm_box_gap(p, q);
       if (lower_bound > 0 && (lower_bound >= best || lower_bound > cap)) continue;
       best = std::min(best, pairs_min_distance(cross_pairs_, a * block, block));
     }
@@ -598,10 +597,7 @@ class NativeChecker final : public CollisionChecker {
     for (auto [p, q] : caps_.arm_pairs) {
       // Disjoint arm boxes farther apart than the cap: every link pair of theirs is too.
       // (Boxes that meet bound nothing, whatever the cap: the arms may interpenetrate.)
-      if (cap < inf) {
-        const Vec3 gap = (arm_lo_[p] - arm_hi_[q]).cwiseMax(arm_lo_[q] - arm_hi_[p]).cwiseMax(0.0);
-        if (gap.norm() > std::max(cap, 0.0)) continue;
-      }
+      if (cap < inf && arm_box_gap(p, q) > std::max(cap, 0.0)) continue;
       gather(p, q, false);
     }
     std::sort(cand.begin(), cand.end(), [](const Candidate& x, const Candidate& y) { return x.bound < y.bound; });
@@ -823,6 +819,11 @@ class NativeChecker final : public CollisionChecker {
   }
 
   // Whether the boxes of arms p and q meet (else their capsules cannot touch).
+  // The gap between the boxes of arms p and q (0 where they meet): a lower bound of the arms'
+  // separation where it is positive.
+  double arm_box_gap(int p, int q) const {
+    return (arm_lo_[p] - arm_hi_[q]).cwiseMax(arm_lo_[q] - arm_hi_[p]).cwiseMax(0.0).norm();
+  }
   bool arm_boxes_meet(int p, int q) const {
     return !((arm_lo_[p].array() > arm_hi_[q].array()).any() || (arm_lo_[q].array() > arm_hi_[p].array()).any());
   }

@@ -206,6 +206,24 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
   return true;
 }
 
+// The samples of the way from q along `action` scaled by `length`, `steps` of them (its end
+// and, with more than one, its interior; never q itself), in way_, and their verdicts (the
+// moving arm, the team's last, against `team`'s others, itself and the ground) in one batched
+// query; returns the verdicts, valid until the next call.
+const bool* SafetyFilter::way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q,
+                                   const double* action, double length, int steps) {
+  way_.resize(static_cast<size_t>(steps) * kDof);
+  if (static_cast<size_t>(steps) > way_hits_capacity_) {
+    way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(steps));
+  }
+  for (int i = 1; i <= steps; ++i) {
+    const double f = length * i / steps;
+    for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(i - 1) * kDof + k] = q[k] + f * action[k];
+  }
+  checker.moving_arm_collisions(team, way_.data(), static_cast<size_t>(steps), way_hits_.get());
+  return way_hits_.get();
+}
+
 // The sliding version of `action` (see SafetyFilterOptions::slide), in place, whose smallest
 // factor `scale` was stopped; false (nothing written) where the arm does not move, or where its
 // action is clear of itself and the ground and it has no neighbour within yield_distance.
@@ -220,25 +238,14 @@ bool SafetyFilter::sliding_action(const float* sequence, int length, const TeamC
   CollisionChecker& alone = pair_checker(sequence, -1, self);
   const double length_checked = scale * options_.reach;
   const int steps = way_steps(length_checked, action, options_.resolution);
-  TeamConfiguration one(1, kDof);
-  one.row(0) = Q.row(self);
-  // The way's samples in one batched query (the same verdicts as one in_collision each).
-  std::vector<double> way(static_cast<size_t>(steps) * kDof);
-  for (int i = 1; i <= steps; ++i) {
-    const double f = length_checked * i / steps;
-    for (int k = 0; k < kDof; ++k) way[static_cast<size_t>(i - 1) * kDof + k] = Q(self, k) + f * action[k];
-  }
-  std::unique_ptr<bool[]> hits(new bool[static_cast<size_t>(steps)]);
-  alone.moving_arm_collisions(one, way.data(), static_cast<size_t>(steps), hits.get());
+  TeamConfiguration one = Q.row(self);
+  const bool* hits = way_hits(alone, one, Q.row(self).transpose(), action, length_checked, steps);
+  const bool* first = std::find(hits, hits + steps, true);
   JointVector g;
-  bool found = false;
-  for (int i = 1; i <= steps && !found; ++i) {
-    if (!hits[i - 1]) continue;
-    found = true;
-    for (int k = 0; k < kDof; ++k) one(0, k) = way[static_cast<size_t>(i - 1) * kDof + k];
+  if (first != hits + steps) {
+    one = Eigen::Map<const TeamConfiguration>(way_.data() + (first - hits) * kDof, 1, kDof);
     if (!separation_gradient(alone, one, alone.min_distance(one), false, g)) return false;
-  }
-  if (!found) {
+  } else {
     if (length < 2) return false;
     TeamConfiguration pair(2, kDof);
     double d = 0;
@@ -297,7 +304,6 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
   // one (native, exact), a way the grown team finds free between arms is free between arms in
   // contact's geometry, and only the arm's own self and ground contacts remain to check.
   const bool grown_implies_contact = options_.backend == "native" || options_.backend == "exact";
-  std::vector<double> way;
   for (int a = 0; a < count; ++a) {
     if (applied) applied[a] = 1.0;
     const int len = lengths[a];
@@ -330,16 +336,8 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     const auto passes_at = [&](CollisionChecker& checker, const TeamConfiguration& team, double s) {
       const double length = s * options_.reach;
       const int steps = way_steps(length, act, options_.resolution);
-      way.resize(static_cast<size_t>(steps) * kDof);
-      if (static_cast<size_t>(steps) > way_hits_capacity_) {
-        way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(steps));
-      }
-      for (int i = 1; i <= steps; ++i) {
-        const double f = length * i / steps;
-        for (int k = 0; k < kDof; ++k) way[static_cast<size_t>(i - 1) * kDof + k] = q[k] + f * act[k];
-      }
-      checker.moving_arm_collisions(team, way.data(), static_cast<size_t>(steps), way_hits_.get());
-      return std::none_of(way_hits_.get(), way_hits_.get() + steps, [](bool hit) { return hit; });
+      const bool* hits = way_hits(checker, team, q, act, length, steps);
+      return std::none_of(hits, hits + steps, [](bool hit) { return hit; });
     };
     // Each way's verdict (neighbours now or ahead, factor) for contact and for the grown model,
     // and the arm's own (alone: self and ground), computed once per action: -1 not yet, 0

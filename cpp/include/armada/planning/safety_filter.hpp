@@ -133,13 +133,16 @@ class SafetyFilter {
   bool sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double scale, double* action);
   CollisionChecker* nearest_neighbour(const float* sequence, int length, const TeamConfiguration& Q, bool stuck_only,
                                       TeamConfiguration& pair, double& distance);
+  const bool* way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q,
+                       const double* action, double length, int steps);
   const ArmModel* model_;
   SafetyFilterOptions options_;
   std::unique_ptr<Cache> cache_;
   long long yields_ = 0;
   long long slides_ = 0;
   std::shared_ptr<const ArmModel> grown_model_;  // the clearance checkers' model, grown once
-  std::unique_ptr<bool[]> way_hits_;  // the verdicts of a way's samples
+  std::vector<double> way_;  // the samples of the last way checked (way_hits), 6 per sample
+  std::unique_ptr<bool[]> way_hits_;  // their verdicts
   size_t way_hits_capacity_ = 0;
 };
 
