@@ -60,11 +60,13 @@ def main(argv=None) -> int:
     p.add_argument("--out", default="bench/results/inference.json")
     p.add_argument("--envs", type=int, default=16)
     p.add_argument("--smoke", action="store_true", help="tiny run that only proves the script works")
+    armada.PlannerSpec.add_arguments(p)  # the full planner: the shipped spec, changed by these flags
     a = p.parse_args(argv)
+    spec = armada.PlannerSpec.from_arguments(a, base=armada.pretrained_spec()) or armada.pretrained_spec()
     repeats, number, rounds = (1, 2, 1) if a.smoke else (5, 20, 3)
     n = 256 if a.smoke else 2048
     policy = armada.pretrained_policy()
-    planner = armada.pretrained_planner()  # network + homing + filter, as shipped
+    planner = armada.pretrained_planner(spec=spec)  # network + homing + filter, as shipped by default
     cases = []
     for arms in ([2] if a.smoke else [1, 4, 10]):
         env = armada.VecEnv(num_envs=a.envs, arms=arms, threads=1)
@@ -102,7 +104,7 @@ def main(argv=None) -> int:
                         1 if a.smoke else 3)
     result = {"machine": machine(), "threads": 1, "sgemm_gflops": peak, "policy": "shipped ur5 (LSTM 256, mixture head)",
               "goal": ">= 60% of the same-run SGEMM rate at 4 and 10 arms; the planner <= 2x the network (issue 31)",
-              "rows": rows, "closed_loop": loops, "smoke": a.smoke}
+              "spec": spec.to_dict(), "rows": rows, "closed_loop": loops, "smoke": a.smoke}
     write_json(a.out, result)
     print(f"wrote {a.out}")
     return 0

@@ -27,10 +27,11 @@ import armada  # noqa: E402
 from bench_results import machine, write_json  # noqa: E402
 
 
-def closed_loop(tasks: armada.TaskSet, steps: int) -> tuple[float, int, int]:
-    """(seconds, steps, arm-steps) of the env and the shipped planner over ``steps`` steps."""
+def closed_loop(tasks: armada.TaskSet, steps: int, spec=None) -> tuple[float, int, int]:
+    """(seconds, steps, arm-steps) of the env and the shipped planner (run as ``spec``; None: as
+    shipped) over ``steps`` steps."""
     env = armada.VecEnv(num_envs=1, tasks=tasks, threads=1, task_order="sequential")
-    planner = armada.pretrained_planner(seed=0)
+    planner = armada.pretrained_planner(seed=0, spec=spec)
     obs, _ = env.reset(seed=0)
     arm_steps = 0
     t0 = time.perf_counter()
@@ -46,7 +47,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=400)
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--smoke", action="store_true", help="tiny run that only proves the script works")
+    armada.PlannerSpec.add_arguments(p)  # the planner: the shipped spec, changed by these flags
     a = p.parse_args(argv)
+    spec = armada.PlannerSpec.from_arguments(a, base=armada.pretrained_spec()) or armada.pretrained_spec()
     steps, rounds = (5, 1) if a.smoke else (a.steps, a.rounds)
     cases = [("random", 10, armada.generate_tasks(8, arms=(10, 10), seed=30010, threads=1))]
     for n in ([16] if a.smoke else [16, 32, 64]):
@@ -55,7 +58,7 @@ def main(argv=None) -> int:
     for layout, n, tasks in cases:
         best = None
         for _ in range(rounds):
-            r = closed_loop(tasks, steps)
+            r = closed_loop(tasks, steps, spec)
             best = r if best is None or r[0] < best[0] else best
         seconds, done, arm_steps = best
         row = {"layout": layout, "arms": n, "steps": done, "steps_per_s": done / seconds,
@@ -67,6 +70,7 @@ def main(argv=None) -> int:
     for row in rows:
         row["per_arm_over_10_arms"] = row["us_per_arm_step"] / ten
     write_json(a.out, {"machine": machine(), "threads": 1, "planner": "shipped (pretrained_planner())",
+                       "spec": spec.to_dict(),
                        "goal": ">= 100 steps/s at 64 arms; per-arm cost at 64 arms <= at 10 arms (issue 31)",
                        "rows": rows, "smoke": a.smoke})
     print(f"wrote {a.out}")

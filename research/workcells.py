@@ -32,9 +32,11 @@ def planners():
             ("network", lambda: armada.pretrained_planner(seed=0, spec=armada.PlannerSpec()))]
 
 
-def run_set(layout: str, n: int, tasks: armada.TaskSet, birrt: bool) -> list[dict]:
+def run_set(layout: str, n: int, tasks: armada.TaskSet, birrt: bool, names=("shipped", "network")) -> list[dict]:
     rows = []
     for name, make in planners():
+        if name not in names:
+            continue
         planner = make()
         t0 = time.perf_counter()
         r = run_episodes(planner, tasks, num_envs=1, threads=1)
@@ -88,10 +90,15 @@ def main(argv=None) -> int:
     p.add_argument("--spacing", type=float, default=0.8)
     p.add_argument("--seed", type=int, default=40000)
     p.add_argument("--no-birrt", action="store_true")
+    p.add_argument("--planners", default="shipped,network", help="which of shipped, network to run")
     p.add_argument("--out", default=None, help="JSON lines to append to")
     p.add_argument("--gif", default=None, help="also record one 32-arm line episode of the shipped planner here")
     p.add_argument("--table", default=None, help="print the Markdown table of a results file and exit")
     args = p.parse_args(argv)
+    names = args.planners.split(",") if args.planners else []
+    unknown = sorted(set(names) - {name for name, _ in planners()})
+    if unknown:
+        p.error(f"unknown planners {unknown} (expected shipped, network)")
     if args.table:
         print(table([json.loads(x) for x in Path(args.table).read_text().splitlines() if x.strip()]))
         return 0
@@ -100,7 +107,7 @@ def main(argv=None) -> int:
         for n in (int(x) for x in args.sizes.split(",")):
             tasks = armada.generate_tasks(args.tasks, arms=(n, n), seed=args.seed + n, layout=layout,
                                           spacing=args.spacing, threads=1)
-            for row in run_set(layout, n, tasks, not args.no_birrt):
+            for row in run_set(layout, n, tasks, not args.no_birrt, names):
                 row.update(spacing=args.spacing, seed=args.seed + n)
                 rows.append(row)
                 print(json.dumps(row), flush=True)

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <initializer_list>
+#include <memory>
 #include <limits>
 #include <ostream>
 #include <random>
@@ -191,8 +192,8 @@ TEST(SafetyFilterOptions, ListsEveryOptionOnceWithItsMeaning) {
     // Each entry names its own member: changing it through the pointer makes the options differ.
     SafetyFilterOptions changed = options;
     using T = std::decay_t<decltype(changed.*member)>;
-    if constexpr (std::is_same_v<T, double>) {
-      changed.*member += 1.0;
+    if constexpr (std::is_same_v<T, double> || std::is_same_v<T, int>) {
+      changed.*member += 1;
     } else if constexpr (std::is_same_v<T, std::string>) {
       changed.*member += "x";
     } else {
@@ -200,11 +201,13 @@ TEST(SafetyFilterOptions, ListsEveryOptionOnceWithItsMeaning) {
     }
     EXPECT_NE(changed, options) << name;
   });
-  EXPECT_EQ(names.size(), 12u);
+  EXPECT_EQ(names.size(), 17u);
   EXPECT_EQ(names.front(), "clearance");
   EXPECT_EQ(SafetyFilterOptions{}, SafetyFilterOptions{});
-  // Every field is listed: a struct holding only the listed fields is as large as the options.
-  EXPECT_EQ(sizeof(SafetyFilterOptions), 10 * sizeof(double) + sizeof(std::vector<double>) + sizeof(std::string));
+  // Every field is listed: a struct holding only the listed fields is as large as the options
+  // (the one int, substeps, padded to the double after it).
+  EXPECT_EQ(sizeof(SafetyFilterOptions),
+            14 * sizeof(double) + alignof(double) + sizeof(std::vector<double>) + sizeof(std::string));
 }
 
 TEST(SafetyFilter, KeepsASafeActionAndStopsOneIntoANeighbour) {
@@ -243,6 +246,136 @@ TEST(SafetyFilter, KeepsASafeActionAndStopsOneIntoANeighbour) {
   EXPECT_TRUE(found) << "no joint step of arm 0 reaches arm 1";
 }
 
+// With the env's substeps checked, the step a filtered action makes (the env's own joint control,
+// the neighbours still) is free of contact at every substep, and keeps from each observed
+// neighbour the clearance or, where the arm is nearer it than that now, no less than it is now.
+// Checked at the end of the commanded step alone (no substeps, no resolution), some steps touch.
+TEST(SafetyFilter, WithTheEnvSubstepsAFilteredStepTouchesNoStillNeighbour) {
+  const EnvModel control;  // the env's joint control, whose defaults the options' match
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int touched[2] = {0, 0}, nearer[2] = {0, 0}, moved[2] = {0, 0}, within = 0, total = 0;
+  for (int substeps : {12, 0}) {
+    SafetyFilterOptions options;
+    options.clearance = 0.03;
+    options.substeps = substeps;
+    SafetyFilter filter(ArmModel::ur5(), options);
+    const bool checked = substeps > 0;
+    for (int t = 0; t < 40; ++t) {
+      const int n = 2 + t % 3;
+      MultiArmEnv env;
+      env.reset(sample_task(ArmModel::ur5(), n, false, 500 + t));
+      std::vector<float> o;
+      std::vector<std::int32_t> len;
+      env.observe(o, len);
+      const EnvData& d = env.data();
+      for (int trial = 0; trial < 8; ++trial) {
+        TeamConfiguration a(n, kDof);
+        for (int i = 0; i < n; ++i)
+          for (int k = 0; k < kDof; ++k) a(i, k) = u(rng) * (trial % 2 ? 1.5 : 0.5);  // some past the limit
+        filter.filter(o.data(), len.data(), n, n, a.data());
+        for (int i = 0; i < n; ++i) {
+          // Arm i's step alone, as the env takes it.
+          TeamConfiguration Q = d.q, target = d.q;
+          for (int k = 0; k < kDof; ++k) target(i, k) += std::clamp(a(i, k), -1.0, 1.0);
+          moved[checked] += (target.row(i) - Q.row(i)).cwiseAbs().maxCoeff() > 0;
+          total += checked;
+          std::vector<double> now(len[i], 0.0), least(len[i], std::numeric_limits<double>::infinity());
+          std::vector<std::unique_ptr<CollisionChecker>> pairs(len[i]);
+          for (int k = 0; k < len[i]; ++k) {
+            const int j = d.neighbours[i * d.capacity + k];
+            if (j == i) continue;
+            pairs[k] = make_collision_checker(Team(ArmModel::ur5(), {d.task.base_poses[i], d.task.base_poses[j]}));
+            TeamConfiguration pair(2, kDof);
+            pair << Q.row(i), Q.row(j);
+            now[k] = pairs[k]->arm_distance(pair);
+            within += checked && now[k] < options.clearance;
+          }
+          const auto checker = make_collision_checker(Team(ArmModel::ur5(), d.task.base_poses));
+          bool touches = false;
+          for (int s = 0; s < control.config.substeps; ++s) {
+            joint_substep(control, Q, target);
+            std::vector<char> flags;
+            checker->colliding_arms(Q, flags);
+            touches = touches || flags[i] != 0;
+            for (int k = 0; k < len[i]; ++k) {
+              if (!pairs[k]) continue;
+              const int j = d.neighbours[i * d.capacity + k];
+              TeamConfiguration pair(2, kDof);
+              pair << Q.row(i), Q.row(j);
+              least[k] = std::min(least[k], pairs[k]->arm_distance(pair));
+            }
+          }
+          touched[checked] += touches;
+          for (int k = 0; k < len[i]; ++k) {
+            if (pairs[k] && least[k] < std::min(options.clearance, now[k]) - 1e-4 - 1e-9) ++nearer[checked];
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(touched[1], 0);
+  EXPECT_EQ(nearer[1], 0);
+  EXPECT_GT(within, 0) << "no draw put an arm within the clearance of a neighbour";
+  EXPECT_GT(2 * moved[1], total);  // most filtered actions still move
+  EXPECT_GT(touched[0] + nearer[0], 0) << "the end of the commanded step alone found every step free";
+}
+
+// With a motion margin of 1, two arms outside each other's clearance that both take their
+// filtered actions at once (the env's step, both moving) keep the clearance at every substep:
+// each kept the clearance plus its own motion from where the other was. Without the margin,
+// some such steps bring them within it.
+TEST(SafetyFilter, AMotionMarginKeepsTwoMovingArmsApart) {
+  const EnvModel control;
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int within[2] = {0, 0}, pairs = 0;
+  for (double margin : {1.0, 0.0}) {
+    SafetyFilterOptions options;
+    options.clearance = 0.03;
+    options.substeps = 12;
+    options.motion_margin = margin;
+    SafetyFilter filter(ArmModel::ur5(), options);
+    std::mt19937_64 draws(rng);  // the same draws for both margins
+    // Two facing arms 0.7 m apart, drawn about home until they are near each other (within
+    // 12 cm) but outside the clearance.
+    const std::vector<Pose> bases{armada::test::base_at(0, 0), armada::test::base_at(0.7, 0, M_PI)};
+    const auto checker = make_collision_checker(Team(ArmModel::ur5(), bases));
+    for (int t = 0; t < 60; ++t) {
+      TeamConfiguration start(2, kDof);
+      double gap = 0;
+      do {
+        for (int i = 0; i < 2; ++i)
+          for (int k = 0; k < kDof; ++k) start(i, k) = ArmModel::ur5().home()[k] + 1.2 * u(draws);
+        gap = checker->in_collision(start) ? 0.0 : checker->arm_distance(start);
+      } while (!(gap >= options.clearance && gap < 0.12));
+      MultiArmEnv env;
+      env.reset(armada::test::make_task(bases, start, start));
+      const EnvData& d = env.data();
+      std::vector<float> o;
+      std::vector<std::int32_t> len;
+      env.observe(o, len);
+      for (int trial = 0; trial < 6; ++trial) {
+        TeamConfiguration a(2, kDof);
+        for (int i = 0; i < 2; ++i)
+          for (int k = 0; k < kDof; ++k) a(i, k) = u(draws) * (trial % 2 ? 1.0 : 0.4);
+        filter.filter(o.data(), len.data(), 2, 2, a.data());
+        TeamConfiguration Q = d.q, target = d.q + a.cwiseMax(-1.0).cwiseMin(1.0);
+        double least = std::numeric_limits<double>::infinity();
+        for (int s = 0; s < control.config.substeps; ++s) {
+          joint_substep(control, Q, target);
+          least = std::min(least, checker->arm_distance(Q));
+        }
+        within[margin > 0] += least < options.clearance - 1e-9;
+        pairs += margin > 0;
+      }
+    }
+  }
+  EXPECT_EQ(pairs, 360);
+  EXPECT_EQ(within[1], 0);
+  EXPECT_GT(within[0], 0) << "no draw brought two moving arms within the clearance without the margin";
+}
+
 TEST(SafetyFilter, EmptySlotsAndBadInputs) {
   EXPECT_THROW(SafetyFilter(ArmModel::ur5(), SafetyFilterOptions{-0.1, {1.0}, "native"}), std::invalid_argument);
   EXPECT_THROW(SafetyFilter(ArmModel::ur5(), SafetyFilterOptions{0.01, {}, "native"}), std::invalid_argument);
@@ -256,6 +389,13 @@ TEST(SafetyFilter, EmptySlotsAndBadInputs) {
   }
   expect_refused(&SafetyFilterOptions::lead, {-1.0, std::nan("")});
   expect_refused(&SafetyFilterOptions::resolution, {-1.0, std::nan("")});
+  expect_refused(&SafetyFilterOptions::kp, {0.0, 1.5, std::nan("")});
+  expect_refused(&SafetyFilterOptions::substep_dt, {0.0, -1.0, std::nan("")});
+  expect_refused(&SafetyFilterOptions::action_limit, {0.0, -1.0, std::nan("")});
+  expect_refused(&SafetyFilterOptions::motion_margin, {-0.5, std::nan("")});
+  SafetyFilterOptions negative_substeps;
+  negative_substeps.substeps = -1;
+  EXPECT_THROW(SafetyFilter(ArmModel::ur5(), negative_substeps), std::invalid_argument);
   SafetyFilter filter(ArmModel::ur5(), SafetyFilterOptions{});
   std::vector<float> o(2 * 107, 0.0f);
   std::vector<std::int32_t> len{0, 0};
@@ -388,59 +528,63 @@ TEST(SafetyFilter, ABlockedArmSlidesRoundItsNeighbour) {
   using armada::test::make_task;
   const std::vector<Pose> bases{base_at(0, 0), base_at(0.7, 0)};
   auto contact = make_collision_checker(Team(ArmModel::ur5(), bases));
-  SafetyFilterOptions plain_options;
-  plain_options.resolution = 0.05;
-  plain_options.yield_step = 1.0;
-  SafetyFilterOptions slide_options = plain_options;
-  slide_options.slide = 0.5;
-  SafetyFilter plain(ArmModel::ur5(), plain_options), sliding(ArmModel::ur5(), slide_options);
-  std::mt19937_64 rng(3);
-  std::uniform_real_distribution<double> u(-3.0, 3.0);
-  bool found = false;
-  for (int t = 0; t < 200000 && !found; ++t) {
-    TeamConfiguration start(2, kDof);
-    for (int i = 0; i < 2; ++i)
-      for (int k = 0; k < kDof; ++k) start(i, k) = u(rng);
-    const double gap = contact->arm_distance(start);
-    if (!(gap > 0.003 && gap < 0.03) || contact->in_collision(start)) continue;
-    JointVector g;  // the separation's gradient in arm 0's joints
-    for (int k = 0; k < kDof; ++k) {
-      TeamConfiguration moved = start;
-      moved(0, k) += 0.02;
-      g[k] = (contact->arm_distance(moved) - gap) / 0.02;
+  for (int substeps : {0, 12}) {  // the way alone, and with the env step's substeps
+    SCOPED_TRACE("substeps " + std::to_string(substeps));
+    SafetyFilterOptions plain_options;
+    plain_options.resolution = 0.05;
+    plain_options.yield_step = 1.0;
+    plain_options.substeps = substeps;
+    SafetyFilterOptions slide_options = plain_options;
+    slide_options.slide = 0.5;
+    SafetyFilter plain(ArmModel::ur5(), plain_options), sliding(ArmModel::ur5(), slide_options);
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> u(-3.0, 3.0);
+    bool found = false;
+    for (int t = 0; t < 200000 && !found; ++t) {
+      TeamConfiguration start(2, kDof);
+      for (int i = 0; i < 2; ++i)
+        for (int k = 0; k < kDof; ++k) start(i, k) = u(rng);
+      const double gap = contact->arm_distance(start);
+      if (!(gap > 0.003 && gap < 0.03) || contact->in_collision(start)) continue;
+      JointVector g;  // the separation's gradient in arm 0's joints
+      for (int k = 0; k < kDof; ++k) {
+        TeamConfiguration moved = start;
+        moved(0, k) += 0.02;
+        g[k] = (contact->arm_distance(moved) - gap) / 0.02;
+      }
+      if (!(g.cwiseAbs().maxCoeff() > 1e-6)) continue;
+      TeamConfiguration goal = start;
+      goal(0, 0) += 1.5;  // arm 0 is far from its target; arm 1 is at its own
+      MultiArmEnv env;
+      env.reset(make_task(bases, start, goal));
+      std::vector<float> o;
+      std::vector<std::int32_t> len;
+      env.observe(o, len);
+      TeamConfiguration toward = TeamConfiguration::Zero(2, kDof);
+      toward.row(0) = (-0.4 / g.cwiseAbs().maxCoeff()) * g.transpose();
+      TeamConfiguration a = toward, b = toward;
+      std::vector<double> applied_plain(2), applied_slide(2);
+      plain.filter(o.data(), len.data(), 2, 2, a.data(), applied_plain.data());
+      if (applied_plain[0] != 0.0) continue;
+      const long long before = sliding.slides();
+      sliding.filter(o.data(), len.data(), 2, 2, b.data(), applied_slide.data());
+      EXPECT_EQ(plain.slides(), 0);
+      EXPECT_EQ(a.row(0).cwiseAbs().maxCoeff(), 0.0);
+      if (applied_slide[0] == 0.0) {
+        EXPECT_EQ(sliding.slides(), before);  // tried and failed: the arm holds still
+        EXPECT_EQ(b.row(0).cwiseAbs().maxCoeff(), 0.0);
+        continue;
+      }
+      found = true;
+      EXPECT_EQ(sliding.slides(), before + 1);
+      // The slid action no longer approaches the neighbour, and its end is free.
+      EXPECT_GT(b.row(0).dot(g.transpose()), 0.0);
+      TeamConfiguration end = start;
+      end.row(0) += b.row(0);
+      EXPECT_FALSE(contact->in_collision(end));
     }
-    if (!(g.cwiseAbs().maxCoeff() > 1e-6)) continue;
-    TeamConfiguration goal = start;
-    goal(0, 0) += 1.5;  // arm 0 is far from its target; arm 1 is at its own
-    MultiArmEnv env;
-    env.reset(make_task(bases, start, goal));
-    std::vector<float> o;
-    std::vector<std::int32_t> len;
-    env.observe(o, len);
-    TeamConfiguration toward = TeamConfiguration::Zero(2, kDof);
-    toward.row(0) = (-0.4 / g.cwiseAbs().maxCoeff()) * g.transpose();
-    TeamConfiguration a = toward, b = toward;
-    std::vector<double> applied_plain(2), applied_slide(2);
-    plain.filter(o.data(), len.data(), 2, 2, a.data(), applied_plain.data());
-    if (applied_plain[0] != 0.0) continue;
-    const long long before = sliding.slides();
-    sliding.filter(o.data(), len.data(), 2, 2, b.data(), applied_slide.data());
-    EXPECT_EQ(plain.slides(), 0);
-    EXPECT_EQ(a.row(0).cwiseAbs().maxCoeff(), 0.0);
-    if (applied_slide[0] == 0.0) {
-      EXPECT_EQ(sliding.slides(), before);  // tried and failed: the arm holds still
-      EXPECT_EQ(b.row(0).cwiseAbs().maxCoeff(), 0.0);
-      continue;
-    }
-    found = true;
-    EXPECT_EQ(sliding.slides(), before + 1);
-    // The slid action no longer approaches the neighbour, and its end is free.
-    EXPECT_GT(b.row(0).dot(g.transpose()), 0.0);
-    TeamConfiguration end = start;
-    end.row(0) += b.row(0);
-    EXPECT_FALSE(contact->in_collision(end));
+    ASSERT_TRUE(found) << "no start where the action is blocked and its sliding version passes";
   }
-  ASSERT_TRUE(found) << "no start where the action is blocked and its sliding version passes";
   expect_refused(&SafetyFilterOptions::slide, {-0.1, std::nan(""), std::numeric_limits<double>::infinity()});
 }
 

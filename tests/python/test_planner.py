@@ -17,7 +17,7 @@ Options = _core.SafetyFilterOptions
 def test_the_filter_options_are_listed_once_in_cpp_and_convert_both_ways():
     fields = Options.fields()
     names = [n for n, _ in fields]
-    assert names[0] == "clearance" and len(names) == len(set(names)) == 12
+    assert names[0] == "clearance" and len(names) == len(set(names)) == 17
     assert all(len(description) > 20 for _, description in fields)
     defaults = Options.defaults()
     assert list(defaults) == names and defaults["clearance"] == 0.01 and defaults["scales"] == [1.0, 0.5, 0.25]
@@ -32,7 +32,8 @@ def test_the_filter_options_are_listed_once_in_cpp_and_convert_both_ways():
     for bad, match in (({"leed": 1.0}, "unknown safety filter option 'leed'"), ({"lead": "far"}, "lead to be a number"),
                        ({"lead": True}, "lead to be a number"), ({"scales": "1,0.5"}, "scales to be a list"),
                        ({"backend": 1}, "backend to be a string"), ({"lead": -1.0}, "lead >= 0"),
-                       ({"scales": [0.5, 1.0]}, "decreasing")):
+                       ({"scales": [0.5, 1.0]}, "decreasing"), ({"substeps": 1.5}, "substeps to be a whole number"),
+                       ({"substeps": -1}, "substeps >= 0"), ({"kp": 2.0}, "kp in"), ({"action_limit": 0.0}, "action_limit")):
         with pytest.raises(ValueError, match=match):
             Options.from_dict(bad)
 

@@ -68,7 +68,11 @@ def test_each_shipped_policy_names_how_it_runs():
     assert spec.temperature == 2.0 and spec.homing == 0.05
     changed = {k: v for k, v in spec.safety.to_dict().items() if v != armada._core.SafetyFilterOptions.defaults()[k]}
     assert changed == {"lead": 2.0, "resolution": 0.05, "yield_step": 1.0, "yield_distance": 0.1, "slide": 0.5,
-                       "yield_progress": 0.005}
+                       "yield_progress": 0.005, "substeps": 12}
+    # The filter checks the env's own step: its control's values are the env's.
+    config = armada.envs.load_env_config()
+    assert (spec.safety.substeps, spec.safety.kp, spec.safety.substep_dt, spec.safety.action_limit) == (
+        config.substeps, config.kp, config.substep_dt, config.action_limit)
     assert spec.safety.clearance == 0.01
 
 

@@ -7,6 +7,7 @@
 #include <unordered_map>
 
 #include "armada/collision/collision_checker.hpp"
+#include "armada/env/multi_arm_env.hpp"
 #include "armada/env/observation.hpp"
 
 namespace armada {
@@ -39,6 +40,21 @@ void SafetyFilterOptions::validate() const {
   }
   if (!(std::isfinite(yield_progress) && yield_progress >= 0)) {
     throw std::invalid_argument("expected a safety filter yield_progress >= 0 m, got " + std::to_string(yield_progress));
+  }
+  if (substeps < 0) {
+    throw std::invalid_argument("expected safety filter substeps >= 0, got " + std::to_string(substeps));
+  }
+  if (!(std::isfinite(kp) && kp > 0 && kp <= 1)) {
+    throw std::invalid_argument("expected a safety filter kp in (0, 1], got " + std::to_string(kp));
+  }
+  if (!(std::isfinite(substep_dt) && substep_dt > 0)) {
+    throw std::invalid_argument("expected a safety filter substep_dt > 0 s, got " + std::to_string(substep_dt));
+  }
+  if (!(std::isfinite(motion_margin) && motion_margin >= 0)) {
+    throw std::invalid_argument("expected a safety filter motion_margin >= 0, got " + std::to_string(motion_margin));
+  }
+  if (!(std::isfinite(action_limit) && action_limit > 0)) {
+    throw std::invalid_argument("expected a safety filter action_limit > 0 rad, got " + std::to_string(action_limit));
   }
   if (!(yield_stopped > 0)) {  // infinity allowed: every neighbour counts as stopped
     throw std::invalid_argument("expected a safety filter yield_stopped > 0 rad, got " + std::to_string(yield_stopped));
@@ -77,6 +93,13 @@ struct SafetyFilter::Cache {
 SafetyFilter::SafetyFilter(const ArmModel& model, const SafetyFilterOptions& options)
     : model_(&model), options_(options), cache_(std::make_unique<Cache>()) {
   options_.validate();
+  if (options_.substeps > 0) {
+    EnvConfig control;
+    control.substeps = options_.substeps;
+    control.kp = options_.kp;
+    control.substep_dt = options_.substep_dt;
+    control_ = std::make_unique<EnvModel>(control, model);
+  }
   // An unknown or missing backend throws here, not at the first arm.
   make_collision_checker(Team(model, {Pose((Pose() << 0, 0, 0, 0, 0, 0, 1).finished())}), options_.backend);
 }
@@ -206,22 +229,71 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
   return true;
 }
 
-// The samples of the way from q along `action` scaled by `length`, `steps` of them (its end
-// and, with more than one, its interior; never q itself), in way_, and their verdicts (the
-// moving arm, the team's last, against `team`'s others, itself and the ground) in one batched
-// query; returns the verdicts, valid until the next call.
-const bool* SafetyFilter::way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q,
-                                   const double* action, double length, int steps) {
-  way_.resize(static_cast<size_t>(steps) * kDof);
-  if (static_cast<size_t>(steps) > way_hits_capacity_) {
-    way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(steps));
+// The samples of the way from q along `action` scaled by `scale`, in way_; returns how many.
+// They are the configurations the arm passes through in the env's step toward q + scale action
+// (with substeps, the first of them), then the straight way to q + scale reach action at the
+// resolution (its end and, with more than one, its interior; never q itself).
+int SafetyFilter::way_samples(const JointVector& q, const double* action, double scale) {
+  const double length = scale * options_.reach;
+  const int steps = way_steps(length, action, options_.resolution);
+  const int substeps = control_ ? options_.substeps : 0;
+  const int total = substeps + steps;
+  way_.resize(static_cast<size_t>(total) * kDof);
+  if (substeps > 0) {
+    TeamConfiguration now = q.transpose(), target(1, kDof);
+    const double limit = options_.action_limit;
+    for (int k = 0; k < kDof; ++k) target(0, k) = q[k] + std::clamp(scale * action[k], -limit, limit);
+    for (int i = 0; i < substeps; ++i) {
+      joint_substep(*control_, now, target);
+      for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(i) * kDof + k] = now(0, k);
+    }
   }
   for (int i = 1; i <= steps; ++i) {
     const double f = length * i / steps;
-    for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(i - 1) * kDof + k] = q[k] + f * action[k];
+    for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(substeps + i - 1) * kDof + k] = q[k] + f * action[k];
   }
-  checker.moving_arm_collisions(team, way_.data(), static_cast<size_t>(steps), way_hits_.get());
-  return way_hits_.get();
+  return total;
+}
+
+// The farthest any point of the arm's capsules (which hold its polytopes) moves from q to each
+// of the first `substeps` samples in way_, in motion_: for a capsule of radius r on segment ab
+// of a frame that moves by (R, t) -> (R', t'), at most the larger of its ends' displacements
+// plus r |R' - R| (the spectral norm, sqrt(3 - trace(R' R^T))).
+void SafetyFilter::step_motion(const JointVector& q, int substeps) {
+  const ArmModel& model = *model_;
+  const int frames = model.collision_frame_count();
+  if (!start_frames_) {
+    start_frames_ = std::make_unique<ArmData>(model);
+    moved_frames_ = std::make_unique<ArmData>(model);
+  }
+  forward_kinematics(model, Transform{}, q, *start_frames_, frames);
+  motion_.assign(static_cast<size_t>(substeps), 0.0);
+  for (int t = 0; t < substeps; ++t) {
+    const JointVector qt = Eigen::Map<const JointVector>(way_.data() + static_cast<size_t>(t) * kDof);
+    forward_kinematics(model, Transform{}, qt, *moved_frames_, frames);
+    double farthest = 0;
+    for (const CapsuleSpec& c : model.capsules()) {
+      const Transform& from = start_frames_->frames[c.frame];
+      const Transform& to = moved_frames_->frames[c.frame];
+      const double ends = std::max((to.apply(c.a) - from.apply(c.a)).norm(), (to.apply(c.b) - from.apply(c.b)).norm());
+      const double turn = std::sqrt(std::max(0.0, 3.0 - (to.R * from.R.transpose()).trace()));
+      farthest = std::max(farthest, ends + c.radius * turn);
+    }
+    motion_[static_cast<size_t>(t)] = farthest;
+  }
+}
+
+// The way's samples (way_samples) and their verdicts (the moving arm, the team's last, against
+// `team`'s others, itself and the ground) in one batched query, in way_hits_ (valid until the
+// next call); returns how many.
+int SafetyFilter::way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q,
+                           const double* action, double scale) {
+  const int total = way_samples(q, action, scale);
+  if (static_cast<size_t>(total) > way_hits_capacity_) {
+    way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(total));
+  }
+  checker.moving_arm_collisions(team, way_.data(), static_cast<size_t>(total), way_hits_.get());
+  return total;
 }
 
 // The sliding version of `action` (see SafetyFilterOptions::slide), in place, whose smallest
@@ -236,13 +308,12 @@ bool SafetyFilter::sliding_action(const float* sequence, int length, const TeamC
   // The arm alone first: where its own way (at the smallest factor) meets itself or the ground,
   // it slides off the first such sample; otherwise off its nearest neighbour.
   CollisionChecker& alone = pair_checker(sequence, -1, self);
-  const double length_checked = scale * options_.reach;
-  const int steps = way_steps(length_checked, action, options_.resolution);
   TeamConfiguration one = Q.row(self);
-  const bool* hits = way_hits(alone, one, Q.row(self).transpose(), action, length_checked, steps);
-  const bool* first = std::find(hits, hits + steps, true);
+  const int samples = way_hits(alone, one, Q.row(self).transpose(), action, scale);
+  const bool* hits = way_hits_.get();
+  const bool* first = std::find(hits, hits + samples, true);
   JointVector g;
-  if (first != hits + steps) {
+  if (first != hits + samples) {
     one = Eigen::Map<const TeamConfiguration>(way_.data() + (first - hits) * kDof, 1, kDof);
     if (!separation_gradient(alone, one, alone.min_distance(one), false, g)) return false;
   } else {
@@ -331,53 +402,112 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     const bool yielded = options_.yield_step > 0 && len > 1 && yielding_action(seq, len, Q, act);
     if (yielded) ++yields_;
     const JointVector q = Q.row(self).transpose();
-    // The checked segment's samples, its end and (with a resolution) its interior, never its
-    // start (the arm's joints now), in one batched query of the moving arm against the others.
-    const auto passes_at = [&](CollisionChecker& checker, const TeamConfiguration& team, double s) {
-      const double length = s * options_.reach;
-      const int steps = way_steps(length, act, options_.resolution);
-      const bool* hits = way_hits(checker, team, q, act, length, steps);
-      return std::none_of(hits, hits + steps, [](bool hit) { return hit; });
-    };
-    // Each way's verdict (neighbours now or ahead, factor) for contact and for the grown model,
-    // and the arm's own (alone: self and ground), computed once per action: -1 not yet, 0
-    // blocked, 1 free.
+    // Each way's verdicts (neighbours now or ahead, factor) for contact, for the grown model and
+    // for the arm's own (alone: self and ground), computed once per action in one batched query
+    // of the moving arm against the others (way_hits: the env step's substeps, then the checked
+    // segment's end and interior, never the arm's joints now): 0 not yet, else 1 plus kStep where
+    // the step's substeps are free plus kSegment where the segment is.
+    constexpr int kStep = 2, kSegment = 4, kWay = kStep | kSegment;
+    const int substeps = options_.substeps;
     const size_t factors = options_.scales.size();
-    std::vector<signed char> memo(5 * factors, -1);
+    std::vector<signed char> memo(5 * factors, 0);
     CollisionChecker* alone = nullptr;  // the arm by itself (pair_checker's), fetched at first use
     TeamConfiguration own;
-    const auto way_free = [&](bool grown, bool ahead_of, size_t i) {
-      signed char& v = memo[(grown * 2 + ahead_of) * factors + i];
-      if (v < 0) v = passes_at(grown ? *checkers.grown : *checkers.contact, ahead_of ? ahead : Q, options_.scales[i]);
-      return v == 1;
+    const auto verdicts = [&](CollisionChecker& checker, const TeamConfiguration& team, size_t i) {
+      const int samples = way_hits(checker, team, q, act, options_.scales[i]);
+      const bool* hits = way_hits_.get();
+      const auto none = [](const bool* from, const bool* to) {
+        return std::none_of(from, to, [](bool hit) { return hit; });
+      };
+      return static_cast<signed char>(1 + (none(hits, hits + substeps) ? kStep : 0) +
+                                      (none(hits + substeps, hits + samples) ? kSegment : 0));
     };
-    const auto own_way_free = [&](size_t i) {
+    // Whether the `parts` (kStep, kSegment) of a way are free, between the arm and its neighbours
+    // (contact's or the grown model's) or of the arm alone (own).
+    const auto way_free = [&](bool grown, bool ahead_of, size_t i, int parts) {
+      signed char& v = memo[(grown * 2 + ahead_of) * factors + i];
+      if (v == 0) v = verdicts(grown ? *checkers.grown : *checkers.contact, ahead_of ? ahead : Q, i);
+      return (v & parts) == parts;
+    };
+    const auto own_way_free = [&](size_t i, int parts) {
       signed char& v = memo[4 * factors + i];
-      if (v < 0) {
+      if (v == 0) {
         if (!alone) {
           alone = &pair_checker(seq, -1, self);
           own = Q.row(self);
         }
-        v = passes_at(*alone, own, options_.scales[i]);
+        v = verdicts(*alone, own, i);
+      }
+      return (v & parts) == parts;
+    };
+    // The rule between arms over the env step's substeps at factor i (with substeps and a
+    // clearance), for test `test`: the arm keeps from each neighbour (at its joints now) the
+    // clearance plus motion_margin times the farthest any point of the arm has moved since the
+    // step began (step_motion), and in test 2, from a neighbour it is within the clearance of
+    // now, no less than it is now (less 0.1 mm): an arm within the clearance of one neighbour
+    // moves no nearer it, nor within the clearance of another. (With the margin at 1, two arms
+    // outside each other's clearance that both move keep it: each leaves room for the other.)
+    std::vector<double> now;  // per neighbour, computed at first use
+    std::vector<signed char> apart(2 * factors, 0);
+    TeamConfiguration pair(2, kDof);
+    const double margin = options_.motion_margin;
+    const auto keeps_apart = [&](size_t i, int test) {
+      signed char& v = apart[(test == 2) * factors + i];
+      if (v != 0) return v == 1;
+      if (test == 2 && now.empty()) {
+        now.resize(self);
+        for (int j = 0; j < self; ++j) {
+          pair.row(0) = Q.row(self);
+          pair.row(1) = Q.row(j);
+          now[j] = pair_checker(seq, j, self).arm_distance_within(pair, options_.clearance);
+        }
+      }
+      way_samples(q, act, options_.scales[i]);
+      if (margin > 0) step_motion(q, substeps);
+      v = 1;
+      for (int j = 0; j < self && v == 1; ++j) {
+        CollisionChecker& checker = pair_checker(seq, j, self);
+        pair.row(1) = Q.row(j);
+        for (int t = 0; t < substeps; ++t) {
+          double floor = options_.clearance + (margin > 0 ? margin * motion_[t] : 0.0);
+          if (test == 2 && now[j] < options_.clearance) floor = now[j] - 1e-4;
+          for (int k = 0; k < kDof; ++k) pair(0, k) = way_[static_cast<size_t>(t) * kDof + k];
+          if (checker.arm_distance_within(pair, floor) < floor) {
+            v = 2;
+            break;
+          }
+        }
       }
       return v == 1;
     };
-    // The clearance test: contact's way and the grown model's both free (where the grown model
-    // implies contact between arms: the grown way and the arm's own, the same verdict with one
-    // query between arms; the grown one first, as the one that blocks where arms are close).
-    const auto way_passes = [&](bool clearance, bool ahead_of, size_t i) {
-      if (clearance && grown_implies_contact) return way_free(true, ahead_of, i) && own_way_free(i);
-      return way_free(false, ahead_of, i) && (!clearance || way_free(true, ahead_of, i));
+    // The tests, strictest first: 0, the clearance on the whole way; 1, the clearance on the
+    // step's substeps and contact on the segment beyond (with no substeps, contact alone); 2,
+    // contact on the whole way. With substeps each also keeps_apart (0 and 1 only with a motion
+    // margin: without one the grown model's verdicts are that rule). The clearance test is
+    // contact's and the grown model's verdicts both free (where the grown model implies contact
+    // between arms: the grown way and the arm's own, the same verdict with one query between
+    // arms; the grown one first, as the one that blocks where arms are close).
+    const bool between_arms = substeps > 0 && checkers.grown;  // keeps_apart applies
+    const auto way_passes = [&](int test, bool ahead_of, size_t i) {
+      const int kept = test == 0 ? kWay : test == 1 ? kStep : 0;  // the parts that keep the clearance
+      bool pass;
+      if (kept && grown_implies_contact) {
+        pass = way_free(true, ahead_of, i, kept) && own_way_free(i, kept) &&
+               (kept == kWay || way_free(false, ahead_of, i, kWay & ~kept));
+      } else {
+        pass = way_free(false, ahead_of, i, kWay) && (!kept || way_free(true, ahead_of, i, kept));
+      }
+      if (!pass || !between_arms || (kept && margin == 0)) return pass;
+      return keeps_apart(i, test);
     };
-    // The first factor that passes: the clearance test, then contact alone; with ahead_too,
-    // against the neighbours both where they are and where they are headed.
+    // The first factor that passes, test by test; with ahead_too, against the neighbours both
+    // where they are and where they are headed.
     const auto first_passing = [&](bool ahead_too) {
-      for (bool clearance : {true, false}) {
-        if (clearance && !checkers.grown) continue;
+      for (int test = 0; test < 3; ++test) {
+        if (test < 2 && !checkers.grown) continue;
+        if (test == 1 && substeps == 0) continue;  // the same as test 2
         for (size_t i = 0; i < factors; ++i) {
-          if (way_passes(clearance, false, i) && (!ahead_too || way_passes(clearance, true, i))) {
-            return options_.scales[i];
-          }
+          if (way_passes(test, false, i) && (!ahead_too || way_passes(test, true, i))) return options_.scales[i];
         }
       }
       return 0.0;
@@ -389,7 +519,8 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     double chosen = passing();
     // A slid action that fails too is scaled by 0 below, as the original would have been.
     if (chosen == 0.0 && options_.slide > 0 && !yielded && sliding_action(seq, len, Q, options_.scales.back(), act)) {
-      std::fill(memo.begin(), memo.end(), -1);  // a new action
+      std::fill(memo.begin(), memo.end(), 0);  // a new action
+      std::fill(apart.begin(), apart.end(), 0);
       chosen = passing();
       if (chosen > 0) ++slides_;
     }

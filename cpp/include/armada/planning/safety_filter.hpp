@@ -16,6 +16,7 @@
 namespace armada {
 
 class CollisionChecker;
+struct EnvModel;
 
 /// Options of the safety filter. Each option's name and meaning are listed once, in
 /// visit_fields() below: the bindings, records, command-line flags and docs are generated from it.
@@ -32,6 +33,11 @@ struct SafetyFilterOptions {
   double yield_stopped = 1e-3;
   double yield_progress = 0.0;
   double slide = 0.0;
+  int substeps = 0;
+  double kp = 0.02;
+  double substep_dt = 1.0 / 240.0;
+  double action_limit = 1.0;
+  double motion_margin = 0.0;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
@@ -52,8 +58,9 @@ void SafetyFilterOptions::visit_fields(Visitor&& v) {
     ">= 0; self and ground contacts keep the backend's geometry. 0: contact only.");
   v("scales", &O::scales,
     "Factors tried in order, each in (0, 1] and decreasing: the action is multiplied by the first one that "
-    "passes, by 0 when none does. Where no factor keeps the clearance (the arm is already within it), the "
-    "first factor free of contact is taken.");
+    "passes, by 0 when none does. The tests, in order: 0, the clearance on the whole way; 1 (with substeps), the "
+    "clearance over the env step's substeps and no contact beyond; 2, no contact (where no factor keeps the "
+    "clearance: the arm is within it already).");
   v("backend", &O::backend, "Collision backend of the checks (native, fcl or bullet).");
   v("reach", &O::reach,
     "Fraction of the scaled action whose configuration is checked, in (0, 1]: 1 checks the commanded joint "
@@ -87,6 +94,23 @@ void SafetyFilterOptions::visit_fields(Visitor&& v) {
     "toward the obstacle removed and a push away of this times its largest joint step, both along the gradient "
     "of the separation from it. The obstacle is the arm itself and the ground where the action's way meets "
     "them, else its nearest neighbour within yield_distance. (A yielding step is not slid.)");
+  v("substeps", &O::substeps,
+    "Substeps of the env's joint control at which the way is checked too (>= 0; 0: off): with n > 0, the n "
+    "configurations the arm passes through in one step toward its commanded target (q <- q + kp (target - q) per "
+    "substep, each joint's move within its velocity limit times substep_dt, then within its range: the env's "
+    "joint_substep, after the step is clipped to action_limit), which are where the env judges collisions. The "
+    "env's defaults: 12, 0.02, 1/240 s, 1 rad. Test 2 of scales then also keeps each neighbour the clearance "
+    "over them, or one the arm is within the clearance of now, no nearer than it is now.");
+  v("kp", &O::kp, "Gain of that joint control, in (0, 1] (the env's kp).");
+  v("substep_dt", &O::substep_dt, "Duration (s, > 0) of one substep of that control (the env's substep_dt).");
+  v("action_limit", &O::action_limit,
+    "Largest joint step (rad, > 0) of a commanded action in that control: each joint's is clipped to it (the "
+    "env's action_limit).");
+  v("motion_margin", &O::motion_margin,
+    "With substeps (>= 0; 0: off): at each substep the arm must keep from every neighbour (at its joints now) "
+    "the clearance plus this times the farthest any point of the arm has moved since the step began (in the "
+    "last test, from a neighbour it is within the clearance of now: no nearer than it is now). At 1, two arms "
+    "outside each other's clearance that both move keep it between them: each leaves room for the other.");
 }
 
 /// The filter, with the checkers of the teams it has seen: an arm's team (its neighbours' base
@@ -133,14 +157,19 @@ class SafetyFilter {
   bool sliding_action(const float* sequence, int length, const TeamConfiguration& Q, double scale, double* action);
   CollisionChecker* nearest_neighbour(const float* sequence, int length, const TeamConfiguration& Q, bool stuck_only,
                                       TeamConfiguration& pair, double& distance);
-  const bool* way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q,
-                       const double* action, double length, int steps);
+  int way_samples(const JointVector& q, const double* action, double scale);
+  void step_motion(const JointVector& q, int substeps);
+  int way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q, const double* action,
+               double scale);
   const ArmModel* model_;
   SafetyFilterOptions options_;
   std::unique_ptr<Cache> cache_;
   long long yields_ = 0;
   long long slides_ = 0;
   std::shared_ptr<const ArmModel> grown_model_;  // the clearance checkers' model, grown once
+  std::unique_ptr<EnvModel> control_;  // the env's joint control of the substep checks (substeps > 0)
+  std::unique_ptr<ArmData> start_frames_, moved_frames_;  // step_motion's kinematics
+  std::vector<double> motion_;  // step_motion's result, per substep
   std::vector<double> way_;  // the samples of the last way checked (way_hits), 6 per sample
   std::unique_ptr<bool[]> way_hits_;  // their verdicts
   size_t way_hits_capacity_ = 0;
