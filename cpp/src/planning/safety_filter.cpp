@@ -232,11 +232,15 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
 // The samples of the way from q along `action` scaled by `scale`, in way_; returns how many.
 // They are the configurations the arm passes through in the env's step toward q + scale action
 // (with substeps, the first of them), then the straight way to q + scale reach action at the
-// resolution (its end and, with more than one, its interior; never q itself).
+// resolution (its end and, with more than one, its interior; never q itself). The filter asks
+// for one way several times over (contact, the grown model, the arm alone, neighbours now and
+// ahead, keeps_apart): the samples of the last way asked for are kept and not computed again.
 int SafetyFilter::way_samples(const JointVector& q, const double* action, double scale) {
+  const Eigen::Map<const JointVector> a(action);
+  if (scale == way_scale_ && q == way_q_ && a == way_action_) return way_total_;
   const double length = scale * options_.reach;
   const int steps = way_steps(length, action, options_.resolution);
-  const int substeps = control_ ? options_.substeps : 0;
+  const int substeps = options_.substeps;  // control_ exists where substeps > 0
   const int total = substeps + steps;
   way_.resize(static_cast<size_t>(total) * kDof);
   if (substeps > 0) {
@@ -252,6 +256,10 @@ int SafetyFilter::way_samples(const JointVector& q, const double* action, double
     const double f = length * i / steps;
     for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(substeps + i - 1) * kDof + k] = q[k] + f * action[k];
   }
+  way_q_ = q;
+  way_action_ = a;
+  way_scale_ = scale;
+  way_total_ = total;
   return total;
 }
 

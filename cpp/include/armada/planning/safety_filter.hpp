@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -170,7 +171,10 @@ class SafetyFilter {
   std::unique_ptr<EnvModel> control_;  // the env's joint control of the substep checks (substeps > 0)
   std::unique_ptr<ArmData> start_frames_, moved_frames_;  // step_motion's kinematics
   std::vector<double> motion_;  // step_motion's result, per substep
-  std::vector<double> way_;  // the samples of the last way checked (way_hits), 6 per sample
+  std::vector<double> way_;  // the samples of the last way checked (way_samples), 6 per sample
+  JointVector way_q_ = JointVector::Zero(), way_action_ = JointVector::Zero();  // that way's start and action
+  double way_scale_ = std::numeric_limits<double>::quiet_NaN();  // its factor (NaN: none yet)
+  int way_total_ = 0;  // its sample count
   std::unique_ptr<bool[]> way_hits_;  // their verdicts
   size_t way_hits_capacity_ = 0;
 };
