@@ -201,13 +201,13 @@ TEST(SafetyFilterOptions, ListsEveryOptionOnceWithItsMeaning) {
     }
     EXPECT_NE(changed, options) << name;
   });
-  EXPECT_EQ(names.size(), 17u);
+  EXPECT_EQ(names.size(), 18u);
   EXPECT_EQ(names.front(), "clearance");
   EXPECT_EQ(SafetyFilterOptions{}, SafetyFilterOptions{});
   // Every field is listed: a struct holding only the listed fields is as large as the options
   // (the one int, substeps, padded to the double after it).
   EXPECT_EQ(sizeof(SafetyFilterOptions),
-            14 * sizeof(double) + alignof(double) + sizeof(std::vector<double>) + sizeof(std::string));
+            15 * sizeof(double) + alignof(double) + sizeof(std::vector<double>) + sizeof(std::string));
 }
 
 TEST(SafetyFilter, KeepsASafeActionAndStopsOneIntoANeighbour) {
@@ -321,6 +321,70 @@ TEST(SafetyFilter, WithTheEnvSubstepsAFilteredStepTouchesNoStillNeighbour) {
   EXPECT_GT(touched[0] + nearer[0], 0) << "the end of the commanded step alone found every step free";
 }
 
+// With substep_spacing, the substeps checked are those that far apart and the last one: the
+// step's end still touches no still neighbour and keeps the clearance (or, from a neighbour
+// within it now, no less than now), most actions get the factor that checking every substep
+// gives them, and a spacing wider than any step checks its end alone, which is not enough.
+TEST(SafetyFilter, SpacedSubstepsStillCheckTheStepsEnd) {
+  const EnvModel control;
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  int end_touched = 0, end_nearer = 0, same = 0, actions = 0, differ_wide = 0;
+  SafetyFilterOptions every, spaced, wide;
+  every.clearance = spaced.clearance = wide.clearance = 0.03;
+  every.substeps = spaced.substeps = wide.substeps = 12;
+  spaced.substep_spacing = 0.05;
+  wide.substep_spacing = 10.0;
+  SafetyFilter all_filter(ArmModel::ur5(), every), spaced_filter(ArmModel::ur5(), spaced),
+      wide_filter(ArmModel::ur5(), wide);
+  for (int t = 0; t < 40; ++t) {
+    const int n = 2 + t % 3;
+    MultiArmEnv env;
+    env.reset(sample_task(ArmModel::ur5(), n, false, 900 + t));
+    std::vector<float> o;
+    std::vector<std::int32_t> len;
+    env.observe(o, len);
+    const EnvData& d = env.data();
+    for (int trial = 0; trial < 8; ++trial) {
+      TeamConfiguration a(n, kDof);
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < kDof; ++k) a(i, k) = u(rng) * (trial % 2 ? 1.0 : 0.3);
+      TeamConfiguration b = a, c = a;
+      std::vector<double> fa(n), fb(n), fc(n);
+      all_filter.filter(o.data(), len.data(), n, n, a.data(), fa.data());
+      spaced_filter.filter(o.data(), len.data(), n, n, b.data(), fb.data());
+      wide_filter.filter(o.data(), len.data(), n, n, c.data(), fc.data());
+      for (int i = 0; i < n; ++i) {
+        ++actions;
+        same += fa[i] == fb[i];
+        differ_wide += fa[i] != fc[i];
+        // Arm i's spaced step alone, as the env takes it, to its end.
+        TeamConfiguration Q = d.q, target = d.q;
+        for (int k = 0; k < kDof; ++k) target(i, k) += std::clamp(b(i, k), -1.0, 1.0);
+        TeamConfiguration start = Q;
+        for (int s = 0; s < control.config.substeps; ++s) joint_substep(control, Q, target);
+        std::vector<char> flags;
+        make_collision_checker(Team(ArmModel::ur5(), d.task.base_poses))->colliding_arms(Q, flags);
+        end_touched += flags[i] != 0;
+        for (int k = 0; k < len[i]; ++k) {
+          const int j = d.neighbours[i * d.capacity + k];
+          if (j == i) continue;
+          const auto pair_checker = make_collision_checker(Team(ArmModel::ur5(), {d.task.base_poses[i], d.task.base_poses[j]}));
+          TeamConfiguration before(2, kDof), after(2, kDof);
+          before << start.row(i), start.row(j);
+          after << Q.row(i), Q.row(j);
+          const double now = pair_checker->arm_distance(before);
+          end_nearer += pair_checker->arm_distance(after) < std::min(spaced.clearance, now) - 1e-4 - 1e-9;
+        }
+      }
+    }
+  }
+  EXPECT_EQ(end_touched, 0);
+  EXPECT_EQ(end_nearer, 0);
+  EXPECT_GT(10 * same, 9 * actions) << same << " of " << actions;
+  EXPECT_GT(differ_wide, 0) << "checking the step's end alone gave every action the factor of every substep";
+}
+
 // With a motion margin of 1, two arms outside each other's clearance that both take their
 // filtered actions at once (the env's step, both moving) keep the clearance at every substep:
 // each kept the clearance plus its own motion from where the other was. Without the margin,
@@ -393,6 +457,7 @@ TEST(SafetyFilter, EmptySlotsAndBadInputs) {
   expect_refused(&SafetyFilterOptions::substep_dt, {0.0, -1.0, std::nan("")});
   expect_refused(&SafetyFilterOptions::action_limit, {0.0, -1.0, std::nan("")});
   expect_refused(&SafetyFilterOptions::motion_margin, {-0.5, std::nan("")});
+  expect_refused(&SafetyFilterOptions::substep_spacing, {-0.05, std::nan(""), std::numeric_limits<double>::infinity()});
   SafetyFilterOptions negative_substeps;
   negative_substeps.substeps = -1;
   EXPECT_THROW(SafetyFilter(ArmModel::ur5(), negative_substeps), std::invalid_argument);

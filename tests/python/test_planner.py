@@ -17,7 +17,7 @@ Options = _core.SafetyFilterOptions
 def test_the_filter_options_are_listed_once_in_cpp_and_convert_both_ways():
     fields = Options.fields()
     names = [n for n, _ in fields]
-    assert names[0] == "clearance" and len(names) == len(set(names)) == 17
+    assert names[0] == "clearance" and len(names) == len(set(names)) == 18
     assert all(len(description) > 20 for _, description in fields)
     defaults = Options.defaults()
     assert list(defaults) == names and defaults["clearance"] == 0.01 and defaults["scales"] == [1.0, 0.5, 0.25]

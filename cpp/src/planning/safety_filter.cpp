@@ -53,6 +53,10 @@ void SafetyFilterOptions::validate() const {
   if (!(std::isfinite(motion_margin) && motion_margin >= 0)) {
     throw std::invalid_argument("expected a safety filter motion_margin >= 0, got " + std::to_string(motion_margin));
   }
+  if (!(std::isfinite(substep_spacing) && substep_spacing >= 0)) {
+    throw std::invalid_argument("expected a safety filter substep_spacing >= 0 rad, got " +
+                                std::to_string(substep_spacing));
+  }
   if (!(std::isfinite(action_limit) && action_limit > 0)) {
     throw std::invalid_argument("expected a safety filter action_limit > 0 rad, got " + std::to_string(action_limit));
   }
@@ -231,7 +235,8 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
 
 // The samples of the way from q along `action` scaled by `scale`, in way_; returns how many.
 // They are the configurations the arm passes through in the env's step toward q + scale action
-// (with substeps, the first of them), then the straight way to q + scale reach action at the
+// (with substeps, the first of them: those substep_spacing apart and the last, way_substeps_ of
+// them), then the straight way to q + scale reach action at the
 // resolution (its end and, with more than one, its interior; never q itself). The filter asks
 // for one way several times over (contact, the grown model, the arm alone, neighbours now and
 // ahead, keeps_apart): the samples of the last way asked for are kept and not computed again.
@@ -241,26 +246,32 @@ int SafetyFilter::way_samples(const JointVector& q, const double* action, double
   const double length = scale * options_.reach;
   const int steps = way_steps(length, action, options_.resolution);
   const int substeps = options_.substeps;  // control_ exists where substeps > 0
-  const int total = substeps + steps;
-  way_.resize(static_cast<size_t>(total) * kDof);
+  way_.resize(static_cast<size_t>(substeps + steps) * kDof);
+  int kept = 0;
   if (substeps > 0) {
     TeamConfiguration now = q.transpose(), target(1, kDof);
-    const double limit = options_.action_limit;
+    const double limit = options_.action_limit, spacing = options_.substep_spacing;
     for (int k = 0; k < kDof; ++k) target(0, k) = q[k] + std::clamp(scale * action[k], -limit, limit);
+    JointVector last = q;  // the last configuration kept (the arm's joints now at first)
     for (int i = 0; i < substeps; ++i) {
       joint_substep(*control_, now, target);
-      for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(i) * kDof + k] = now(0, k);
+      const JointVector qi = now.row(0).transpose();
+      if (i + 1 < substeps && spacing > 0 && (qi - last).cwiseAbs().maxCoeff() < spacing) continue;
+      for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(kept) * kDof + k] = qi[k];
+      last = qi;
+      ++kept;
     }
   }
   for (int i = 1; i <= steps; ++i) {
     const double f = length * i / steps;
-    for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(substeps + i - 1) * kDof + k] = q[k] + f * action[k];
+    for (int k = 0; k < kDof; ++k) way_[static_cast<size_t>(kept + i - 1) * kDof + k] = q[k] + f * action[k];
   }
   way_q_ = q;
   way_action_ = a;
   way_scale_ = scale;
-  way_total_ = total;
-  return total;
+  way_substeps_ = kept;
+  way_total_ = kept + steps;
+  return way_total_;
 }
 
 // The farthest any point of the arm's capsules (which hold its polytopes) moves from q to each
@@ -396,7 +407,9 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     // The observing arm is the last element; its neighbours stay where they are now, or (with a
     // lead) also go on as their last step went.
     const int self = len - 1;
-    const bool predicts = options_.lead > 0 && len > 1;
+    // Where no neighbour moved in its last step, ahead is now and its verdicts are now's: the
+    // neighbours now alone give the same factor with half the checks.
+    bool predicts = options_.lead > 0 && len > 1;
     TeamConfiguration ahead;
     if (predicts) {
       ahead = Q;
@@ -405,6 +418,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
           ahead(j, k) += options_.lead * (Q(j, k) - static_cast<double>(element(seq, j)[obs::kJointsPrev + k]));
         }
       }
+      predicts = ahead != Q;
     }
     double* act = actions + static_cast<size_t>(a) * kDof;
     const bool yielded = options_.yield_step > 0 && len > 1 && yielding_action(seq, len, Q, act);
@@ -427,8 +441,9 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
       const auto none = [](const bool* from, const bool* to) {
         return std::none_of(from, to, [](bool hit) { return hit; });
       };
-      return static_cast<signed char>(1 + (none(hits, hits + substeps) ? kStep : 0) +
-                                      (none(hits + substeps, hits + samples) ? kSegment : 0));
+      const int step = way_substeps_;  // the substeps kept come first
+      return static_cast<signed char>(1 + (none(hits, hits + step) ? kStep : 0) +
+                                      (none(hits + step, hits + samples) ? kSegment : 0));
     };
     // Whether the `parts` (kStep, kSegment) of a way are free, between the arm and its neighbours
     // (contact's or the grown model's) or of the arm alone (own).
@@ -471,12 +486,13 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
         }
       }
       way_samples(q, act, options_.scales[i]);
-      if (margin > 0) step_motion(q, substeps);
+      const int kept = way_substeps_;
+      if (margin > 0) step_motion(q, kept);
       v = 1;
       for (int j = 0; j < self && v == 1; ++j) {
         CollisionChecker& checker = pair_checker(seq, j, self);
         pair.row(1) = Q.row(j);
-        for (int t = 0; t < substeps; ++t) {
+        for (int t = 0; t < kept; ++t) {
           double floor = options_.clearance + (margin > 0 ? margin * motion_[t] : 0.0);
           if (test == 2 && now[j] < options_.clearance) floor = now[j] - 1e-4;
           for (int k = 0; k < kDof; ++k) pair(0, k) = way_[static_cast<size_t>(t) * kDof + k];

@@ -39,6 +39,7 @@ struct SafetyFilterOptions {
   double substep_dt = 1.0 / 240.0;
   double action_limit = 1.0;
   double motion_margin = 0.0;
+  double substep_spacing = 0.0;
 
   /// Throws std::invalid_argument naming the first option out of range.
   void validate() const;
@@ -112,6 +113,11 @@ void SafetyFilterOptions::visit_fields(Visitor&& v) {
     "the clearance plus this times the farthest any point of the arm has moved since the step began (in the "
     "last test, from a neighbour it is within the clearance of now: no nearer than it is now). At 1, two arms "
     "outside each other's clearance that both move keep it between them: each leaves room for the other.");
+  v("substep_spacing", &O::substep_spacing,
+    "With substeps (rad, >= 0; 0: every substep): of the substep configurations, only those at least this far "
+    "(in the largest joint) from the last one kept are checked, starting from the arm's joints now, and always "
+    "the last one, where the env's step ends. The substeps of a step are much closer together than the way's "
+    "resolution (each moves kp of what is left), so at the resolution most are left out.");
 }
 
 /// The filter, with the checkers of the teams it has seen: an arm's team (its neighbours' base
@@ -175,6 +181,7 @@ class SafetyFilter {
   JointVector way_q_ = JointVector::Zero(), way_action_ = JointVector::Zero();  // that way's start and action
   double way_scale_ = std::numeric_limits<double>::quiet_NaN();  // its factor (NaN: none yet)
   int way_total_ = 0;  // its sample count
+  int way_substeps_ = 0;  // how many of them are substeps (the first ones)
   std::unique_ptr<bool[]> way_hits_;  // their verdicts
   size_t way_hits_capacity_ = 0;
 };
