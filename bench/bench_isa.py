@@ -43,6 +43,7 @@ def worker(smoke: bool) -> dict:
     import numpy as np
 
     import armada
+    from bench_inference import closed_loop
 
     def best(fn, rounds, number):
         t = np.inf
@@ -64,21 +65,8 @@ def worker(smoke: bool) -> dict:
         obs, *_ = env.step(np.random.default_rng(0).uniform(-0.3, 0.3, env.action_space.shape))
         out[f"network_us_{arms}"] = 1e6 * best(lambda: policy.act(obs), rounds, number) / float((obs["length"] > 0).sum())
         # The planner on the observations of its own closed loop, replayed (bench_inference's rows).
-        tasks = armada.generate_tasks(envs, arms=(arms, arms), seed=31_000 + arms)
-        env = armada.VecEnv(num_envs=envs, tasks=tasks, arms=arms, threads=1, task_order="sequential")
-        obs, _ = env.reset(seed=1)
-        armada.escape.forget(planner)
-        record = []
-        for _ in range(steps):
-            record.append({k: v.copy() for k, v in obs.items()})
-            obs, *_ = env.step(planner.act(obs))
-        active = sum(float((o["length"] > 0).sum()) for o in record)
-
-        def replay():
-            armada.escape.forget(planner)
-            for o in record:
-                planner.act(o)
-        out[f"planner_us_{arms}"] = 1e6 * best(replay, max(1, rounds // 2), 1) / active
+        row = closed_loop(planner, policy, [arms], envs, steps, max(1, rounds // 2))[0]
+        out[f"planner_us_{arms}"] = row["planner_us_per_arm_step"]
         env = armada.VecEnv(num_envs=envs, arms=arms, threads=1)
         env.reset(seed=2)
         small = np.random.default_rng(1).uniform(-0.05, 0.05, env.action_space.shape)
