@@ -79,11 +79,11 @@ def package_for(build: Path, into: Path) -> Path:
     import armada
     pkg = into / "armada"
     shutil.copytree(ROOT / "python" / "armada", pkg, ignore=shutil.ignore_patterns("__pycache__", "*.so"))
-    installed = Path(armada.__file__).parent
-    for name in ("configs",):  # data the install puts beside the sources
-        for where in (installed, Path(armada._core.__file__).parent):
-            if (where / name).is_dir() and not (pkg / name).exists():
-                shutil.copytree(where / name, pkg / name)
+    # The data the install puts beside the extension modules (the editable install's sources lack it).
+    places = (Path(armada.__file__).parent, Path(armada._core.__file__).parent)
+    configs = next((w / "configs" for w in places if (w / "configs").is_dir()), None)
+    if configs is not None:
+        shutil.copytree(configs, pkg / "configs")
     modules = sorted(build.glob("_core*.so")) + sorted(build.glob("_learn*.so"))
     if not any(m.name.startswith("_core") for m in modules):
         raise SystemExit(f"{build} holds no _core extension module: build it first (see --help)")

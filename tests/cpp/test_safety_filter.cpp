@@ -71,6 +71,28 @@ void expect_refused(double SafetyFilterOptions::*field, std::initializer_list<do
   }
 }
 
+// Calls visit(env data, observations, lengths, actions) for 8 random team actions on each of 40
+// sampled tasks of 2-4 arms (seeds first_seed, first_seed + 1, ...), the env just reset: each
+// joint step uniform in (-small, small), in (-large, large) on every other draw.
+template <typename Visit>
+void for_each_draw(std::mt19937_64& rng, int first_seed, double small, double large, Visit&& visit) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int t = 0; t < 40; ++t) {
+    const int n = 2 + t % 3;
+    MultiArmEnv env;
+    env.reset(sample_task(ArmModel::ur5(), n, false, first_seed + t));
+    std::vector<float> o;
+    std::vector<std::int32_t> len;
+    env.observe(o, len);
+    for (int trial = 0; trial < 8; ++trial) {
+      TeamConfiguration a(n, kDof);
+      for (int i = 0; i < n; ++i)
+        for (int k = 0; k < kDof; ++k) a(i, k) = u(rng) * (trial % 2 ? large : small);
+      visit(env.data(), o, len, a);
+    }
+  }
+}
+
 }  // namespace
 
 // Over random 2-4 arm tasks, stepped a few times so that the arms are moving, and random
@@ -253,7 +275,6 @@ TEST(SafetyFilter, KeepsASafeActionAndStopsOneIntoANeighbour) {
 TEST(SafetyFilter, WithTheEnvSubstepsAFilteredStepTouchesNoStillNeighbour) {
   const EnvModel control;  // the env's joint control, whose defaults the options' match
   std::mt19937_64 rng(11);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
   int touched[2] = {0, 0}, nearer[2] = {0, 0}, moved[2] = {0, 0}, within = 0, total = 0;
   for (int substeps : {12, 0}) {
     SafetyFilterOptions options;
@@ -261,58 +282,49 @@ TEST(SafetyFilter, WithTheEnvSubstepsAFilteredStepTouchesNoStillNeighbour) {
     options.substeps = substeps;
     SafetyFilter filter(ArmModel::ur5(), options);
     const bool checked = substeps > 0;
-    for (int t = 0; t < 40; ++t) {
-      const int n = 2 + t % 3;
-      MultiArmEnv env;
-      env.reset(sample_task(ArmModel::ur5(), n, false, 500 + t));
-      std::vector<float> o;
-      std::vector<std::int32_t> len;
-      env.observe(o, len);
-      const EnvData& d = env.data();
-      for (int trial = 0; trial < 8; ++trial) {
-        TeamConfiguration a(n, kDof);
-        for (int i = 0; i < n; ++i)
-          for (int k = 0; k < kDof; ++k) a(i, k) = u(rng) * (trial % 2 ? 1.5 : 0.5);  // some past the limit
-        filter.filter(o.data(), len.data(), n, n, a.data());
-        for (int i = 0; i < n; ++i) {
-          // Arm i's step alone, as the env takes it.
-          TeamConfiguration Q = d.q, target = d.q;
-          for (int k = 0; k < kDof; ++k) target(i, k) += std::clamp(a(i, k), -1.0, 1.0);
-          moved[checked] += (target.row(i) - Q.row(i)).cwiseAbs().maxCoeff() > 0;
-          total += checked;
-          std::vector<double> now(len[i], 0.0), least(len[i], std::numeric_limits<double>::infinity());
-          std::vector<std::unique_ptr<CollisionChecker>> pairs(len[i]);
+    // Steps up to 1.5 rad: some past the action limit.
+    for_each_draw(rng, 500, 0.5, 1.5, [&](const EnvData& d, std::vector<float>& o, std::vector<std::int32_t>& len,
+                                          TeamConfiguration& a) {
+      const int n = static_cast<int>(a.rows());
+      filter.filter(o.data(), len.data(), n, n, a.data());
+      for (int i = 0; i < n; ++i) {
+        // Arm i's step alone, as the env takes it.
+        TeamConfiguration Q = d.q, target = d.q;
+        for (int k = 0; k < kDof; ++k) target(i, k) += std::clamp(a(i, k), -1.0, 1.0);
+        moved[checked] += (target.row(i) - Q.row(i)).cwiseAbs().maxCoeff() > 0;
+        total += checked;
+        std::vector<double> now(len[i], 0.0), least(len[i], std::numeric_limits<double>::infinity());
+        std::vector<std::unique_ptr<CollisionChecker>> pairs(len[i]);
+        for (int k = 0; k < len[i]; ++k) {
+          const int j = d.neighbours[i * d.capacity + k];
+          if (j == i) continue;
+          pairs[k] = make_collision_checker(Team(ArmModel::ur5(), {d.task.base_poses[i], d.task.base_poses[j]}));
+          TeamConfiguration pair(2, kDof);
+          pair << Q.row(i), Q.row(j);
+          now[k] = pairs[k]->arm_distance(pair);
+          within += checked && now[k] < options.clearance;
+        }
+        const auto checker = make_collision_checker(Team(ArmModel::ur5(), d.task.base_poses));
+        bool touches = false;
+        for (int s = 0; s < control.config.substeps; ++s) {
+          joint_substep(control, Q, target);
+          std::vector<char> flags;
+          checker->colliding_arms(Q, flags);
+          touches = touches || flags[i] != 0;
           for (int k = 0; k < len[i]; ++k) {
+            if (!pairs[k]) continue;
             const int j = d.neighbours[i * d.capacity + k];
-            if (j == i) continue;
-            pairs[k] = make_collision_checker(Team(ArmModel::ur5(), {d.task.base_poses[i], d.task.base_poses[j]}));
             TeamConfiguration pair(2, kDof);
             pair << Q.row(i), Q.row(j);
-            now[k] = pairs[k]->arm_distance(pair);
-            within += checked && now[k] < options.clearance;
-          }
-          const auto checker = make_collision_checker(Team(ArmModel::ur5(), d.task.base_poses));
-          bool touches = false;
-          for (int s = 0; s < control.config.substeps; ++s) {
-            joint_substep(control, Q, target);
-            std::vector<char> flags;
-            checker->colliding_arms(Q, flags);
-            touches = touches || flags[i] != 0;
-            for (int k = 0; k < len[i]; ++k) {
-              if (!pairs[k]) continue;
-              const int j = d.neighbours[i * d.capacity + k];
-              TeamConfiguration pair(2, kDof);
-              pair << Q.row(i), Q.row(j);
-              least[k] = std::min(least[k], pairs[k]->arm_distance(pair));
-            }
-          }
-          touched[checked] += touches;
-          for (int k = 0; k < len[i]; ++k) {
-            if (pairs[k] && least[k] < std::min(options.clearance, now[k]) - 1e-4 - 1e-9) ++nearer[checked];
+            least[k] = std::min(least[k], pairs[k]->arm_distance(pair));
           }
         }
+        touched[checked] += touches;
+        for (int k = 0; k < len[i]; ++k) {
+          if (pairs[k] && least[k] < std::min(options.clearance, now[k]) - 1e-4 - 1e-9) ++nearer[checked];
+        }
       }
-    }
+    });
   }
   EXPECT_EQ(touched[1], 0);
   EXPECT_EQ(nearer[1], 0);
@@ -328,7 +340,6 @@ TEST(SafetyFilter, WithTheEnvSubstepsAFilteredStepTouchesNoStillNeighbour) {
 TEST(SafetyFilter, SpacedSubstepsStillCheckTheStepsEnd) {
   const EnvModel control;
   std::mt19937_64 rng(17);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
   int end_touched = 0, end_nearer = 0, same = 0, actions = 0, differ_wide = 0;
   SafetyFilterOptions every, spaced, wide;
   every.clearance = spaced.clearance = wide.clearance = 0.03;
@@ -337,48 +348,39 @@ TEST(SafetyFilter, SpacedSubstepsStillCheckTheStepsEnd) {
   wide.substep_spacing = 10.0;
   SafetyFilter all_filter(ArmModel::ur5(), every), spaced_filter(ArmModel::ur5(), spaced),
       wide_filter(ArmModel::ur5(), wide);
-  for (int t = 0; t < 40; ++t) {
-    const int n = 2 + t % 3;
-    MultiArmEnv env;
-    env.reset(sample_task(ArmModel::ur5(), n, false, 900 + t));
-    std::vector<float> o;
-    std::vector<std::int32_t> len;
-    env.observe(o, len);
-    const EnvData& d = env.data();
-    for (int trial = 0; trial < 8; ++trial) {
-      TeamConfiguration a(n, kDof);
-      for (int i = 0; i < n; ++i)
-        for (int k = 0; k < kDof; ++k) a(i, k) = u(rng) * (trial % 2 ? 1.0 : 0.3);
-      TeamConfiguration b = a, c = a;
-      std::vector<double> fa(n), fb(n), fc(n);
-      all_filter.filter(o.data(), len.data(), n, n, a.data(), fa.data());
-      spaced_filter.filter(o.data(), len.data(), n, n, b.data(), fb.data());
-      wide_filter.filter(o.data(), len.data(), n, n, c.data(), fc.data());
-      for (int i = 0; i < n; ++i) {
-        ++actions;
-        same += fa[i] == fb[i];
-        differ_wide += fa[i] != fc[i];
-        // Arm i's spaced step alone, as the env takes it, to its end.
-        TeamConfiguration Q = d.q, target = d.q;
-        for (int k = 0; k < kDof; ++k) target(i, k) += std::clamp(b(i, k), -1.0, 1.0);
-        TeamConfiguration start = Q;
-        for (int s = 0; s < control.config.substeps; ++s) joint_substep(control, Q, target);
-        std::vector<char> flags;
-        make_collision_checker(Team(ArmModel::ur5(), d.task.base_poses))->colliding_arms(Q, flags);
-        end_touched += flags[i] != 0;
-        for (int k = 0; k < len[i]; ++k) {
-          const int j = d.neighbours[i * d.capacity + k];
-          if (j == i) continue;
-          const auto pair_checker = make_collision_checker(Team(ArmModel::ur5(), {d.task.base_poses[i], d.task.base_poses[j]}));
-          TeamConfiguration before(2, kDof), after(2, kDof);
-          before << start.row(i), start.row(j);
-          after << Q.row(i), Q.row(j);
-          const double now = pair_checker->arm_distance(before);
-          end_nearer += pair_checker->arm_distance(after) < std::min(spaced.clearance, now) - 1e-4 - 1e-9;
-        }
+  for_each_draw(rng, 900, 0.3, 1.0, [&](const EnvData& d, std::vector<float>& o, std::vector<std::int32_t>& len,
+                                        TeamConfiguration& a) {
+    const int n = static_cast<int>(a.rows());
+    const auto checker = make_collision_checker(Team(ArmModel::ur5(), d.task.base_poses));
+    TeamConfiguration b = a, c = a;
+    std::vector<double> fa(n), fb(n), fc(n);
+    all_filter.filter(o.data(), len.data(), n, n, a.data(), fa.data());
+    spaced_filter.filter(o.data(), len.data(), n, n, b.data(), fb.data());
+    wide_filter.filter(o.data(), len.data(), n, n, c.data(), fc.data());
+    for (int i = 0; i < n; ++i) {
+      ++actions;
+      same += fa[i] == fb[i];
+      differ_wide += fa[i] != fc[i];
+      // Arm i's spaced step alone, as the env takes it, to its end.
+      TeamConfiguration Q = d.q, target = d.q;
+      for (int k = 0; k < kDof; ++k) target(i, k) += std::clamp(b(i, k), -1.0, 1.0);
+      TeamConfiguration start = Q;
+      for (int s = 0; s < control.config.substeps; ++s) joint_substep(control, Q, target);
+      std::vector<char> flags;
+      checker->colliding_arms(Q, flags);
+      end_touched += flags[i] != 0;
+      for (int k = 0; k < len[i]; ++k) {
+        const int j = d.neighbours[i * d.capacity + k];
+        if (j == i) continue;
+        const auto pair_checker = make_collision_checker(Team(ArmModel::ur5(), {d.task.base_poses[i], d.task.base_poses[j]}));
+        TeamConfiguration before(2, kDof), after(2, kDof);
+        before << start.row(i), start.row(j);
+        after << Q.row(i), Q.row(j);
+        const double now = pair_checker->arm_distance(before);
+        end_nearer += pair_checker->arm_distance(after) < std::min(spaced.clearance, now) - 1e-4 - 1e-9;
       }
     }
-  }
+  });
   EXPECT_EQ(end_touched, 0);
   EXPECT_EQ(end_nearer, 0);
   EXPECT_GT(10 * same, 9 * actions) << same << " of " << actions;

@@ -234,12 +234,12 @@ bool SafetyFilter::yielding_action(const float* sequence, int length, const Team
 }
 
 // The samples of the way from q along `action` scaled by `scale`, in way_; returns how many.
-// They are the configurations the arm passes through in the env's step toward q + scale action
-// (with substeps, the first of them: those substep_spacing apart and the last, way_substeps_ of
-// them), then the straight way to q + scale reach action at the
-// resolution (its end and, with more than one, its interior; never q itself). The filter asks
-// for one way several times over (contact, the grown model, the arm alone, neighbours now and
-// ahead, keeps_apart): the samples of the last way asked for are kept and not computed again.
+// First (with substeps) the configurations the arm passes through in the env's step toward
+// q + scale action, those substep_spacing apart and the last (way_substeps_ of them); then the
+// straight way to q + scale reach action at the resolution (its end and, with more than one, its
+// interior; never q itself). The filter asks for one way several times over (contact, the grown
+// model, the arm alone, neighbours now and ahead, keeps_apart): the samples of the last way
+// asked for are kept and not computed again.
 int SafetyFilter::way_samples(const JointVector& q, const double* action, double scale) {
   const Eigen::Map<const JointVector> a(action);
   if (scale == way_scale_ && q == way_q_ && a == way_action_) return way_total_;
@@ -275,9 +275,9 @@ int SafetyFilter::way_samples(const JointVector& q, const double* action, double
 }
 
 // The farthest any point of the arm's capsules (which hold its polytopes) moves from q to each
-// of the first `substeps` samples in way_, in motion_: for a capsule of radius r on segment ab
-// of a frame that moves by (R, t) -> (R', t'), at most the larger of its ends' displacements
-// plus r |R' - R| (the spectral norm, sqrt(3 - trace(R' R^T))).
+// of the first `substeps` samples in way_ (the step's: way_substeps_ of them), in motion_: for a
+// capsule of radius r on segment ab of a frame that moves by (R, t) -> (R', t'), at most the
+// larger of its ends' displacements plus r |R' - R| (the spectral norm, sqrt(3 - trace(R' R^T))).
 void SafetyFilter::step_motion(const JointVector& q, int substeps) {
   const ArmModel& model = *model_;
   const int frames = model.collision_frame_count();
