@@ -121,6 +121,12 @@ void CollisionChecker::moving_arm_collisions(const TeamConfiguration& Q, const d
   }
 }
 
+void CollisionChecker::moving_arm_collisions_twice(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
+                                                   const double* samples, std::size_t count, bool* out_a, bool* out_b) {
+  moving_arm_collisions(Qa, samples, count, out_a);
+  moving_arm_collisions(Qb, samples, count, out_b);
+}
+
 void CollisionChecker::in_collision_batch_with_pose(const double* Q, std::size_t count, int frame, bool* out,
                                                    std::vector<Transform>& poses) {
   detail::check_pose_frame(team_.model(), frame);

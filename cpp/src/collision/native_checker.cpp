@@ -26,7 +26,7 @@
 #include <stdexcept>
 #include <string>
 
-#ifdef __AVX512F__
+#if defined(__AVX512F__) || defined(__AVX__)
 #include <immintrin.h>
 #endif
 
@@ -229,38 +229,103 @@ class NativeChecker final : public CollisionChecker {
 
   int batch_width() const override { return std::max(1, W / team_.size()); }
 
-  // The samples of the moving (last) arm, several per query of a checker over the other arms
-  // and copies of the moving one (arm pairs only between a copy and another arm): the other
-  // arms' kinematics once per query, and as many copies as fill the query's last block of lanes.
-  // Each copy's flag is colliding_arms' for the moving arm at that sample.
+  // The samples of the moving (last) arm, W per query of a checker over W copies of the moving
+  // arm (the first block) and the other arms (arm pairs only between a copy and another arm):
+  // the other arms' kinematics once per call, the copies' every query, and self and ground
+  // tests for the copies alone. Each copy's flag is colliding_arms' for the moving arm at that
+  // sample.
   void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, size_t count, bool* out) override {
     check_team_configuration(team_.size(), Q);
-    const int others = team_.size() - 1;
     if (count < 2) return CollisionChecker::moving_arm_collisions(Q, samples, count, out);
-    if (!sweep_) {
-      sweep_copies_ = W - others % W;
-      if (sweep_copies_ < 2) sweep_copies_ += W;
-      std::vector<Pose> poses;
-      for (int arm = 0; arm < others; ++arm) poses.push_back(team_.base_pose(arm));
-      for (int c = 0; c < sweep_copies_; ++c) poses.push_back(team_.base_pose(others));
-      sweep_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, 0, others);
-      sweep_q_.resize(others + sweep_copies_, kDof);
+    sweep(sweep_, sweep_q_, {&Q}, samples, count, {out});
+  }
+  // The same with the others in two placements: a checker over W copies and the others twice
+  // (Qa's, then Qb's), one kinematics and one self and ground test of each sample for both.
+  void moving_arm_collisions_twice(const TeamConfiguration& Qa, const TeamConfiguration& Qb, const double* samples,
+                                   size_t count, bool* out_a, bool* out_b) override {
+    check_team_configuration(team_.size(), Qa);
+    check_team_configuration(team_.size(), Qb);
+    if (count < 2 || team_.size() < 2) {
+      return CollisionChecker::moving_arm_collisions_twice(Qa, Qb, samples, count, out_a, out_b);
     }
-    sweep_q_.topRows(others) = Q.topRows(others);
-    for (size_t first = 0; first < count; first += sweep_copies_) {
-      // A last, partial query repeats its last sample.
-      for (int c = 0; c < sweep_copies_; ++c) {
-        const double* q = samples + std::min(first + c, count - 1) * kDof;
-        for (int k = 0; k < kDof; ++k) sweep_q_(others + c, k) = q[k];
+    sweep(sweep_twice_, sweep_twice_q_, {&Qa, &Qb}, samples, count, {out_a, out_b});
+  }
+
+  // moving_arm_collisions against each placement Qs[g] of the other arms, with `checker` (made
+  // here on first use: W copies of the moving arm, then the others once per placement) and its
+  // configuration buffer Q.
+  void sweep(std::unique_ptr<NativeChecker>& checker, TeamConfiguration& Q,
+             std::initializer_list<const TeamConfiguration*> Qs, const double* samples, size_t count,
+             std::initializer_list<bool*> outs) {
+    const int others = team_.size() - 1, groups = static_cast<int>(Qs.size());
+    if (!checker) {
+      std::vector<Pose> poses(W, team_.base_pose(others));
+      for (int g = 0; g < groups; ++g) {
+        for (int arm = 0; arm < others; ++arm) poses.push_back(team_.base_pose(arm));
       }
-      const size_t used = std::min<size_t>(sweep_copies_, count - first);
-      checks_ += static_cast<long long>(used);
-      const long long exact_before = sweep_->exact_queries();
-      const long long gjk_before = sweep_->gjk_queries();
-      sweep_->colliding_arms(sweep_q_, sweep_flags_);
-      for (size_t c = 0; c < used; ++c) out[first + c] = sweep_flags_[others + c] != 0;
-      exact_queries_ += sweep_->exact_queries() - exact_before;
-      gjk_queries_ += sweep_->gjk_queries() - gjk_before;
+      checker = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, 0, W);
+      Q.resize(W + groups * others, kDof);
+    }
+    int g = 0;
+    for (const TeamConfiguration* placement : Qs) Q.middleRows(W + others * g++, others) = placement->topRows(others);
+    for (size_t first = 0; first < count; first += W) {
+      // A last, partial query repeats its last sample in lanes it does not test.
+      for (int c = 0; c < W; ++c) {
+        const double* q = samples + std::min(first + c, count - 1) * kDof;
+        for (int k = 0; k < kDof; ++k) Q(c, k) = q[k];
+      }
+      const int used = static_cast<int>(std::min<size_t>(W, count - first));
+      checks_ += static_cast<long long>(used) * groups;
+      const long long exact_before = checker->exact_queries();
+      const long long gjk_before = checker->gjk_queries();
+      checker->sweep_query(Q, first > 0, used, groups, sweep_flags_);
+      g = 0;
+      for (bool* out : outs) {
+        for (int c = 0; c < used; ++c) out[first + c] = sweep_flags_[g * W + c] != 0;
+        ++g;
+      }
+      exact_queries_ += checker->exact_queries() - exact_before;
+      gjk_queries_ += checker->gjk_queries() - gjk_before;
+    }
+  }
+
+  // One query of a sweep's checker (W copies of the moving arm in block 0, then `groups`
+  // placements of the other arms, split W): flags[g * W + c] for the first `used` copies
+  // against placement g, each colliding_arms' flag for that copy with the others there. With
+  // others_kept, the other arms are where this checker's last query had them, and that query was
+  // the last of this thread (its scratch still holds their capsules and boxes): their blocks are
+  // not computed again. The other arms' own self and ground contacts are not tested (no copy's
+  // flag depends on them).
+  void sweep_query(const TeamConfiguration& Q, bool others_kept, int used, int groups, std::vector<char>& flags) {
+    ++checks_;
+    const unsigned previous = stamp_;
+    begin_query(Q);
+    const bool keep = others_kept && stamp_ == previous + 1;  // not across a wrap of the stamps
+    prepare_block(0, Q);
+    for (int block = 1; block < blocks_; ++block) {
+      if (!keep) {
+        prepare_block(block, Q);
+        continue;
+      }
+      // The block's frames (its rows, or a lone arm's ArmData) are this query's too.
+      if (rows_stamp_[block] == previous) rows_stamp_[block] = stamp_;
+      for (int arm = block * W; arm < std::min(team_.size(), (block + 1) * W); ++arm) {
+        if (arm_stamp_[arm] == previous) arm_stamp_[arm] = stamp_;
+      }
+    }
+    arm_flags_.assign(team_.size(), 0);
+    const unsigned valid = lane_valid_[0];
+    lane_valid_[0] = used >= W ? valid : (1u << used) - 1;
+    block_self_or_ground_hit(0, arm_flags_.data());
+    lane_valid_[0] = valid;
+    flags.resize(static_cast<size_t>(groups) * W);
+    for (int g = 0; g < groups; ++g) std::copy(arm_flags_.begin(), arm_flags_.begin() + W, flags.begin() + g * W);
+    const int others = (team_.size() - W) / groups;
+    for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
+      const auto [p, q] = caps_.arm_pairs[a];  // p < W <= q: a copy and another arm
+      char& flag = flags[(q - W) / others * W + p];
+      if (p >= used || flag) continue;
+      if (arm_boxes_meet(p, q) && arms_hit(a)) flag = 1;
     }
   }
 
@@ -694,6 +759,11 @@ class NativeChecker final : public CollisionChecker {
   static unsigned lanes_below(const double* v, double bound) {
 #ifdef __AVX512F__
     return _mm512_cmp_pd_mask(_mm512_load_pd(v), _mm512_set1_pd(bound), _CMP_LT_OQ);
+#elif defined(__AVX__)
+    static_assert(W == 8, "two AVX registers of doubles per row");
+    const __m256d b = _mm256_set1_pd(bound);
+    return static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(_mm256_loadu_pd(v), b, _CMP_LT_OQ))) |
+           static_cast<unsigned>(_mm256_movemask_pd(_mm256_cmp_pd(_mm256_loadu_pd(v + 4), b, _CMP_LT_OQ))) << 4;
 #else
     unsigned m = 0;
     for (int k = 0; k < W; ++k) m |= static_cast<unsigned>(v[k] < bound) << k;
@@ -713,11 +783,28 @@ class NativeChecker final : public CollisionChecker {
       m = _mm512_mask_cmp_pd_mask(m, _mm512_load_pd(b + i * W), _mm512_load_pd(a + (3 + i) * W), _CMP_LE_OQ);
     }
     return m;
+#elif defined(__AVX__)
+    // Four lanes per register; the compares of a half joined by AND, its sign bits read at once.
+    unsigned m = 0;
+    for (int h = 0; h < W; h += 4) {
+      __m256d meet = _mm256_cmp_pd(_mm256_loadu_pd(a + h), _mm256_loadu_pd(b + 3 * W + h), _CMP_LE_OQ);
+      for (int i = 0; i < 3; ++i) {
+        if (i > 0) {
+          meet = _mm256_and_pd(meet, _mm256_cmp_pd(_mm256_loadu_pd(a + i * W + h), _mm256_loadu_pd(b + (3 + i) * W + h),
+                                                   _CMP_LE_OQ));
+        }
+        meet = _mm256_and_pd(meet, _mm256_cmp_pd(_mm256_loadu_pd(b + i * W + h), _mm256_loadu_pd(a + (3 + i) * W + h),
+                                                 _CMP_LE_OQ));
+      }
+      m |= static_cast<unsigned>(_mm256_movemask_pd(meet)) << h;
+    }
+    return m & valid;
 #else
+    // Without branches (& rather than &&), so that the compiler may vectorize the lanes.
     unsigned m = 0;
     for (int k = 0; k < W; ++k) {
-      const bool meet = a[k] <= b[3 * W + k] && b[k] <= a[3 * W + k] && a[W + k] <= b[4 * W + k] &&
-                        b[W + k] <= a[4 * W + k] && a[2 * W + k] <= b[5 * W + k] && b[2 * W + k] <= a[5 * W + k];
+      const bool meet = (a[k] <= b[3 * W + k]) & (b[k] <= a[3 * W + k]) & (a[W + k] <= b[4 * W + k]) &
+                        (b[W + k] <= a[4 * W + k]) & (a[2 * W + k] <= b[5 * W + k]) & (b[2 * W + k] <= a[5 * W + k]);
       m |= static_cast<unsigned>(meet) << k;
     }
     return m & valid;
@@ -859,6 +946,10 @@ class NativeChecker final : public CollisionChecker {
   // vector op per 16 capsules (compares only).
   LaneMask capsules_meeting_box(int arm, const float* lo, const float* hi) const {
     LaneMask mask = 0;
+#if !defined(__AVX512F__) && defined(__AVX__)
+    const __m256 lx = _mm256_set1_ps(lo[0]), ly = _mm256_set1_ps(lo[1]), lz = _mm256_set1_ps(lo[2]);
+    const __m256 hx = _mm256_set1_ps(hi[0]), hy = _mm256_set1_ps(hi[1]), hz = _mm256_set1_ps(hi[2]);
+#endif
     for (int block = 0; block < stride_; block += kLanes) {
       const size_t o = static_cast<size_t>(arm) * stride_ + block;
       const float *qlx = flox_ + o, *qly = floy_ + o, *qlz = floz_ + o;
@@ -872,10 +963,22 @@ class NativeChecker final : public CollisionChecker {
       m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(lo[2]), _mm512_loadu_ps(qhz), _CMP_LE_OQ);
       m = _mm512_mask_cmp_ps_mask(m, _mm512_set1_ps(hi[2]), _mm512_loadu_ps(qlz), _CMP_GE_OQ);
       mask |= static_cast<LaneMask>(m) << block;
+#elif defined(__AVX__)
+      static_assert(kLanes == 16, "two AVX registers of floats per row");
+      for (int h = 0; h < kLanes; h += 8) {
+        __m256 m = _mm256_and_ps(_mm256_cmp_ps(lx, _mm256_loadu_ps(qhx + h), _CMP_LE_OQ),
+                                 _mm256_cmp_ps(hx, _mm256_loadu_ps(qlx + h), _CMP_GE_OQ));
+        m = _mm256_and_ps(m, _mm256_cmp_ps(ly, _mm256_loadu_ps(qhy + h), _CMP_LE_OQ));
+        m = _mm256_and_ps(m, _mm256_cmp_ps(hy, _mm256_loadu_ps(qly + h), _CMP_GE_OQ));
+        m = _mm256_and_ps(m, _mm256_cmp_ps(lz, _mm256_loadu_ps(qhz + h), _CMP_LE_OQ));
+        m = _mm256_and_ps(m, _mm256_cmp_ps(hz, _mm256_loadu_ps(qlz + h), _CMP_GE_OQ));
+        mask |= static_cast<LaneMask>(static_cast<unsigned>(_mm256_movemask_ps(m))) << (block + h);
+      }
 #else
+      // Without branches (& rather than &&), so that the compiler may vectorize the lanes.
       for (int k = 0; k < kLanes; ++k) {
-        const bool meet = lo[0] <= qhx[k] && hi[0] >= qlx[k] && lo[1] <= qhy[k] && hi[1] >= qly[k] &&
-                          lo[2] <= qhz[k] && hi[2] >= qlz[k];
+        const bool meet = (lo[0] <= qhx[k]) & (hi[0] >= qlx[k]) & (lo[1] <= qhy[k]) & (hi[1] >= qly[k]) &
+                          (lo[2] <= qhz[k]) & (hi[2] >= qlz[k]);
         mask |= static_cast<LaneMask>(meet) << (block + k);
       }
 #endif
@@ -970,8 +1073,10 @@ class NativeChecker final : public CollisionChecker {
   PairList self_pairs_, cross_pairs_;  // see make_pair_lists
   bool pair_lists_made_ = false;
   std::unique_ptr<NativeChecker> batch_;  // copies of the team for batched queries, made on first use
-  std::unique_ptr<NativeChecker> sweep_;  // the other arms and copies of the last, made on first use
-  int sweep_copies_ = 0;
+  // The checkers of moving_arm_collisions (copies of the last arm and the others) and of
+  // moving_arm_collisions_twice (the others twice), made on first use.
+  std::unique_ptr<NativeChecker> sweep_, sweep_twice_;
+  TeamConfiguration sweep_twice_q_;
   TeamConfiguration sweep_q_;
   std::vector<char> sweep_flags_;
   TeamConfiguration batch_q_, sample_q_;

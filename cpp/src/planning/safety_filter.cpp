@@ -435,21 +435,37 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     std::vector<signed char> memo(5 * factors, 0);
     CollisionChecker* alone = nullptr;  // the arm by itself (pair_checker's), fetched at first use
     TeamConfiguration own;
-    const auto verdicts = [&](CollisionChecker& checker, const TeamConfiguration& team, size_t i) {
-      const int samples = way_hits(checker, team, q, act, options_.scales[i]);
-      const bool* hits = way_hits_.get();
+    // A way's verdict from its samples' hits (the substeps kept come first).
+    const auto verdict = [&](const bool* hits, int samples) {
       const auto none = [](const bool* from, const bool* to) {
         return std::none_of(from, to, [](bool hit) { return hit; });
       };
-      const int step = way_substeps_;  // the substeps kept come first
+      const int step = way_substeps_;
       return static_cast<signed char>(1 + (none(hits, hits + step) ? kStep : 0) +
                                       (none(hits + step, hits + samples) ? kSegment : 0));
     };
+    const auto verdicts = [&](CollisionChecker& checker, const TeamConfiguration& team, size_t i) {
+      const int samples = way_hits(checker, team, q, act, options_.scales[i]);
+      return verdict(way_hits_.get(), samples);
+    };
     // Whether the `parts` (kStep, kSegment) of a way are free, between the arm and its neighbours
-    // (contact's or the grown model's) or of the arm alone (own).
+    // (contact's or the grown model's) or of the arm alone (own). The grown model's verdicts
+    // against the neighbours now and ahead come from one query of both.
     const auto way_free = [&](bool grown, bool ahead_of, size_t i, int parts) {
       signed char& v = memo[(grown * 2 + ahead_of) * factors + i];
-      if (v == 0) v = verdicts(grown ? *checkers.grown : *checkers.contact, ahead_of ? ahead : Q, i);
+      if (v == 0 && grown && predicts) {
+        const int samples = way_samples(q, act, options_.scales[i]);
+        if (static_cast<size_t>(2 * samples) > way_hits_capacity_) {
+          way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(2 * samples));
+        }
+        bool* hits = way_hits_.get();
+        checkers.grown->moving_arm_collisions_twice(Q, ahead, way_.data(), static_cast<size_t>(samples), hits,
+                                                    hits + samples);
+        memo[2 * factors + i] = verdict(hits, samples);
+        memo[3 * factors + i] = verdict(hits + samples, samples);
+      } else if (v == 0) {
+        v = verdicts(grown ? *checkers.grown : *checkers.contact, ahead_of ? ahead : Q, i);
+      }
       return (v & parts) == parts;
     };
     const auto own_way_free = [&](size_t i, int parts) {

@@ -61,6 +61,12 @@ class CollisionChecker {
   /// arms' contacts among themselves do not count. The native backend checks eight samples per
   /// query, the other arms' kinematics once for them all. checks() grows by count.
   virtual void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count, bool* out);
+  /// moving_arm_collisions against two placements of the other arms at once: out_a[b] is the
+  /// verdict with the others at Qa's rows, out_b[b] with them at Qb's (the last rows of Qa and Qb
+  /// are not read), the same verdicts as two calls. The native backend computes the moving arm's
+  /// kinematics and its self and ground tests once for both. checks() grows by 2 count.
+  virtual void moving_arm_collisions_twice(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
+                                           const double* samples, std::size_t count, bool* out_a, bool* out_b);
   /// in_collision(Q), also writing the world transform of frame `frame` of every arm i to
   /// poses[i] (resized to the arm count), computed once: the native backend takes it from the
   /// kinematics of its own query, so a caller that needs, say, the end effectors' poses at every
