@@ -441,6 +441,82 @@ TEST(CollisionChecker, MovingArmVerdictsAreColliding_armsVerdictsForTheLastArm) 
                std::invalid_argument);
 }
 
+TEST(CollisionChecker, MovingArmRangesAndTwoPlacementsKeepEveryVerdictTheFilterReads) {
+  // With a range end, each range's verdicts are exact up to its first colliding sample (later
+  // ones may read free); moving_arm_collisions_twice gives two calls' verdicts, ranges alike.
+  // Samples walk a random path, as a way's do, so that ranges hold several hits.
+  std::mt19937_64 rng(35);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const ArmModel& m = ArmModel::ur5();
+  for (const std::string backend : {"native", "capsules", "exact"}) {
+    for (double clearance : {0.0, 0.03}) {
+      int skipped = 0, hits_checked = 0;
+      for (int n : {2, 3, 5, 9}) {
+        std::vector<Pose> poses;
+        for (int i = 0; i < n; ++i) poses.push_back(at(0.5 * i, 0.2 * (i % 2), 0.7 * i));
+        const Team team(poses);
+        auto moving = make_clearance_checker(team, clearance, backend);
+        auto exact = make_clearance_checker(team, clearance, backend);
+        for (int trial = 0; trial < 6; ++trial) {
+          const size_t count = 5 + static_cast<size_t>(trial) * 4, range_end = count / 2;
+          TeamConfiguration Qa(n, kDof), Qb(n, kDof);
+          for (int i = 0; i < n; ++i) {
+            for (int j = 0; j < kDof; ++j) {
+              Qa(i, j) = m.home()[j] + 1.2 * u(rng);
+              Qb(i, j) = Qa(i, j) + 0.3 * u(rng);
+            }
+          }
+          std::vector<double> samples(count * kDof);
+          for (int j = 0; j < kDof; ++j) samples[j] = m.home()[j] + 1.2 * u(rng);
+          for (size_t i = kDof; i < samples.size(); ++i) samples[i] = samples[i - kDof] + 0.15 * u(rng);
+          std::vector<char> a(count), b(count), a_ranged(count), b_ranged(count), a_twice(count), b_twice(count);
+          const auto call = [&](const TeamConfiguration& Q, std::vector<char>& out, size_t end) {
+            std::unique_ptr<bool[]> flags(new bool[count]);
+            moving->moving_arm_collisions(Q, samples.data(), count, flags.get(), end);
+            for (size_t k = 0; k < count; ++k) out[k] = flags[k];
+          };
+          exact->moving_arm_collisions(Qa, samples.data(), count, reinterpret_cast<bool*>(a.data()));
+          exact->moving_arm_collisions(Qb, samples.data(), count, reinterpret_cast<bool*>(b.data()));
+          call(Qa, a_ranged, range_end);
+          call(Qb, b_ranged, range_end);
+          {
+            std::unique_ptr<bool[]> fa(new bool[count]), fb(new bool[count]);
+            const long long before = moving->checks();
+            moving->moving_arm_collisions_twice(Qa, Qb, samples.data(), count, fa.get(), fb.get());
+            EXPECT_EQ(moving->checks() - before, 2 * static_cast<long long>(count));
+            for (size_t k = 0; k < count; ++k) a_twice[k] = fa[k], b_twice[k] = fb[k];
+          }
+          EXPECT_EQ(a_twice, a) << backend << ", " << n << " arms";
+          EXPECT_EQ(b_twice, b) << backend << ", " << n << " arms";
+          std::unique_ptr<bool[]> fa(new bool[count]), fb(new bool[count]);
+          moving->moving_arm_collisions_twice(Qa, Qb, samples.data(), count, fa.get(), fb.get(), range_end);
+          for (size_t k = 0; k < count; ++k) a_twice[k] = fa[k], b_twice[k] = fb[k];
+          for (const auto& [ranged, reference] : {std::pair{&a_ranged, &a}, std::pair{&b_ranged, &b},
+                                                  std::pair{&a_twice, &a}, std::pair{&b_twice, &b}}) {
+            for (auto [from, to] : {std::pair{size_t{0}, range_end}, std::pair{range_end, count}}) {
+              bool hit_before = false;
+              for (size_t k = from; k < to; ++k) {
+                if (!hit_before) {
+                  EXPECT_EQ((*ranged)[k], (*reference)[k]) << backend << ", " << n << " arms, sample " << k;
+                  hit_before = (*reference)[k] != 0;
+                  hits_checked += hit_before;
+                } else {
+                  EXPECT_TRUE(!(*ranged)[k] || (*reference)[k]) << "a hit the exact verdict does not have";
+                  skipped += (*reference)[k] && !(*ranged)[k];
+                }
+              }
+            }
+          }
+        }
+      }
+      EXPECT_GT(hits_checked, 10) << backend;
+      if (backend == "native" || backend == "capsules") {
+        EXPECT_GT(skipped, 0) << backend << ": no sample was skipped";
+      }
+    }
+  }
+}
+
 TEST_P(EveryBackend, PoseQueryGivesTheVerdictAndTheForwardKinematics) {
   // in_collision_with_pose: in_collision's verdict, and each arm's frame pose as
   // forward_kinematics computes it (the native backend takes it from its own query).

@@ -109,7 +109,7 @@ void CollisionChecker::in_collision_batch(const double* Q, std::size_t count, bo
 }
 
 void CollisionChecker::moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count,
-                                             bool* out) {
+                                             bool* out, std::size_t /*range_end: every verdict is exact here*/) {
   detail::check_team_configuration(team_.size(), Q);
   const int last = team_.size() - 1;
   TeamConfiguration q = Q;
@@ -122,9 +122,10 @@ void CollisionChecker::moving_arm_collisions(const TeamConfiguration& Q, const d
 }
 
 void CollisionChecker::moving_arm_collisions_twice(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
-                                                   const double* samples, std::size_t count, bool* out_a, bool* out_b) {
-  moving_arm_collisions(Qa, samples, count, out_a);
-  moving_arm_collisions(Qb, samples, count, out_b);
+                                                   const double* samples, std::size_t count, bool* out_a, bool* out_b,
+                                                   std::size_t range_end) {
+  moving_arm_collisions(Qa, samples, count, out_a, range_end);
+  moving_arm_collisions(Qb, samples, count, out_b, range_end);
 }
 
 void CollisionChecker::in_collision_batch_with_pose(const double* Q, std::size_t count, int frame, bool* out,
@@ -192,11 +193,13 @@ class ClearanceChecker final : public CollisionChecker {
     sync();
     return hit;
   }
-  void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count,
-                             bool* out) override {
-    base_->moving_arm_collisions(Q, samples, count, out);
+  // Each of the two is exact up to its first hit of a range (range_end), so their union is up to
+  // the earlier of the two.
+  void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count, bool* out,
+                             std::size_t range_end = 0) override {
+    base_->moving_arm_collisions(Q, samples, count, out, range_end);
     if (count > near_capacity_) near_flags_ = std::make_unique<bool[]>(near_capacity_ = count);
-    grown_->moving_arm_collisions(Q, samples, count, near_flags_.get());
+    grown_->moving_arm_collisions(Q, samples, count, near_flags_.get(), range_end);
     for (std::size_t b = 0; b < count; ++b) out[b] = out[b] || near_flags_[b];
     sync();
   }

@@ -22,6 +22,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <array>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -63,8 +64,8 @@ class NativeChecker final : public CollisionChecker {
   // several copies of one team, one sample of an edge per copy (see motion_in_collision).
   // With confirm, capsule contacts are confirmed on the convex polytopes (the model must have
   // them); without, the capsules decide.
-  // With split >= 0, arm pairs join an arm before `split` to one from `split` on only: the
-  // other arms and copies of a moving arm (see moving_arm_collisions).
+  // With split >= 0, arm pairs join an arm before `split` to one from `split` on only: copies
+  // of a moving arm before it, the other arms from it on (see moving_arm_collisions).
   NativeChecker(const Team& team, bool confirm, int group = 0, int split = -1)
       : CollisionChecker(team), caps_(team, confirm), kin_(team), confirm_(confirm) {
     const int n = team.size(), C = caps_.per_arm;
@@ -91,6 +92,7 @@ class NativeChecker final : public CollisionChecker {
                   pairs.end());
     }
     if (split >= 0) {
+      sweep_split_ = split;
       auto& pairs = caps_.arm_pairs;
       pairs.erase(std::remove_if(pairs.begin(), pairs.end(),
                                  [&](const auto& pq) { return (pq.first < split) == (pq.second < split); }),
@@ -234,29 +236,35 @@ class NativeChecker final : public CollisionChecker {
   // the other arms' kinematics once per call, the copies' every query, and self and ground
   // tests for the copies alone. Each copy's flag is colliding_arms' for the moving arm at that
   // sample.
-  void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, size_t count, bool* out) override {
+  void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, size_t count, bool* out,
+                             size_t range_end = 0) override {
     check_team_configuration(team_.size(), Q);
     if (count < 2) return CollisionChecker::moving_arm_collisions(Q, samples, count, out);
-    sweep(sweep_, sweep_q_, {&Q}, samples, count, {out});
+    sweep(sweep_, sweep_q_, {&Q}, samples, count, {out}, range_end);
   }
   // The same with the others in two placements: a checker over W copies and the others twice
   // (Qa's, then Qb's), one kinematics and one self and ground test of each sample for both.
   void moving_arm_collisions_twice(const TeamConfiguration& Qa, const TeamConfiguration& Qb, const double* samples,
-                                   size_t count, bool* out_a, bool* out_b) override {
+                                   size_t count, bool* out_a, bool* out_b, size_t range_end = 0) override {
     check_team_configuration(team_.size(), Qa);
     check_team_configuration(team_.size(), Qb);
     if (count < 2 || team_.size() < 2) {
-      return CollisionChecker::moving_arm_collisions_twice(Qa, Qb, samples, count, out_a, out_b);
+      return CollisionChecker::moving_arm_collisions_twice(Qa, Qb, samples, count, out_a, out_b, range_end);
     }
-    sweep(sweep_twice_, sweep_twice_q_, {&Qa, &Qb}, samples, count, {out_a, out_b});
+    sweep(sweep_twice_, sweep_twice_q_, {&Qa, &Qb}, samples, count, {out_a, out_b}, range_end);
   }
 
   // moving_arm_collisions against each placement Qs[g] of the other arms, with `checker` (made
   // here on first use: W copies of the moving arm, then the others once per placement) and its
-  // configuration buffer Q.
+  // configuration buffer Q. With range_end, a sample is not tested against the other arms of a
+  // placement where an earlier sample of its range collides with them (its self and ground
+  // verdicts are computed for every lane anyway).
   void sweep(std::unique_ptr<NativeChecker>& checker, TeamConfiguration& Q,
              std::initializer_list<const TeamConfiguration*> Qs, const double* samples, size_t count,
-             std::initializer_list<bool*> outs) {
+             std::initializer_list<bool*> outs, size_t range_end) {
+    // Per placement and range, the first colliding sample found so far (count: none).
+    std::array<std::array<size_t, 2>, 2> first_hit;
+    for (auto& g : first_hit) g.fill(count);
     const int others = team_.size() - 1, groups = static_cast<int>(Qs.size());
     if (!checker) {
       std::vector<Pose> poses(W, team_.base_pose(others));
@@ -278,7 +286,7 @@ class NativeChecker final : public CollisionChecker {
       checks_ += static_cast<long long>(used) * groups;
       const long long exact_before = checker->exact_queries();
       const long long gjk_before = checker->gjk_queries();
-      checker->sweep_query(Q, first > 0, used, groups, sweep_flags_);
+      checker->sweep_query(Q, first > 0, used, groups, sweep_flags_, first, range_end, first_hit);
       g = 0;
       for (bool* out : outs) {
         for (int c = 0; c < used; ++c) out[first + c] = sweep_flags_[g * W + c] != 0;
@@ -296,7 +304,10 @@ class NativeChecker final : public CollisionChecker {
   // the last of this thread (its scratch still holds their capsules and boxes): their blocks are
   // not computed again. The other arms' own self and ground contacts are not tested (no copy's
   // flag depends on them).
-  void sweep_query(const TeamConfiguration& Q, bool others_kept, int used, int groups, std::vector<char>& flags) {
+  // `first` is the first copy's sample index, and first_hit (per placement and range) is updated
+  // as the sweep's comment says, with range_end 0 meaning no range but the first.
+  void sweep_query(const TeamConfiguration& Q, bool others_kept, int used, int groups, std::vector<char>& flags,
+                   size_t first, size_t range_end, std::array<std::array<size_t, 2>, 2>& first_hit) {
     ++checks_;
     const unsigned previous = stamp_;
     begin_query(Q);
@@ -319,13 +330,26 @@ class NativeChecker final : public CollisionChecker {
     block_self_or_ground_hit(0, arm_flags_.data());
     lane_valid_[0] = valid;
     flags.resize(static_cast<size_t>(groups) * W);
-    for (int g = 0; g < groups; ++g) std::copy(arm_flags_.begin(), arm_flags_.begin() + W, flags.begin() + g * W);
+    const auto range = [&](int c) { return range_end > 0 && first + c >= range_end ? 1 : 0; };
+    for (int g = 0; g < groups; ++g) {
+      std::copy(arm_flags_.begin(), arm_flags_.begin() + W, flags.begin() + g * W);
+      for (int c = 0; c < used; ++c) {
+        size_t& hit = first_hit[g][range(c)];
+        if (arm_flags_[c]) hit = std::min(hit, first + c);
+      }
+    }
     const int others = (team_.size() - W) / groups;
     for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
-      const auto [p, q] = caps_.arm_pairs[a];  // p < W <= q: a copy and another arm
-      char& flag = flags[(q - W) / others * W + p];
+      const auto [p, q] = caps_.arm_pairs[a];  // p < W <= q: a copy and another arm, in copy order
+      const int g = groups == 1 ? 0 : (q - W) / others;
+      char& flag = flags[g * W + p];
       if (p >= used || flag) continue;
-      if (arm_boxes_meet(p, q) && arms_hit(a)) flag = 1;
+      size_t& hit = first_hit[g][range(p)];
+      if (range_end > 0 && hit < first + p) continue;  // an earlier sample of its range collides
+      if (arm_boxes_meet(p, q) && arms_hit(a)) {
+        flag = 1;
+        hit = std::min(hit, first + p);
+      }
     }
   }
 
@@ -555,12 +579,15 @@ class NativeChecker final : public CollisionChecker {
       note_exact();
       bool searched;
       const size_t block = static_cast<size_t>(frame_count_) * frame_count_;
-      if (cross_axis_.size() < (pair + 1) * block) {
-        // Kept axes of the arm pairs up to this one, made on first use (NaN: none yet).
-        cross_axis_.resize((pair + 1) * block, Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
+      // A sweep's copies are one arm at consecutive samples: they share the axes kept against
+      // each other arm, so that each sample starts from the last one's.
+      const size_t slot = sweep_split_ >= 0 ? static_cast<size_t>(q) : pair;
+      if (cross_axis_.size() < (slot + 1) * block) {
+        // Kept axes of the slots up to this one, made on first use (NaN: none yet).
+        cross_axis_.resize((slot + 1) * block, Vec3::Constant(std::numeric_limits<double>::quiet_NaN()));
       }
       cross_result_[key] = touch(convex(fa), arm_frames(p).frames[fa], convex(fb), arm_frames(q).frames[fb],
-                                 cross_axis_[pair * block + key], searched);
+                                 cross_axis_[slot * block + key], searched);
       if (searched) note_gjk();
       cross_stamp_[key] = cross_now_;
     }
@@ -1102,6 +1129,7 @@ class NativeChecker final : public CollisionChecker {
   // The axis that last separated each self link pair (indexed as self_stamp_) and each link
   // pair of each arm pair (arm pair * F * F + fa * F + fb), in the first link's frame.
   std::vector<Vec3> self_axis_, cross_axis_;
+  int sweep_split_ = -1;  // the split of a checker made with one (copies of one arm before it), else -1
   // exact_min_distance's link pairs with their capsule bounds (q < 0: frame fa of arm p
   // against the ground), and its per-frame bound buffers.
   struct Candidate {

@@ -304,14 +304,17 @@ void SafetyFilter::step_motion(const JointVector& q, int substeps) {
 
 // The way's samples (way_samples) and their verdicts (the moving arm, the team's last, against
 // `team`'s others, itself and the ground) in one batched query, in way_hits_ (valid until the
-// next call); returns how many.
+// next call); returns how many. The substeps kept and the segment are the query's two ranges:
+// each range's verdicts are exact up to its first hit, which is all that verdicts and
+// sliding_action read.
 int SafetyFilter::way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q,
                            const double* action, double scale) {
   const int total = way_samples(q, action, scale);
   if (static_cast<size_t>(total) > way_hits_capacity_) {
     way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(total));
   }
-  checker.moving_arm_collisions(team, way_.data(), static_cast<size_t>(total), way_hits_.get());
+  checker.moving_arm_collisions(team, way_.data(), static_cast<size_t>(total), way_hits_.get(),
+                                static_cast<size_t>(way_substeps_));
   return total;
 }
 
@@ -460,7 +463,7 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
         }
         bool* hits = way_hits_.get();
         checkers.grown->moving_arm_collisions_twice(Q, ahead, way_.data(), static_cast<size_t>(samples), hits,
-                                                    hits + samples);
+                                                    hits + samples, static_cast<size_t>(way_substeps_));
         memo[2 * factors + i] = verdict(hits, samples);
         memo[3 * factors + i] = verdict(hits + samples, samples);
       } else if (v == 0) {

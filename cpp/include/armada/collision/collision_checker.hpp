@@ -60,13 +60,19 @@ class CollisionChecker {
   /// arm, which is colliding_arms' verdict for that arm with Q's last row replaced. The other
   /// arms' contacts among themselves do not count. The native backend checks eight samples per
   /// query, the other arms' kinematics once for them all. checks() grows by count.
-  virtual void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count, bool* out);
+  /// With range_end > 0, the samples form two ranges, [0, range_end) and [range_end, count), and
+  /// a caller needs each range's first colliding sample only: every verdict up to and including
+  /// it is exact, and later samples of that range may be reported free without a test.
+  virtual void moving_arm_collisions(const TeamConfiguration& Q, const double* samples, std::size_t count, bool* out,
+                                     std::size_t range_end = 0);
   /// moving_arm_collisions against two placements of the other arms at once: out_a[b] is the
   /// verdict with the others at Qa's rows, out_b[b] with them at Qb's (the last rows of Qa and Qb
-  /// are not read), the same verdicts as two calls. The native backend computes the moving arm's
-  /// kinematics and its self and ground tests once for both. checks() grows by 2 count.
+  /// are not read), the same verdicts as two calls (range_end as there, for each placement). The
+  /// native backend computes the moving arm's kinematics and its self and ground tests once for
+  /// both. checks() grows by 2 count.
   virtual void moving_arm_collisions_twice(const TeamConfiguration& Qa, const TeamConfiguration& Qb,
-                                           const double* samples, std::size_t count, bool* out_a, bool* out_b);
+                                           const double* samples, std::size_t count, bool* out_a, bool* out_b,
+                                           std::size_t range_end = 0);
   /// in_collision(Q), also writing the world transform of frame `frame` of every arm i to
   /// poses[i] (resized to the arm count), computed once: the native backend takes it from the
   /// kinematics of its own query, so a caller that needs, say, the end effectors' poses at every
