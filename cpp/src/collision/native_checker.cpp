@@ -266,6 +266,7 @@ class NativeChecker final : public CollisionChecker {
     std::array<std::array<size_t, 2>, 2> first_hit;
     for (auto& g : first_hit) g.fill(count);
     const int others = team_.size() - 1, groups = static_cast<int>(Qs.size());
+    if (groups < 1 || groups > 2 || static_cast<int>(outs.size()) != groups) throw std::logic_error("a sweep takes one or two placements");
     if (!checker) {
       std::vector<Pose> poses(W, team_.base_pose(others));
       for (int g = 0; g < groups; ++g) {
@@ -341,7 +342,7 @@ class NativeChecker final : public CollisionChecker {
     const int others = (team_.size() - W) / groups;
     for (size_t a = 0; a < caps_.arm_pairs.size(); ++a) {
       const auto [p, q] = caps_.arm_pairs[a];  // p < W <= q: a copy and another arm, in copy order
-      const int g = groups == 1 ? 0 : (q - W) / others;
+      const int g = groups == 1 || q - W < others ? 0 : 1;  // groups <= 2
       char& flag = flags[g * W + p];
       if (p >= used || flag) continue;
       size_t& hit = first_hit[g][range(p)];
