@@ -116,7 +116,9 @@ def closed_loop(planner, policy, arm_counts, envs: int, steps: int, replays: int
     replayed in order, ``replays`` times, to the planner (its memory forgotten before each replay)
     and to the network, each the best of its replays. Unlike the repeated observation above, the
     arms here move as the planner moves them: fewer of them yield or slide than after one random
-    step, and the escaping watches real progress."""
+    step, and the escaping watches real progress. Where the planner has a team filter, the
+    filter alone is timed too, on the actions the planner inside it proposes for the same
+    observations."""
     import time
     rows = []
     for arms in arm_counts:
@@ -129,6 +131,14 @@ def closed_loop(planner, policy, arm_counts, envs: int, steps: int, replays: int
             record.append({k: v.copy() for k, v in obs.items()})
             obs, *_ = env.step(planner.act(obs))
         active = float(sum((o["length"] > 0).sum() for o in record))
+        # The team filter alone, on the actions its planner proposes for the recorded observations.
+        shield = planner
+        while shield is not None and not hasattr(shield, "safety"):
+            shield = getattr(shield, "planner", None)
+        proposals = []
+        if shield is not None:
+            armada.escape.forget(planner)
+            proposals = [np.asarray(shield.planner.act(o)) for o in record]
         best = {}
         for _ in range(replays):
             for name, fn in (("planner", planner.act), ("network", policy.act)):
@@ -137,13 +147,20 @@ def closed_loop(planner, policy, arm_counts, envs: int, steps: int, replays: int
                 for o in record:
                     fn(o)
                 best[name] = min(best.get(name, np.inf), time.perf_counter() - t0)
+            if proposals:
+                t0 = time.perf_counter()
+                for o, proposed in zip(record, proposals):
+                    shield.safety.filter(o, proposed)
+                best["filter"] = min(best.get("filter", np.inf), time.perf_counter() - t0)
         row = {"arms": arms, "envs": envs, "steps": steps, "network_us_per_arm_step": 1e6 * best["network"] / active,
                "planner_us_per_arm_step": 1e6 * best["planner"] / active,
-               "planner_over_network": best["planner"] / best["network"]}
+               "planner_over_network": best["planner"] / best["network"],
+               "filter_us_per_arm_step": 1e6 * best["filter"] / active if proposals else None}
         rows.append(row)
+        alone = f", the filter alone {row['filter_us_per_arm_step']:.1f}" if proposals else ""
         print(f"  closed loop, {arms:2d} arms x {envs} envs, {steps} steps: "
               f"the network {row['network_us_per_arm_step']:.1f} us/arm-step, "
-              f"the planner {row['planner_us_per_arm_step']:.1f} = {row['planner_over_network']:.1f}x",
+              f"the planner {row['planner_us_per_arm_step']:.1f} = {row['planner_over_network']:.1f}x{alone}",
               flush=True)
     return rows
 
