@@ -266,7 +266,9 @@ class NativeChecker final : public CollisionChecker {
     std::array<std::array<size_t, 2>, 2> first_hit;
     for (auto& g : first_hit) g.fill(count);
     const int others = team_.size() - 1, groups = static_cast<int>(Qs.size());
-    if (groups < 1 || groups > 2 || static_cast<int>(outs.size()) != groups) throw std::logic_error("a sweep takes one or two placements");
+    if (groups < 1 || groups > 2 || static_cast<int>(outs.size()) != groups) {
+      throw std::logic_error("a sweep takes one or two placements");
+    }
     if (!checker) {
       std::vector<Pose> poses(W, team_.base_pose(others));
       for (int g = 0; g < groups; ++g) {
@@ -812,18 +814,15 @@ class NativeChecker final : public CollisionChecker {
     }
     return m;
 #elif defined(__AVX__)
-    // Four lanes per register; the compares of a half joined by AND, its sign bits read at once.
+    // Four lanes per register; per coordinate i, lo of each box <= hi of the other, the compares
+    // of a half joined by AND and its sign bits read at once.
     unsigned m = 0;
     for (int h = 0; h < W; h += 4) {
-      __m256d meet = _mm256_cmp_pd(_mm256_loadu_pd(a + h), _mm256_loadu_pd(b + 3 * W + h), _CMP_LE_OQ);
-      for (int i = 0; i < 3; ++i) {
-        if (i > 0) {
-          meet = _mm256_and_pd(meet, _mm256_cmp_pd(_mm256_loadu_pd(a + i * W + h), _mm256_loadu_pd(b + (3 + i) * W + h),
-                                                   _CMP_LE_OQ));
-        }
-        meet = _mm256_and_pd(meet, _mm256_cmp_pd(_mm256_loadu_pd(b + i * W + h), _mm256_loadu_pd(a + (3 + i) * W + h),
-                                                 _CMP_LE_OQ));
-      }
+      const auto overlap = [&](int i) {
+        return _mm256_and_pd(_mm256_cmp_pd(_mm256_loadu_pd(a + i * W + h), _mm256_loadu_pd(b + (3 + i) * W + h), _CMP_LE_OQ),
+                             _mm256_cmp_pd(_mm256_loadu_pd(b + i * W + h), _mm256_loadu_pd(a + (3 + i) * W + h), _CMP_LE_OQ));
+      };
+      const __m256d meet = _mm256_and_pd(overlap(0), _mm256_and_pd(overlap(1), overlap(2)));
       m |= static_cast<unsigned>(_mm256_movemask_pd(meet)) << h;
     }
     return m & valid;
@@ -1128,7 +1127,8 @@ class NativeChecker final : public CollisionChecker {
   std::vector<unsigned> arm_stamp_, self_stamp_, ground_stamp_, cross_stamp_;
   std::vector<char> self_result_, ground_result_, cross_result_;
   // The axis that last separated each self link pair (indexed as self_stamp_) and each link
-  // pair of each arm pair (arm pair * F * F + fa * F + fb), in the first link's frame.
+  // pair of each slot (slot * F * F + fa * F + fb), in the first link's frame: a slot is an arm
+  // pair, or in a sweep's checker the other arm (see confirm_cross).
   std::vector<Vec3> self_axis_, cross_axis_;
   int sweep_split_ = -1;  // the split of a checker made with one (copies of one arm before it), else -1
   // exact_min_distance's link pairs with their capsule bounds (q < 0: frame fa of arm p

@@ -310,12 +310,27 @@ void SafetyFilter::step_motion(const JointVector& q, int substeps) {
 int SafetyFilter::way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q,
                            const double* action, double scale) {
   const int total = way_samples(q, action, scale);
-  if (static_cast<size_t>(total) > way_hits_capacity_) {
-    way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(total));
-  }
-  checker.moving_arm_collisions(team, way_.data(), static_cast<size_t>(total), way_hits_.get(),
+  checker.moving_arm_collisions(team, way_.data(), static_cast<size_t>(total), hits_buffer(static_cast<size_t>(total)),
                                 static_cast<size_t>(way_substeps_));
   return total;
+}
+
+// way_hits against the neighbours both `now` and `ahead` in one query: their verdicts are the
+// first and the second `total` entries of way_hits_; returns total.
+int SafetyFilter::way_hits_twice(CollisionChecker& checker, const TeamConfiguration& now,
+                                 const TeamConfiguration& ahead, const JointVector& q, const double* action,
+                                 double scale) {
+  const size_t total = static_cast<size_t>(way_samples(q, action, scale));
+  bool* hits = hits_buffer(2 * total);
+  checker.moving_arm_collisions_twice(now, ahead, way_.data(), total, hits, hits + total,
+                                      static_cast<size_t>(way_substeps_));
+  return static_cast<int>(total);
+}
+
+// way_hits_ with room for `count` verdicts.
+bool* SafetyFilter::hits_buffer(size_t count) {
+  if (count > way_hits_capacity_) way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = count);
+  return way_hits_.get();
 }
 
 // The sliding version of `action` (see SafetyFilterOptions::slide), in place, whose smallest
@@ -457,15 +472,9 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     const auto way_free = [&](bool grown, bool ahead_of, size_t i, int parts) {
       signed char& v = memo[(grown * 2 + ahead_of) * factors + i];
       if (v == 0 && grown && predicts) {
-        const int samples = way_samples(q, act, options_.scales[i]);
-        if (static_cast<size_t>(2 * samples) > way_hits_capacity_) {
-          way_hits_ = std::make_unique<bool[]>(way_hits_capacity_ = static_cast<size_t>(2 * samples));
-        }
-        bool* hits = way_hits_.get();
-        checkers.grown->moving_arm_collisions_twice(Q, ahead, way_.data(), static_cast<size_t>(samples), hits,
-                                                    hits + samples, static_cast<size_t>(way_substeps_));
-        memo[2 * factors + i] = verdict(hits, samples);
-        memo[3 * factors + i] = verdict(hits + samples, samples);
+        const int samples = way_hits_twice(*checkers.grown, Q, ahead, q, act, options_.scales[i]);
+        memo[2 * factors + i] = verdict(way_hits_.get(), samples);
+        memo[3 * factors + i] = verdict(way_hits_.get() + samples, samples);
       } else if (v == 0) {
         v = verdicts(grown ? *checkers.grown : *checkers.contact, ahead_of ? ahead : Q, i);
       }

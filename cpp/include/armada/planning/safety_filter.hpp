@@ -168,6 +168,9 @@ class SafetyFilter {
   void step_motion(const JointVector& q, int substeps);
   int way_hits(CollisionChecker& checker, const TeamConfiguration& team, const JointVector& q, const double* action,
                double scale);
+  int way_hits_twice(CollisionChecker& checker, const TeamConfiguration& now, const TeamConfiguration& ahead,
+                     const JointVector& q, const double* action, double scale);
+  bool* hits_buffer(size_t count);
   const ArmModel* model_;
   SafetyFilterOptions options_;
   std::unique_ptr<Cache> cache_;
