@@ -10,6 +10,7 @@
 #include <random>
 #include <vector>
 
+#include "collision/backends.hpp"
 #include "env_test_util.hpp"
 
 using namespace armada;
@@ -515,6 +516,91 @@ TEST(CollisionChecker, MovingArmRangesAndTwoPlacementsKeepEveryVerdictTheFilterR
       }
     }
   }
+}
+
+TEST(CollisionChecker, NativeClearanceCheckerInOnePassIsTheClearanceChecker) {
+  // make_native_clearance_checker over the grown team answers as make_clearance_checker(...,
+  // "native") over the contact team: verdicts (every query the filter and the env read) and
+  // distances. Configurations are drawn wide, so that self, ground and near-arm hits all occur.
+  std::mt19937_64 rng(36);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const ArmModel& m = ArmModel::ur5();
+  int own_hits = 0, clearance_only = 0, free = 0;
+  for (double clearance : {0.01, 0.08}) {
+    const auto grown = clearance_model(m, clearance);
+    for (int n : {1, 2, 3, 5, 9}) {
+      std::vector<Pose> poses;
+      for (int i = 0; i < n; ++i) poses.push_back(at(0.55 * i, 0.2 * (i % 2), 0.7 * i));
+      const Team team(poses), grown_team(*grown, poses);
+      auto reference = make_clearance_checker(team, clearance, "native");
+      auto contact = make_collision_checker(team, "native");
+      auto fused = detail::make_native_clearance_checker(grown_team, m);
+      EXPECT_STREQ(fused->backend(), "native");
+      for (int trial = 0; trial < 40; ++trial) {
+        TeamConfiguration Q(n, kDof), Qb(n, kDof);
+        const double spread = trial % 4 == 0 ? 0.3 : trial % 2 ? 2.0 : 0.8;
+        for (int i = 0; i < n; ++i) {
+          for (int j = 0; j < kDof; ++j) {
+            Q(i, j) = m.home()[j] + spread * u(rng);
+            Qb(i, j) = Q(i, j) + 0.3 * u(rng);
+          }
+        }
+        // Every fourth trial, from a configuration free of contact toward one where arms touch,
+        // bisected to arms within the clearance of each other (but not touching).
+        TeamConfiguration far = Q;
+        for (int i = 0; i < n; ++i) {
+          for (int j = 0; j < kDof; ++j) far(i, j) += 1.5 * u(rng);
+        }
+        if (n > 1 && trial % 4 == 0 && !contact->in_collision(Q) && contact->arm_distance(far) < 0) {
+          TeamConfiguration lo = Q, hi = far;
+          for (int step = 0; step < 30; ++step) {
+            const TeamConfiguration mid = 0.5 * (lo + hi);
+            const double d = contact->in_collision(mid) ? -1.0 : contact->arm_distance(mid);
+            if (d > 0 && d < 0.5 * clearance) {
+              lo = mid;
+              break;
+            }
+            (d > 0 ? lo : hi) = mid;
+          }
+          Q = lo;
+        }
+        const bool hit = reference->in_collision(Q);
+        EXPECT_EQ(fused->in_collision(Q), hit) << n << " arms, trial " << trial;
+        const bool touches = contact->in_collision(Q);
+        own_hits += touches && contact->arm_distance(Q) > 0;
+        clearance_only += hit && !touches;
+        free += !hit;
+        std::vector<char> a, b;
+        EXPECT_EQ(fused->colliding_arms(Q, a), reference->colliding_arms(Q, b));
+        EXPECT_EQ(a, b) << n << " arms, trial " << trial;
+        EXPECT_DOUBLE_EQ(fused->min_distance(Q), reference->min_distance(Q)) << n << " arms, trial " << trial;
+        EXPECT_DOUBLE_EQ(fused->arm_distance(Q), reference->arm_distance(Q)) << n << " arms, trial " << trial;
+        const double within = reference->arm_distance_within(Q, 0.05);
+        if (within <= 0.05) {
+          EXPECT_DOUBLE_EQ(fused->arm_distance_within(Q, 0.05), within);
+        } else {
+          EXPECT_GT(fused->arm_distance_within(Q, 0.05), 0.05);
+        }
+        EXPECT_EQ(fused->motion_in_collision(Q, Qb, 0.05, true), reference->motion_in_collision(Q, Qb, 0.05, true));
+        // The moving (last) arm's samples along a random walk, against the others once and twice.
+        const size_t count = 13;
+        std::vector<double> samples(count * kDof);
+        for (int j = 0; j < kDof; ++j) samples[j] = Q(n - 1, j);
+        for (size_t i = kDof; i < samples.size(); ++i) samples[i] = samples[i - kDof] + 0.2 * u(rng);
+        std::unique_ptr<bool[]> fa(new bool[count]), fb(new bool[count]), ra(new bool[count]), rb(new bool[count]);
+        fused->moving_arm_collisions(Q, samples.data(), count, fa.get());
+        reference->moving_arm_collisions(Q, samples.data(), count, ra.get());
+        EXPECT_TRUE(std::equal(fa.get(), fa.get() + count, ra.get())) << n << " arms, trial " << trial;
+        fused->moving_arm_collisions_twice(Q, Qb, samples.data(), count, fa.get(), fb.get());
+        reference->moving_arm_collisions(Qb, samples.data(), count, rb.get());
+        EXPECT_TRUE(std::equal(fa.get(), fa.get() + count, ra.get())) << n << " arms, trial " << trial;
+        EXPECT_TRUE(std::equal(fb.get(), fb.get() + count, rb.get())) << n << " arms, trial " << trial;
+      }
+    }
+  }
+  EXPECT_GT(own_hits, 10);
+  EXPECT_GT(clearance_only, 10);
+  EXPECT_GT(free, 10);
 }
 
 TEST_P(EveryBackend, PoseQueryGivesTheVerdictAndTheForwardKinematics) {

@@ -14,6 +14,12 @@ void check_pose_frame(const ArmModel& model, int frame);
 
 /// The native backend; with confirm, capsule contacts are confirmed on the convex polytopes.
 std::unique_ptr<CollisionChecker> make_native_checker(const Team& team, bool confirm);
+/// The native backend's clearance checker in one pass: over a team of clearance_model(own, c)
+/// (polytopes grown by c / 2, between arms only), its verdicts and distances are those of
+/// make_clearance_checker(team of own, c, "native"): each arm against itself and the ground in
+/// `own`'s exact geometry, arm pairs in the grown one (which implies contact's between arms).
+/// `own` must outlive the checker.
+std::unique_ptr<CollisionChecker> make_native_clearance_checker(const Team& grown_team, const ArmModel& own);
 #ifdef ARMADA_WITH_FCL
 std::unique_ptr<CollisionChecker> make_fcl_checker(const Team& team);
 #endif

@@ -66,14 +66,34 @@ class NativeChecker final : public CollisionChecker {
   // them); without, the capsules decide.
   // With split >= 0, arm pairs join an arm before `split` to one from `split` on only: copies
   // of a moving arm before it, the other arms from it on (see moving_arm_collisions).
-  NativeChecker(const Team& team, bool confirm, int group = 0, int split = -1)
-      : CollisionChecker(team), caps_(team, confirm), kin_(team), confirm_(confirm) {
+  // With `own` (a model of the same frames, joints and capsule axes as the team's), each arm's
+  // self and ground contacts are those of `own`, and only arm pairs those of the team's model:
+  // over a team of clearance_model(own, c), the clearance checker's verdicts in one pass.
+  NativeChecker(const Team& team, bool confirm, int group = 0, int split = -1, const ArmModel* own = nullptr)
+      : CollisionChecker(team),
+        caps_(team, confirm),
+        kin_(team),
+        confirm_(confirm),
+        self_model_(own ? own : &team.model()) {
     const int n = team.size(), C = caps_.per_arm;
-    if (confirm && team.model().convexes().empty()) {
-      throw std::invalid_argument("the native backend confirms capsule contacts on the model's convex polytopes, and model '" +
-                                  team.model().name() + "' has none: use the 'capsules' backend");
+    for (const ArmModel* model : {&team.model(), self_model_}) {
+      if (confirm && model->convexes().empty()) {
+        throw std::invalid_argument("the native backend confirms capsule contacts on the model's convex polytopes, and model '" +
+                                    model->name() + "' has none: use the 'capsules' backend");
+      }
     }
-    if (confirm && !caps_.self_pairs.empty()) bounds_ = SelfPairBounds::of(team.model());
+    if (own) {
+      if (own->capsules().size() != team.model().capsules().size() || own->frames().size() != team.model().frames().size()) {
+        throw std::invalid_argument("a native checker's own model must have the team model's frames and capsules");
+      }
+      std::vector<Pose> poses;
+      for (int arm = 0; arm < n; ++arm) poses.push_back(team.base_pose(arm));
+      const TeamCapsules alone(Team(*own, poses), confirm);
+      caps_.self_pairs = alone.self_pairs;
+      caps_.ground_capsules = alone.ground_capsules;
+      caps_.ground_height = alone.ground_height;
+    }
+    if (confirm && !caps_.self_pairs.empty()) bounds_ = SelfPairBounds::of(*self_model_);
     frame_count_ = static_cast<int>(team.model().frames().size());
     for (const CapsuleSpec& cap : team.model().capsules()) cap_frame_.push_back(cap.frame);
     arm_frames_.assign(n, ArmData(team.model()));
@@ -104,10 +124,12 @@ class NativeChecker final : public CollisionChecker {
                                   std::to_string(C));
     }
     radius_.resize(C);
+    self_radius_.resize(C);
     inv_len2_.resize(C);
     for (int c = 0; c < C; ++c) {
       const CapsuleSpec& cap = team.model().capsules()[c];
       radius_[c] = cap.radius;
+      self_radius_[c] = self_model_->capsules()[c].radius;
       // A capsule's length is fixed: every distance test uses this reciprocal (the same
       // guard for points as segment_distance_squared), so every query agrees to the bit.
       inv_len2_[c] = 1.0 / std::max((cap.b - cap.a).squaredNorm(), 1e-12);
@@ -127,7 +149,7 @@ class NativeChecker final : public CollisionChecker {
       const auto [a, b] = caps_.self_pairs[pair];
       if (self_rows_.empty() || self_rows_.back().capsule != a) self_rows_.push_back({a, pair, 0, -1});
       ++self_rows_.back().count;
-      self_rr2_.push_back((radius_[a] + radius_[b]) * (radius_[a] + radius_[b]));
+      self_rr2_.push_back((self_radius_[a] + self_radius_[b]) * (self_radius_[a] + self_radius_[b]));
     }
     suffix_from_ = C;
     for (SelfRow& row : self_rows_) {
@@ -274,7 +296,7 @@ class NativeChecker final : public CollisionChecker {
       for (int g = 0; g < groups; ++g) {
         for (int arm = 0; arm < others; ++arm) poses.push_back(team_.base_pose(arm));
       }
-      checker = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, 0, W);
+      checker = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, 0, W, own_model());
       Q.resize(W + groups * others, kDof);
     }
     int g = 0;
@@ -456,7 +478,7 @@ class NativeChecker final : public CollisionChecker {
     pair_lists_made_ = true;
     const int C = caps_.per_arm;
     for (int arm = 0; arm < team_.size(); ++arm) {
-      for (auto [a, b] : caps_.self_pairs) self_pairs_.add(offset(arm, a), offset(arm, b), a, b, radius_);
+      for (auto [a, b] : caps_.self_pairs) self_pairs_.add(offset(arm, a), offset(arm, b), a, b, self_radius_);
     }
     for (auto [p, q] : caps_.arm_pairs) {
       for (int a = 0; a < C; ++a) {
@@ -474,7 +496,7 @@ class NativeChecker final : public CollisionChecker {
     for (int c = 0; c < copies; ++c) {
       for (int arm = 0; arm < n; ++arm) poses.push_back(team_.base_pose(arm));
     }
-    batch_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, n);
+    batch_ = std::make_unique<NativeChecker>(Team(team_.model(), poses), confirm_, n, -1, own_model());
     batch_q_.resize(static_cast<Eigen::Index>(copies) * n, kDof);
   }
 
@@ -531,7 +553,11 @@ class NativeChecker final : public CollisionChecker {
   }
   // A block's frames in the kinematics' row layout (with confirmation; see prepare_block).
   double* block_rows(int block) { return frame_rows_.data() + static_cast<size_t>(block) * kin_.frame_row_doubles(); }
+  // A frame's polytope between arms (the team's model), and against its own arm and the ground.
   const ConvexSpec& convex(int frame) const { return team_.model().convexes()[team_.model().convex_of_frame(frame)]; }
+  const ConvexSpec& own_convex(int frame) const { return self_model_->convexes()[self_model_->convex_of_frame(frame)]; }
+  // The own model where it is not the team's (see the constructor), else null.
+  const ArmModel* own_model() const { return self_model_ == &team_.model() ? nullptr : self_model_; }
   void note_exact() {
     if (!query_exact_) query_exact_ = true, ++exact_queries_;
   }
@@ -554,7 +580,7 @@ class NativeChecker final : public CollisionChecker {
       note_exact();
       const ArmData& d = arm_frames(arm);
       bool searched;
-      self_result_[key] = touch(convex(fa), d.frames[fa], convex(fb), d.frames[fb], self_axis_[key], searched);
+      self_result_[key] = touch(own_convex(fa), d.frames[fa], own_convex(fb), d.frames[fb], self_axis_[key], searched);
       if (searched) note_gjk();
     }
     return self_result_[key] != 0;
@@ -566,8 +592,8 @@ class NativeChecker final : public CollisionChecker {
     if (ground_stamp_[key] != stamp_) {
       note_exact();
       const Transform& T = arm_frames(arm).frames[f];
-      ground_result_[key] = convex_box_bottom(convex(f), T) <= caps_.ground_height &&
-                            convex_height_above(convex(f), T, caps_.ground_height) <= 0;
+      ground_result_[key] = convex_box_bottom(own_convex(f), T) <= caps_.ground_height &&
+                            convex_height_above(own_convex(f), T, caps_.ground_height) <= 0;
       ground_stamp_[key] = stamp_;
     }
     return ground_result_[key] != 0;
@@ -661,7 +687,7 @@ class NativeChecker final : public CollisionChecker {
           }
           if (gap2 > cap2) return;
         }
-        const double rr = radius_[a] + radius_[b];
+        const double rr = self ? self_radius_[a] + self_radius_[b] : radius_[a] + radius_[b];
         const double d = std::sqrt(pair_distance_squared(capsules_, offset(p, a), offset(q, b), TeamKinematics::kLanes, a, b)) - rr;
         double& slot = lb[static_cast<size_t>(cap_frame_[a]) * F + cap_frame_[b]];
         slot = std::min(slot, d);
@@ -704,8 +730,11 @@ class NativeChecker final : public CollisionChecker {
       note_exact();
       note_gjk();
       const ArmData& dp = arm_frames(c.p);
-      const double d = c.q < 0 ? convex_height_above(convex(c.fa), dp.frames[c.fa], caps_.ground_height)
-                               : convex_signed_distance(convex(c.fa), dp.frames[c.fa], convex(c.fb), arm_frames(c.q).frames[c.fb]);
+      // A self pair's links, and a link against the ground, are the own model's polytopes.
+      const bool own = c.q == c.p;
+      const double d = c.q < 0 ? convex_height_above(own_convex(c.fa), dp.frames[c.fa], caps_.ground_height)
+                               : convex_signed_distance(own ? own_convex(c.fa) : convex(c.fa), dp.frames[c.fa],
+                                                        own ? own_convex(c.fb) : convex(c.fb), arm_frames(c.q).frames[c.fb]);
       best = std::min(best, d);
     }
     return best;
@@ -883,7 +912,7 @@ class NativeChecker final : public CollisionChecker {
       const double *az = X + (g * 6 + 2) * W, *bz = X + (g * 6 + 5) * W;
       alignas(64) double gap[W];
 #pragma omp simd
-      for (int k = 0; k < W; ++k) gap[k] = std::min(az[k], bz[k]) - radius_[g] - caps_.ground_height;
+      for (int k = 0; k < W; ++k) gap[k] = std::min(az[k], bz[k]) - self_radius_[g] - caps_.ground_height;
       unsigned touch = lanes_below(gap, 0.0) & valid & ~hit;
       if (confirm_ && touch) touch = confirmed_lanes(touch, block, [&](int arm) { return confirm_ground(arm, g); });
       hit |= spread(touch);
@@ -966,7 +995,7 @@ class NativeChecker final : public CollisionChecker {
 
   double ground_gap(int arm, int c) const {
     const size_t o = offset(arm, c);
-    return std::min(coordinate(o, 2), coordinate(o, 5)) - radius_[c] - caps_.ground_height;
+    return std::min(coordinate(o, 2), coordinate(o, 5)) - self_radius_[c] - caps_.ground_height;
   }
 
   // Bit c set where the float box of capsule c of arm `arm` meets the box [lo, hi]: one
@@ -1081,7 +1110,8 @@ class NativeChecker final : public CollisionChecker {
   double* boxes_ = nullptr;
   double* suffix_boxes_ = nullptr;
   float *flox_ = nullptr, *floy_ = nullptr, *floz_ = nullptr, *fhix_ = nullptr, *fhiy_ = nullptr, *fhiz_ = nullptr;
-  std::vector<double> radius_;              // radius of each capsule of the model
+  std::vector<double> radius_;              // radius of each capsule of the model (the stage 1 boxes' and arm pairs')
+  std::vector<double> self_radius_;         // the same in the own model (self and ground tests)
   std::vector<Vec3> arm_lo_, arm_hi_;
   std::vector<unsigned> lane_valid_;  // per block, bit k set where lane k holds an arm
   std::vector<double> self_rr2_;    // squared radius sum of each self pair
@@ -1113,6 +1143,7 @@ class NativeChecker final : public CollisionChecker {
   // Exact confirmation (see the confirm_* functions): per-query caches of link-pair results,
   // valid where their stamp equals the query's.
   bool confirm_ = true;
+  const ArmModel* self_model_;  // the model of self and ground contacts (see the constructor)
   int frame_count_ = 0;
   std::vector<int> cap_frame_;            // frame of each capsule
   const TeamConfiguration* query_ = nullptr;
@@ -1147,6 +1178,10 @@ class NativeChecker final : public CollisionChecker {
 
 std::unique_ptr<CollisionChecker> make_native_checker(const Team& team, bool confirm) {
   return std::make_unique<NativeChecker>(team, confirm);
+}
+
+std::unique_ptr<CollisionChecker> make_native_clearance_checker(const Team& grown_team, const ArmModel& own) {
+  return std::make_unique<NativeChecker>(grown_team, true, 0, -1, &own);
 }
 
 }  // namespace armada::detail

@@ -9,6 +9,7 @@
 #include "armada/collision/collision_checker.hpp"
 #include "armada/env/multi_arm_env.hpp"
 #include "armada/env/observation.hpp"
+#include "collision/backends.hpp"
 
 namespace armada {
 
@@ -81,7 +82,9 @@ bool SafetyFilterOptions::operator==(const SafetyFilterOptions& other) const {
 
 // A team's checkers: its contact checker, and with a clearance the checker of its grown model
 // between arms only (the clearance test's verdict is contact's or'ed with grown's, as
-// make_clearance_checker's, so that contact's verdicts serve both tests).
+// make_clearance_checker's, so that contact's verdicts serve both tests). With the native
+// backend, `grown` also tests each arm against itself and the ground in contact's geometry
+// (make_native_clearance_checker): the clearance verdict in one query.
 struct SafetyFilter::Checkers {
   std::unique_ptr<CollisionChecker> contact, grown;
   std::shared_ptr<const ArmModel> grown_model;  // outlives `grown`, whose team refers to it
@@ -381,7 +384,8 @@ SafetyFilter::Checkers& SafetyFilter::checkers_for(const float* sequence, int le
     if (!grown_model_) grown_model_ = clearance_model(*model_, options_.clearance);
     c.grown_model = grown_model_;
     c.grown_team = std::make_unique<Team>(*c.grown_model, bases);
-    c.grown = make_collision_checker(*c.grown_team, "native");
+    c.grown = options_.backend == "native" ? detail::make_native_clearance_checker(*c.grown_team, *model_)
+                                           : make_collision_checker(*c.grown_team, "native");
   }
   return cache_->teams.emplace(std::move(key), std::move(c)).first->second;
 }
@@ -412,6 +416,8 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
   // one (native, exact), a way the grown team finds free between arms is free between arms in
   // contact's geometry, and only the arm's own self and ground contacts remain to check.
   const bool grown_implies_contact = options_.backend == "native" || options_.backend == "exact";
+  // With the native backend the grown checker's verdicts include the arm's own (see Checkers).
+  const bool grown_has_own = options_.backend == "native";
   for (int a = 0; a < count; ++a) {
     if (applied) applied[a] = 1.0;
     const int len = lengths[a];
@@ -538,13 +544,14 @@ void SafetyFilter::filter(const float* observations, const std::int32_t* lengths
     // margin: without one the grown model's verdicts are that rule). The clearance test is
     // contact's and the grown model's verdicts both free (where the grown model implies contact
     // between arms: the grown way and the arm's own, the same verdict with one query between
-    // arms; the grown one first, as the one that blocks where arms are close).
+    // arms, and with the native backend one query for both; the grown one first, as the one that
+    // blocks where arms are close).
     const bool between_arms = substeps > 0 && checkers.grown;  // keeps_apart applies
     const auto way_passes = [&](int test, bool ahead_of, size_t i) {
       const int kept = test == 0 ? kWay : test == 1 ? kStep : 0;  // the parts that keep the clearance
       bool pass;
       if (kept && grown_implies_contact) {
-        pass = way_free(true, ahead_of, i, kept) && own_way_free(i, kept) &&
+        pass = way_free(true, ahead_of, i, kept) && (grown_has_own || own_way_free(i, kept)) &&
                (kept == kWay || way_free(false, ahead_of, i, kWay & ~kept));
       } else {
         pass = way_free(false, ahead_of, i, kWay) && (!kept || way_free(true, ahead_of, i, kept));
