@@ -7,6 +7,7 @@ edit_uri: ""
 nav:
   - Home: index.md
   - Guides:
+      - Installing (portable wheel): guides/install.md
       - Python API tour: guides/python.md
       - Tasks: guides/tasks.md
       - Environment: guides/env.md

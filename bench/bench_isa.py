@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""The cost of a portable build (issue 35, item 5): the shipped network, the full planner and the
-env step, timed on one thread for extension builds of different instruction sets, in turn.
+"""The cost of a portable build (issue 35, item 5): the shipped network, the full planner, the
+env step and the collision checker, timed on one thread for extension builds of different
+instruction sets, in turn.
 
 The project builds with -march=native by default (CMake ARMADA_NATIVE_ARCH). Build the variants
 to compare first, each in its own directory, for example x86-64-v3 (AVX2 and FMA) and the plain
@@ -13,6 +14,10 @@ x86-64 baseline (SSE2):
     python bench/bench_isa.py --builds native=build/cp311-cp311-linux_x86_64 v3=build/isa-v3 \\
         --out bench/results/isa.json
     python bench/bench_isa.py --smoke     # the installed build alone, tiny: proves the script runs
+
+The portable wheel's builds (scripts/check_wheel.sh builds them in build/wheel) compare the same
+way: ``--builds native=build/cp311-cp311-linux_x86_64 v4=build/wheel/isa/x86_64_v4
+v3=build/wheel/isa/x86_64_v3 x86-64=build/wheel/isa/x86_64``.
 
 Each round runs every build in a process of its own, whose ``armada`` package is the project's
 Python sources beside that build's extension modules. The machine's speed drifts, so the rounds
@@ -71,6 +76,12 @@ def worker(smoke: bool) -> dict:
         env.reset(seed=2)
         small = np.random.default_rng(1).uniform(-0.05, 0.05, env.action_space.shape)
         out[f"env_arm_steps_per_s_{arms}"] = envs * arms / best(lambda: env.step(small), rounds, number)
+        # The collision checker alone: verdicts of configurations near a task's free start
+        # (about half of them collide), one query each.
+        task = armada.generate_tasks(1, arms=(arms, arms), seed=40_000 + arms)[0]
+        checker = armada.CollisionChecker(armada.Team(np.asarray(task.base_poses)), "native")
+        Q = np.asarray(task.start) + np.random.default_rng(2).uniform(-0.3, 0.3, (50 if smoke else 500, arms, 6))
+        out[f"collision_us_{arms}"] = 1e6 * best(lambda: [checker.in_collision(q) for q in Q], rounds, 1) / len(Q)
     return out
 
 

@@ -31,8 +31,10 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q "scikit-build-core>=0.10" "pybind11>=2.12"
-echo "[install] building and installing armada (editable, with test extras)"
-.venv/bin/python -m pip install -q --no-build-isolation -e ".[test]"
+echo "[install] building and installing armada (editable, with test extras, for this machine's CPU)"
+# For this machine (-march=native), not the portable wheel's build per x86-64 level (pyproject.toml).
+.venv/bin/python -m pip install -q --no-build-isolation -C cmake.define.ARMADA_NATIVE_ARCH=ON \
+    -C cmake.define.ARMADA_ISA_VARIANTS= -e ".[test]"
 .venv/bin/python -c "import armada; print('[install] armada', armada.__version__, 'backends', armada.available_collision_backends())"
 if [ "${1:-}" = "--tests" ]; then
   echo "[install] building the C++ library, its tests and benchmarks (build/cpp-tests)"

@@ -94,3 +94,10 @@ fi
 
 echo "== Python tests ($JOBS workers; the tests of one file run in one worker, the longest files first)"
 .venv/bin/python -m pytest -q -n "$JOBS" --dist loadfile --no-loadscope-reorder tests/python
+
+echo "== portable wheel (scripts/check_wheel.sh: pip wheel ., a clean venv, every x86-64 level this CPU runs)"
+if [ "${ARMADA_SKIP_WHEEL:-0}" = 1 ]; then
+  echo "   SKIPPED: ARMADA_SKIP_WHEEL=1 (the wheel is not checked)"
+else
+  JOBS="$JOBS" scripts/check_wheel.sh
+fi

@@ -32,10 +32,14 @@ public classes:
   ``armada._learn``).
 - :func:`evaluate` / :class:`EvaluationResult` / :func:`report` -- the paper's evaluation
   (:mod:`armada.evaluate`).
+- :data:`isa` -- which build of the core this process runs (a portable wheel holds one per
+  x86-64 level and picks the best this CPU runs).
 - :func:`export_onnx` / :class:`OnnxPolicy` -- a policy network as an ONNX model, and that
   model run by ONNX Runtime (:mod:`armada.onnx_export`; the ``onnx`` extra).
 """
 
+# First: the build of the C++ core this process runs (armada.isa; see armada._isa).
+from ._isa import loaded as isa  # noqa: F401
 from ._core import (ArmModel, CollisionChecker, IkResult, Team,  # noqa: F401
                     available_collision_backends)
 from ._core import TaskSamplerOptions, check_layout, layout_difficulty, workcell_layout  # noqa: F401

@@ -152,7 +152,7 @@ Vec3 closest_on_triangle(const Vec3 a, const Vec3 b, const Vec3 c, Simplex& s) {
   const double sum = va + vb + vc;
   if (!(sum > 0)) {
     // A degenerate (flat) triangle: its closest point lies on one of its edges.
-    Simplex e1, e2, e3;
+    Simplex e1{}, e2{}, e3{};  // zeroed: each is copied whole, its unused points too
     const Vec3 x1 = closest_on_segment(a, b, e1), x2 = closest_on_segment(b, c, e2), x3 = closest_on_segment(a, c, e3);
     const double n1 = x1.squaredNorm(), n2 = x2.squaredNorm(), n3 = x3.squaredNorm();
     if (n1 <= n2 && n1 <= n3) return s = e1, x1;
