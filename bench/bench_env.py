@@ -5,7 +5,9 @@ through armada.VecEnv, for 1-, 4-, 8- and 10-arm teams on 1 and 2 threads, in on
 An arm-step is one arm advanced by one action: 12 substeps, each with the collision and reach
 checks, plus the arm's observation. Actions are random joint steps, "small" U(-0.1, 0.1) rad
 (long episodes) and "large" U(-1, 1) rad (frequent collisions, autoresets included). The
-VecEnv figures include the numpy copies of the observations that VecEnv returns.
+VecEnv figures include the numpy copies of the observations that VecEnv returns. Beside each,
+the same VecEnv's C++ core stepped directly, in turn with it (``over_core``: what the Python
+layer costs, measured on the same tasks and actions).
 
 Usage: python bench/bench_env.py --binary build/cpp-tests/bench/bench_env --out bench/results/env.json [--smoke]
 """
@@ -55,28 +57,47 @@ def cpp_rows(binary: str, smoke: bool, repetitions: int) -> list[dict]:
 
 
 def vecenv_rows(smoke: bool, seconds: float) -> list[dict]:
+    """VecEnv's rate, and beside it the rate of its C++ core (``VecEnv.core``, the batched env
+    that VecEnv wraps) stepped directly from the same process on the same tasks and actions: the
+    two in turn, three rounds each, each the best of its rounds, so that their ratio is what the
+    Python layer costs, whatever the machine's drift or the tasks' mix."""
     rows = []
     arm_counts = [1] if smoke else [1, 4, 8, 10]
+    rounds = 1 if smoke else 3
     for arms in arm_counts:
         tasks = armada.generate_tasks(8 if smoke else 64, arms=arms, seed=2026, threads=2)
         for threads in (1, 2):
             for regime, scale in (("small", 0.1), ("large", 1.0)):
                 env = armada.VecEnv(num_envs=16, tasks=tasks, threads=threads)
-                env.reset(seed=1)
                 rng = np.random.default_rng(3)
                 bank = rng.uniform(-scale, scale, (64,) + env.action_space.shape)
-                steps = arm_steps = resets = 0
-                t0 = time.perf_counter()
-                while time.perf_counter() - t0 < seconds:
-                    _, _, _, _, info = env.step(bank[steps % 64])
-                    steps += 1
-                    arm_steps += int(info["num_arms"].sum())
-                    resets += int((info["episode_steps"] == 0).sum())
-                dt = time.perf_counter() - t0
-                rows.append({"via": "VecEnv", "arms": arms, "threads": threads, "actions": regime,
-                             "arm_steps_per_s": arm_steps / dt, "reset_fraction": resets / (16 * steps)})
+                best = {}
+                for _ in range(rounds):
+                    for via in ("VecEnv", "core"):
+                        env.reset(seed=1)
+                        steps = arm_steps = resets = 0
+                        t0 = time.perf_counter()
+                        while time.perf_counter() - t0 < seconds / rounds:
+                            if via == "VecEnv":
+                                info = env.step(bank[steps % 64])[4]
+                                num_arms, episode_steps = info["num_arms"], info["episode_steps"]
+                            else:
+                                env.core.step(bank[steps % 64])
+                                num_arms, episode_steps = env.core.num_arms, env.core.episode_steps
+                            steps += 1
+                            arm_steps += int(num_arms.sum())
+                            resets += int((episode_steps == 0).sum())
+                        rate = arm_steps / (time.perf_counter() - t0)
+                        if rate > best.get(via, (0.0,))[0]:
+                            best[via] = (rate, resets / (16 * steps))
+                for via, (rate, reset_fraction) in best.items():
+                    rows.append({"via": via if via == "VecEnv" else "C++ core from Python", "arms": arms,
+                                 "threads": threads, "actions": regime, "arm_steps_per_s": rate,
+                                 "reset_fraction": reset_fraction,
+                                 **({"over_core": rate / best["core"][0]} if via == "VecEnv" else {})})
                 print(f"  VecEnv {arms:2d} arms {threads} thread(s) {regime:5s} actions: "
-                      f"{arm_steps / dt / 1e3:7.1f}k arm-steps/s", flush=True)
+                      f"{best['VecEnv'][0] / 1e3:7.1f}k arm-steps/s, its core stepped directly "
+                      f"{best['core'][0] / 1e3:7.1f}k ({best['VecEnv'][0] / best['core'][0]:.2f}x)", flush=True)
     return rows
 
 
@@ -104,9 +125,9 @@ def main(argv=None) -> int:
         "smoke": a.smoke,
     }
     write_json(a.out, result)
-    print(f"\n{'via':7s} {'arms':>4s} {'thr':>3s} {'actions':7s} {'arm-steps/s':>12s} {'per thread':>11s} {'resets':>7s}")
+    print(f"\n{'via':20s} {'arms':>4s} {'thr':>3s} {'actions':7s} {'arm-steps/s':>12s} {'per thread':>11s} {'resets':>7s}")
     for r in rows:
-        print(f"{r['via']:7s} {r['arms']:4d} {r['threads']:3d} {r['actions']:7s} {r['arm_steps_per_s']:12.0f} "
+        print(f"{r['via']:20s} {r['arms']:4d} {r['threads']:3d} {r['actions']:7s} {r['arm_steps_per_s']:12.0f} "
               f"{r['arm_steps_per_s_per_thread']:11.0f} {r['reset_fraction']:7.3f}")
     print(f"wrote {a.out}")
     return 0
