@@ -3,7 +3,11 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <cstring>
+#include <functional>
+#include <memory>
 #include <optional>
+#include <vector>
 
 #include "armada/env/batched_env.hpp"
 #include "common.hpp"
@@ -145,19 +149,27 @@ void init_task_sources(py::module_& m) {
 
 }
 
-// BatchedEnv's buffers as zero-copy numpy views.
+// BatchedEnv's buffers as zero-copy numpy views, and the step's outputs all at once.
 void define_batched_env_views(py::class_<BatchedEnv>& batched) {
+  // The views that `outputs` returns (every buffer a step rewrites), by name.
+  struct Output {
+    const char* name;
+    std::function<py::array(const py::object&)> view;
+  };
+  auto outputs = std::make_shared<std::vector<Output>>();
   // Zero-copy views of the buffers: name, buffer, whether it has an arm axis, the trailing dims
-  // (0: max_arms), dtype and doc.
-  auto add_view = [&batched](const char* name, auto getter, bool per_arm, std::vector<py::ssize_t> tail,
-                             const char* dtype, const char* doc) {
-    batched.def_property_readonly(name, [getter, per_arm, tail, dtype](py::object self) {
+  // (0: max_arms), dtype and doc; the step's outputs also go to `outputs`.
+  auto add_view = [&batched, outputs](const char* name, auto getter, bool per_arm, std::vector<py::ssize_t> tail,
+                                      const char* dtype, const char* doc, bool step_output = true) {
+    auto make = [getter, per_arm, tail, dtype](const py::object& self) {
       auto& env = self.cast<BatchedEnv&>();
       std::vector<py::ssize_t> shape{env.num_envs()};
       if (per_arm) shape.push_back(env.max_arms());
       for (py::ssize_t t : tail) shape.push_back(t ? t : env.max_arms());  // 0 stands for max_arms
       return view(self, (env.*getter)(), shape, dtype);
-    }, doc);
+    };
+    batched.def_property_readonly(name, make, doc);
+    if (step_output) outputs->push_back({name, make});
   };
   add_view("observations", &BatchedEnv::observations, true, {0, obs::kElementSize}, nullptr,
            "Observations (num_envs, max_arms, max_arms, 107) float32: each arm slot's neighbour sequence.");
@@ -177,12 +189,30 @@ void define_batched_env_views(py::class_<BatchedEnv>& batched) {
   add_view("task_keys", &BatchedEnv::task_keys, false, {}, nullptr,
            "Task index (task list) or key (sampler) of each env's episode, uint64.");
   add_view("joint_positions", &BatchedEnv::joint_positions, true, {kDof}, nullptr,
-           "Joint positions (num_envs, max_arms, 6).");
-  add_view("ee_poses", &BatchedEnv::ee_poses, true, {7}, nullptr, "World end-effector poses (num_envs, max_arms, 7).");
-  add_view("target_poses", &BatchedEnv::target_poses, true, {7}, nullptr, "World target poses (num_envs, max_arms, 7).");
-  add_view("base_poses", &BatchedEnv::base_poses, true, {7}, nullptr, "World base poses (num_envs, max_arms, 7).");
+           "Joint positions (num_envs, max_arms, 6).", false);
+  add_view("ee_poses", &BatchedEnv::ee_poses, true, {7}, nullptr, "World end-effector poses (num_envs, max_arms, 7).",
+           false);
+  add_view("target_poses", &BatchedEnv::target_poses, true, {7}, nullptr, "World target poses (num_envs, max_arms, 7).",
+           false);
+  add_view("base_poses", &BatchedEnv::base_poses, true, {7}, nullptr, "World base poses (num_envs, max_arms, 7).", false);
   add_view("goal_configurations", &BatchedEnv::goal_configurations, true, {kDof}, nullptr,
-           "Configurations whose end effectors are the current targets (num_envs, max_arms, 6).");
+           "Configurations whose end effectors are the current targets (num_envs, max_arms, 6).", false);
+  batched.def("outputs", [outputs](const py::object& self, bool copy) {
+    py::dict out;
+    for (const Output& o : *outputs) {
+      py::array a = o.view(self);
+      if (copy) {
+        py::array c(a.dtype(), std::vector<py::ssize_t>(a.shape(), a.shape() + a.ndim()));
+        std::memcpy(c.mutable_data(), a.data(), static_cast<size_t>(a.nbytes()));
+        a = c;
+      }
+      out[o.name] = a;
+    }
+    return out;
+  }, py::arg("copy") = true,
+     "Every buffer a step or reset rewrites (observations, lengths, num_arms, rewards, terminated, truncated, "
+     "success, collided, reached, position_error, orientation_error, episode_steps, task_keys), by name, in one "
+     "call: copies (copy=True) or the views the properties give.");
 }
 
 // The batched env: construction, reset, step and its counters.

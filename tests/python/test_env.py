@@ -47,6 +47,36 @@ def test_vecenv_shapes_dtypes_and_spaces(tasks):
     assert info["success"].shape == (5,)
 
 
+def test_outputs_give_every_step_buffer_in_one_call_as_copies_or_views(tasks):
+    env = armada.VecEnv(num_envs=3, tasks=tasks)
+    env.reset(seed=0)
+    rng = np.random.default_rng(2)
+    env.step(rng.uniform(-0.5, 0.5, env.action_space.shape))
+    names = ("observations", "lengths", "num_arms", "rewards", "terminated", "truncated", "success", "collided",
+             "reached", "position_error", "orientation_error", "episode_steps", "task_keys")
+    copies, views = env.core.outputs(), env.core.outputs(copy=False)
+    assert sorted(copies) == sorted(names) == sorted(views)
+    for name in names:
+        buffer = getattr(env.core, name)
+        assert copies[name].dtype == buffer.dtype and copies[name].shape == buffer.shape, name
+        np.testing.assert_array_equal(copies[name], buffer)
+        assert not np.shares_memory(copies[name], buffer) and np.shares_memory(views[name], buffer), name
+    before = {k: v.copy() for k, v in copies.items()}
+    env.step(rng.uniform(-0.5, 0.5, env.action_space.shape))
+    assert all(np.array_equal(copies[k], before[k]) for k in names)  # copies keep the old step
+    assert not np.array_equal(views["observations"], before["observations"])  # views follow the buffers
+    # VecEnv's step returns the same figures, as copies by default and as views with copy=False.
+    for copy in (True, False):
+        env = armada.VecEnv(num_envs=3, tasks=tasks, copy=copy)
+        env.reset(seed=0)
+        obs, rewards, term, trunc, info = env.step(np.zeros(env.action_space.shape))
+        assert np.shares_memory(obs["sequence"], env.core.observations) == (not copy)
+        assert not np.shares_memory(term, env.core.terminated)  # done flags are always copies
+        np.testing.assert_array_equal(info["arm_rewards"], env.core.rewards)
+        np.testing.assert_array_equal(rewards, env.core.rewards.sum(axis=1) / np.maximum(env.core.num_arms, 1))
+        np.testing.assert_array_equal(info["arm_mask"], env.core.lengths > 0)
+
+
 def test_same_seed_reproduces_a_trajectory_bit_for_bit(tasks):
     a = rollout(armada.VecEnv(num_envs=4, tasks=tasks, threads=1), 30, seed=7)
     b = rollout(armada.VecEnv(num_envs=4, tasks=tasks, threads=2), 30, seed=7)

@@ -99,6 +99,22 @@ def action_space(max_arms: int, limit: float) -> spaces.Box:
     return spaces.Box(-limit, limit, (max_arms, 6), np.float32)
 
 
+def info_from(out: dict) -> dict:
+    """VecEnv's per-step info from ``BatchedEnv.outputs()``: the arrays :func:`info_of` gives."""
+    return {
+        "num_arms": out["num_arms"],
+        "arm_mask": out["lengths"] > 0,
+        "collided": out["collided"],
+        "reached": out["reached"],
+        "position_error": out["position_error"],
+        "orientation_error": out["orientation_error"],
+        "arm_rewards": out["rewards"],
+        "success": out["success"],
+        "episode_steps": out["episode_steps"],
+        "task_index": out["task_keys"],
+    }
+
+
 def info_of(core, index=slice(None), copy=True) -> dict:
     """Per-step info arrays of the batched env (rows ``index``)."""
     take = (lambda a: np.array(a[index])) if copy else (lambda a: a[index])
@@ -123,7 +139,7 @@ def real_actions(actions, shape=None) -> np.ndarray:
     if np.iscomplexobj(a):
         raise TypeError("expected real-valued actions, got complex values")
     try:
-        a = a.astype(np.float64)
+        a = a.astype(np.float64, copy=False)
     except (TypeError, ValueError) as e:
         raise TypeError(f"expected actions as numbers, got {a.dtype}: {e}") from None
     if shape is not None:

@@ -7,7 +7,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .. import _core
-from ._common import (action_space, check_render_mode, draw_env, fresh_seed, info_of, load_env_config,
+from ._common import (action_space, check_render_mode, draw_env, fresh_seed, info_from, load_env_config,
                       observation_bound, observation_space, real_actions, task_source)
 
 
@@ -71,10 +71,11 @@ class VecEnv(VectorEnv):
         self._started = False
         self.renderer = None
 
-    def _observation(self) -> dict:
-        if self.copy:
-            return {"sequence": np.array(self.core.observations), "length": np.array(self.core.lengths)}
-        return {"sequence": self.core.observations, "length": self.core.lengths}
+    def _outputs(self):
+        """The observation and info of the latest reset or step (one call into C++ for every
+        buffer: copies, or views with copy=False), and the raw outputs."""
+        out = self.core.outputs(self.copy)
+        return {"sequence": out["observations"], "length": out["lengths"]}, info_from(out), out
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Resets every env. Env e's task stream is seeded from (seed, e); with no seed, from
@@ -84,7 +85,8 @@ class VecEnv(VectorEnv):
             seed = fresh_seed(self.np_random)
         self.core.reset(int(seed))
         self._started = True
-        return self._observation(), info_of(self.core, copy=self.copy)
+        observation, info, _ = self._outputs()
+        return observation, info
 
     def step(self, actions):
         """Steps every env with ``actions`` (num_envs, max_arms, 6); a flat (num_envs,
@@ -95,11 +97,13 @@ class VecEnv(VectorEnv):
         if a.ndim == 2 and a.shape == (self.num_envs, self.max_arms * 6):
             a = a.reshape(self.num_envs, self.max_arms, 6)
         self.core.step(a)
-        per_arm = self.core.rewards
-        counts = np.maximum(self.core.num_arms, 1)
-        rewards = per_arm.sum(axis=1) / counts
-        return (self._observation(), rewards, np.array(self.core.terminated), np.array(self.core.truncated),
-                info_of(self.core, copy=self.copy))
+        observation, info, out = self._outputs()
+        rewards = out["rewards"].sum(axis=1) / np.maximum(out["num_arms"], 1)
+        # The done flags are always copies (as Gymnasium's vector envs return them).
+        terminated, truncated = out["terminated"], out["truncated"]
+        if not self.copy:
+            terminated, truncated = terminated.copy(), truncated.copy()
+        return observation, rewards, terminated, truncated, info
 
     # -- state for baselines, planners and plots ------------------------------------------------
     @property
