@@ -485,7 +485,11 @@ COMMANDS = {"demo": (_demo_or_message, _demo_arguments), "generate-tasks": (_gen
 
 def main(argv=None) -> int:
     """The ``armada`` command: parses ``argv`` (default: the process's) and runs the command named."""
+    import armada
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
+    parser.add_argument("--version", action="version",
+                        version=f"armada {armada.__version__} (core build: {armada.isa}; collision backends: "
+                                f"{', '.join(armada.available_collision_backends())})")
     sub = parser.add_subparsers(dest="command", required=True)
     for _, add_arguments in COMMANDS.values():
         add_arguments(sub)

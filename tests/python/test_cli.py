@@ -1,4 +1,5 @@
 
+import pytest
 from PIL import Image
 
 import armada
@@ -26,3 +27,12 @@ def test_demo_runs_the_shipped_planner_by_default(capsys):
     assert ("decentralized policy (shipped ur5, sampled at T 2, homing within 5 cm, escaping for 25 steps after 50 "
             "without 2 cm of progress, held arms retreating 0.25 rad + safety filter (1 cm") in text
     assert "2 arms, decentralized policy (shipped ur5)" in text
+
+
+def test_version_names_the_core_build(capsys):
+    # armada --version says which build of the core runs (a portable wheel picks one per CPU).
+    with pytest.raises(SystemExit) as done:
+        cli.main(["--version"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"armada {armada.__version__} (core build: {armada.isa};") and "native" in out
