@@ -487,9 +487,7 @@ def main(argv=None) -> int:
     """The ``armada`` command: parses ``argv`` (default: the process's) and runs the command named."""
     import armada
     parser = argparse.ArgumentParser(prog="armada", description="Decentralized multi-arm motion planning")
-    parser.add_argument("--version", action="version",
-                        version=f"armada {armada.__version__} (core build: {armada.isa}; collision backends: "
-                                f"{', '.join(armada.available_collision_backends())})")
+    parser.add_argument("--version", action="version", version=f"armada {armada.__version__} (core build: {armada.isa})")
     sub = parser.add_subparsers(dest="command", required=True)
     for _, add_arguments in COMMANDS.values():
         add_arguments(sub)

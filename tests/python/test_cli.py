@@ -35,4 +35,4 @@ def test_version_names_the_core_build(capsys):
         cli.main(["--version"])
     assert done.value.code == 0
     out = capsys.readouterr().out
-    assert out.startswith(f"armada {armada.__version__} (core build: {armada.isa};") and "native" in out
+    assert out.strip() == f"armada {armada.__version__} (core build: {armada.isa})" and armada.isa == "native"
