@@ -100,7 +100,8 @@ def action_space(max_arms: int, limit: float) -> spaces.Box:
 
 
 def info_from(out: dict) -> dict:
-    """VecEnv's per-step info from ``BatchedEnv.outputs()``: the arrays :func:`info_of` gives."""
+    """The per-step info dict from buffers by their BatchedEnv names (``BatchedEnv.outputs()``, or
+    :func:`info_of`'s rows of them)."""
     return {
         "num_arms": out["num_arms"],
         "arm_mask": out["lengths"] > 0,
@@ -116,20 +117,11 @@ def info_from(out: dict) -> dict:
 
 
 def info_of(core, index=slice(None), copy=True) -> dict:
-    """Per-step info arrays of the batched env (rows ``index``)."""
+    """Per-step info arrays of the batched env (rows ``index``), read buffer by buffer."""
     take = (lambda a: np.array(a[index])) if copy else (lambda a: a[index])
-    return {
-        "num_arms": take(core.num_arms),
-        "arm_mask": take(core.lengths) > 0,
-        "collided": take(core.collided),
-        "reached": take(core.reached),
-        "position_error": take(core.position_error),
-        "orientation_error": take(core.orientation_error),
-        "arm_rewards": take(core.rewards),
-        "success": take(core.success),
-        "episode_steps": take(core.episode_steps),
-        "task_index": take(core.task_keys),
-    }
+    names = ("num_arms", "lengths", "collided", "reached", "position_error", "orientation_error", "rewards",
+             "success", "episode_steps", "task_keys")
+    return info_from({name: take(getattr(core, name)) for name in names})
 
 
 def real_actions(actions, shape=None) -> np.ndarray:
